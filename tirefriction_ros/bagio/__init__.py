@@ -1,0 +1,40 @@
+"""Reading and writing the project's topics in rosbag2 (MCAP) bags."""
+
+from __future__ import annotations
+
+from tirefriction_ros.bagio.errors import BagFormatError
+from tirefriction_ros.bagio.reader import (
+    bag_topics,
+    read_estimates,
+    read_recording,
+    resolve_bag,
+)
+from tirefriction_ros.bagio.typestore import make_typestore, msg_defs_dir
+from tirefriction_ros.bagio.writer import (
+    IMU_TOPIC,
+    REFERENCE_SPEED_TOPIC,
+    ROAD_ESTIMATE_TOPIC,
+    TRUTH_MU_MAX_TOPIC,
+    WHEEL_SPEEDS_TOPIC,
+    RoadEstimateRecord,
+    write_estimates,
+    write_recording,
+)
+
+__all__ = [
+    'IMU_TOPIC',
+    'REFERENCE_SPEED_TOPIC',
+    'ROAD_ESTIMATE_TOPIC',
+    'TRUTH_MU_MAX_TOPIC',
+    'WHEEL_SPEEDS_TOPIC',
+    'BagFormatError',
+    'RoadEstimateRecord',
+    'bag_topics',
+    'make_typestore',
+    'msg_defs_dir',
+    'read_estimates',
+    'read_recording',
+    'resolve_bag',
+    'write_estimates',
+    'write_recording',
+]

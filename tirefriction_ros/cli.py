@@ -1,0 +1,293 @@
+"""The `tirefriction` command: simulate, evaluate, calibrate, reproduce, replay, demo, bench."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from tirefriction_ros.core.errors import ConfigError, TireFrictionError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.tools.evaluate import BagResult
+
+DEFAULT_CAMPAIGN = 'campaign_paper.yaml'
+CALIBRATION_SEED = 1
+
+
+def default_campaign_path() -> Path:
+    """The embedded paper campaign, from the source tree or the installed share directory."""
+    from tirefriction_ros.resources import find_share, share_candidates
+
+    found = find_share(f'config/{DEFAULT_CAMPAIGN}')
+    if found is None:
+        looked = [str(p) for p in share_candidates(f'config/{DEFAULT_CAMPAIGN}')]
+        msg = f'the default campaign is not installed; looked in {looked!r}'
+        raise ConfigError(msg)
+    return found
+
+
+def expand_bags(paths: Sequence[Path]) -> list[Path]:
+    """Bags named on the command line; a folder of bags stands for the bags in it."""
+    out: list[Path] = []
+    for path in paths:
+        children = []
+        if path.is_dir() and not (path / 'metadata.yaml').exists():
+            children = sorted(
+                p for p in path.iterdir()
+                if (p.is_dir() and (p / 'metadata.yaml').exists()) or p.suffix == '.mcap'
+            )
+        out.extend(children or [path])
+    return out
+
+
+def _config(params: Path | None) -> EstimatorConfig:
+    from tirefriction_ros.core.config import load_config
+
+    return load_config(params)
+
+
+def _labels(path: Path | None) -> dict[str, dict[str, Any]] | None:
+    if path is None:
+        return None
+    from tirefriction_ros.tools.simulate import read_labels
+
+    return read_labels(path)
+
+
+def _write_json(path: Path, document: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(document, indent=2, allow_nan=False, default=_jsonable) + '\n')
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return list(value)
+    msg = f'cannot write {type(value).__name__} to JSON'
+    raise TypeError(msg)
+
+
+def _clean(document: Any) -> Any:
+    """Replace NaN and inf by None, so the JSON is standard."""
+    if isinstance(document, dict):
+        return {k: _clean(v) for k, v in document.items()}
+    if isinstance(document, (list, tuple)):
+        return [_clean(v) for v in document]
+    if isinstance(document, float) and not math.isfinite(document):
+        return None
+    return document
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Write one bag per event of a campaign."""
+    from tirefriction_ros.sim.scenario import load_campaign
+    from tirefriction_ros.tools.simulate import simulate_campaign, with_overrides
+
+    campaign = with_overrides(
+        load_campaign(args.campaign), args.seed, False if args.no_truth else None
+    )
+    labels = simulate_campaign(campaign, args.out, jobs=args.jobs, quiet=args.quiet)
+    print(f'wrote {len(labels)} bags and labels.json to {args.out}')
+    return 0
+
+
+def _evaluate(args: argparse.Namespace, config: EstimatorConfig) -> list[BagResult]:
+    from tirefriction_ros.tools.evaluate import evaluate_bags
+
+    return evaluate_bags(
+        expand_bags(args.bags), config, labels=_labels(args.labels), quiet=args.quiet
+    )
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """Run the estimator on bags and print the decisions."""
+    from tirefriction_ros.tools.evaluate import evaluation_document, format_summary, format_table
+
+    config = _config(args.params)
+    results = _evaluate(args, config)
+    document = _clean(evaluation_document(results, config))
+    print(format_table(document['events']))
+    print(format_summary(document['summary']))
+    if args.json is not None:
+        _write_json(args.json, document)
+        print(f'JSON: {args.json}')
+    if args.report is not None:
+        from tirefriction_ros.tools.report import write_report
+
+        for path in write_report(results, config.classifier, args.report):
+            print(f'plot: {path}')
+    return 0
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """Fit thresholds from bags with truth and write a parameter file."""
+    from tirefriction_ros.tools.calibrate import calibrate, write_calibration
+
+    config = _config(args.params)
+    calibrated, report = calibrate(_evaluate(args, config), config)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    write_calibration(args.out, calibrated, report)
+    print(report)
+    print(f'parameters: {args.out}')
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Regenerate the paper's numbers from the simulator, beside the paper's."""
+    from tirefriction_ros.sim.scenario import load_campaign
+    from tirefriction_ros.tools.reproduce import format_rows, reproduce, write_reproduce_report
+
+    campaign = load_campaign(args.campaign or default_campaign_path())
+    document, run = reproduce(campaign, _config(args.params), jobs=args.jobs, quiet=args.quiet)
+    document = _clean(document)
+    print(format_rows(document['table']))
+    if args.json is not None:
+        _write_json(args.json, document)
+        print(f'JSON: {args.json}')
+    if args.report is not None:
+        for path in write_reproduce_report(document, run, args.report):
+            print(f'plot: {path}')
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """Calibrate on one simulated campaign, then classify another without truth."""
+    from tirefriction_ros.sim.scenario import load_campaign
+    from tirefriction_ros.tools.calibrate import calibrate, write_calibration
+    from tirefriction_ros.tools.evaluate import (
+        evaluate_bags,
+        evaluation_document,
+        format_summary,
+        format_table,
+    )
+    from tirefriction_ros.tools.report import write_report
+    from tirefriction_ros.tools.simulate import read_labels, simulate_campaign, with_overrides
+
+    out: Path = args.out
+    if (out / '.tirefriction-demo').exists():
+        shutil.rmtree(out)
+    elif out.exists() and any(out.iterdir()):
+        msg = f'{str(out)!r} exists and is not a demo output; choose another --out'
+        raise ConfigError(msg)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / '.tirefriction-demo').touch()
+    campaign = load_campaign(default_campaign_path())
+    print(f'1/4 simulate a labelled calibration campaign (seed {CALIBRATION_SEED})')
+    calibration = with_overrides(campaign, CALIBRATION_SEED, True)
+    simulate_campaign(calibration, out / 'calibration', jobs=args.jobs)
+    print('2/4 calibrate the thresholds on it')
+    config = _config(None)
+    results = evaluate_bags(expand_bags([out / 'calibration']), config)
+    config, report = calibrate(results, config)
+    write_calibration(out / 'params.yaml', config, report)
+    print(report)
+    print(f'3/4 simulate the paper campaign (seed {campaign.seed}) without the truth topic')
+    test = with_overrides(campaign, None, False)
+    simulate_campaign(test, out / 'bags', jobs=args.jobs)
+    print('4/4 evaluate it with the calibrated parameters')
+    labels = read_labels(out / 'bags' / 'labels.json')
+    results = evaluate_bags(expand_bags([out / 'bags']), config, labels=labels)
+    document = _clean(evaluation_document(results, config))
+    _write_json(out / 'evaluation.json', document)
+    plots = write_report(results, config.classifier, out / 'report')
+    print()
+    print(format_table(document['events']))
+    print(format_summary(document['summary']))
+    print(f'\nbags: {out / "bags"}\nparameters: {out / "params.yaml"}')
+    print(f'results: {out / "evaluation.json"}\nplots: {", ".join(str(p) for p in plots)}')
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Measure the estimator and simulator against real time."""
+    from tirefriction_ros.tools.bench import format_bench, run_bench
+
+    document = run_bench(repeats=args.repeats)
+    print(format_bench(document))
+    if args.json is not None:
+        _write_json(args.json, _clean(document))
+        print(f'JSON: {args.json}')
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog='tirefriction',
+        description='Estimate the maximum tire-road friction from wheel speeds '
+        '(Mueller, Uchanski, Hedrick 2003).',
+    )
+    sub = parser.add_subparsers(dest='command', required=True, metavar='SUBCOMMAND')
+
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument('--quiet', action='store_true', help='draw no progress bar')
+
+    p = sub.add_parser('simulate', help='write one rosbag2 (MCAP) per braking event')
+    p.add_argument('campaign', type=Path, metavar='CAMPAIGN.yaml')
+    p.add_argument('--out', type=Path, required=True, metavar='DIR')
+    p.add_argument('--seed', type=int, help="override the campaign's seed")
+    p.add_argument('--no-truth', action='store_true', help='leave out /vehicle/truth/mu_max')
+    p.add_argument('--jobs', type=int, help='processes to use (default: all cores)')
+    common(p)
+    p.set_defaults(func=cmd_simulate)
+
+    for name, helptext in (('evaluate', 'run the estimator on bags'),
+                           ('calibrate', "fit the vehicle's thresholds from bags with truth")):
+        p = sub.add_parser(name, help=helptext)
+        p.add_argument('bags', type=Path, nargs='+', metavar='BAG',
+                       help='rosbag2 directory, .mcap file, or a folder of bags')
+        p.add_argument('--params', type=Path, metavar='P.yaml', help='ROS 2 parameter file')
+        p.add_argument('--labels', type=Path, metavar='labels.json',
+                       help='truth for bags without /vehicle/truth/mu_max')
+        common(p)
+        if name == 'evaluate':
+            p.add_argument('--json', type=Path, metavar='OUT')
+            p.add_argument('--report', type=Path, metavar='DIR', help='write PNG plots here')
+            p.set_defaults(func=cmd_evaluate)
+        else:
+            p.add_argument('--out', type=Path, required=True, metavar='P.yaml')
+            p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser('reproduce', help="regenerate the paper's figures from the simulator")
+    p.add_argument('--json', type=Path, metavar='OUT')
+    p.add_argument('--report', type=Path, metavar='DIR')
+    p.add_argument('--campaign', type=Path, help='campaign (default: the paper campaign)')
+    p.add_argument('--params', type=Path, metavar='P.yaml')
+    p.add_argument('--jobs', type=int)
+    common(p)
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser('demo', help='the whole workflow on the embedded paper campaign')
+    p.add_argument('--out', type=Path, default=Path('out/demo'), metavar='DIR')
+    p.add_argument('--jobs', type=int)
+    p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser('bench', help='performance figures')
+    p.add_argument('--json', type=Path, metavar='OUT')
+    p.add_argument('--repeats', type=int, default=3)
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; a user's mistake gives one line on stderr and exit status 1."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except TireFrictionError as err:
+        print(f'tirefriction: error: {err}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('tirefriction: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,501 @@
+"""The one parameter schema of the estimator, validated once at construction.
+
+Every tunable value is a field of a frozen dataclass. Field metadata carries
+the description, unit and allowed range, so the ROS nodes declare their
+parameters from this schema and a parameter file is checked by the same code
+whether it is loaded by a node or by the offline tools.
+
+A parameter file uses the ROS 2 format::
+
+    mu_max_classifier_node:
+      ros__parameters:
+        classifier.mu_cut: 0.4
+
+Nested mappings are flattened with dots, as ROS 2 does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar, Self
+
+import yaml
+
+from tirefriction_ros.core.errors import ConfigError
+
+if TYPE_CHECKING:
+    from collections.abc import Iterator, Mapping
+
+GRAVITY_MPS2 = 9.80665
+DEFAULT_WHEEL_NAMES = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
+
+
+def param(
+    default: Any,
+    description: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    integer: bool = False,
+) -> Any:
+    """Declare a schema field with its description and closed range ``[low, high]``."""
+    meta = {'description': description, 'low': low, 'high': high, 'integer': integer}
+    if isinstance(default, (list, tuple)):
+        return field(default_factory=lambda: tuple(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class ParamGroup:
+    """Base of the parameter groups: range checks, flattening, and loading."""
+
+    prefix: ClassVar[str] = ''
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            check_value(f'{self.prefix}.{f.name}', value, f.metadata)
+        self.validate()
+
+    def validate(self) -> None:
+        """Check constraints between fields; override in groups that have them."""
+
+    @classmethod
+    def specs(cls) -> Iterator[tuple[str, Any, Mapping[str, Any]]]:
+        """Yield ``(dotted name, default, metadata)`` for every field."""
+        for f in dataclasses.fields(cls):
+            default = f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[misc]
+            yield f'{cls.prefix}.{f.name}', default, f.metadata
+
+    @classmethod
+    def from_flat(cls, values: Mapping[str, Any]) -> Self:
+        """Build the group from dotted names; names of other groups are ignored."""
+        kwargs: dict[str, Any] = {}
+        for f in dataclasses.fields(cls):
+            key = f'{cls.prefix}.{f.name}'
+            if key in values:
+                kwargs[f.name] = coerce(key, values[key], f.type, f.metadata)
+        return cls(**kwargs)
+
+    def to_flat(self) -> dict[str, Any]:
+        """Return the group as dotted names mapped to plain YAML values."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f'{self.prefix}.{f.name}'] = list(value) if isinstance(value, tuple) else value
+        return out
+
+
+def check_value(name: str, value: Any, meta: Mapping[str, Any]) -> None:
+    """Raise `ConfigError` when ``value`` is outside the range in ``meta``."""
+    items = value if isinstance(value, tuple) else (value,)
+    for item in items:
+        if isinstance(item, bool) or not isinstance(item, (int, float)):
+            continue
+        if not math.isfinite(item):
+            msg = f'{name} must be finite, got {value!r}'
+            raise ConfigError(msg)
+        low, high = meta.get('low'), meta.get('high')
+        if (low is not None and item < low) or (high is not None and item > high):
+            msg = f'{name} must lie in [{low}, {high}], got {value!r}'
+            raise ConfigError(msg)
+
+
+def coerce(name: str, value: Any, annotation: Any, meta: Mapping[str, Any]) -> Any:
+    """Convert a YAML or ROS value to the field's type, or raise `ConfigError`."""
+    kind = str(annotation)
+    try:
+        if kind == 'bool':
+            if not isinstance(value, bool):
+                raise TypeError
+            return value
+        if kind == 'int':
+            if isinstance(value, bool) or int(value) != value:
+                raise TypeError
+            return int(value)
+        if kind == 'float':
+            if isinstance(value, bool):
+                raise TypeError
+            return float(value)
+        if kind == 'str':
+            if not isinstance(value, str):
+                raise TypeError
+            return value
+        if kind.startswith('tuple[str'):
+            if isinstance(value, str) or not all(isinstance(v, str) for v in value):
+                raise TypeError
+            return tuple(value)
+        if kind.startswith('tuple[float'):
+            if isinstance(value, str) or any(isinstance(v, bool) for v in value):
+                raise TypeError
+            return tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        msg = f'{name} must be of type {kind}, got {value!r}'
+        raise ConfigError(msg) from None
+    msg = f'{name}: unsupported schema type {kind}'
+    raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
+class VehicleParams(ParamGroup):
+    """Vehicle parameters of the force observer (Eq. 10-11) and load model (Eq. 9)."""
+
+    prefix: ClassVar[str] = 'vehicle'
+
+    mass_kg: float = param(1500.0, 'Vehicle mass m including wheels, kg.', low=100.0, high=60000.0)
+    wheel_radius_m: float = param(0.31, 'Nominal rolling radius r, m.', low=0.1, high=1.5)
+    wheel_inertia_kgm2: float = param(1.2, 'Wheel spin inertia J, kg m^2.', low=0.01, high=100.0)
+    wheel_mass_kg: float = param(20.0, 'Unsprung mass m_wh of one wheel, kg.', low=1.0, high=500.0)
+    cg_to_front_m: float = param(1.15, 'Distance l_f from CG to front axle, m.', low=0.2, high=5.0)
+    cg_to_rear_m: float = param(1.55, 'Distance l_r from CG to rear axle, m.', low=0.2, high=5.0)
+    cg_height_m: float = param(0.55, 'CG height above ground, m.', low=0.1, high=3.0)
+    pitch_inertia_kgm2: float = param(
+        2400.0, 'Sprung-mass pitch inertia, kg m^2.', low=10.0, high=1e6
+    )
+    front_spring_npm: float = param(
+        32000.0, 'Suspension spring c at one front corner, N/m.', low=1e3, high=1e7
+    )
+    rear_spring_npm: float = param(
+        30000.0, 'Suspension spring c at one rear corner, N/m.', low=1e3, high=1e7
+    )
+    front_damper_nspm: float = param(
+        3200.0, 'Suspension damper d at one front corner, N s/m.', low=10.0, high=1e6
+    )
+    rear_damper_nspm: float = param(
+        3000.0, 'Suspension damper d at one rear corner, N s/m.', low=10.0, high=1e6
+    )
+    drag_coefficient_kgpm: float = param(
+        0.40, 'Aerodynamic drag c_d in F_d = c_d v^2, kg/m.', low=0.0, high=20.0
+    )
+    rolling_resistance: float = param(
+        0.012, 'Rolling resistance coefficient f_r in F_r = f_r m g.', low=0.0, high=0.1
+    )
+
+    def validate(self) -> None:
+        """Require a sprung mass, that is, wheels lighter than the vehicle."""
+        if 4.0 * self.wheel_mass_kg >= self.mass_kg:
+            msg = (
+                f'vehicle.wheel_mass_kg ({self.wheel_mass_kg!r}) times 4 must be below '
+                f'vehicle.mass_kg ({self.mass_kg!r})'
+            )
+            raise ConfigError(msg)
+
+    @property
+    def wheelbase_m(self) -> float:
+        """Distance between the axles, m."""
+        return self.cg_to_front_m + self.cg_to_rear_m
+
+    @property
+    def sprung_mass_kg(self) -> float:
+        """Body mass carried by the springs, kg."""
+        return self.mass_kg - 4.0 * self.wheel_mass_kg
+
+
+@dataclass(frozen=True)
+class WheelParams(ParamGroup):
+    """Which wheel is which: names in FL, FR, RL, RR order, braked and reference wheels."""
+
+    prefix: ClassVar[str] = 'wheels'
+
+    names: tuple[str, ...] = param(
+        DEFAULT_WHEEL_NAMES, 'Joint names of the wheels in FL, FR, RL, RR order.'
+    )
+    braked: tuple[str, ...] = param(
+        ('wheel_fl',), 'Wheels whose slip curve is estimated (the braked wheels).'
+    )
+    reference: tuple[str, ...] = param(
+        ('wheel_rl', 'wheel_rr'), 'Free-rolling wheels that give the velocity reference.'
+    )
+
+    def validate(self) -> None:
+        """Require four distinct names and braked/reference wheels among them."""
+        if len(self.names) != 4 or len(set(self.names)) != 4:
+            msg = f'wheels.names must hold 4 distinct names, got {list(self.names)!r}'
+            raise ConfigError(msg)
+        for key in ('braked', 'reference'):
+            chosen = getattr(self, key)
+            unknown = [n for n in chosen if n not in self.names]
+            if not chosen or unknown:
+                msg = f'wheels.{key} must name wheels of wheels.names, got {list(chosen)!r}'
+                raise ConfigError(msg)
+        if set(self.braked) & set(self.reference):
+            msg = (
+                f'wheels.braked {list(self.braked)!r} and wheels.reference '
+                f'{list(self.reference)!r} must not share a wheel'
+            )
+            raise ConfigError(msg)
+
+    def index(self, name: str) -> int:
+        """Return the column of wheel ``name``."""
+        return self.names.index(name)
+
+    @property
+    def braked_index(self) -> tuple[int, ...]:
+        """Columns of the braked wheels."""
+        return tuple(self.names.index(n) for n in self.braked)
+
+    @property
+    def reference_index(self) -> tuple[int, ...]:
+        """Columns of the reference wheels."""
+        return tuple(self.names.index(n) for n in self.reference)
+
+    @property
+    def free_index(self) -> tuple[int, ...]:
+        """Columns of the wheels that are not braked."""
+        return tuple(i for i, n in enumerate(self.names) if n not in self.braked)
+
+
+@dataclass(frozen=True)
+class ObserverParams(ParamGroup):
+    """Slip, acceleration and force observer settings (Eq. 4, 10, 11)."""
+
+    prefix: ClassVar[str] = 'observer'
+
+    derivative_window: int = param(
+        21, 'Savitzky-Golay differentiator window, samples (odd).', low=3, high=201, integer=True
+    )
+    derivative_polyorder: int = param(
+        2, 'Savitzky-Golay polynomial order.', low=1, high=6, integer=True
+    )
+    use_imu: bool = param(False, 'Take the acceleration from /vehicle/imu instead of wheels.')
+    use_reference_speed: bool = param(
+        False, 'Take the ground speed from /vehicle/reference_speed instead of wheels.'
+    )
+    min_speed_mps: float = param(
+        2.0, 'Below this ground speed no slip is computed, m/s.', low=0.1, high=50.0
+    )
+    max_gap_s: float = param(
+        0.1, 'A gap in the wheel speeds longer than this restarts the filters, s.',
+        low=0.001, high=10.0,
+    )
+
+    def validate(self) -> None:
+        """Require an odd window longer than the polynomial order."""
+        if self.derivative_window % 2 == 0 or self.derivative_window <= self.derivative_polyorder:
+            msg = (
+                'observer.derivative_window must be odd and above observer.derivative_polyorder,'
+                f' got {self.derivative_window!r} and {self.derivative_polyorder!r}'
+            )
+            raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
+class EventParams(ParamGroup):
+    """Segmentation of braking events in the stream of (mu, s) pairs."""
+
+    prefix: ClassVar[str] = 'events'
+
+    mu_start: float = param(
+        0.1, 'An event starts when |mu| first exceeds this.', low=0.005, high=0.5
+    )
+    mu_end: float = param(0.03, 'An event ends after |mu| stays below this.', low=0.0, high=0.5)
+    release_hold_s: float = param(
+        0.2, 'How long |mu| must stay below events.mu_end to end an event, s.', low=0.0, high=5.0
+    )
+    pre_roll_s: float = param(
+        0.3, 'Samples this long before the start join the event, s.', low=0.0, high=5.0
+    )
+    slip_lock: float = param(
+        0.15, 'An event ends when |s| exceeds this (wheel locking).', low=0.01, high=1.0
+    )
+    max_gap_s: float = param(
+        0.1, 'A gap in the samples longer than this ends an event, s.', low=0.001, high=10.0
+    )
+    min_duration_s: float = param(
+        0.2, 'Shorter events are discarded, s.', low=0.0, high=10.0
+    )
+    min_demand: float = param(
+        0.15, 'Events whose largest |mu| stays below this are discarded as noise.',
+        low=0.0, high=2.0,
+    )
+
+    def validate(self) -> None:
+        """Require the end threshold below the start threshold (hysteresis)."""
+        if self.mu_end >= self.mu_start:
+            msg = (
+                f'events.mu_end ({self.mu_end!r}) must be below events.mu_start '
+                f'({self.mu_start!r})'
+            )
+            raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
+class RegressionParams(ParamGroup):
+    """Recursive least squares of s = mu/k + delta (Eq. 6-7)."""
+
+    prefix: ClassVar[str] = 'regression'
+
+    forgetting: float = param(
+        1.0, 'RLS forgetting factor lambda; 1 weighs all samples equally.', low=0.5, high=1.0
+    )
+    initial_covariance: float = param(
+        1e6, 'Initial RLS covariance P0 = p0 I.', low=1.0, high=1e12
+    )
+    min_points: int = param(
+        10, 'Fewer samples than this give no slope.', low=2, high=100000, integer=True
+    )
+
+
+@dataclass(frozen=True)
+class ClassifierParams(ParamGroup):
+    """Thresholds that map k_cut at mu_cut to a surface and a mu_max estimate."""
+
+    prefix: ClassVar[str] = 'classifier'
+
+    mu_cut: float = param(0.4, 'Friction demand at which the decision is taken.', low=0.05,
+                          high=1.5)
+    surfaces: tuple[str, ...] = param(('lubricated', 'dry'), 'Surface classes, by rising k.')
+    mu_max: tuple[float, ...] = param((0.6, 1.0), 'mu_max of each class.', low=0.01, high=2.0)
+    k_mean: tuple[float, ...] = param(
+        (24.0, 32.0), 'Mean k_cut of each class, from calibration.', low=0.1, high=1e4
+    )
+    k_std: tuple[float, ...] = param(
+        (4.0, 4.0), 'Standard deviation of k_cut in each class.', low=1e-6, high=1e4
+    )
+    k_threshold: tuple[float, ...] = param(
+        (28.0,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
+    )
+
+    def validate(self) -> None:
+        """Require one value per class and rising boundaries."""
+        n = len(self.surfaces)
+        if n < 2:
+            msg = f'classifier.surfaces must hold at least 2 classes, got {list(self.surfaces)!r}'
+            raise ConfigError(msg)
+        for key in ('mu_max', 'k_mean', 'k_std'):
+            if len(getattr(self, key)) != n:
+                msg = (
+                    f'classifier.{key} must hold {n} values, one per surface, '
+                    f'got {list(getattr(self, key))!r}'
+                )
+                raise ConfigError(msg)
+        if len(self.k_threshold) != n - 1 or list(self.k_threshold) != sorted(self.k_threshold):
+            msg = (
+                f'classifier.k_threshold must hold {n - 1} rising values, '
+                f'got {list(self.k_threshold)!r}'
+            )
+            raise ConfigError(msg)
+
+
+GROUPS: tuple[type[ParamGroup], ...] = (
+    VehicleParams,
+    WheelParams,
+    ObserverParams,
+    EventParams,
+    RegressionParams,
+    ClassifierParams,
+)
+
+
+#: The parameter groups each node declares, by node name.
+NODE_GROUPS: dict[str, tuple[type[ParamGroup], ...]] = {
+    'slip_estimator_node': (VehicleParams, WheelParams, ObserverParams),
+    'mu_max_classifier_node': (WheelParams, EventParams, RegressionParams, ClassifierParams),
+}
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Every parameter group of the estimator, as one validated value."""
+
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    wheels: WheelParams = field(default_factory=WheelParams)
+    observer: ObserverParams = field(default_factory=ObserverParams)
+    events: EventParams = field(default_factory=EventParams)
+    regression: RegressionParams = field(default_factory=RegressionParams)
+    classifier: ClassifierParams = field(default_factory=ClassifierParams)
+
+    @classmethod
+    def from_flat(cls, values: Mapping[str, Any]) -> EstimatorConfig:
+        """Build from dotted names.
+
+        Names outside the estimator's groups (a node's topic settings, say) are
+        ignored; a misspelt name inside a group is an error.
+        """
+        prefixes = {group.prefix for group in GROUPS}
+        known = {name for group in GROUPS for name, _, _ in group.specs()}
+        unknown = sorted(k for k in values if k.split('.')[0] in prefixes and k not in known)
+        if unknown:
+            msg = f'unknown parameters {unknown!r}'
+            raise ConfigError(msg)
+        return cls(**{g.prefix: g.from_flat(values) for g in GROUPS})
+
+    def to_flat(self) -> dict[str, Any]:
+        """Return every parameter as a dotted name."""
+        out: dict[str, Any] = {}
+        for group in GROUPS:
+            out.update(getattr(self, group.prefix).to_flat())
+        return out
+
+    def node_parameters(self) -> dict[str, dict[str, Any]]:
+        """The parameters of each node that runs a part of the estimator."""
+        return {
+            node: {k: v for g in groups for k, v in getattr(self, g.prefix).to_flat().items()}
+            for node, groups in NODE_GROUPS.items()
+        }
+
+    def replace(self, **groups: ParamGroup) -> EstimatorConfig:
+        """Return a copy with some groups replaced."""
+        return dataclasses.replace(self, **groups)
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Flatten nested mappings into dotted names, as ROS 2 parameter files do."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f'{prefix}.{key}' if prefix else str(key)
+        if isinstance(value, dict):
+            out.update(flatten(value, name))
+        else:
+            out[name] = value
+    return out
+
+
+def read_parameter_file(path: Path | str) -> dict[str, Any]:
+    """Read a ROS 2 parameter file and merge the parameters of all its nodes.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, is not YAML, or is not in the
+        ``node_name: ros__parameters:`` format.
+    """
+    path = Path(path)
+    try:
+        tree = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        msg = f'parameter file {str(path)!r} does not exist'
+        raise ConfigError(msg) from None
+    except (OSError, yaml.YAMLError) as err:
+        msg = f'parameter file {str(path)!r} cannot be read: {err}'
+        raise ConfigError(msg) from None
+    if not isinstance(tree, dict) or not tree:
+        msg = f'parameter file {str(path)!r} must map node names to ros__parameters'
+        raise ConfigError(msg)
+    merged: dict[str, Any] = {}
+    for node, body in tree.items():
+        if not isinstance(body, dict) or not isinstance(body.get('ros__parameters'), dict):
+            msg = f'parameter file {str(path)!r}: node {node!r} has no ros__parameters mapping'
+            raise ConfigError(msg)
+        merged.update(flatten(body['ros__parameters']))
+    return merged
+
+
+def load_config(path: Path | str | None = None) -> EstimatorConfig:
+    """Load the estimator configuration from a parameter file, or the defaults."""
+    if path is None:
+        return EstimatorConfig()
+    return EstimatorConfig.from_flat(read_parameter_file(path))
+
+
+def write_parameter_file(
+    path: Path | str, nodes: Mapping[str, Mapping[str, Any]], header: str = ''
+) -> None:
+    """Write ``{node: {dotted name: value}}`` in the ROS 2 parameter-file format."""
+    tree = {node: {'ros__parameters': dict(values)} for node, values in nodes.items()}
+    text = yaml.safe_dump(tree, sort_keys=False, default_flow_style=None)
+    lines = ''.join(f'# {line}\n' for line in header.splitlines())
+    Path(path).write_text(lines + text)

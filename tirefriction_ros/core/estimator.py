@@ -1,0 +1,191 @@
+"""Per-event slip-slope estimation: segmentation, recursive fit and decision.
+
+This is the classifier stage of the pipeline. It takes the (mu, s) stream
+of one braked wheel, runs the recursive fit of Eq. (7) of [1]_ while an
+event is live, records k_cut as the friction demand grows (Fig. 9), and at
+the end of the event classifies k_cut at the configured mu_cut.
+
+References
+----------
+.. [1] S. Mueller, M. Uchanski, K. Hedrick, ASME JDSMC 125 (2003) 607.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+from tirefriction_ros.core.classifier import Decision, SurfaceClassifier, undecided
+from tirefriction_ros.core.events import BrakingEventDetector, EndReason, SlipSample
+from tirefriction_ros.core.regression import KCutCurve, RecursiveSlipSlope, SlopeFit
+
+if TYPE_CHECKING:
+    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.core.events import EventUpdate
+
+NS_PER_S = 1e9
+
+
+@dataclass(frozen=True)
+class EventEstimate:
+    """The estimate of one braking event of one wheel.
+
+    Attributes
+    ----------
+    wheel : str
+        Wheel name.
+    t_start_ns, t_end_ns : int
+        Stamps of the event's first and last sample (pre-roll included), ns.
+    mu_cut : float
+        Friction demand of the samples behind ``k``: at most the configured
+        mu_cut, and the event's full demand if it never reached that.
+    k, delta : float
+        Slope and offset of s = mu/k + delta at ``mu_cut``; NaN if no fit.
+    demand : float
+        Largest abs(mu) in the event.
+    n_samples : int
+        Samples in the event.
+    end_reason : EndReason
+        Why the event ended.
+    decision : Decision
+        Surface, mu_max estimate and confidence.
+    curve : KCutCurve
+        k_cut and delta_cut versus mu_cut over the whole event.
+    samples : tuple of SlipSample
+        The event's (mu, s) pairs, for plots.
+    """
+
+    wheel: str
+    t_start_ns: int
+    t_end_ns: int
+    mu_cut: float
+    k: float
+    delta: float
+    demand: float
+    n_samples: int
+    end_reason: EndReason
+    decision: Decision
+    curve: KCutCurve
+    samples: tuple[SlipSample, ...] = field(repr=False, default=())
+
+    @property
+    def t_start(self) -> float:
+        """Start stamp, s."""
+        return self.t_start_ns / NS_PER_S
+
+    @property
+    def t_end(self) -> float:
+        """End stamp, s."""
+        return self.t_end_ns / NS_PER_S
+
+
+@dataclass(frozen=True)
+class LiveFit:
+    """The running fit of a live event, for the node's k_cut topic."""
+
+    wheel: str
+    stamp_ns: int
+    fit: SlopeFit
+
+
+class EventEstimator:
+    """Segments one wheel's (mu, s) stream and estimates each braking event.
+
+    Parameters
+    ----------
+    config : EstimatorConfig
+        Uses the ``events``, ``regression`` and ``classifier`` groups.
+    wheel : str
+        Name of the wheel, copied into the estimates.
+    keep_samples : bool, optional
+        Keep each event's samples in the estimate (for plots). Default True.
+    """
+
+    def __init__(self, config: EstimatorConfig, wheel: str, *, keep_samples: bool = True) -> None:
+        self.config = config
+        self.wheel = wheel
+        self.keep_samples = keep_samples
+        self.detector = BrakingEventDetector(config.events)
+        self.classifier = SurfaceClassifier(config.classifier)
+        self.rls = RecursiveSlipSlope(
+            config.regression.forgetting, config.regression.initial_covariance
+        )
+        self._samples: list[SlipSample] = []
+        self._records: list[SlopeFit] = []
+        self._start_ns = 0
+
+    @property
+    def live(self) -> bool:
+        """Whether an event is running."""
+        return self.detector.in_event
+
+    def current_fit(self) -> SlopeFit:
+        """The running fit of the live event."""
+        return self.rls.estimate()
+
+    def push(self, sample: SlipSample) -> EventEstimate | None:
+        """Feed one sample; return the estimate of an event that this sample ended."""
+        if not (math.isfinite(sample.mu) and math.isfinite(sample.s)):
+            return None
+        update = self.detector.push(sample)
+        result = self._close(update) if update.ended is not None else None
+        if update.started:
+            self._open(update.started)
+        elif update.active:
+            self._add(sample)
+        return result
+
+    def finish(self) -> EventEstimate | None:
+        """End the stream; return the estimate of an event still running."""
+        update = self.detector.finish()
+        return self._close(update) if update.ended is not None else None
+
+    def _open(self, samples: list[SlipSample]) -> None:
+        self.rls.reset()
+        self._samples = []
+        self._records = []
+        self._start_ns = samples[0].stamp_ns
+        for s in samples:
+            self._add(s)
+
+    def _add(self, sample: SlipSample) -> None:
+        demand = abs(sample.mu)
+        if demand > self.rls.demand and self.rls.n > 0:
+            # record the fit of every sample before the demand first exceeded its old record
+            self._records.append(self.rls.estimate())
+        self.rls.update(sample.mu, sample.s)
+        self._samples.append(sample)
+
+    def _close(self, update: EventUpdate) -> EventEstimate | None:
+        samples = self._samples
+        end_ns = update.end_stamp_ns
+        reason = update.ended if update.ended is not None else EndReason.STREAM_END
+        self._samples = []
+        duration_s = (end_ns - self._start_ns) / NS_PER_S
+        if not samples or duration_s < self.config.events.min_duration_s:
+            return None
+        final = self.rls.estimate()
+        if final.mu_cut < self.config.events.min_demand:
+            return None
+        curve = KCutCurve.from_fits([*self._records, final])
+        target = self.config.classifier.mu_cut
+        chosen = final if final.mu_cut <= target else curve.fit_at(target)
+        if chosen.n < self.config.regression.min_points:
+            decision = undecided('too few samples')
+        else:
+            decision = self.classifier.classify(chosen.k, final.mu_cut)
+        return EventEstimate(
+            wheel=self.wheel,
+            t_start_ns=self._start_ns,
+            t_end_ns=end_ns,
+            mu_cut=chosen.mu_cut,
+            k=chosen.k,
+            delta=chosen.delta,
+            demand=final.mu_cut,
+            n_samples=len(samples),
+            end_reason=reason,
+            decision=decision,
+            curve=curve,
+            samples=tuple(samples) if self.keep_samples else (),
+        )

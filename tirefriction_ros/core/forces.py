@@ -1,0 +1,263 @@
+"""Traction force observer, normal-force model and friction coefficient.
+
+Eq. (2), (9), (10) and (11) of [1]_.
+
+References
+----------
+.. [1] S. Mueller, M. Uchanski, K. Hedrick, "Estimation of the Maximum
+   Tire-Road Friction Coefficient", ASME JDSMC 125 (2003) 607-617.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.linalg import expm
+
+from tirefriction_ros.core.config import GRAVITY_MPS2
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike, NDArray
+
+    from tirefriction_ros.core.config import VehicleParams
+
+#: Below this normal force, N, mu is undefined (a wheel in the air).
+MIN_NORMAL_FORCE_N = 1.0
+
+
+def friction_coefficient(fx_n: ArrayLike, nz_n: ArrayLike) -> NDArray[np.float64]:
+    r"""Normalised traction force of a wheel, Eq. (2) of [1]_.
+
+    Parameters
+    ----------
+    fx_n : array_like
+        Longitudinal tire force, N; negative when braking.
+    nz_n : array_like
+        Normal force, N.
+
+    Returns
+    -------
+    mu : ndarray
+        :math:`\mu = F_x / N_z`; NaN where :math:`N_z` is below 1 N.
+
+    Notes
+    -----
+    .. math:: \mu = \frac{F_x}{N_z}
+
+    Examples
+    --------
+    >>> from tirefriction_ros.core.forces import friction_coefficient
+    >>> float(friction_coefficient(-2000.0, 4000.0))
+    -0.5
+    """
+    fx = np.asarray(fx_n, dtype=np.float64)
+    nz = np.asarray(nz_n, dtype=np.float64)
+    loaded = nz >= MIN_NORMAL_FORCE_N
+    return np.where(loaded, fx / np.where(loaded, nz, 1.0), np.nan)
+
+
+def resistance_force(speed_mps: ArrayLike, vehicle: VehicleParams) -> NDArray[np.float64]:
+    r"""Drag plus rolling resistance, :math:`F_d + F_r` of Eq. (10) of [1]_, N.
+
+    Notes
+    -----
+    .. math:: F_d + F_r = c_d v^2 + f_r m g
+    """
+    v = np.asarray(speed_mps, dtype=np.float64)
+    return vehicle.drag_coefficient_kgpm * v**2 + vehicle.rolling_resistance * (
+        vehicle.mass_kg * GRAVITY_MPS2
+    )
+
+
+def total_traction_force(
+    accel_mps2: ArrayLike, speed_mps: ArrayLike, vehicle: VehicleParams
+) -> NDArray[np.float64]:
+    r"""Sum of the four tire forces from Newton's law, Eq. (10) of [1]_.
+
+    Parameters
+    ----------
+    accel_mps2 : array_like
+        Longitudinal acceleration :math:`\dot u_x`, m/s^2.
+    speed_mps : array_like
+        Ground speed v, m/s.
+    vehicle : VehicleParams
+        Mass, drag and rolling resistance.
+
+    Returns
+    -------
+    force : ndarray
+        :math:`F_{11}+F_{12}+F_{21}+F_{22}`, N.
+
+    Notes
+    -----
+    .. math:: m \dot u_x = F_{11}+F_{12}+F_{21}+F_{22} - F_d - F_r
+    """
+    a = np.asarray(accel_mps2, dtype=np.float64)
+    return vehicle.mass_kg * a + resistance_force(speed_mps, vehicle)
+
+
+def free_wheel_force(
+    omega_dot_radps2: ArrayLike, vehicle: VehicleParams
+) -> NDArray[np.float64]:
+    r"""Tire force of a free-rolling wheel from its spin rate change, N.
+
+    The free-wheel term of Eq. (11) of [1]_. A free wheel obeys
+    :math:`J\dot\omega = -rF`, so while the vehicle slows down its inertia
+    pushes forward with :math:`F = -J\dot\omega/r`.
+
+    Examples
+    --------
+    >>> from tirefriction_ros.core.config import VehicleParams
+    >>> from tirefriction_ros.core.forces import free_wheel_force
+    >>> p = VehicleParams(wheel_inertia_kgm2=1.0, wheel_radius_m=0.5)
+    >>> float(free_wheel_force(-10.0, p))
+    20.0
+    """
+    return (
+        -vehicle.wheel_inertia_kgm2
+        * np.asarray(omega_dot_radps2, dtype=np.float64)
+        / vehicle.wheel_radius_m
+    )
+
+
+def braked_wheel_force(
+    accel_mps2: ArrayLike,
+    speed_mps: ArrayLike,
+    omega_dot_free_radps2: ArrayLike,
+    vehicle: VehicleParams,
+) -> NDArray[np.float64]:
+    r"""Tire force of the braked wheels together, Eq. (11) of [1]_.
+
+    Parameters
+    ----------
+    accel_mps2 : array_like, shape (...)
+        Longitudinal acceleration, m/s^2.
+    speed_mps : array_like, shape (...)
+        Ground speed, m/s.
+    omega_dot_free_radps2 : array_like, shape (..., n_free)
+        Angular acceleration of each wheel that is not braked, rad/s^2.
+    vehicle : VehicleParams
+        Vehicle parameters.
+
+    Returns
+    -------
+    force : ndarray, shape (...)
+        Summed force of the braked wheels, N; negative when braking.
+
+    Notes
+    -----
+    Eq. (10) less the free wheels' forces :math:`-J\dot\omega/r`:
+
+    .. math::
+        F_{11} = m\dot u_x + \sum_{ij \ne 11} \frac{J_{ij}\dot\omega_{ij}}{r_{ij}}
+                 + F_d + F_r
+
+    With free rolling, :math:`\dot\omega_{ij} = \dot u_x / r_{ij}`, this is the
+    paper's :math:`(m + \sum J_{ij}/r_{ij}^2)\dot u_x + F_d + F_r`: the braked
+    wheel also decelerates the spinning mass of the others.
+
+    Examples
+    --------
+    A coasting vehicle whose deceleration is all drag and rolling
+    resistance has no brake force:
+
+    >>> from tirefriction_ros.core.config import VehicleParams
+    >>> from tirefriction_ros.core.forces import braked_wheel_force, resistance_force
+    >>> p = VehicleParams()
+    >>> a = -float(resistance_force(20.0, p)) / p.mass_kg
+    >>> round(float(braked_wheel_force(a, 20.0, [0.0, 0.0, 0.0], p)), 9)
+    0.0
+    """
+    free = free_wheel_force(omega_dot_free_radps2, vehicle)
+    return total_traction_force(accel_mps2, speed_mps, vehicle) - np.sum(free, axis=-1)
+
+
+class SuspensionModel:
+    r"""Heave and pitch model of the sprung mass giving the four normal forces, Eq. (9).
+
+    The states are body heave :math:`u_z` (up positive) and pitch
+    :math:`\theta_y` (nose down positive) with their rates. The input is the
+    summed tire force; acting below the centre of gravity it pitches the
+    body, and the springs and dampers carry the load to the axles.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+        Geometry, masses, springs and dampers.
+
+    Notes
+    -----
+    Per corner, front and rear,
+
+    .. math::
+        N_{1j} = N^0_{1} + c_f(l_f\theta_y - u_z) + d_f(l_f\dot\theta_y - \dot u_z)
+
+        N_{2j} = N^0_{2} + c_r(-l_r\theta_y - u_z) + d_r(-l_r\dot\theta_y - \dot u_z)
+
+    with static loads :math:`N^0_1 = mgl_r/2L` and :math:`N^0_2 = mgl_f/2L`,
+    and the body obeys
+    :math:`m_b\ddot u_z = 2\Delta F_f + 2\Delta F_r`,
+    :math:`I_y\ddot\theta_y = -2l_f\Delta F_f + 2l_r\Delta F_r - h\sum F_x`.
+    In steady state this is the classic load transfer
+    :math:`\Delta N_f = -h\sum F_x / 2L`. The model is discretised exactly for
+    a zero-order-hold input, so any step size is stable.
+    """
+
+    def __init__(self, vehicle: VehicleParams) -> None:
+        p = vehicle
+        self.vehicle = p
+        weight = p.mass_kg * GRAVITY_MPS2
+        self.static_n = np.array(
+            [weight * p.cg_to_rear_m / (2 * p.wheelbase_m)] * 2
+            + [weight * p.cg_to_front_m / (2 * p.wheelbase_m)] * 2
+        )
+        cf, df = p.front_spring_npm, p.front_damper_nspm
+        cr, dr = p.rear_spring_npm, p.rear_damper_nspm
+        lf, lr = p.cg_to_front_m, p.cg_to_rear_m
+        # output rows: dynamic corner force per wheel = C x
+        front = np.array([-cf, -df, cf * lf, df * lf])
+        rear = np.array([-cr, -dr, -cr * lr, -dr * lr])
+        self.output = np.vstack([front, front, rear, rear])
+        mb, iy = p.sprung_mass_kg, p.pitch_inertia_kgm2
+        a = np.zeros((4, 4))
+        a[0, 1] = 1.0
+        a[2, 3] = 1.0
+        a[1] = 2.0 * (front + rear) / mb
+        a[3] = 2.0 * (-lf * front + lr * rear) / iy
+        b = np.array([0.0, 0.0, 0.0, -p.cg_height_m / iy])
+        self._a, self._b = a, b
+        self._cache: dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+        self.state = np.zeros(4)
+
+    def reset(self) -> None:
+        """Return to the static equilibrium."""
+        self.state = np.zeros(4)
+
+    def _discrete(self, dt_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        key = round(dt_s, 7)
+        if key not in self._cache:
+            # [[Ad, Bd], [0, 1]] = expm([[A, B], [0, 0]] dt)     (zero-order hold)
+            block = np.zeros((5, 5))
+            block[:4, :4] = self._a
+            block[:4, 4] = self._b
+            full = expm(block * dt_s)
+            self._cache[key] = (full[:4, :4], full[:4, 4])
+        return self._cache[key]
+
+    def normal_forces(self) -> NDArray[np.float64]:
+        """Normal forces N at FL, FR, RL, RR for the current state, N."""
+        return self.static_n + self.output @ self.state
+
+    def step(self, total_force_n: float, dt_s: float) -> NDArray[np.float64]:
+        """Advance by ``dt_s`` with the summed tire force held; return the normal forces."""
+        if dt_s > 0:
+            ad, bd = self._discrete(dt_s)
+            # x' = Ad x + Bd F
+            self.state = ad @ self.state + bd * total_force_n
+        return self.normal_forces()
+
+    def steady_state(self, total_force_n: float) -> NDArray[np.float64]:
+        """Normal forces once the body has settled under a constant force, N."""
+        x = np.linalg.solve(self._a, -self._b * total_force_n)
+        return self.static_n + self.output @ x

@@ -1,0 +1,175 @@
+"""Slip-curve observer: wheel speeds to per-wheel slip, force, load and mu.
+
+Chains Eq. (4) slip, the differentiated-wheel-speed acceleration, the
+traction force observer of Eq. (10)-(11), the normal-force model of Eq. (9)
+and mu of Eq. (2) of [1]_, sample by sample. The live slip estimator node
+and the offline evaluation both run this class, so they agree exactly.
+
+References
+----------
+.. [1] S. Mueller, M. Uchanski, K. Hedrick, ASME JDSMC 125 (2003) 607.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from tirefriction_ros.core.acceleration import StreamingDifferentiator
+from tirefriction_ros.core.forces import (
+    SuspensionModel,
+    braked_wheel_force,
+    free_wheel_force,
+    friction_coefficient,
+    total_traction_force,
+)
+from tirefriction_ros.core.slip import reference_speed, slip
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from tirefriction_ros.core.config import EstimatorConfig
+
+NS_PER_S = 1e9
+
+
+class WheelSample(NamedTuple):
+    """One wheel-speed measurement with the latest optional aids.
+
+    Attributes
+    ----------
+    stamp_ns : int
+        Measurement stamp, ns.
+    omega_radps : ndarray, shape (4,)
+        Wheel speeds in the order of ``wheels.names``, rad/s.
+    accel_mps2 : float
+        Latest IMU forward acceleration, m/s^2; NaN if none.
+    ref_speed_mps : float
+        Latest external ground speed, m/s; NaN if none.
+    """
+
+    stamp_ns: int
+    omega_radps: NDArray[np.float64]
+    accel_mps2: float = math.nan
+    ref_speed_mps: float = math.nan
+
+
+@dataclass(frozen=True)
+class SlipCurvePoint:
+    """Observer output for one instant (the stamp of the source sample).
+
+    Attributes
+    ----------
+    stamp_ns : int
+        Stamp of the wheel-speed sample this point describes, ns.
+    speed_mps : float
+        Ground speed v, m/s.
+    accel_mps2 : float
+        Longitudinal acceleration used in Eq. (10), m/s^2.
+    slip : ndarray, shape (4,)
+        Slip of each wheel, Eq. (4).
+    fx_n : ndarray, shape (4,)
+        Longitudinal tire force of each wheel, N.
+    nz_n : ndarray, shape (4,)
+        Normal force of each wheel, N.
+    mu : ndarray, shape (4,)
+        Friction coefficient of each wheel, Eq. (2).
+    """
+
+    stamp_ns: int
+    speed_mps: float
+    accel_mps2: float
+    slip: NDArray[np.float64]
+    fx_n: NDArray[np.float64]
+    nz_n: NDArray[np.float64]
+    mu: NDArray[np.float64]
+
+
+class SlipCurveObserver:
+    """Turn a stream of wheel-speed samples into slip-curve points.
+
+    Output lags input by half the differentiator window: each pushed sample
+    may complete the point of the sample ``(window - 1) / 2`` earlier.
+
+    Parameters
+    ----------
+    config : EstimatorConfig
+        Uses the ``vehicle``, ``wheels`` and ``observer`` groups.
+    """
+
+    def __init__(self, config: EstimatorConfig) -> None:
+        self.config = config
+        obs = config.observer
+        self.differentiator = StreamingDifferentiator(
+            obs.derivative_window, obs.derivative_polyorder
+        )
+        self.suspension = SuspensionModel(config.vehicle)
+        self._pending: deque[WheelSample] = deque(maxlen=obs.derivative_window)
+        self._last_stamp_ns: int | None = None
+        self._last_point_ns: int | None = None
+        self._braked = list(config.wheels.braked_index)
+        self._free = list(config.wheels.free_index)
+        self._reference = list(config.wheels.reference_index)
+
+    def reset(self) -> None:
+        """Forget the sample history (the load model keeps its state)."""
+        self.differentiator.reset()
+        self._pending.clear()
+        self._last_stamp_ns = None
+        self._last_point_ns = None
+
+    def push(self, sample: WheelSample) -> SlipCurvePoint | None:
+        """Add one sample; return the point of the window's middle sample, or None."""
+        gap_ns = self.config.observer.max_gap_s * NS_PER_S
+        if self._last_stamp_ns is not None and sample.stamp_ns - self._last_stamp_ns > gap_ns:
+            self.reset()
+        self._last_stamp_ns = sample.stamp_ns
+        omega = np.asarray(sample.omega_radps, dtype=np.float64)
+        channels = np.append(omega, sample.ref_speed_mps if self._use_ref(sample) else 0.0)
+        self._pending.append(sample)
+        rates = self.differentiator.push(sample.stamp_ns / NS_PER_S, channels)
+        if rates is None:
+            return None
+        middle = self._pending[self.differentiator.half]
+        return self._point(middle, rates)
+
+    def _use_ref(self, sample: WheelSample) -> bool:
+        return self.config.observer.use_reference_speed and math.isfinite(sample.ref_speed_mps)
+
+    def _point(self, sample: WheelSample, rates: NDArray[np.float64]) -> SlipCurvePoint | None:
+        p = self.config.vehicle
+        omega = np.asarray(sample.omega_radps, dtype=np.float64)
+        omega_dot = rates[:4]
+        if self._use_ref(sample):
+            v = sample.ref_speed_mps
+            accel = rates[4]
+        else:
+            v = float(reference_speed(omega, p.wheel_radius_m, self._reference))
+            accel = p.wheel_radius_m * float(np.mean(omega_dot[self._reference]))
+        if self.config.observer.use_imu and math.isfinite(sample.accel_mps2):
+            accel = sample.accel_mps2
+        dt_s = 0.0
+        if self._last_point_ns is not None:
+            dt_s = (sample.stamp_ns - self._last_point_ns) / NS_PER_S
+        self._last_point_ns = sample.stamp_ns
+        fx = free_wheel_force(omega_dot, p)
+        braked_total = float(braked_wheel_force(accel, v, omega_dot[self._free], p))
+        # brake force proportioning: equal shares among the braked wheels
+        fx[self._braked] = braked_total / len(self._braked)
+        nz = self.suspension.step(float(total_traction_force(accel, v, p)), dt_s)
+        if v < self.config.observer.min_speed_mps:
+            return None
+        s = slip(np.maximum(omega, 0.0) * p.wheel_radius_m, v)
+        return SlipCurvePoint(
+            stamp_ns=sample.stamp_ns,
+            speed_mps=v,
+            accel_mps2=accel,
+            slip=s,
+            fx_n=fx,
+            nz_n=nz,
+            mu=friction_coefficient(fx, nz),
+        )

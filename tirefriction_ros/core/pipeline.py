@@ -1,0 +1,115 @@
+"""The whole estimator on one stream: observer, then one event estimator per braked wheel.
+
+Offline evaluation feeds a recording through `FrictionPipeline`; the live
+nodes run the same two stages, `SlipCurveObserver` in the slip estimator
+node and `EventEstimator` in the classifier node.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from tirefriction_ros.core.estimator import EventEstimate, EventEstimator
+from tirefriction_ros.core.events import SlipSample
+from tirefriction_ros.core.observer import SlipCurveObserver, SlipCurvePoint, WheelSample
+
+if TYPE_CHECKING:
+    from collections.abc import Iterator
+
+    from numpy.typing import NDArray
+
+    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.core.recording import VehicleRecording
+
+
+class FrictionPipeline:
+    """Wheel samples in, per-event estimates out.
+
+    Parameters
+    ----------
+    config : EstimatorConfig
+        The validated configuration.
+    keep_samples : bool, optional
+        Keep each event's (mu, s) pairs in the estimates. Default True.
+    """
+
+    def __init__(self, config: EstimatorConfig, *, keep_samples: bool = True) -> None:
+        self.config = config
+        self.observer = SlipCurveObserver(config)
+        self.estimators = {
+            name: EventEstimator(config, name, keep_samples=keep_samples)
+            for name in config.wheels.braked
+        }
+        self._columns = {name: config.wheels.index(name) for name in config.wheels.braked}
+        self.points: list[SlipCurvePoint] = []
+
+    def push(self, sample: WheelSample) -> list[EventEstimate]:
+        """Feed one wheel sample; return the events it ended."""
+        point = self.observer.push(sample)
+        if point is None:
+            return []
+        return self.push_point(point)
+
+    def push_point(self, point: SlipCurvePoint) -> list[EventEstimate]:
+        """Feed one observer point to the event estimators."""
+        done = []
+        for name, estimator in self.estimators.items():
+            column = self._columns[name]
+            sample = SlipSample(point.stamp_ns, float(point.mu[column]), float(point.slip[column]))
+            result = estimator.push(sample)
+            if result is not None:
+                done.append(result)
+        return done
+
+    def finish(self) -> list[EventEstimate]:
+        """End the stream; return the events still running."""
+        return [r for e in self.estimators.values() if (r := e.finish()) is not None]
+
+
+def latest_before(
+    stamps_ns: NDArray[np.int64], values: NDArray[np.float64], at_ns: NDArray[np.int64]
+) -> NDArray[np.float64]:
+    """For each stamp in ``at_ns``, the last value stamped at or before it; NaN if none."""
+    if stamps_ns.size == 0:
+        return np.full(at_ns.shape, math.nan)
+    index = np.searchsorted(stamps_ns, at_ns, side='right') - 1
+    out = values[np.clip(index, 0, None)].astype(np.float64)
+    out[index < 0] = math.nan
+    return out
+
+
+def wheel_samples(recording: VehicleRecording, config: EstimatorConfig) -> Iterator[WheelSample]:
+    """Turn a recording into the wheel-sample stream the live nodes would see.
+
+    Raises
+    ------
+    KeyError
+        If a configured wheel is not in the recording.
+    """
+    omega = recording.columns(config.wheels.names)
+    stamps = recording.wheel_stamps_ns
+    accel = latest_before(recording.imu_stamps_ns, recording.imu_accel_mps2, stamps)
+    speed = latest_before(recording.ref_stamps_ns, recording.ref_speed_mps, stamps)
+    for i in range(stamps.size):
+        yield WheelSample(int(stamps[i]), omega[i], float(accel[i]), float(speed[i]))
+
+
+def estimate_recording(
+    recording: VehicleRecording, config: EstimatorConfig, *, keep_points: bool = False
+) -> tuple[list[EventEstimate], list[SlipCurvePoint]]:
+    """Run the estimator over a recording; return its events and, optionally, all points."""
+    pipeline = FrictionPipeline(config)
+    events: list[EventEstimate] = []
+    points: list[SlipCurvePoint] = []
+    for sample in wheel_samples(recording, config):
+        point = pipeline.observer.push(sample)
+        if point is None:
+            continue
+        if keep_points:
+            points.append(point)
+        events.extend(pipeline.push_point(point))
+    events.extend(pipeline.finish())
+    return events, points

@@ -1,0 +1,306 @@
+"""Slip-curve regressions: the linear slope fit (Eq. 6-7) and the nonlinear fit (Eq. 5).
+
+References
+----------
+.. [1] S. Mueller, M. Uchanski, K. Hedrick, "Estimation of the Maximum
+   Tire-Road Friction Coefficient", ASME JDSMC 125 (2003) 607-617.
+.. [2] F. Gustafsson, "Slip-based tire-road friction estimation",
+   Automatica 33 (1997) 1087-1099.
+.. [3] U. Kiencke, A. Daiss, "Estimation of tyre friction for enhanced
+   ABS-systems", Proc. AVEC (1994).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from numpy.typing import ArrayLike, NDArray
+
+
+@dataclass(frozen=True)
+class SlopeFit:
+    """A fit of s = mu/k + delta.
+
+    Attributes
+    ----------
+    k : float
+        Slip slope, dimensionless (mu per unit slip); NaN if undefined.
+    delta : float
+        Slip offset from radius mismatch, dimensionless.
+    n : int
+        Number of (mu, s) pairs used.
+    mu_cut : float
+        Largest abs(mu) among those pairs: the friction demand.
+    """
+
+    k: float
+    delta: float
+    n: int
+    mu_cut: float
+
+    @property
+    def valid(self) -> bool:
+        """Whether the slope is finite and positive."""
+        return math.isfinite(self.k) and self.k > 0
+
+
+def _slope_from_theta(inverse_k: float) -> float:
+    # guard: a flat or reversed fit has no meaningful slope
+    return 1.0 / inverse_k if inverse_k > 0 else math.nan
+
+
+def fit_slip_slope(mu: ArrayLike, s: ArrayLike, mu_cut: float | None = None) -> SlopeFit:
+    r"""Batch least-squares slip slope, Eq. (6)-(7) of [1]_.
+
+    Parameters
+    ----------
+    mu : array_like, shape (n,)
+        Friction coefficients, negative when braking.
+    s : array_like, shape (n,)
+        Slips at the same instants.
+    mu_cut : float, optional
+        If given, use only the samples before abs(mu) first exceeds it, as
+        the paper defines :math:`k_{cut}`. Default is all samples.
+
+    Returns
+    -------
+    fit : SlopeFit
+        ``k`` is NaN when fewer than 2 samples remain or mu does not vary.
+
+    Raises
+    ------
+    ValueError
+        If `mu` and `s` differ in length or hold NaN.
+
+    Notes
+    -----
+    Slip is the regressand so that its noise stays out of the regressor
+    ([2]_):
+
+    .. math::
+        s_i = \frac{1}{k}\mu_i + \delta, \qquad
+        (1/k, \delta) = \arg\min \sum_i \left(s_i - \frac{\mu_i}{k} - \delta\right)^2
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from tirefriction_ros.core.regression import fit_slip_slope
+    >>> mu = -np.linspace(0.0, 0.5, 20)
+    >>> fit = fit_slip_slope(mu, mu / 25.0 + 0.002)
+    >>> round(fit.k, 6), round(fit.delta, 6)
+    (25.0, 0.002)
+    """
+    m = np.asarray(mu, dtype=np.float64)
+    y = np.asarray(s, dtype=np.float64)
+    if m.shape != y.shape or m.ndim != 1:
+        msg = f'mu and s must be 1-D of one length, got shapes {m.shape} and {y.shape}'
+        raise ValueError(msg)
+    if np.isnan(m).any() or np.isnan(y).any():
+        msg = 'mu and s must not hold NaN'
+        raise ValueError(msg)
+    if mu_cut is not None:
+        exceeded = np.flatnonzero(np.abs(m) > mu_cut)
+        stop = exceeded[0] if exceeded.size else m.size
+        m, y = m[:stop], y[:stop]
+    demand = float(np.max(np.abs(m))) if m.size else 0.0
+    if m.size < 2 or np.ptp(m) == 0.0:
+        return SlopeFit(math.nan, math.nan, int(m.size), demand)
+    phi = np.column_stack([m, np.ones_like(m)])
+    theta = np.linalg.lstsq(phi, y, rcond=None)[0]
+    return SlopeFit(_slope_from_theta(float(theta[0])), float(theta[1]), int(m.size), demand)
+
+
+class RecursiveSlipSlope:
+    r"""Recursive least squares of s = mu/k + delta, Eq. (7) of [1]_ with forgetting.
+
+    Parameters
+    ----------
+    forgetting : float, optional
+        Forgetting factor :math:`\lambda \in (0, 1]`. With 1 (the default)
+        every sample weighs the same and the estimate equals the batch fit
+        `fit_slip_slope` up to the prior :math:`P_0`.
+    initial_covariance : float, optional
+        :math:`P_0 = p_0 I`; large means a weak prior. Default is 1e6.
+
+    Notes
+    -----
+    With regressor :math:`\varphi = [\mu, 1]^T` and
+    :math:`\theta = [1/k, \delta]^T`,
+
+    .. math::
+        K = \frac{P\varphi}{\lambda + \varphi^T P \varphi}, \quad
+        \theta \leftarrow \theta + K (s - \varphi^T\theta), \quad
+        P \leftarrow (P - K\varphi^T P)/\lambda
+    """
+
+    def __init__(self, forgetting: float = 1.0, initial_covariance: float = 1e6) -> None:
+        if not 0.0 < forgetting <= 1.0:
+            msg = f'forgetting must lie in (0, 1], got {forgetting!r}'
+            raise ValueError(msg)
+        if not initial_covariance > 0:
+            msg = f'initial_covariance must be positive, got {initial_covariance!r}'
+            raise ValueError(msg)
+        self.forgetting = forgetting
+        self.initial_covariance = initial_covariance
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all samples."""
+        self.theta = np.zeros(2)
+        self.covariance = np.eye(2) * self.initial_covariance
+        self.n = 0
+        self.demand = 0.0
+        self._mu_min = math.inf
+        self._mu_max = -math.inf
+
+    def update(self, mu: float, s: float) -> None:
+        """Add one (mu, s) pair."""
+        phi = np.array([mu, 1.0])
+        p_phi = self.covariance @ phi
+        # K = P phi / (lam + phi' P phi)
+        gain = p_phi / (self.forgetting + phi @ p_phi)
+        # theta = theta + K (s - phi' theta)
+        self.theta = self.theta + gain * (s - phi @ self.theta)
+        # P = (P - K phi' P) / lam
+        covariance = (self.covariance - np.outer(gain, p_phi)) / self.forgetting
+        # symmetrise: rounding makes P drift from symmetry, and then from positive definite
+        self.covariance = 0.5 * (covariance + covariance.T)
+        self.n += 1
+        self.demand = max(self.demand, abs(mu))
+        self._mu_min = min(self._mu_min, mu)
+        self._mu_max = max(self._mu_max, mu)
+
+    def estimate(self) -> SlopeFit:
+        """Return the current fit; ``k`` is NaN until mu has varied."""
+        if self.n < 2 or self._mu_max <= self._mu_min:
+            return SlopeFit(math.nan, math.nan, self.n, self.demand)
+        return SlopeFit(
+            _slope_from_theta(float(self.theta[0])), float(self.theta[1]), self.n, self.demand
+        )
+
+
+@dataclass(frozen=True)
+class KCutCurve:
+    """The slope fitted as the friction demand grows: k_cut versus mu_cut (Fig. 9 of [1]_).
+
+    Attributes
+    ----------
+    mu_cut : ndarray, shape (m,)
+        Friction demand at each new record of abs(mu), rising.
+    k : ndarray, shape (m,)
+        k_cut fitted from the samples up to that demand.
+    delta : ndarray, shape (m,)
+        delta_cut at the same points.
+    n : ndarray of int, shape (m,)
+        Samples behind each fit.
+    """
+
+    mu_cut: NDArray[np.float64]
+    k: NDArray[np.float64]
+    delta: NDArray[np.float64]
+    n: NDArray[np.int64]
+
+    @classmethod
+    def from_fits(cls, fits: Sequence[SlopeFit]) -> KCutCurve:
+        """Build the curve from fits recorded at rising demand."""
+        return cls(
+            np.array([f.mu_cut for f in fits], dtype=np.float64),
+            np.array([f.k for f in fits], dtype=np.float64),
+            np.array([f.delta for f in fits], dtype=np.float64),
+            np.array([f.n for f in fits], dtype=np.int64),
+        )
+
+    def fit_at(self, mu_cut: float) -> SlopeFit:
+        """The fit of all samples before abs(mu) first exceeded ``mu_cut``.
+
+        Its ``mu_cut`` is the demand those samples reached; ``k`` is NaN if
+        the curve starts above ``mu_cut``.
+        """
+        index = int(np.searchsorted(self.mu_cut, mu_cut, side='right')) - 1
+        if index < 0:
+            return SlopeFit(math.nan, math.nan, 0, 0.0)
+        return SlopeFit(float(self.k[index]), float(self.delta[index]), int(self.n[index]),
+                        float(self.mu_cut[index]))
+
+
+def kiencke_dai_curve(s: ArrayLike, k0: float, c1: float, c2: float) -> NDArray[np.float64]:
+    r"""Rational slip curve of Kiencke and Daiss, Eq. (5) of [1]_.
+
+    Notes
+    -----
+    .. math:: \mu(s) = \frac{k_0 s}{c_1 s^2 + c_2 s + 1}
+
+    Examples
+    --------
+    >>> from tirefriction_ros.core.regression import kiencke_dai_curve
+    >>> float(kiencke_dai_curve(0.0, 30.0, 100.0, 0.0))
+    0.0
+    """
+    x = np.asarray(s, dtype=np.float64)
+    return k0 * x / (c1 * x**2 + c2 * x + 1.0)
+
+
+@dataclass(frozen=True)
+class KienckeDaiFit:
+    """Result of `fit_kiencke_dai`: shape parameters and the peak of the fitted curve."""
+
+    c1: float
+    c2: float
+    mu_max: float
+    slip_at_peak: float
+
+
+def fit_kiencke_dai(mu: ArrayLike, s: ArrayLike, k0: float) -> KienckeDaiFit:
+    r"""Least-squares fit of Eq. (5) of [1]_ with the initial slope ``k0`` fixed.
+
+    Parameters
+    ----------
+    mu : array_like, shape (n,)
+        Friction coefficients, negative when braking.
+    s : array_like, shape (n,)
+        Slips.
+    k0 : float
+        Slope of the curve at zero slip, held fixed as in the paper.
+
+    Returns
+    -------
+    fit : KienckeDaiFit
+        ``mu_max`` is the magnitude of the fitted curve's braking peak; if
+        the fitted curve has no peak in [-1, 0) it is the magnitude at the
+        most negative slip observed.
+
+    Raises
+    ------
+    ValueError
+        If fewer than 3 samples are given or `k0` is not positive.
+
+    Notes
+    -----
+    Multiplying Eq. (5) out makes it linear in :math:`c_1, c_2`:
+    :math:`c_1 \mu s^2 + c_2 \mu s = k_0 s - \mu`. The braking peak is at
+    :math:`s^* = -1/\sqrt{c_1}`, where :math:`\mu^* = -k_0/(2\sqrt{c_1} - c_2)`.
+    Fitted to low-demand data, the peak lands just beyond the most extreme
+    sample, so mu_max is underestimated unless the demand exceeds about 0.5.
+    """
+    m = np.asarray(mu, dtype=np.float64)
+    x = np.asarray(s, dtype=np.float64)
+    if m.size < 3 or m.shape != x.shape:
+        msg = f'need at least 3 (mu, s) pairs of one shape, got {m.shape} and {x.shape}'
+        raise ValueError(msg)
+    if not k0 > 0:
+        msg = f'k0 must be positive, got {k0!r}'
+        raise ValueError(msg)
+    design = np.column_stack([m * x**2, m * x])
+    c1, c2 = (float(v) for v in np.linalg.lstsq(design, k0 * x - m, rcond=None)[0])
+    if c1 > 1.0 and (peak := -1.0 / math.sqrt(c1)) > -1.0 and 2 * math.sqrt(c1) - c2 > 0:
+        return KienckeDaiFit(c1, c2, k0 / (2 * math.sqrt(c1) - c2), peak)
+    grid = np.linspace(float(np.min(x)), 0.0, 512)
+    return KienckeDaiFit(c1, c2, float(np.max(np.abs(kiencke_dai_curve(grid, k0, c1, c2)))),
+                         float(np.min(x)))

@@ -1,0 +1,43 @@
+"""Find the package's shared files (msg_defs/, config/) in a source tree, venv or ROS install."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+PACKAGE = 'tirefriction_ros'
+
+
+def _ament_share() -> Path | None:
+    """Return the package's ament share directory, or None outside a ROS environment."""
+    try:
+        # present in a ROS environment, absent in a plain venv
+        from ament_index_python.packages import get_package_share_directory
+    except ImportError:
+        return None
+    try:
+        return Path(get_package_share_directory(PACKAGE))
+    except (LookupError, ValueError, OSError):
+        # PackageNotFoundError is a KeyError; an unset AMENT_PREFIX_PATH is an OSError
+        return None
+
+
+def share_candidates(relative: str) -> list[Path]:
+    """Where ``relative`` may live, in order of preference.
+
+    The source tree (an editable install), ``<sys.prefix>/share/tirefriction_ros``
+    (a pip install) and the ament share directory (a colcon install).
+    """
+    places = [
+        Path(__file__).resolve().parents[1] / relative,
+        Path(sys.prefix) / 'share' / PACKAGE / relative,
+    ]
+    share = _ament_share()
+    if share is not None:
+        places.append(share / relative)
+    return places
+
+
+def find_share(relative: str) -> Path | None:
+    """The first existing candidate for ``relative``, or None."""
+    return next((p for p in share_candidates(relative) if p.exists()), None)

@@ -1,0 +1,337 @@
+"""Campaigns of crescendo braking events, read from YAML, and their simulation.
+
+A campaign is the paper's experiment in data: surfaces with an event count
+and ranges for mu_max and tyre stiffness, speeds, brake ramp times, the
+vehicle and its sensors, and one seed. Each event is a straight-line
+braking of the chosen wheels, the car in neutral, with the brake torque
+ramped until the wheel locks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import yaml
+
+from tirefriction_ros.core.config import ConfigError, VehicleParams, WheelParams
+from tirefriction_ros.core.recording import VehicleRecording
+from tirefriction_ros.sim.errors import ScenarioError
+from tirefriction_ros.sim.sensors import (
+    ToothWheel,
+    abs_wheel_speed,
+    band_limited_noise,
+    edge_times,
+)
+from tirefriction_ros.sim.tires import make_tire
+from tirefriction_ros.sim.vehicle import imu_acceleration, simulate_braking
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from numpy.typing import NDArray
+
+NS_PER_S = 1_000_000_000
+
+
+def _range(name: str, value: Any) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in (value if isinstance(value, (list, tuple)) else [value] * 2))
+    except (TypeError, ValueError):
+        msg = f'{name} must be a number or a [low, high] pair, got {value!r}'
+        raise ScenarioError(msg) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+        msg = f'{name} must be a finite [low, high] with low <= high, got {value!r}'
+        raise ScenarioError(msg)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class SurfaceSpec:
+    """One road surface of a campaign: how many events and what road."""
+
+    name: str
+    count: int
+    mu_max: tuple[float, float]
+    stiffness: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        if self.count < 0:
+            msg = f'surface {self.name!r}: count must be >= 0, got {self.count!r}'
+            raise ScenarioError(msg)
+        if self.mu_max[0] <= 0 or self.stiffness[0] <= 0:
+            msg = f'surface {self.name!r}: mu_max and stiffness must be positive'
+            raise ScenarioError(msg)
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """Sensor imperfections of the simulated vehicle.
+
+    Attributes
+    ----------
+    sample_rate_hz : float
+        Wheel-speed and IMU sample rate, Hz.
+    teeth : int
+        ABS tone-ring teeth per revolution.
+    spacing_error : float
+        Std of tooth-edge position errors, as a fraction of the pitch.
+    timer_resolution_s : float
+        Edge-capture timer resolution, s.
+    radius_mismatch : float
+        Std of each wheel's relative rolling-radius error.
+    load_ripple : float
+        Std of the road-induced relative normal-force ripple.
+    ripple_corner_hz : float
+        Bandwidth of that ripple, Hz.
+    imu : bool
+        Whether an IMU is fitted.
+    imu_noise_mps2, imu_bias_mps2 : float
+        IMU white-noise std and constant-bias std, m/s^2.
+    """
+
+    sample_rate_hz: float = 100.0
+    teeth: int = 50
+    spacing_error: float = 0.01
+    timer_resolution_s: float = 1e-6
+    radius_mismatch: float = 0.003
+    load_ripple: float = 0.03
+    ripple_corner_hz: float = 8.0
+    imu: bool = True
+    imu_noise_mps2: float = 0.05
+    imu_bias_mps2: float = 0.02
+
+    def __post_init__(self) -> None:
+        if not 10.0 <= self.sample_rate_hz <= 2000.0:
+            msg = f'sensors.sample_rate_hz must lie in [10, 2000], got {self.sample_rate_hz!r}'
+            raise ScenarioError(msg)
+        for name in ('spacing_error', 'timer_resolution_s', 'radius_mismatch', 'load_ripple',
+                     'imu_noise_mps2', 'imu_bias_mps2'):
+            if getattr(self, name) < 0:
+                msg = f'sensors.{name} must be >= 0, got {getattr(self, name)!r}'
+                raise ScenarioError(msg)
+
+
+@dataclass(frozen=True)
+class EventSpec:
+    """The drawn parameters of one braking event."""
+
+    index: int
+    surface: str
+    mu_max: float
+    stiffness: float
+    speed_mps: float
+    ramp_s: float
+    seed: int
+
+    @property
+    def name(self) -> str:
+        """Name of the event's bag directory."""
+        return f'event_{self.index:03d}_{self.surface}'
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A list of crescendo braking events and the vehicle that drives them."""
+
+    name: str
+    seed: int
+    surfaces: tuple[SurfaceSpec, ...]
+    tire_model: str = 'brush'
+    speed_mps: tuple[float, float] = (15.0, 25.0)
+    ramp_s: tuple[float, float] = (2.0, 3.0)
+    coast_s: float = 1.0
+    lock_torque_factor: float = 1.3
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    wheels: WheelParams = field(default_factory=WheelParams)
+    sensors: SensorSpec = field(default_factory=SensorSpec)
+    truth_topic: bool = True
+
+    def events(self) -> list[EventSpec]:
+        """Draw every event's parameters from the campaign seed, surface by surface."""
+        rng = np.random.default_rng(self.seed)
+        seeds = np.random.SeedSequence(self.seed).generate_state(
+            sum(s.count for s in self.surfaces)
+        )
+        out: list[EventSpec] = []
+        for surface in self.surfaces:
+            for _ in range(surface.count):
+                out.append(EventSpec(
+                    index=len(out),
+                    surface=surface.name,
+                    mu_max=float(rng.uniform(*surface.mu_max)),
+                    stiffness=float(rng.uniform(*surface.stiffness)),
+                    speed_mps=float(rng.uniform(*self.speed_mps)),
+                    ramp_s=float(rng.uniform(*self.ramp_s)),
+                    seed=int(seeds[len(out)]),
+                ))
+        return out
+
+    def tone_rings(self) -> list[ToothWheel]:
+        """The vehicle's four tone rings; fixed for the campaign."""
+        rng = np.random.default_rng([self.seed, 50])
+        return [
+            ToothWheel.random(self.sensors.teeth, self.sensors.spacing_error, rng)
+            for _ in range(4)
+        ]
+
+
+def campaign_from_dict(tree: Mapping[str, Any], *, source: str = 'campaign') -> Campaign:
+    """Validate a campaign mapping.
+
+    Raises
+    ------
+    ScenarioError
+        On a missing or invalid key, naming it.
+    """
+    if not isinstance(tree, dict):
+        msg = f'{source}: a campaign must be a mapping, got {type(tree).__name__}'
+        raise ScenarioError(msg)
+    known = {'name', 'seed', 'surfaces', 'tire_model', 'speed_mps', 'ramp_s', 'coast_s',
+             'lock_torque_factor', 'vehicle', 'wheels', 'sensors', 'truth_topic'}
+    unknown = sorted(set(tree) - known)
+    if unknown:
+        msg = f'{source}: unknown campaign keys {unknown!r}'
+        raise ScenarioError(msg)
+    try:
+        surfaces = tuple(
+            SurfaceSpec(
+                name=str(s['name']),
+                count=int(s['count']),
+                mu_max=_range(f"surfaces.{s['name']}.mu_max", s['mu_max']),
+                stiffness=_range(f"surfaces.{s['name']}.stiffness", s['stiffness']),
+            )
+            for s in tree['surfaces']
+        )
+        vehicle = VehicleParams.from_flat(
+            {f'vehicle.{k}': v for k, v in (tree.get('vehicle') or {}).items()}
+        )
+        wheels = WheelParams.from_flat(
+            {f'wheels.{k}': v for k, v in (tree.get('wheels') or {}).items()}
+        )
+        sensor_tree = dict(tree.get('sensors') or {})
+        sensors = SensorSpec(**sensor_tree)
+        campaign = Campaign(
+            name=str(tree.get('name', Path(source).stem)),
+            seed=int(tree['seed']),
+            surfaces=surfaces,
+            tire_model=str(tree.get('tire_model', 'brush')),
+            speed_mps=_range('speed_mps', tree.get('speed_mps', (15.0, 25.0))),
+            ramp_s=_range('ramp_s', tree.get('ramp_s', (2.0, 3.0))),
+            coast_s=float(tree.get('coast_s', 1.0)),
+            lock_torque_factor=float(tree.get('lock_torque_factor', 1.3)),
+            vehicle=vehicle,
+            wheels=wheels,
+            sensors=sensors,
+            truth_topic=bool(tree.get('truth_topic', True)),
+        )
+    except KeyError as err:
+        msg = f'{source}: missing key {err.args[0]!r}'
+        raise ScenarioError(msg) from None
+    except TypeError as err:
+        msg = f'{source}: {err}'
+        raise ScenarioError(msg) from None
+    except ConfigError as err:
+        msg = f'{source}: {err}'
+        raise ScenarioError(msg) from None
+    if not campaign.surfaces or sum(s.count for s in campaign.surfaces) == 0:
+        msg = f'{source}: a campaign needs at least one event'
+        raise ScenarioError(msg)
+    make_tire(campaign.tire_model, 1.0, 30.0)
+    return campaign
+
+
+def load_campaign(path: Path | str) -> Campaign:
+    """Read and validate a campaign YAML file."""
+    path = Path(path)
+    try:
+        tree = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        msg = f'campaign file {str(path)!r} does not exist'
+        raise ScenarioError(msg) from None
+    except (OSError, yaml.YAMLError) as err:
+        msg = f'campaign file {str(path)!r} cannot be read: {err}'
+        raise ScenarioError(msg) from None
+    return campaign_from_dict(tree, source=str(path))
+
+
+@dataclass(frozen=True)
+class SimulatedEvent:
+    """One simulated event: the recording a vehicle would log, and its truth."""
+
+    spec: EventSpec
+    recording: VehicleRecording
+    label: dict[str, Any]
+
+
+def simulate_event(campaign: Campaign, spec: EventSpec) -> SimulatedEvent:
+    """Simulate one crescendo braking and sample its sensors."""
+    rng = np.random.default_rng(spec.seed)
+    p, sensors, wheels = campaign.vehicle, campaign.sensors, campaign.wheels
+    tire = make_tire(campaign.tire_model, spec.mu_max, spec.stiffness)
+    radii = p.wheel_radius_m * (1.0 + rng.normal(0.0, sensors.radius_mismatch, 4))
+    braked = np.zeros(4)
+    braked[list(wheels.braked_index)] = 1.0
+    static_front_n = p.mass_kg * 9.80665 * p.cg_to_rear_m / (2 * p.wheelbase_m)
+    full_nm = campaign.lock_torque_factor * static_front_n * p.wheel_radius_m
+
+    def brake_torque(t_s: float) -> NDArray[np.float64]:
+        ramp = min(max(t_s - campaign.coast_s, 0.0) / spec.ramp_s, 1.0)
+        return braked * (ramp * full_nm)
+
+    dt_s = 5e-4
+    duration_s = campaign.coast_s + spec.ramp_s + 0.5
+    n_steps = round(duration_s / dt_s) + 1
+    ripple = np.column_stack([
+        band_limited_noise(n_steps, dt_s, sensors.load_ripple, sensors.ripple_corner_hz, rng)
+        for _ in range(4)
+    ])
+    truth = simulate_braking(
+        p, [tire] * 4, radii, brake_torque, spec.speed_mps, duration_s,
+        load_ripple=ripple, dt_s=dt_s,
+    )
+    period = 1.0 / sensors.sample_rate_hz
+    sample_t = np.arange(period, truth.t_s[-1], period)
+    omega = np.column_stack([
+        abs_wheel_speed(
+            edge_times(truth.t_s, truth.angle_rad[:, i], ring, sensors.timer_resolution_s),
+            sample_t, ring.pitch_rad,
+        )
+        for i, ring in enumerate(campaign.tone_rings())
+    ])
+    # start once every wheel has given a speed
+    valid = np.all(omega > 0, axis=1)
+    first = int(np.argmax(valid))
+    sample_t, omega = sample_t[first:], omega[first:]
+    stamps = np.round(sample_t * NS_PER_S).astype(np.int64)
+    imu_stamps = np.zeros(0, dtype=np.int64)
+    imu_accel = np.zeros(0)
+    if sensors.imu:
+        specific = np.interp(sample_t, truth.t_s, imu_acceleration(truth))
+        bias = rng.normal(0.0, sensors.imu_bias_mps2)
+        imu_accel = specific + bias + rng.normal(0.0, sensors.imu_noise_mps2, sample_t.size)
+        imu_stamps = stamps.copy()
+    braked_col = wheels.braked_index[0]
+    label = {
+        'bag': spec.name,
+        'surface': spec.surface,
+        'mu_max': float(tire.mu_max),
+        'stiffness': spec.stiffness,
+        'speed_mps': spec.speed_mps,
+        'ramp_s': spec.ramp_s,
+        'seed': spec.seed,
+        'wheel': wheels.names[braked_col],
+        'peak_demand': float(np.max(np.abs(truth.mu[:, braked_col]))),
+    }
+    recording = VehicleRecording(
+        wheel_names=wheels.names,
+        wheel_stamps_ns=stamps,
+        omega_radps=omega,
+        imu_stamps_ns=imu_stamps,
+        imu_accel_mps2=imu_accel,
+        truth_mu_max=float(tire.mu_max) if campaign.truth_topic else None,
+    )
+    return SimulatedEvent(spec, recording, label)

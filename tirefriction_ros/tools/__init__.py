@@ -1,0 +1,1 @@
+"""Offline tools behind the `tirefriction` command: simulate, evaluate, calibrate, reproduce."""

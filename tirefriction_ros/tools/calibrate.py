@@ -1,0 +1,90 @@
+"""`tirefriction calibrate`: fit a vehicle's thresholds from bags with truth."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from tirefriction_ros.core.classifier import best_threshold, calibrate_classifier
+from tirefriction_ros.core.config import write_parameter_file
+from tirefriction_ros.core.errors import EstimationError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from pathlib import Path
+
+    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.tools.evaluate import BagResult
+
+
+def calibration_pairs(
+    results: Sequence[BagResult], mu_cut: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """One (k_cut, true mu_max) pair per bag, from its event of highest demand.
+
+    k_cut is NaN where the event never reached ``mu_cut`` or has no slope;
+    bags without an event are left out.
+
+    Raises
+    ------
+    EstimationError
+        If a bag carries no truth.
+    """
+    slopes: list[float] = []
+    truth: list[float] = []
+    for result in results:
+        if result.truth_mu_max is None:
+            msg = (
+                f'bag {result.bag!r} carries no /vehicle/truth/mu_max; calibration needs truth'
+                ' (or pass --labels)'
+            )
+            raise EstimationError(msg)
+        if not result.estimates:
+            continue
+        event = max(result.estimates, key=lambda e: e.demand)
+        reached = event.demand >= mu_cut and math.isfinite(event.k)
+        slopes.append(event.k if reached else math.nan)
+        truth.append(result.truth_mu_max)
+    return np.asarray(slopes, dtype=np.float64), np.asarray(truth, dtype=np.float64)
+
+
+def calibrate(
+    results: Sequence[BagResult], config: EstimatorConfig
+) -> tuple[EstimatorConfig, str]:
+    """Fit the classifier to labelled results; return the new config and a report.
+
+    Raises
+    ------
+    EstimationError
+        If a class has too few usable events.
+    """
+    target = config.classifier.mu_cut
+    k, mu = calibration_pairs(results, target)
+    fitted = calibrate_classifier(k, mu, config.classifier)
+    nominal = np.asarray(config.classifier.mu_max)
+    label = np.argmin(np.abs(mu[:, None] - nominal[None, :]), axis=1)
+    lines = [f'calibrated on {int(np.isfinite(k).sum())} of {k.size} events at mu_cut {target:g}:']
+    for i, name in enumerate(fitted.surfaces):
+        lines.append(
+            f'  {name:<12} n={int(np.sum((label == i) & np.isfinite(k))):3d}  '
+            f'mu_max {fitted.mu_max[i]:.3f}  k {fitted.k_mean[i]:.2f} +- {fitted.k_std[i]:.2f}'
+        )
+    if len(fitted.surfaces) == 2:
+        fit = best_threshold(k[label == 0], k[label == 1])
+        lines.append(
+            f'  threshold k = {fitted.k_threshold[0]:.2f}: '
+            f'{fit.errors}/{fit.n} training events misclassified ({100 * fit.error_rate:.1f}%)'
+        )
+    return dataclasses.replace(config, classifier=fitted), '\n'.join(lines)
+
+
+def write_calibration(path: Path, config: EstimatorConfig, report: str) -> None:
+    """Write the calibrated parameters in the ROS 2 parameter-file format."""
+    header = (
+        'tirefriction_ros parameters written by `tirefriction calibrate`.\n'
+        'Load with `--params` or `ros2 run ... --ros-args --params-file`.\n' + report
+    )
+    write_parameter_file(path, config.node_parameters(), header)
