@@ -36,6 +36,12 @@ setup(
     entry_points={
         'console_scripts': [
             'tirefriction = tirefriction_ros.cli:main',
+            'wheel_speed_node = tirefriction_ros.nodes.wheel_speed_node:main',
+            'slip_estimator_node = tirefriction_ros.nodes.slip_estimator_node:main',
+            'mu_max_classifier_node = tirefriction_ros.nodes.mu_max_classifier_node:main',
+            'vehicle_sim_node = tirefriction_ros.nodes.vehicle_sim_node:main',
+            'bag_recorder_node = tirefriction_ros.nodes.bag_recorder_node:main',
+            'tirefriction_pipeline = tirefriction_ros.nodes.pipeline:main',
         ],
     },
 )

@@ -249,6 +249,34 @@ class WheelParams(ParamGroup):
 
 
 @dataclass(frozen=True)
+class IngestionParams(ParamGroup):
+    """Checks on incoming wheel-speed messages before they reach the estimator."""
+
+    prefix: ClassVar[str] = 'ingestion'
+
+    source: str = param(
+        'velocity', "Which JointState field holds the wheels: 'velocity' (rad/s) or "
+        "'position' (cumulative angle, rad)."
+    )
+    max_speed_radps: float = param(
+        400.0, 'Speeds above this are absurd and dropped, rad/s.', low=1.0, high=10000.0
+    )
+    nominal_rate_hz: float = param(
+        100.0, 'Expected message rate; faster bursts are thinned to it, Hz.', low=1.0,
+        high=10000.0,
+    )
+    max_gap_s: float = param(
+        0.1, 'A longer silence between messages is counted as a gap, s.', low=0.001, high=60.0
+    )
+
+    def validate(self) -> None:
+        """Require a known source field."""
+        if self.source not in ('velocity', 'position'):
+            msg = f"ingestion.source must be 'velocity' or 'position', got {self.source!r}"
+            raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
 class ObserverParams(ParamGroup):
     """Slip, acceleration and force observer settings (Eq. 4, 10, 11)."""
 
@@ -383,6 +411,7 @@ class ClassifierParams(ParamGroup):
 GROUPS: tuple[type[ParamGroup], ...] = (
     VehicleParams,
     WheelParams,
+    IngestionParams,
     ObserverParams,
     EventParams,
     RegressionParams,
@@ -392,6 +421,7 @@ GROUPS: tuple[type[ParamGroup], ...] = (
 
 #: The parameter groups each node declares, by node name.
 NODE_GROUPS: dict[str, tuple[type[ParamGroup], ...]] = {
+    'wheel_speed_node': (WheelParams, IngestionParams),
     'slip_estimator_node': (VehicleParams, WheelParams, ObserverParams),
     'mu_max_classifier_node': (WheelParams, EventParams, RegressionParams, ClassifierParams),
 }
@@ -403,6 +433,7 @@ class EstimatorConfig:
 
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     wheels: WheelParams = field(default_factory=WheelParams)
+    ingestion: IngestionParams = field(default_factory=IngestionParams)
     observer: ObserverParams = field(default_factory=ObserverParams)
     events: EventParams = field(default_factory=EventParams)
     regression: RegressionParams = field(default_factory=RegressionParams)

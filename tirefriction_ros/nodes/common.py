@@ -1,0 +1,280 @@
+"""What every node shares: parameters from the config schema, diagnostics, stamps, spin.
+
+Parameters are declared from the dataclass schema of
+`tirefriction_ros.core.config`, so a node, a parameter file and the offline
+tools are validated by the same code. A runtime change is checked by
+rebuilding the parameter group; an invalid value is refused with the
+schema's message as the reason.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING, Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+
+from tirefriction_ros.core.config import GROUPS, EstimatorConfig, ParamGroup
+from tirefriction_ros.core.errors import ConfigError
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterable, Mapping, Sequence
+
+    from builtin_interfaces.msg import Time
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+DIAGNOSTICS_TOPIC = '/diagnostics'
+HARDWARE_ID = 'tirefriction_ros'
+
+#: Vehicle inputs: best effort, shallow, as sensor drivers publish.
+SENSOR_QOS = QoSProfile(
+    history=QoSHistoryPolicy.KEEP_LAST,
+    depth=50,
+    reliability=QoSReliabilityPolicy.BEST_EFFORT,
+    durability=QoSDurabilityPolicy.VOLATILE,
+)
+#: Between the project's own nodes: reliable, so no sample of an event is lost.
+PIPELINE_QOS = QoSProfile(
+    history=QoSHistoryPolicy.KEEP_LAST,
+    depth=200,
+    reliability=QoSReliabilityPolicy.RELIABLE,
+    durability=QoSDurabilityPolicy.VOLATILE,
+)
+#: The last decision, kept for late joiners.
+LATCHED_QOS = QoSProfile(
+    history=QoSHistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=QoSReliabilityPolicy.RELIABLE,
+    durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    """A ROS time stamp as integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(stamp_ns: int, stamp: Time) -> Time:
+    """Fill ``stamp`` with integer nanoseconds and return it."""
+    stamp.sec, stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return stamp
+
+
+def descriptor(name: str, meta: Mapping[str, Any]) -> ParameterDescriptor:
+    """A ROS parameter descriptor from a schema field's metadata."""
+    desc = ParameterDescriptor(name=name, description=str(meta.get('description', '')))
+    low, high = meta.get('low'), meta.get('high')
+    if low is not None and high is not None:
+        if meta.get('integer'):
+            desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+        else:
+            desc.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)
+            ]
+    return desc
+
+
+def _ros_value(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+class SchemaParameters:
+    """Declare a node's parameters from schema groups and keep a validated config.
+
+    Parameters
+    ----------
+    node : Node
+        The node that owns the parameters.
+    groups : sequence of ParamGroup subclasses
+        The groups this node uses.
+    on_change : callable, optional
+        Called with the new `EstimatorConfig` after an accepted runtime change.
+
+    Attributes
+    ----------
+    config : EstimatorConfig
+        The current configuration; groups the node does not declare keep
+        their defaults.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        groups: Sequence[type[ParamGroup]],
+        on_change: Callable[[EstimatorConfig], None] | None = None,
+    ) -> None:
+        self.node = node
+        self.groups = tuple(groups)
+        self.on_change = on_change
+        self.names: list[str] = []
+        for group in self.groups:
+            for name, default, meta in group.specs():
+                node.declare_parameter(name, _ros_value(default), descriptor(name, meta))
+                self.names.append(name)
+        try:
+            self.config = self._build(self.values())
+        except ConfigError as err:
+            # a bad parameter file must stop the node with the reason, not a traceback
+            node.get_logger().fatal(f'invalid parameters: {err}')
+            raise
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def values(self) -> dict[str, Any]:
+        """The node's current values of every declared parameter."""
+        return {name: self.node.get_parameter(name).value for name in self.names}
+
+    def _build(self, values: Mapping[str, Any]) -> EstimatorConfig:
+        flat = EstimatorConfig().to_flat()
+        flat.update(values)
+        return EstimatorConfig.from_flat(flat)
+
+    def _on_set(self, params: Iterable[Parameter]) -> SetParametersResult:
+        values = self.values()
+        for p in params:
+            if p.name in values:
+                values[p.name] = p.value
+        try:
+            config = self._build(values)
+        except ConfigError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        self.config = config
+        if self.on_change is not None:
+            self.on_change(config)
+        return SetParametersResult(successful=True)
+
+
+def groups_named(*prefixes: str) -> tuple[type[ParamGroup], ...]:
+    """Schema groups by prefix, for example ``groups_named('vehicle', 'wheels')``."""
+    by_prefix = {g.prefix: g for g in GROUPS}
+    return tuple(by_prefix[p] for p in prefixes)
+
+
+class RateMeter:
+    """Messages per second over a sliding window of wall time."""
+
+    def __init__(self, window_s: float = 2.0) -> None:
+        self.window_s = window_s
+        self._times: list[float] = []
+        self.total = 0
+
+    def tick(self) -> None:
+        """Count one message now."""
+        now = time.monotonic()
+        self._times.append(now)
+        self.total += 1
+        cutoff = now - self.window_s
+        if self._times[0] < cutoff:
+            self._times = [t for t in self._times if t >= cutoff]
+
+    @property
+    def rate_hz(self) -> float:
+        """Messages per second in the window."""
+        now = time.monotonic()
+        recent = [t for t in self._times if t >= now - self.window_s]
+        return len(recent) / self.window_s
+
+
+def key_values(values: Mapping[str, Any]) -> list[KeyValue]:
+    """DiagnosticStatus values; floats keep 6 significant digits, NaN becomes ''."""
+    out = []
+    for key, value in values.items():
+        if value is None or (isinstance(value, float) and not math.isfinite(value)):
+            text = ''
+        elif isinstance(value, float):
+            text = f'{value:.6g}'
+        else:
+            text = str(value)
+        out.append(KeyValue(key=str(key), value=text))
+    return out
+
+
+class Diagnostics:
+    """Publish a node's health on /diagnostics once a second, plus any extra statuses.
+
+    Parameters
+    ----------
+    node : Node
+        The publishing node.
+    report : callable
+        Returns ``(level, message, values)`` for the node's health status.
+    period_s : float, optional
+        Health period, s. Default 1.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        report: Callable[[], tuple[int, str, Mapping[str, Any]]],
+        period_s: float = 1.0,
+    ) -> None:
+        self.node = node
+        self.report = report
+        self.name = f'{node.get_name()}: health'
+        self.publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self.timer = node.create_timer(period_s, self.publish_health)
+
+    def publish_health(self) -> None:
+        """Publish the health status now."""
+        level, message, values = self.report()
+        self.publish([self.status(self.name, level, message, values)])
+
+    @staticmethod
+    def status(name: str, level: int, message: str, values: Mapping[str, Any]) -> DiagnosticStatus:
+        """Build one DiagnosticStatus."""
+        return DiagnosticStatus(
+            level=bytes([level]), name=name, message=message, hardware_id=HARDWARE_ID,
+            values=key_values(values),
+        )
+
+    def publish(self, statuses: Sequence[DiagnosticStatus]) -> None:
+        """Publish statuses in one DiagnosticArray stamped now."""
+        array = DiagnosticArray(status=list(statuses))
+        array.header.stamp = self.node.get_clock().now().to_msg()
+        self.publisher.publish(array)
+
+
+# DiagnosticStatus levels are bytes constants in rclpy; these are their integer values
+OK, WARN, ERROR = 0, 1, 2
+
+
+def make_executor() -> rclpy.executors.Executor:
+    """The executor every process uses: the EventsExecutor, measured fastest (bench/)."""
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
+
+
+def run(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> None:
+    """Init rclpy, spin one node until Ctrl-C or shutdown, then clean up.
+
+    Jazzy's ``rclpy.init`` is not a context manager, hence the explicit
+    try/finally. A configuration error ends the process with status 1 and
+    the reason logged.
+    """
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = make_node()
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # Ctrl-C or a launch shutdown is a normal exit
+    except ConfigError as err:
+        print(f'tirefriction: error: {err}')
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
