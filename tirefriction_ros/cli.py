@@ -205,6 +205,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    """Publish a recorded bag's topics with their original timing."""
+    from tirefriction_ros.tools.replay import run_replay
+
+    return run_replay(args)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     """Measure the estimator and simulator against real time."""
     from tirefriction_ros.tools.bench import format_bench, run_bench
@@ -263,6 +270,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--jobs', type=int)
     common(p)
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser('replay', help="publish a bag's topics with their original timing")
+    p.add_argument('bag', type=Path, metavar='BAG', help='rosbag2 directory or .mcap file')
+    p.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1.0)')
+    p.add_argument('--mapping', type=Path, metavar='MAP.yaml',
+                   help='foreign wheel-speed type mapping (default: the shipped one)')
+    p.add_argument('--clock', action='store_true', help='also publish /clock (use_sim_time)')
+    common(p)
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser('demo', help='the whole workflow on the embedded paper campaign')
     p.add_argument('--out', type=Path, default=Path('out/demo'), metavar='DIR')
