@@ -272,9 +272,9 @@ def fit_kiencke_dai(mu: ArrayLike, s: ArrayLike, k0: float) -> KienckeDaiFit:
     Returns
     -------
     fit : KienckeDaiFit
-        ``mu_max`` is the magnitude of the fitted curve's braking peak; if
-        the fitted curve has no peak in [-1, 0) it is the magnitude at the
-        most negative slip observed.
+        ``mu_max`` is the largest abs(mu) of the fitted curve over braking
+        slips [-1, 0], at ``slip_at_peak``; NaN when the fitted denominator
+        vanishes there (a pole: the fit is degenerate).
 
     Raises
     ------
@@ -283,11 +283,24 @@ def fit_kiencke_dai(mu: ArrayLike, s: ArrayLike, k0: float) -> KienckeDaiFit:
 
     Notes
     -----
-    Multiplying Eq. (5) out makes it linear in :math:`c_1, c_2`:
-    :math:`c_1 \mu s^2 + c_2 \mu s = k_0 s - \mu`. The braking peak is at
-    :math:`s^* = -1/\sqrt{c_1}`, where :math:`\mu^* = -k_0/(2\sqrt{c_1} - c_2)`.
-    Fitted to low-demand data, the peak lands just beyond the most extreme
-    sample, so mu_max is underestimated unless the demand exceeds about 0.5.
+    Multiplying Eq. (5) out makes it linear in :math:`c_1, c_2`,
+
+    .. math:: c_1 \mu s^2 + c_2 \mu s = k_0 s - \mu,
+
+    which is solved by least squares. Fitted to low-demand data, the peak
+    lands just beyond the most extreme sample, so mu_max is underestimated
+    unless the demand exceeds about 0.5 (Sec. 2.2, Fig. 4 of [1]_).
+
+    Examples
+    --------
+    Data from the curve itself give back its parameters and peak:
+
+    >>> import numpy as np
+    >>> from tirefriction_ros.core.regression import fit_kiencke_dai, kiencke_dai_curve
+    >>> s = -np.linspace(0.0, 0.3, 50)
+    >>> fit = fit_kiencke_dai(kiencke_dai_curve(s, 30.0, 400.0, 10.0), s, 30.0)
+    >>> round(fit.c1, 6), round(fit.c2, 6), round(fit.mu_max, 4)
+    (400.0, 10.0, 1.0)
     """
     m = np.asarray(mu, dtype=np.float64)
     x = np.asarray(s, dtype=np.float64)
@@ -299,8 +312,9 @@ def fit_kiencke_dai(mu: ArrayLike, s: ArrayLike, k0: float) -> KienckeDaiFit:
         raise ValueError(msg)
     design = np.column_stack([m * x**2, m * x])
     c1, c2 = (float(v) for v in np.linalg.lstsq(design, k0 * x - m, rcond=None)[0])
-    if c1 > 1.0 and (peak := -1.0 / math.sqrt(c1)) > -1.0 and 2 * math.sqrt(c1) - c2 > 0:
-        return KienckeDaiFit(c1, c2, k0 / (2 * math.sqrt(c1) - c2), peak)
-    grid = np.linspace(float(np.min(x)), 0.0, 512)
-    return KienckeDaiFit(c1, c2, float(np.max(np.abs(kiencke_dai_curve(grid, k0, c1, c2)))),
-                         float(np.min(x)))
+    grid = np.linspace(-1.0, 0.0, 4001)
+    if np.any(c1 * grid**2 + c2 * grid + 1.0 <= 0.0):
+        return KienckeDaiFit(c1, c2, math.nan, math.nan)
+    curve = np.abs(kiencke_dai_curve(grid, k0, c1, c2))
+    peak = int(np.argmax(curve))
+    return KienckeDaiFit(c1, c2, float(curve[peak]), float(grid[peak]))

@@ -122,8 +122,13 @@ def campaign_figures(run: CampaignRun, low: str = 'soapy', high: str = 'dry') ->
 
 
 def nonlinear_figures(run: CampaignRun, k0: float) -> dict[str, Any]:
-    """Mean ratio of the Eq. (5) mu_max estimate to the truth, by friction demand."""
+    """Median ratio of the Eq. (5) mu_max estimate to the truth, by friction demand.
+
+    The median, because a few fits at low demand are degenerate and run off
+    to large values; the typical fit is what the paper describes.
+    """
     ratios: dict[str, float] = {}
+    demand_ratio: dict[str, float] = {}
     for demand in NONLINEAR_DEMANDS:
         values = []
         for event, truth in zip(run.events, run.truth, strict=True):
@@ -133,8 +138,12 @@ def nonlinear_figures(run: CampaignRun, k0: float) -> dict[str, Any]:
             cut = next((i for i, (mu, _) in enumerate(pairs) if abs(mu) > demand), len(pairs))
             mu, s = np.asarray(pairs[:cut]).T
             values.append(fit_kiencke_dai(mu, s, k0).mu_max / truth)
-        ratios[f'{demand:g}'] = float(np.mean(values)) if values else math.nan
-    return {'k0': k0, 'mu_max_ratio_by_demand': ratios}
+        ratios[f'{demand:g}'] = float(np.nanmedian(values)) if values else math.nan
+        demand_ratio[f'{demand:g}'] = float(np.median(
+            [demand / t for e, t in zip(run.events, run.truth, strict=True)
+             if e is not None and e.demand >= demand < t]
+        ))
+    return {'k0': k0, 'mu_max_ratio_by_demand': ratios, 'demand_ratio_by_demand': demand_ratio}
 
 
 def reproduce(campaign: Campaign, config: EstimatorConfig, *, jobs: int | None = None,
@@ -185,10 +194,10 @@ def comparison_rows(document: dict[str, Any]) -> list[dict[str, str]]:
          'yes' if 0.05 <= camp['error_mu_cut_0.4'] <= 0.35 else 'NO'),
         ('misclassified, mu_cut 0.2', 'too noisy', f"{100 * camp['error_mu_cut_0.2']:.1f}%",
          'worse' if camp['error_mu_cut_0.2'] > camp['error_mu_cut_0.4'] else 'NO'),
-        ('Eq. 5 mu_max / truth, demand <= 0.4', 'underestimates',
+        ('Eq. 5 mu_max / truth, demand 0.2-0.4', 'underestimates',
          f'{np.mean(low_demand):.2f}' if low_demand else '-',
          'yes' if low_demand and np.mean(low_demand) < 0.9 else 'NO'),
-        ('Eq. 5 mu_max / truth, demand >= 0.6', 'good above 0.5',
+        ('Eq. 5 mu_max / truth, demand 0.6-0.8', 'good above 0.5',
          f'{np.mean(high_demand):.2f}' if high_demand else '-', ''),
     ]
     return [dict(zip(('quantity', 'paper', 'ours', 'agrees'), r, strict=True)) for r in rows]
@@ -269,9 +278,13 @@ def write_reproduce_report(document: dict[str, Any], run: CampaignRun, out: Path
     plt.close(fig)
     # Eq. 5 failure at low demand
     ratios = document['nonlinear']['mu_max_ratio_by_demand']
+    reached = document['nonlinear']['demand_ratio_by_demand']
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot([float(d) for d in ratios], list(ratios.values()), 'o-')
+    ax.plot([float(d) for d in ratios], list(ratios.values()), 'o-', label='Eq. 5 peak (median)')
+    ax.plot([float(d) for d in reached], list(reached.values()), 'k:',
+            label='demand reached / mu_max')
     ax.axhline(1.0, color='0.5', ls='--')
+    ax.legend(fontsize=8)
     ax.set_xlabel('friction demand used for the fit')
     ax.set_ylabel('Eq. 5 mu_max estimate / true mu_max')
     ax.set_title('Nonlinear fit of Eq. 5 underestimates at low demand (Fig. 4)')
