@@ -129,6 +129,9 @@ class BrakingEventDetector:
         if abs(sample.mu) < p.mu_end:
             self._armed = True
         startable = self._armed and update.ended is None and abs(sample.s) <= p.slip_lock
+        horizon = sample.stamp_ns - p.pre_roll_s * NS_PER_S
+        while self._pre_roll and self._pre_roll[0].stamp_ns < horizon:
+            self._pre_roll.popleft()
         if startable and abs(sample.mu) > p.mu_start:
             self.in_event = True
             self._quiet_since_ns = None
@@ -136,9 +139,6 @@ class BrakingEventDetector:
             self._pre_roll.clear()
             return update
         self._pre_roll.append(sample)
-        horizon = sample.stamp_ns - p.pre_roll_s * NS_PER_S
-        while self._pre_roll and self._pre_roll[0].stamp_ns < horizon:
-            self._pre_roll.popleft()
         return update
 
     def finish(self) -> EventUpdate:

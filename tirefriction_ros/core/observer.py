@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from tirefriction_ros.core.acceleration import StreamingDifferentiator
+from tirefriction_ros.core.config import GRAVITY_MPS2
 from tirefriction_ros.core.forces import (
     SuspensionModel,
     braked_wheel_force,
@@ -35,6 +36,25 @@ if TYPE_CHECKING:
     from tirefriction_ros.core.config import EstimatorConfig
 
 NS_PER_S = 1e9
+
+
+def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:
+    r"""Longitudinal acceleration from a body-fixed accelerometer on a pitching body.
+
+    Braking pitches the nose down, and the tilted sensor then also reads a
+    share of gravity. The pitch comes from the load model of Eq. (9) of [1]_.
+
+    Notes
+    -----
+    .. math:: \dot u_x = \frac{f_x + g\sin\theta_y}{\cos\theta_y}
+
+    Examples
+    --------
+    >>> from tirefriction_ros.core.observer import imu_to_acceleration
+    >>> imu_to_acceleration(-2.0, 0.0)
+    -2.0
+    """
+    return (specific_force_mps2 + GRAVITY_MPS2 * math.sin(pitch_rad)) / math.cos(pitch_rad)
 
 
 class WheelSample(NamedTuple):
@@ -151,7 +171,7 @@ class SlipCurveObserver:
             v = float(reference_speed(omega, p.wheel_radius_m, self._reference))
             accel = p.wheel_radius_m * float(np.mean(omega_dot[self._reference]))
         if self.config.observer.use_imu and math.isfinite(sample.accel_mps2):
-            accel = sample.accel_mps2
+            accel = imu_to_acceleration(sample.accel_mps2, float(self.suspension.state[2]))
         dt_s = 0.0
         if self._last_point_ns is not None:
             dt_s = (sample.stamp_ns - self._last_point_ns) / NS_PER_S

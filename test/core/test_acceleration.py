@@ -1,0 +1,58 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tirefriction_ros.core.acceleration import StreamingDifferentiator, differentiate
+
+
+def test_differentiate_is_exact_for_a_quadratic() -> None:
+    t = np.arange(200) * 0.01
+    x = 2.0 + 3.0 * t - 1.5 * t**2
+    np.testing.assert_allclose(differentiate(x, 0.01, 21, 2), 3.0 - 3.0 * t, rtol=0, atol=1e-9,
+                               err_msg='SG derivative of a quadratic')
+
+
+def test_differentiate_smooths_noise_better_than_raw_differences() -> None:
+    rng = np.random.default_rng(11)
+    t = np.arange(2000) * 0.01
+    x = 20.0 - 0.5 * t + rng.normal(0.0, 0.01, t.size)
+    sg = differentiate(x, 0.01, 21, 2)[50:-50]
+    raw = np.diff(x)[50:-50] / 0.01
+    assert np.std(sg + 0.5) < 0.05 * np.std(raw + 0.5)
+
+
+def test_streaming_equals_batch_in_the_interior() -> None:
+    rng = np.random.default_rng(3)
+    t = np.arange(300) * 0.01
+    x = np.column_stack([np.sin(t), rng.normal(size=t.size)])
+    batch = differentiate(x, 0.01, 11, 2)
+    stream = StreamingDifferentiator(11, 2)
+    out = [stream.push(ti, xi) for ti, xi in zip(t, x, strict=True)]
+    assert all(o is None for o in out[:10])
+    got = np.array(out[10:])
+    # output k belongs to sample k - 5, the middle of the window
+    np.testing.assert_allclose(got, batch[5:-5], rtol=1e-10, atol=1e-10,
+                               err_msg='streaming vs batch Savitzky-Golay')
+
+
+def test_streaming_takes_the_spacing_from_the_stamps() -> None:
+    stream = StreamingDifferentiator(5, 1)
+    t = 100.0 + np.arange(5) * 0.02
+    for ti in t[:-1]:
+        stream.push(ti, [4.0 * ti])
+    np.testing.assert_allclose(stream.push(t[-1], [4.0 * t[-1]]), [4.0], rtol=1e-9)
+
+
+@pytest.mark.parametrize(('window', 'order', 'match'), [(4, 2, 'odd'), (1, 0, 'odd'),
+                                                        (5, 5, 'polyorder')])
+def test_bad_windows_are_refused(window: int, order: int, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        StreamingDifferentiator(window, order)
+
+
+def test_differentiate_checks_its_arguments() -> None:
+    with pytest.raises(ValueError, match='dt_s'):
+        differentiate(np.zeros(30), 0.0)
+    with pytest.raises(ValueError, match='at least window'):
+        differentiate(np.zeros(5), 0.01, 11)

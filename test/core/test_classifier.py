@@ -1,0 +1,87 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tirefriction_ros.core.classifier import (
+    SurfaceClassifier,
+    best_threshold,
+    calibrate_classifier,
+)
+from tirefriction_ros.core.config import ClassifierParams
+from tirefriction_ros.core.errors import EstimationError
+
+PARAMS = ClassifierParams(mu_cut=0.4, surfaces=('lubricated', 'dry'), mu_max=(0.6, 1.0),
+                          k_mean=(22.0, 32.0), k_std=(3.0, 3.0), k_threshold=(27.0,))
+
+
+def test_threshold_picks_the_class_and_its_mu_max() -> None:
+    c = SurfaceClassifier(PARAMS)
+    low, high, edge = c.classify(20.0, 0.45), c.classify(35.0, 0.41), c.classify(27.0, 0.5)
+    assert (low.surface, low.mu_max) == ('lubricated', 0.6)
+    assert (high.surface, high.mu_max) == ('dry', 1.0)
+    assert edge.surface == 'dry'  # k equal to the threshold counts as above
+
+
+def test_confidence_is_the_gaussian_posterior() -> None:
+    c = SurfaceClassifier(PARAMS)
+    # equal stds: log-odds = ((k-22)^2 - (k-32)^2) / (2*9); at k=30: (64-4)/18
+    expected = 1.0 / (1.0 + np.exp(-(64.0 - 4.0) / 18.0))
+    np.testing.assert_allclose(c.classify(30.0, 0.5).confidence, expected, rtol=1e-12)
+    np.testing.assert_allclose(c.classify(27.0, 0.5).confidence, 0.5, rtol=1e-12)
+    np.testing.assert_allclose(c.posterior(1e6).sum(), 1.0, rtol=1e-12)
+
+
+def test_undecided_when_demand_is_short_or_slope_invalid() -> None:
+    c = SurfaceClassifier(PARAMS)
+    short = c.classify(30.0, 0.39)
+    assert not short.decided and short.reason == 'demand below mu_cut' and short.mu_max is None
+    assert c.classify(float('nan'), 0.5).reason == 'no valid slope'
+    assert c.classify(-3.0, 0.5).reason == 'no valid slope'
+    assert c.classify(30.0, 0.5).confidence > 0
+
+
+def test_three_classes() -> None:
+    params = ClassifierParams(surfaces=('ice', 'wet', 'dry'), mu_max=(0.2, 0.6, 1.0),
+                              k_mean=(10.0, 22.0, 32.0), k_std=(2.0, 3.0, 3.0),
+                              k_threshold=(15.0, 27.0))
+    c = SurfaceClassifier(params)
+    assert [c.classify(k, 0.5).surface for k in (5.0, 20.0, 40.0)] == ['ice', 'wet', 'dry']
+
+
+def test_best_threshold_by_hand() -> None:
+    fit = best_threshold([18.0, 20.0, 27.0], [25.0, 30.0, 33.0])
+    assert (fit.errors, fit.threshold, fit.n) == (1, 22.5, 6)
+    perfect = best_threshold([10.0, 11.0], [20.0, 21.0])
+    assert perfect.errors == 0 and perfect.threshold == 15.5
+    assert best_threshold([10.0, np.nan], [20.0]).errors == 1  # no slope is an error
+
+
+def test_best_threshold_needs_both_groups() -> None:
+    with pytest.raises(ValueError, match='both groups'):
+        best_threshold([], [1.0])
+
+
+def test_calibration_recovers_class_statistics_and_separates_them() -> None:
+    rng = np.random.default_rng(42)
+    k = np.concatenate([rng.normal(22.0, 2.0, 40), rng.normal(32.0, 2.0, 60)])
+    truth = np.concatenate([rng.uniform(0.45, 0.75, 40), rng.uniform(0.85, 1.15, 60)])
+    fitted = calibrate_classifier(k, truth, PARAMS)
+    np.testing.assert_allclose(fitted.k_mean, [22.0, 32.0], atol=1.0)
+    np.testing.assert_allclose(fitted.k_std, [2.0, 2.0], atol=0.6)
+    np.testing.assert_allclose(fitted.mu_max, [0.6, 1.0], atol=0.05)
+    assert 24.0 < fitted.k_threshold[0] < 30.0
+    decisions = [SurfaceClassifier(fitted).classify(x, 0.5).surface for x in k]
+    right = sum(d == ('lubricated' if t < 0.8 else 'dry') for d, t in zip(decisions, truth,
+                                                                         strict=True))
+    assert right >= 95
+
+
+def test_calibration_needs_events_of_every_class() -> None:
+    with pytest.raises(EstimationError, match="surface 'lubricated'"):
+        calibrate_classifier([30.0, 31.0, 32.0], [1.0, 0.9, 1.1], PARAMS)
+
+
+def test_calibration_refuses_slopes_that_fall_with_mu_max() -> None:
+    with pytest.raises(EstimationError, match='do not rise'):
+        calibrate_classifier([40.0, 41.0, 20.0, 21.0], [0.6, 0.6, 1.0, 1.0], PARAMS)

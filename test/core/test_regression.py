@@ -1,0 +1,140 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tirefriction_ros.core.regression import (
+    KCutCurve,
+    RecursiveSlipSlope,
+    fit_kiencke_dai,
+    fit_slip_slope,
+    kiencke_dai_curve,
+)
+
+
+def noisy_event(rng: np.random.Generator, n: int = 300, k: float = 28.0,
+                delta: float = 0.003) -> tuple[np.ndarray, np.ndarray]:
+    mu = -np.linspace(0.0, 0.8, n) + rng.normal(0.0, 0.03, n)
+    s = mu / k + delta + rng.normal(0.0, 0.002, n)
+    return mu, s
+
+
+def test_batch_fit_recovers_an_exact_line() -> None:
+    mu = -np.linspace(0.0, 0.5, 40)
+    fit = fit_slip_slope(mu, mu / 31.0 - 0.004)
+    np.testing.assert_allclose([fit.k, fit.delta], [31.0, -0.004], rtol=1e-10)
+    assert fit.n == 40 and fit.mu_cut == pytest.approx(0.5)
+
+
+def test_batch_fit_with_mu_cut_uses_the_prefix_before_the_first_exceedance() -> None:
+    mu = np.array([0.0, -0.1, -0.2, -0.35, -0.1, -0.45, -0.3])
+    s = mu / 20.0
+    s[5:] += 1.0  # corrupt everything from the first |mu| > 0.4 on
+    fit = fit_slip_slope(mu, s, mu_cut=0.4)
+    assert fit.n == 5 and fit.mu_cut == pytest.approx(0.35)
+    np.testing.assert_allclose(fit.k, 20.0, rtol=1e-10)
+
+
+def test_degenerate_fits_have_no_slope() -> None:
+    assert math.isnan(fit_slip_slope([0.1, 0.1, 0.1], [0.0, 0.1, 0.2]).k)
+    assert math.isnan(fit_slip_slope([0.1], [0.0]).k)
+    # slip falling as mu rises in magnitude the wrong way: no positive slope
+    assert not fit_slip_slope([0.0, -0.1, -0.2], [0.0, 0.01, 0.02]).valid
+
+
+def test_batch_fit_checks_its_input() -> None:
+    with pytest.raises(ValueError, match='one length'):
+        fit_slip_slope([0.1, 0.2], [0.1])
+    with pytest.raises(ValueError, match='NaN'):
+        fit_slip_slope([0.1, np.nan], [0.1, 0.2])
+
+
+def test_rls_without_forgetting_equals_batch_least_squares() -> None:
+    rng = np.random.default_rng(2003)
+    mu, s = noisy_event(rng)
+    rls = RecursiveSlipSlope(forgetting=1.0, initial_covariance=1e9)
+    for m, y in zip(mu, s, strict=True):
+        rls.update(m, y)
+    batch = fit_slip_slope(mu, s)
+    recursive = rls.estimate()
+    np.testing.assert_allclose([recursive.k, recursive.delta], [batch.k, batch.delta],
+                               rtol=1e-6, err_msg='RLS (lambda = 1) vs batch LS')
+    assert recursive.n == batch.n
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), k=st.floats(10.0, 80.0), n=st.integers(20, 400))
+def test_rls_equals_batch_for_any_event(seed: int, k: float, n: int) -> None:
+    mu, s = noisy_event(np.random.default_rng(seed), n=n, k=k)
+    rls = RecursiveSlipSlope(1.0, 1e9)
+    for m, y in zip(mu, s, strict=True):
+        rls.update(m, y)
+    batch = fit_slip_slope(mu, s)
+    np.testing.assert_allclose(1 / rls.estimate().k, 1 / batch.k, rtol=1e-5, atol=1e-9)
+
+
+def test_rls_with_forgetting_tracks_a_change_of_slope() -> None:
+    mu = -np.tile(np.linspace(0.0, 0.4, 50), 8)
+    s = np.where(np.arange(mu.size) < 200, mu / 40.0, mu / 20.0)
+    remembering, forgetting = RecursiveSlipSlope(1.0), RecursiveSlipSlope(0.95)
+    for m, y in zip(mu, s, strict=True):
+        remembering.update(m, y)
+        forgetting.update(m, y)
+    assert forgetting.estimate().k == pytest.approx(20.0, rel=1e-3)
+    assert remembering.estimate().k > 25.0
+
+
+def test_rls_covariance_stays_symmetric_positive_definite() -> None:
+    rng = np.random.default_rng(5)
+    mu, s = noisy_event(rng, n=2000)
+    rls = RecursiveSlipSlope(0.98, 1e6)
+    for m, y in zip(mu, s, strict=True):
+        rls.update(m, y)
+    np.testing.assert_array_equal(rls.covariance, rls.covariance.T)
+    assert np.all(np.linalg.eigvalsh(rls.covariance) > 0)
+
+
+def test_rls_refuses_bad_settings() -> None:
+    with pytest.raises(ValueError, match='forgetting'):
+        RecursiveSlipSlope(1.5)
+    with pytest.raises(ValueError, match='initial_covariance'):
+        RecursiveSlipSlope(1.0, 0.0)
+
+
+def test_k_cut_curve_lookup() -> None:
+    curve = KCutCurve(np.array([0.1, 0.2, 0.4]), np.array([50.0, 30.0, 25.0]),
+                      np.array([0.0, 0.001, 0.002]), np.array([10, 20, 40]))
+    assert curve.fit_at(0.3).k == 30.0 and curve.fit_at(0.3).n == 20
+    assert curve.fit_at(0.4).k == 25.0
+    assert math.isnan(curve.fit_at(0.05).k)
+
+
+def test_kiencke_dai_recovers_its_own_curve() -> None:
+    s = -np.linspace(0.0, 0.3, 60)
+    mu = kiencke_dai_curve(s, 30.0, 400.0, 10.0)
+    fit = fit_kiencke_dai(mu, s, 30.0)
+    np.testing.assert_allclose([fit.c1, fit.c2], [400.0, 10.0], rtol=1e-9)
+    # peak at s* = -1/sqrt(c1), mu* = k0 / (2 sqrt(c1) - c2) = 30 / 30
+    np.testing.assert_allclose([fit.slip_at_peak, fit.mu_max], [-0.05, 1.0], rtol=1e-3)
+
+
+def test_kiencke_dai_fit_to_low_demand_puts_the_peak_near_the_data() -> None:
+    # the paper's limitation of Eq. 5: a fit to the low-slip part underestimates mu_max
+    rng = np.random.default_rng(8)
+    s_true = -np.linspace(0.0, 0.2, 400)
+    mu_true = kiencke_dai_curve(s_true, 30.0, 400.0, 10.0)
+    low = np.abs(mu_true) <= 0.3
+    s_noisy = s_true[low] + rng.normal(0.0, 0.001, low.sum())
+    fit = fit_kiencke_dai(mu_true[low], s_noisy, 30.0)
+    assert fit.mu_max < 0.8
+
+
+def test_kiencke_dai_checks_its_input() -> None:
+    with pytest.raises(ValueError, match='at least 3'):
+        fit_kiencke_dai([0.1, 0.2], [0.01, 0.02], 30.0)
+    with pytest.raises(ValueError, match='k0'):
+        fit_kiencke_dai([0.1, 0.2, 0.3], [0.01, 0.02, 0.03], 0.0)
