@@ -7,6 +7,7 @@ node and `EventEstimator` in the classifier node.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import TYPE_CHECKING
 
@@ -15,6 +16,7 @@ import numpy as np
 from tirefriction_ros.core.estimator import EventEstimate, EventEstimator
 from tirefriction_ros.core.events import SlipSample
 from tirefriction_ros.core.observer import SlipCurveObserver, SlipCurvePoint, WheelSample
+from tirefriction_ros.core.validation import WheelSpeedValidator
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
@@ -84,17 +86,30 @@ def latest_before(
 def wheel_samples(recording: VehicleRecording, config: EstimatorConfig) -> Iterator[WheelSample]:
     """Turn a recording into the wheel-sample stream the live nodes would see.
 
+    Every row passes through the `WheelSpeedValidator` of the wheel-speed
+    node, and only accepted rows are yielded. A recording holds wheel speeds,
+    so its rows are checked as ``'velocity'`` whatever ``ingestion.source``.
+
     Raises
     ------
     KeyError
         If a configured wheel is not in the recording.
     """
-    omega = recording.columns(config.wheels.names)
+    missing = [n for n in config.wheels.names if n not in recording.wheel_names]
+    if missing:
+        msg = f'wheels {missing!r} are not in the recording {list(recording.wheel_names)!r}'
+        raise KeyError(msg)
+    ingestion = dataclasses.replace(config.ingestion, source='velocity')
+    validator = WheelSpeedValidator(config.wheels, ingestion)
+    names = list(recording.wheel_names)
     stamps = recording.wheel_stamps_ns
     accel = latest_before(recording.imu_stamps_ns, recording.imu_accel_mps2, stamps)
     speed = latest_before(recording.ref_stamps_ns, recording.ref_speed_mps, stamps)
     for i in range(stamps.size):
-        yield WheelSample(int(stamps[i]), omega[i], float(accel[i]), float(speed[i]))
+        stamp_ns = int(stamps[i])
+        verdict = validator.check(stamp_ns, names, recording.omega_radps[i], ())
+        if verdict.omega_radps is not None:
+            yield WheelSample(stamp_ns, verdict.omega_radps, float(accel[i]), float(speed[i]))
 
 
 def estimate_recording(

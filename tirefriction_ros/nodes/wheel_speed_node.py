@@ -1,0 +1,143 @@
+"""Wheel-speed ingestion: check the vehicle's wheel speeds and pass on the good ones.
+
+Subscribes ``/vehicle/wheel_speeds`` (sensor_msgs/JointState), runs every
+message through `tirefriction_ros.core.validation.WheelSpeedValidator` and
+publishes the accepted ones on ``/tirefriction/wheel_speeds`` with the wheels
+in ``wheels.names`` order, velocities in rad/s and the source stamp unchanged.
+Health, with drop counts per reason, goes to ``/diagnostics`` once a second.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from tirefriction_ros.core.config import NODE_GROUPS
+from tirefriction_ros.core.validation import DropReason, WheelSpeedValidator
+from tirefriction_ros.nodes.common import (
+    ERROR,
+    OK,
+    PIPELINE_QOS,
+    SENSOR_QOS,
+    WARN,
+    Diagnostics,
+    RateMeter,
+    SchemaParameters,
+    run,
+    stamp_to_ns,
+)
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from tirefriction_ros.core.config import EstimatorConfig
+
+INPUT_TOPIC = '/vehicle/wheel_speeds'
+OUTPUT_TOPIC = '/tirefriction/wheel_speeds'
+#: Silence after which a node that had been receiving reports WARN, s.
+STALE_S = 1.0
+
+
+def seconds(stamp_ns: int) -> str:
+    """A stamp in seconds with all nine decimals, as text (a float would round it)."""
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return f'{sec}.{nsec:09d}'
+
+
+class WheelSpeedNode(Node):
+    """Validate ``/vehicle/wheel_speeds`` and republish the accepted samples.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to `rclpy.node.Node`, for example ``context`` or
+        ``parameter_overrides``.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('wheel_speed_node', **kwargs)
+        self.parameters = SchemaParameters(
+            self, NODE_GROUPS['wheel_speed_node'], on_change=self.on_parameters
+        )
+        config = self.parameters.config
+        self.validator = WheelSpeedValidator(config.wheels, config.ingestion)
+        self.received = RateMeter()
+        self._last_receive_s: float | None = None
+        self._dropped_at_report = 0
+        self.publisher = self.create_publisher(JointState, OUTPUT_TOPIC, PIPELINE_QOS)
+        self.subscription = self.create_subscription(
+            JointState, INPUT_TOPIC, self.on_wheel_speeds, SENSOR_QOS
+        )
+        self.diagnostics = Diagnostics(self, self.report)
+
+    def on_parameters(self, config: EstimatorConfig) -> None:
+        """Rebuild the validator after an accepted parameter change, keeping its counters."""
+        self.validator = self.validator.rebuilt(config.wheels, config.ingestion)
+
+    def on_wheel_speeds(self, msg: JointState) -> None:
+        """Check one message and republish it if accepted."""
+        self.received.tick()
+        self._last_receive_s = time.monotonic()
+        try:
+            verdict = self.validator.check(
+                stamp_to_ns(msg.header.stamp), msg.name, msg.velocity, msg.position
+            )
+        except Exception as err:  # a defect in a check must not stop the stream
+            self.get_logger().error(
+                f'wheel-speed check failed: {err!r}', throttle_duration_sec=5.0
+            )
+            return
+        if verdict.omega_radps is None:
+            reason = verdict.reason.value if verdict.reason is not None else ''
+            self.get_logger().debug(f'dropped wheel speeds: {reason}')
+            return
+        out = JointState()
+        out.header.stamp = msg.header.stamp
+        out.header.frame_id = msg.header.frame_id
+        out.name = list(self.validator.wheels.names)
+        out.velocity = verdict.omega_radps.tolist()
+        self.publisher.publish(out)
+
+    def report(self) -> tuple[int, str, dict[str, Any]]:
+        """Health for `Diagnostics`: level, message and values."""
+        v = self.validator
+        received = self.received.total
+        # the priming sample of position mode is expected, not a fault
+        dropped = v.dropped - v.counts[DropReason.PRIMING.value]
+        recent = dropped - self._dropped_at_report
+        self._dropped_at_report = dropped
+        last = self._last_receive_s
+        silent_s = 0.0 if last is None else time.monotonic() - last
+        if received == 0:
+            level, message = OK, 'waiting for wheel speeds'
+        elif v.accepted == 0:
+            level, message = ERROR, f'{received} messages received, none accepted'
+        elif silent_s > STALE_S:
+            level, message = WARN, f'no wheel speeds for {silent_s:.1f} s'
+        elif recent > 0:
+            level, message = WARN, f'{recent} messages dropped in the last period'
+        else:
+            level, message = OK, 'receiving'
+        values: dict[str, Any] = {
+            'rate_hz': self.received.rate_hz,
+            'received': received,
+            'accepted': v.accepted,
+            'dropped': v.dropped,
+        }
+        values.update({f'dropped.{r.value}': v.counts[r.value] for r in DropReason})
+        values['gaps'] = v.gaps
+        values['ignored_names'] = sum(v.unknown_names.values())
+        values['last_stamp'] = '' if v.last_stamp_ns is None else seconds(v.last_stamp_ns)
+        return level, message, values
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Run the wheel-speed node until Ctrl-C."""
+    run(WheelSpeedNode, args)
+
+
+if __name__ == '__main__':
+    main()
