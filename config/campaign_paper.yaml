@@ -28,7 +28,7 @@ wheels:
 sensors:
   sample_rate_hz: 100.0
   teeth: 50
-  spacing_error: 0.004          # tooth-edge error, fraction of the 7.2 degree pitch
+  spacing_error: 0.005          # tooth-edge error, fraction of the 7.2 degree pitch
   timer_resolution_s: 1.0e-6
   radius_mismatch: 0.003
   load_ripple: 0.03

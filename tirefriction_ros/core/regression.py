@@ -153,25 +153,41 @@ class RecursiveSlipSlope:
 
     def reset(self) -> None:
         """Forget all samples."""
-        self.theta = np.zeros(2)
-        self.covariance = np.eye(2) * self.initial_covariance
+        p0 = self.initial_covariance
+        # 2x2 algebra in plain floats: numpy's per-call overhead dominates at this size
+        self._theta = [0.0, 0.0]
+        self._p = [p0, 0.0, p0]  # P11, P12 (= P21), P22
         self.n = 0
         self.demand = 0.0
         self._mu_min = math.inf
         self._mu_max = -math.inf
 
+    @property
+    def theta(self) -> NDArray[np.float64]:
+        """Parameter estimate :math:`[1/k, \\delta]`."""
+        return np.array(self._theta)
+
+    @property
+    def covariance(self) -> NDArray[np.float64]:
+        """Covariance P, symmetric by construction."""
+        p11, p12, p22 = self._p
+        return np.array([[p11, p12], [p12, p22]])
+
     def update(self, mu: float, s: float) -> None:
         """Add one (mu, s) pair."""
-        phi = np.array([mu, 1.0])
-        p_phi = self.covariance @ phi
+        lam = self.forgetting
+        p11, p12, p22 = self._p
+        # P phi with phi = [mu, 1]
+        g1 = p11 * mu + p12
+        g2 = p12 * mu + p22
         # K = P phi / (lam + phi' P phi)
-        gain = p_phi / (self.forgetting + phi @ p_phi)
+        denominator = lam + mu * g1 + g2
+        k1, k2 = g1 / denominator, g2 / denominator
         # theta = theta + K (s - phi' theta)
-        self.theta = self.theta + gain * (s - phi @ self.theta)
-        # P = (P - K phi' P) / lam
-        covariance = (self.covariance - np.outer(gain, p_phi)) / self.forgetting
-        # symmetrise: rounding makes P drift from symmetry, and then from positive definite
-        self.covariance = 0.5 * (covariance + covariance.T)
+        error = s - (self._theta[0] * mu + self._theta[1])
+        self._theta = [self._theta[0] + k1 * error, self._theta[1] + k2 * error]
+        # P = (P - K phi' P) / lam; storing one off-diagonal keeps P exactly symmetric
+        self._p = [(p11 - k1 * g1) / lam, (p12 - k1 * g2) / lam, (p22 - k2 * g2) / lam]
         self.n += 1
         self.demand = max(self.demand, abs(mu))
         self._mu_min = min(self._mu_min, mu)
@@ -182,7 +198,7 @@ class RecursiveSlipSlope:
         if self.n < 2 or self._mu_max <= self._mu_min:
             return SlopeFit(math.nan, math.nan, self.n, self.demand)
         return SlopeFit(
-            _slope_from_theta(float(self.theta[0])), float(self.theta[1]), self.n, self.demand
+            _slope_from_theta(self._theta[0]), self._theta[1], self.n, self.demand
         )
 
 

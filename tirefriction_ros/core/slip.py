@@ -101,6 +101,7 @@ def reference_speed(
     if len(reference) == 0:
         msg = f'reference must name at least one wheel, got {reference!r}'
         raise ValueError(msg)
-    omega = np.asarray(omega_radps, dtype=np.float64)
-    speeds = omega * np.broadcast_to(np.asarray(radius_m, dtype=np.float64), omega.shape[-1:])
-    return np.mean(speeds[..., list(reference)], axis=-1)
+    columns = list(reference)
+    omega = np.asarray(omega_radps, dtype=np.float64)[..., columns]
+    radius = np.asarray(radius_m, dtype=np.float64)
+    return np.asarray(np.mean(omega * (radius if radius.ndim == 0 else radius[columns]), axis=-1))

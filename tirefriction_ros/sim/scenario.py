@@ -9,6 +9,7 @@ ramped until the wheel locks.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -105,6 +106,16 @@ class SensorSpec:
     imu_bias_mps2: float = 0.02
 
     def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            wanted = {'int': int, 'bool': bool}.get(str(f.type), float)
+            kinds = (wanted,) if wanted is not float else (int, float)
+            if isinstance(value, bool) is not (wanted is bool) or not isinstance(value, kinds):
+                msg = f'sensors.{f.name} must be of type {wanted.__name__}, got {value!r}'
+                raise ScenarioError(msg)
+        if self.teeth < 4:
+            msg = f'sensors.teeth must be at least 4, got {self.teeth!r}'
+            raise ScenarioError(msg)
         if not 10.0 <= self.sample_rate_hz <= 2000.0:
             msg = f'sensors.sample_rate_hz must lie in [10, 2000], got {self.sample_rate_hz!r}'
             raise ScenarioError(msg)
@@ -149,6 +160,18 @@ class Campaign:
     wheels: WheelParams = field(default_factory=WheelParams)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     truth_topic: bool = True
+
+    def __post_init__(self) -> None:
+        checks = {
+            'speed_mps': self.speed_mps[0] > 0,
+            'ramp_s': self.ramp_s[0] > 0,
+            'coast_s': self.coast_s >= 0,
+            'lock_torque_factor': self.lock_torque_factor > 0,
+        }
+        for name, ok in checks.items():
+            if not ok:
+                msg = f'{name} must be positive, got {getattr(self, name)!r}'
+                raise ScenarioError(msg)
 
     def events(self) -> list[EventSpec]:
         """Draw every event's parameters from the campaign seed, surface by surface."""

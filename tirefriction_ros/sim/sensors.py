@@ -131,7 +131,8 @@ def band_limited_noise(
     if std == 0 or n == 0:
         return np.zeros(n)
     alpha = math.exp(-2 * math.pi * corner_hz * dt_s)
-    white = rng.normal(0.0, 1.0, n)
-    # x_k = alpha x_{k-1} + sqrt(1 - alpha^2) w_k keeps unit variance; start in steady state
-    out, _ = lfilter([math.sqrt(1 - alpha**2)], [1.0, -alpha], white, zi=[alpha * white[0]])
+    white = rng.normal(0.0, 1.0, n + 1)
+    # x_k = alpha x_{k-1} + sqrt(1 - alpha^2) w_k keeps unit variance; x_{-1} ~ N(0, 1)
+    # is an independent draw, so the output starts in steady state
+    out, _ = lfilter([math.sqrt(1 - alpha**2)], [1.0, -alpha], white[1:], zi=[alpha * white[0]])
     return np.asarray(std * out, dtype=np.float64)

@@ -195,10 +195,11 @@ def make_tire(model: str, mu_max: float, stiffness: float) -> TireModel:
     if model == 'magic_formula':
         return MagicFormulaTire(mu_max, stiffness)
     if model == 'burckhardt':
-        # c2 sets the slope; c1, c3 keep dry asphalt's shape scaled to the peak
+        # dry asphalt's shape, scaled in mu to the peak and in slip to the slope:
+        # c1' = c1 m, c3' = c3 m c2'/c2, and the slope c1' c2' - c3' = stiffness
         base = BurckhardtTire()
         scale = mu_max / base.mu_max
-        c2 = stiffness / (base.c1 * scale)
+        c2 = stiffness / (scale * (base.c1 - base.c3 / base.c2))
         return BurckhardtTire(base.c1 * scale, c2, base.c3 * scale * c2 / base.c2)
     msg = f"tire model must be 'brush', 'magic_formula' or 'burckhardt', got {model!r}"
     raise ScenarioError(msg)

@@ -132,30 +132,35 @@ def simulate_braking(
         else:
             mu = np.array([tire.mu(si) for tire, si in zip(tires, s, strict=True)]).reshape(4)
         fx = mu * nz
-        # J w' = -r Fx - T sign(w)
-        return (-radii_m * fx - torque * (w > 0)) / inertia, s, mu, fx
+        # J w' = -r Fx - T
+        return (-radii_m * fx - torque) / inertia, s, mu, fx
 
-    nz = suspension.normal_forces()
     last = n - 1
     for i in range(n):
         nz = suspension.normal_forces() * (1.0 + ripple[i])
         torque = brake_torque(t[i])
-        rate, s, mu, fx = wheel_rate(omega, nz, torque)
-        total = float(np.sum(fx))
+        rate, s, _, fx = wheel_rate(omega, nz, torque)
+        # linearly implicit Euler: w+ = w + dt f / (1 - dt df/dw)
+        h = 1e-6 * np.maximum(omega, 1.0)
+        rate_h = wheel_rate(omega + h, nz, torque)[0]
+        jac = np.minimum((rate_h - rate) / h, 0.0)
+        new_omega = np.maximum(omega + dt_s * rate / (1.0 - dt_s * jac), 0.0)
+        # a stopped wheel stays locked while the brake holds more than the road's torque
+        locked = (new_omega <= 0.0) & (torque >= -radii_m * fx)
+        new_omega[locked] = 0.0
+        # the body feels the force the wheel step applied: J dw/dt = -r F - T
+        spin = -(inertia * (new_omega - omega) / dt_s + torque) / radii_m
+        applied = np.where(locked, fx, spin)
+        total = float(np.sum(applied))
         a = (total - float(resistance_force(v, vehicle))) / vehicle.mass_kg
         out['omega'][i], out['angle'][i], out['slip'][i] = omega, angle, s
-        out['mu'][i], out['nz'][i], out['brake'][i] = mu, nz, torque
+        out['mu'][i], out['nz'][i], out['brake'][i] = applied / nz, nz, torque
         speed[i], accel[i], pitch[i] = v, a, suspension.state[2]
         if i == n - 1 or t[i] >= stop_at or v <= 0.5:
             last = i
             break
         if np.min(s) < stop_slip and math.isinf(stop_at):
             stop_at = t[i] + tail_s
-        # linearly implicit Euler: w+ = w + dt f / (1 - dt df/dw)
-        h = 1e-6 * np.maximum(omega, 1.0)
-        rate_h = wheel_rate(omega + h, nz, torque)[0]
-        jac = np.minimum((rate_h - rate) / h, 0.0)
-        new_omega = np.maximum(omega + dt_s * rate / (1.0 - dt_s * jac), 0.0)
         angle = angle + 0.5 * (omega + new_omega) * dt_s
         omega = new_omega
         v = max(v + a * dt_s, 0.0)
