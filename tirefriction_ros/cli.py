@@ -145,7 +145,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from tirefriction_ros.tools.reproduce import format_rows, reproduce, write_reproduce_report
 
     campaign = load_campaign(args.campaign or default_campaign_path())
-    document, run = reproduce(campaign, _config(args.params), jobs=args.jobs, quiet=args.quiet)
+    document, run = reproduce(campaign, _config(args.params), jobs=args.jobs, quiet=args.quiet,
+                              repeats=args.repeats)
     document = _clean(document)
     print(format_rows(document['table']))
     if args.json is not None:
@@ -266,6 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--json', type=Path, metavar='OUT')
     p.add_argument('--report', type=Path, metavar='DIR')
     p.add_argument('--campaign', type=Path, help='campaign (default: the paper campaign)')
+    p.add_argument('--repeats', type=int, default=4, metavar='N',
+                   help='further campaigns with other seeds, for the spread (default 4)')
     p.add_argument('--params', type=Path, metavar='P.yaml')
     p.add_argument('--jobs', type=int)
     common(p)

@@ -18,7 +18,7 @@ def overlaps(a: list[float], b: list[float]) -> bool:
 def document(tmp_path_factory: pytest.TempPathFactory) -> dict:
     out = tmp_path_factory.mktemp('reproduce')
     assert main(['reproduce', '--json', str(out / 'r.json'), '--report', str(out / 'plots'),
-                 '--quiet']) == 0
+                 '--repeats', '1', '--quiet']) == 0
     assert len(list((out / 'plots').glob('*.png'))) == 4
     return json.loads((out / 'r.json').read_text())
 
@@ -48,6 +48,12 @@ def test_misclassification_needs_demand(document: dict) -> None:
     campaign = document['campaign']
     assert 0.05 <= campaign['error_mu_cut_0.4'] <= 0.35
     assert campaign['error_mu_cut_0.2'] > campaign['error_mu_cut_0.4']
+
+
+def test_monte_carlo_spread_is_reported(document: dict) -> None:
+    mc = document['monte_carlo']
+    assert len(mc['seeds']) == 1
+    assert 0.0 <= mc['error_mu_cut_0.4']['min'] <= mc['error_mu_cut_0.4']['max'] <= 1.0
 
 
 def test_nonlinear_fit_underestimates_at_low_demand(document: dict) -> None:

@@ -12,6 +12,7 @@ Three anchors of Mueller, Uchanski and Hedrick (2003):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -146,9 +147,39 @@ def nonlinear_figures(run: CampaignRun, k0: float) -> dict[str, Any]:
     return {'k0': k0, 'mu_max_ratio_by_demand': ratios, 'demand_ratio_by_demand': demand_ratio}
 
 
+def monte_carlo(campaign: Campaign, config: EstimatorConfig, repeats: int,
+                jobs: int | None = None, quiet: bool = False) -> dict[str, Any]:
+    """The campaign's error rates over ``repeats`` further seeds.
+
+    The paper's 28 events are one draw; a rate of 5 in 28 has a wide spread.
+    Repeating the campaign with other seeds shows where the method really stands.
+    """
+    seeds = [campaign.seed + 1 + i for i in range(repeats)]
+    low, high = campaign.surfaces[-1].name, campaign.surfaces[0].name
+    figures = [
+        campaign_figures(
+            run_campaign(dataclasses.replace(campaign, seed=seed), config, jobs, quiet),
+            low, high,
+        )
+        for seed in seeds
+    ]
+
+    def stats(key: str) -> dict[str, float]:
+        values = np.array([f[key] for f in figures])
+        return {'mean': float(values.mean()), 'std': float(values.std(ddof=1)) if values.size > 1
+                else 0.0, 'min': float(values.min()), 'max': float(values.max())}
+
+    return {'seeds': seeds, 'error_mu_cut_0.2': stats('error_mu_cut_0.2'),
+            'error_mu_cut_0.4': stats('error_mu_cut_0.4')}
+
+
 def reproduce(campaign: Campaign, config: EstimatorConfig, *, jobs: int | None = None,
-              quiet: bool = False) -> tuple[dict[str, Any], CampaignRun]:
-    """All three anchors; return the JSON document and the campaign run (for plots)."""
+              quiet: bool = False, repeats: int = 4) -> tuple[dict[str, Any], CampaignRun]:
+    """All three anchors; return the JSON document and the campaign run (for plots).
+
+    ``repeats`` further campaigns with other seeds give the spread of the
+    error rates (`monte_carlo`).
+    """
     run = run_campaign(campaign, config, jobs, quiet)
     high = campaign.surfaces[0]
     k0 = float(np.mean(high.stiffness))
@@ -158,6 +189,8 @@ def reproduce(campaign: Campaign, config: EstimatorConfig, *, jobs: int | None =
         'nonlinear': nonlinear_figures(run, k0),
         'paper': PAPER,
     }
+    if repeats > 0:
+        document['monte_carlo'] = monte_carlo(campaign, config, repeats, jobs, quiet)
     document['table'] = comparison_rows(document)
     return document, run
 
@@ -194,6 +227,15 @@ def comparison_rows(document: dict[str, Any]) -> list[dict[str, str]]:
          'yes' if 0.05 <= camp['error_mu_cut_0.4'] <= 0.35 else 'NO'),
         ('misclassified, mu_cut 0.2', 'too noisy', f"{100 * camp['error_mu_cut_0.2']:.1f}%",
          'worse' if camp['error_mu_cut_0.2'] > camp['error_mu_cut_0.4'] else 'NO'),
+    ]
+    if 'monte_carlo' in document:
+        mc = document['monte_carlo']
+        n = len(mc['seeds'])
+        for cut in ('0.4', '0.2'):
+            stats = mc[f'error_mu_cut_{cut}']
+            rows.append((f'  same, mean of {n} more campaigns, mu_cut {cut}', '',
+                         f"{100 * stats['mean']:.1f}% +- {100 * stats['std']:.1f}", ''))
+    rows += [
         ('Eq. 5 mu_max / truth, demand 0.2-0.4', 'underestimates',
          f'{np.mean(low_demand):.2f}' if low_demand else '-',
          'yes' if low_demand and np.mean(low_demand) < 0.9 else 'NO'),
