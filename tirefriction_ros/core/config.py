@@ -377,14 +377,16 @@ class ClassifierParams(ParamGroup):
                           high=1.5)
     surfaces: tuple[str, ...] = param(('lubricated', 'dry'), 'Surface classes, by rising k.')
     mu_max: tuple[float, ...] = param((0.6, 1.0), 'mu_max of each class.', low=0.01, high=2.0)
+    # defaults: `tirefriction calibrate` on the simulated paper vehicle (campaign seed 1);
+    # slopes differ between vehicles and tyres, so calibrate for each real one
     k_mean: tuple[float, ...] = param(
-        (24.0, 32.0), 'Mean k_cut of each class, from calibration.', low=0.1, high=1e4
+        (22.2, 32.4), 'Mean k_cut of each class, from calibration.', low=0.1, high=1e4
     )
     k_std: tuple[float, ...] = param(
-        (4.0, 4.0), 'Standard deviation of k_cut in each class.', low=1e-6, high=1e4
+        (2.9, 4.5), 'Standard deviation of k_cut in each class.', low=1e-6, high=1e4
     )
     k_threshold: tuple[float, ...] = param(
-        (28.0,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
+        (27.3,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
     )
 
     def validate(self) -> None:

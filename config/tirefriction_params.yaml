@@ -1,0 +1,60 @@
+# Default parameters of the estimator nodes (ROS 2 parameter-file format).
+# Every value is described, with its unit and range, in docs/PARAMETERS.md.
+# Load with `ros2 run tirefriction_ros <node> --ros-args --params-file <this file>`,
+# or `tirefriction evaluate --params <this file>` offline.
+wheel_speed_node:
+  ros__parameters:
+    wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]
+    wheels.braked: [wheel_fl]
+    wheels.reference: [wheel_rl, wheel_rr]
+    ingestion.source: velocity
+    ingestion.max_speed_radps: 400.0
+    ingestion.nominal_rate_hz: 100.0
+    ingestion.max_gap_s: 0.1
+slip_estimator_node:
+  ros__parameters:
+    vehicle.mass_kg: 1500.0
+    vehicle.wheel_radius_m: 0.31
+    vehicle.wheel_inertia_kgm2: 1.2
+    vehicle.wheel_mass_kg: 20.0
+    vehicle.cg_to_front_m: 1.15
+    vehicle.cg_to_rear_m: 1.55
+    vehicle.cg_height_m: 0.55
+    vehicle.pitch_inertia_kgm2: 2400.0
+    vehicle.front_spring_npm: 32000.0
+    vehicle.rear_spring_npm: 30000.0
+    vehicle.front_damper_nspm: 3200.0
+    vehicle.rear_damper_nspm: 3000.0
+    vehicle.drag_coefficient_kgpm: 0.4
+    vehicle.rolling_resistance: 0.012
+    wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]
+    wheels.braked: [wheel_fl]
+    wheels.reference: [wheel_rl, wheel_rr]
+    observer.derivative_window: 21
+    observer.derivative_polyorder: 2
+    observer.use_imu: false
+    observer.use_reference_speed: false
+    observer.min_speed_mps: 2.0
+    observer.max_gap_s: 0.1
+mu_max_classifier_node:
+  ros__parameters:
+    wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]
+    wheels.braked: [wheel_fl]
+    wheels.reference: [wheel_rl, wheel_rr]
+    events.mu_start: 0.1
+    events.mu_end: 0.03
+    events.release_hold_s: 0.2
+    events.pre_roll_s: 0.3
+    events.slip_lock: 0.15
+    events.max_gap_s: 0.1
+    events.min_duration_s: 0.2
+    events.min_demand: 0.15
+    regression.forgetting: 1.0
+    regression.initial_covariance: 1000000.0
+    regression.min_points: 10
+    classifier.mu_cut: 0.4
+    classifier.surfaces: [lubricated, dry]
+    classifier.mu_max: [0.6, 1.0]
+    classifier.k_mean: [22.2, 32.4]
+    classifier.k_std: [2.9, 4.5]
+    classifier.k_threshold: [27.3]
