@@ -57,12 +57,17 @@ def test_every_node_and_the_cli_have_a_console_script() -> None:
 
 def test_launch_file_names_existing_executables_and_parameter_files() -> None:
     tree = ast.parse((ROOT / 'launch' / 'pipeline.launch.py').read_text())
+    constants = {t.id: ast.literal_eval(n.value) for n in tree.body if isinstance(n, ast.Assign)
+                 for t in n.targets if isinstance(t, ast.Name)}
     calls = [n for n in ast.walk(tree) if isinstance(n, ast.Call)
              and getattr(n.func, 'id', '') == 'Node']
+    assert calls, 'the launch file starts no Node'
     named = set()
     for call in calls:
         kwargs = {k.arg: k.value for k in call.keywords}
-        assert ast.literal_eval(kwargs['package']) == PACKAGE
+        package = kwargs['package']
+        value = constants[package.id] if isinstance(package, ast.Name) else package.value
+        assert value == PACKAGE
         if isinstance(kwargs['executable'], ast.Constant):
             named.add(kwargs['executable'].value)
     for comp in ast.walk(tree):

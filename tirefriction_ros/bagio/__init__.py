@@ -3,12 +3,20 @@
 from __future__ import annotations
 
 from tirefriction_ros.bagio.errors import BagFormatError
+from tirefriction_ros.bagio.foreign import (
+    WheelConverter,
+    WheelKind,
+    WheelMapping,
+    WheelSample,
+    load_wheel_mappings,
+)
 from tirefriction_ros.bagio.reader import (
     bag_topics,
     read_estimates,
     read_recording,
     resolve_bag,
 )
+from tirefriction_ros.bagio.recorder import BagRecorder
 from tirefriction_ros.bagio.typestore import make_typestore, msg_defs_dir
 from tirefriction_ros.bagio.writer import (
     IMU_TOPIC,
@@ -28,8 +36,14 @@ __all__ = [
     'TRUTH_MU_MAX_TOPIC',
     'WHEEL_SPEEDS_TOPIC',
     'BagFormatError',
+    'BagRecorder',
     'RoadEstimateRecord',
+    'WheelConverter',
+    'WheelKind',
+    'WheelMapping',
+    'WheelSample',
     'bag_topics',
+    'load_wheel_mappings',
     'make_typestore',
     'msg_defs_dir',
     'read_estimates',

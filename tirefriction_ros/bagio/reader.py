@@ -11,9 +11,11 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from tirefriction_ros.bagio.errors import BagFormatError
+from tirefriction_ros.bagio.foreign import load_wheel_mappings, to_joint_states
 from tirefriction_ros.bagio.typestore import make_typestore
 from tirefriction_ros.bagio.writer import (
     IMU_TOPIC,
+    JOINT_STATE,
     REFERENCE_SPEED_TOPIC,
     ROAD_ESTIMATE_TOPIC,
     TRUTH_MU_MAX_TOPIC,
@@ -145,6 +147,10 @@ def _missing_topic(bag: Path, topic: str, types: dict[str, str], why: str) -> Ba
 def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> VehicleRecording:
     """Read a drive written by `write_recording`, or recorded from the same topics.
 
+    ``/vehicle/wheel_speeds`` may also hold a foreign wheel report mapped in
+    ``config/wheel_speed_mappings.yaml`` (see `tirefriction_ros.bagio.foreign`);
+    tick counters become speeds by differencing, stamped at the later message.
+
     Parameters
     ----------
     path : pathlib.Path
@@ -165,7 +171,11 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
     ------
     BagFormatError
         If the bag is missing, corrupt or truncated, has no wheel-speed
-        messages, or none with all of ``wheel_names``.
+        messages, or none with all of ``wheel_names``, or its wheel speeds
+        have a type without a mapping.
+    ConfigError
+        If the shipped wheel-speed mapping is missing or invalid (foreign
+        wheel types only).
     ValueError
         If ``wheel_names`` is empty or repeats a name.
     """
@@ -179,6 +189,11 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
         by_topic[topic].append(message)
     if WHEEL_SPEEDS_TOPIC not in types:
         raise _missing_topic(bag, WHEEL_SPEEDS_TOPIC, types, 'has no topic')
+    if types[WHEEL_SPEEDS_TOPIC] != JOINT_STATE:
+        # a foreign wheel report: JointStates in rad/s by config/wheel_speed_mappings.yaml
+        by_topic[WHEEL_SPEEDS_TOPIC] = to_joint_states(
+            load_wheel_mappings(), types[WHEEL_SPEEDS_TOPIC], by_topic[WHEEL_SPEEDS_TOPIC]
+        )
     if not by_topic[WHEEL_SPEEDS_TOPIC]:
         raise _missing_topic(bag, WHEEL_SPEEDS_TOPIC, types, 'has no messages on')
 

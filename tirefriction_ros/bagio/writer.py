@@ -163,7 +163,7 @@ def _open_writer(path: Path) -> Writer:
     return Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
 
 
-def _seal_chunks(mcap_path: Path) -> None:
+def seal_chunks(mcap_path: Path) -> None:
     """Write the CRC-32 of every uncompressed chunk into its record.
 
     rosbags leaves the chunk CRCs at 0, which MCAP readers take as "no
@@ -256,7 +256,7 @@ def write_recording(
             _, msgtype, _, make = series[j]
             data = store.serialize_cdr(make(store, rec, int(index_of[k])), msgtype)
             writer.write(connections[j], int(all_stamps[k]), data)
-    _seal_chunks(path / f'{path.name}.mcap')
+    seal_chunks(path / f'{path.name}.mcap')
 
 
 def write_estimates(path: Path, estimates: Sequence[RoadEstimateRecord]) -> None:
@@ -300,4 +300,4 @@ def write_estimates(path: Path, estimates: Sequence[RoadEstimateRecord]) -> None
                 truth_mu_max=float(e.truth_mu_max),
             )
             writer.write(connection, e.stamp_ns, store.serialize_cdr(message, ROAD_ESTIMATE))
-    _seal_chunks(path / f'{path.name}.mcap')
+    seal_chunks(path / f'{path.name}.mcap')

@@ -255,6 +255,17 @@ def make_executor() -> rclpy.executors.Executor:
     return EventsExecutor()
 
 
+def spin(executor: rclpy.executors.Executor) -> None:
+    """Spin until the executor's context shuts down.
+
+    ``EventsExecutor.spin()`` of the Jazzy PyPI wheels blocks in C++ without
+    running callbacks or letting Python's signal handlers in; ``spin_once``
+    in a loop runs them and keeps Ctrl-C and SIGTERM responsive.
+    """
+    while executor.context.ok():
+        executor.spin_once(timeout_sec=0.1)
+
+
 def run(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> None:
     """Init rclpy, spin one node until Ctrl-C or shutdown, then clean up.
 
@@ -268,7 +279,7 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> Non
         node = make_node()
         executor = make_executor()
         executor.add_node(node)
-        executor.spin()
+        spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # Ctrl-C or a launch shutdown is a normal exit
     except ConfigError as err:

@@ -1,0 +1,240 @@
+"""Record the vehicle inputs and the estimator's outputs to a rosbag2 (MCAP) bag.
+
+Every topic of the ``topics`` parameter is subscribed once a publisher of it
+appears, with the publisher's message type and a QoS that matches all of
+its publishers (reliable only if they all are, transient-local only if they
+all are), as ``ros2 bag record`` does. Messages are taken serialized
+(``raw=True``) and written unchanged; the bag time of a message is its
+receive time on the node's ROS clock, so with ``use_sim_time`` it is the
+simulated time. Header stamps stay inside the messages.
+
+SIGINT and SIGTERM end the node the same way: the signal only sets a flag,
+the message in hand is written whole, and the bag is closed (summary,
+``metadata.yaml``, chunk CRCs) before the process exits. Health, with the
+messages, rate and bytes of each topic, goes to ``/diagnostics`` once a
+second.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from tirefriction_ros.bagio import (
+    IMU_TOPIC,
+    REFERENCE_SPEED_TOPIC,
+    ROAD_ESTIMATE_TOPIC,
+    TRUTH_MU_MAX_TOPIC,
+    WHEEL_SPEEDS_TOPIC,
+    BagFormatError,
+    BagRecorder,
+)
+from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.nodes.common import OK, WARN, Diagnostics, RateMeter, make_executor
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from rclpy.subscription import Subscription
+    from rclpy.topic_endpoint_info import TopicEndpointInfo
+
+DEFAULT_TOPICS = (
+    WHEEL_SPEEDS_TOPIC,
+    IMU_TOPIC,
+    REFERENCE_SPEED_TOPIC,
+    TRUTH_MU_MAX_TOPIC,
+    ROAD_ESTIMATE_TOPIC,
+    '/tirefriction/slip_curve',
+    '/tirefriction/k_cut',
+)
+#: How often the graph is searched for publishers of topics not yet subscribed, s.
+DISCOVERY_PERIOD_S = 0.5
+QUEUE_DEPTH = 100
+
+
+def message_class(msgtype: str) -> type | None:
+    """The rclpy message class of ``'pkg/msg/Name'``, or None without a Python interface."""
+    package, _, name = msgtype.rpartition('/')
+    try:
+        return getattr(importlib.import_module(package.replace('/', '.')), name, None)
+    except ImportError:
+        return None
+
+
+def adapted_qos(publishers: Sequence[TopicEndpointInfo]) -> QoSProfile:
+    """A subscription QoS that every one of ``publishers`` can serve."""
+    reliability, durability = QoSReliabilityPolicy, QoSDurabilityPolicy
+    reliable = all(p.qos_profile.reliability == reliability.RELIABLE for p in publishers)
+    latched = all(p.qos_profile.durability == durability.TRANSIENT_LOCAL for p in publishers)
+    return QoSProfile(
+        history=QoSHistoryPolicy.KEEP_LAST,
+        depth=QUEUE_DEPTH,
+        reliability=reliability.RELIABLE if reliable else reliability.BEST_EFFORT,
+        durability=durability.TRANSIENT_LOCAL if latched else durability.VOLATILE,
+    )
+
+
+class _Recorded:
+    """One recorded topic: its type, subscription and counters."""
+
+    def __init__(self, msgtype: str) -> None:
+        self.msgtype = msgtype
+        self.subscription: Subscription | None = None
+        self.meter = RateMeter()
+        self.bytes = 0
+
+
+class BagRecorderNode(Node):
+    """Write the serialized messages of ``topics`` to the bag ``output``.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to `rclpy.node.Node`, for example ``context`` or
+        ``parameter_overrides``.
+
+    Raises
+    ------
+    ConfigError
+        If ``output`` exists already or ``topics`` is empty.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('bag_recorder_node', **kwargs)
+        default_output = f'bags/recording_{time.strftime("%Y%m%d_%H%M%S")}'
+        self.declare_parameter('output', default_output, ParameterDescriptor(
+            description='Bag directory to create; it must not exist.', read_only=True,
+        ))
+        self.declare_parameter('topics', list(DEFAULT_TOPICS), ParameterDescriptor(
+            type=ParameterType.PARAMETER_STRING_ARRAY,
+            description='Topics to record; any message type with a Python interface.',
+            read_only=True,
+        ))
+        self.output = Path(self.get_parameter('output').value)
+        self.topics = tuple(self.get_parameter('topics').value)
+        if not self.topics:
+            self.get_logger().fatal('invalid parameters: topics is empty')
+            msg = 'topics must name at least one topic'
+            raise ConfigError(msg)
+        try:
+            self.recorder: BagRecorder | None = BagRecorder(self.output)
+        except BagFormatError as err:
+            self.get_logger().fatal(f'invalid parameters: output: {err}')
+            raise ConfigError(str(err)) from None
+        self.stats: dict[str, _Recorded] = {}
+        self._skipped: set[str] = set()
+        self.get_logger().info(f'recording {len(self.topics)} topics to {self.output}')
+        self.discovery_timer = self.create_timer(DISCOVERY_PERIOD_S, self.discover)
+        self.diagnostics = Diagnostics(self, self.report)
+        self.discover()
+
+    def discover(self) -> None:
+        """Subscribe every wanted topic that has publishers and no subscription yet."""
+        for topic in self.topics:
+            if topic in self.stats or topic in self._skipped:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if publishers:
+                self._subscribe(topic, publishers)
+
+    def _subscribe(self, topic: str, publishers: Sequence[TopicEndpointInfo]) -> None:
+        msgtype = publishers[0].topic_type
+        cls = message_class(msgtype)
+        if cls is None or self.recorder is None:
+            self.get_logger().error(f'cannot record {topic}: no Python interface for {msgtype}')
+            self._skipped.add(topic)
+            return
+        try:
+            self.recorder.add_connection(topic, msgtype)
+        except BagFormatError as err:
+            self.get_logger().error(str(err))
+            self._skipped.add(topic)
+            return
+        stats = _Recorded(msgtype)
+        self.stats[topic] = stats
+
+        def on_message(data: bytes) -> None:
+            self._write(topic, stats, data)
+
+        stats.subscription = self.create_subscription(
+            cls, topic, on_message, adapted_qos(publishers), raw=True
+        )
+        self.get_logger().info(f'recording {topic} ({msgtype})')
+
+    def _write(self, topic: str, stats: _Recorded, data: bytes) -> None:
+        if self.recorder is None:
+            return
+        # bag time = receive time on the ROS clock (simulated time under use_sim_time)
+        self.recorder.write(topic, stats.msgtype, data, self.get_clock().now().nanoseconds)
+        stats.meter.tick()
+        stats.bytes += len(data)
+
+    def report(self) -> tuple[int, str, dict[str, Any]]:
+        """Health for `Diagnostics`: level, message and values."""
+        missing = [t for t in self.topics if t not in self.stats]
+        if self._skipped:
+            level, message = WARN, f'cannot record {sorted(self._skipped)!r}'
+        else:
+            level, message = OK, f'recording {len(self.stats)} of {len(self.topics)} topics'
+        values: dict[str, Any] = {'output': str(self.output), 'waiting_for': ' '.join(missing)}
+        for topic, s in self.stats.items():
+            values[f'{topic}.messages'] = s.meter.total
+            values[f'{topic}.rate_hz'] = s.meter.rate_hz
+            values[f'{topic}.bytes'] = s.bytes
+        values['messages'] = sum(s.meter.total for s in self.stats.values())
+        values['bytes'] = sum(s.bytes for s in self.stats.values())
+        return level, message, values
+
+    def destroy_node(self) -> None:
+        """Close the bag, then destroy the node."""
+        if self.recorder is not None:
+            recorder, self.recorder = self.recorder, None
+            recorder.close()
+            self.get_logger().info(f'wrote {recorder.message_count} messages to {self.output}')
+        super().destroy_node()
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Record until SIGINT or SIGTERM, then close the bag.
+
+    Unlike `tirefriction_ros.nodes.common.run`, rclpy's signal handlers are
+    replaced by ones that only set a flag: a KeyboardInterrupt raised in the
+    middle of a write could leave a chunk with a message index but no
+    message. The executor is spun in short slices so the flag is seen within
+    0.1 s.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    node = None
+    try:
+        node = BagRecorderNode()
+        executor = make_executor()
+        executor.add_node(node)
+        while rclpy.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
+        pass  # a launch shutdown is a normal exit
+    except ConfigError as err:
+        print(f'tirefriction: error: {err}')
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,305 @@
+"""Play a simulated braking campaign live: wheel speeds, IMU and the true mu_max.
+
+The campaign's events are simulated one at a time in a background thread
+(`tirefriction_ros.sim.scenario.simulate_event`), ahead of playback, and
+played on one continuous simulated timeline: each event's stamps are offset
+so that it starts ``gap_s`` after the previous one ended, and time only moves
+forward, also across loops. A wall-clock timer at the sample rate times
+``rate`` (at most 1 kHz) publishes every sample whose simulated time has
+come. If the next event is not simulated yet, simulated time waits for it,
+and a stalled process slows simulated time down instead of catching up in a
+burst.
+
+Topics:
+
+- ``/vehicle/wheel_speeds`` (sensor_msgs/JointState, velocity in rad/s,
+  header.stamp = simulated measurement time), sensor QoS;
+- ``/vehicle/imu`` (sensor_msgs/Imu, linear_acceleration.x in m/s^2), if
+  the campaign's vehicle has an IMU, sensor QoS;
+- ``/vehicle/truth/mu_max`` (std_msgs/Float64), once at the start of each
+  event, reliable and transient-local, if ``truth``;
+- ``/clock`` (rosgraph_msgs/Clock), the simulated time, if ``publish_clock``:
+  nodes started with ``use_sim_time`` then run at ``rate`` times real time;
+- ``/diagnostics``: events done, simulated time, achieved real-time factor.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64
+
+from tirefriction_ros.bagio import IMU_TOPIC, TRUTH_MU_MAX_TOPIC, WHEEL_SPEEDS_TOPIC
+from tirefriction_ros.bagio.writer import FRAME_ID
+from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.nodes.common import (
+    LATCHED_QOS,
+    OK,
+    SENSOR_QOS,
+    WARN,
+    Diagnostics,
+    descriptor,
+    ns_to_stamp,
+    run,
+)
+from tirefriction_ros.sim.scenario import load_campaign, simulate_event
+from tirefriction_ros.tools.simulate import with_overrides
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from concurrent.futures import Future
+
+    from rclpy.parameter import Parameter
+
+    from tirefriction_ros.sim.scenario import SimulatedEvent
+
+CLOCK_TOPIC = '/clock'
+#: Shortest playback timer period, s.
+MIN_PERIOD_S = 1e-3
+#: Longest wall time one tick may advance simulated time by, ns; a stalled
+#: process slows the simulation down instead of publishing a burst.
+MAX_STEP_NS = 50_000_000
+NS_PER_S = 1_000_000_000
+
+
+@dataclass
+class _Playing:
+    """The event being played and how far."""
+
+    event: SimulatedEvent
+    offset_ns: int
+    wheel_i: int = 0
+    imu_i: int = 0
+
+
+class VehicleSimNode(Node):
+    """Publish a campaign's simulated sensor streams in (scaled) real time.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to `rclpy.node.Node`, for example ``context`` or
+        ``parameter_overrides``.
+
+    Raises
+    ------
+    ConfigError
+        If the campaign file is missing or invalid.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('vehicle_sim_node', **kwargs)
+        self.declare_parameter('campaign', '', ParameterDescriptor(
+            description='Campaign YAML; empty: the embedded paper campaign.', read_only=True,
+        ))
+        seed = descriptor('seed', {'description': "Campaign seed; -1: the campaign's own.",
+                                   'low': -1, 'high': 2**31 - 1, 'integer': True})
+        seed.read_only = True
+        self.declare_parameter('seed', -1, seed)
+        self.declare_parameter('rate', 1.0, descriptor('rate', {
+            'description': 'Speed of playback, times real time.', 'low': 0.1, 'high': 100.0}))
+        self.declare_parameter('gap_s', 1.0, descriptor('gap_s', {
+            'description': 'Simulated pause between events, s.', 'low': 0.0, 'high': 3600.0}))
+        self.declare_parameter('loop', False, descriptor('loop', {
+            'description': 'Start the campaign over when it is done.'}))
+        self.declare_parameter('publish_clock', False, ParameterDescriptor(
+            description='Publish the simulated time on /clock, for nodes with use_sim_time.',
+            read_only=True,
+        ))
+        self.declare_parameter('truth', True, descriptor('truth', {
+            'description': 'Publish the true mu_max on /vehicle/truth/mu_max.'}))
+
+        path = str(self.get_parameter('campaign').value)
+        seed_value = int(self.get_parameter('seed').value)
+        try:
+            campaign = load_campaign(Path(path) if path else _default_campaign())
+        except ConfigError as err:
+            self.get_logger().fatal(f'invalid parameters: campaign: {err}')
+            raise
+        # truth is always simulated; the `truth` parameter decides whether it is published
+        self.campaign = with_overrides(campaign, seed_value if seed_value >= 0 else None, True)
+        self.specs = self.campaign.events()
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='vehicle_sim')
+        self._events: list[Future[SimulatedEvent]] = [
+            self._pool.submit(simulate_event, self.campaign, spec) for spec in self.specs
+        ]
+
+        self.wheel_publisher = self.create_publisher(JointState, WHEEL_SPEEDS_TOPIC, SENSOR_QOS)
+        self.imu_publisher = (
+            self.create_publisher(Imu, IMU_TOPIC, SENSOR_QOS) if self.campaign.sensors.imu
+            else None
+        )
+        self.truth_publisher = self.create_publisher(Float64, TRUTH_MU_MAX_TOPIC, LATCHED_QOS)
+        self.clock_publisher = (
+            self.create_publisher(ClockMsg, CLOCK_TOPIC, 10)
+            if self.get_parameter('publish_clock').value else None
+        )
+
+        self.rate = float(self.get_parameter('rate').value)
+        self.started = 0            # events taken for playback, across loops
+        self.events_done = 0
+        self.done = False
+        self.state = 'waiting for the simulation of the first event'
+        self._playing: _Playing | None = None
+        self._end_ns = 0            # simulated time at which the last event ended
+        self.sim_ns = 0             # current simulated time
+        self._wall_ns = time.monotonic_ns()
+        self._report_at = (time.monotonic_ns(), 0)
+        self.timer = self.create_timer(
+            self._period_s(), self.tick, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        self.add_post_set_parameters_callback(self.on_parameters)
+        self.diagnostics = Diagnostics(self, self.report)
+        self.get_logger().info(
+            f'playing campaign {self.campaign.name!r} (seed {self.campaign.seed}): '
+            f'{len(self.specs)} events at {self.rate:g}x real time'
+        )
+
+    def _period_s(self) -> float:
+        return max(1.0 / (self.campaign.sensors.sample_rate_hz * self.rate), MIN_PERIOD_S)
+
+    def on_parameters(self, params: Sequence[Parameter]) -> None:
+        """Apply a new ``rate`` (ranges and read-only flags are checked by rclpy)."""
+        for p in params:
+            if p.name == 'rate':
+                self.rate = float(p.value)
+                self.timer.timer_period_ns = int(self._period_s() * NS_PER_S)
+
+    def tick(self) -> None:
+        """Advance simulated time and publish every sample that has come due."""
+        wall_ns = time.monotonic_ns()
+        step_ns = min(wall_ns - self._wall_ns, MAX_STEP_NS)
+        self._wall_ns = wall_ns
+        p = self._playing or self._start_next()
+        if p is None:
+            self._publish_clock()
+            return
+        # t_sim += rate * dt_wall
+        self.sim_ns += int(step_ns * self.rate)
+        # the clock first, so that a sample is never received before its time
+        self._publish_clock()
+        rec = p.event.recording
+        due_ns = self.sim_ns - p.offset_ns
+        while p.wheel_i < rec.wheel_stamps_ns.size and rec.wheel_stamps_ns[p.wheel_i] <= due_ns:
+            self._publish_wheels(p, p.wheel_i)
+            p.wheel_i += 1
+        while p.imu_i < rec.imu_stamps_ns.size and rec.imu_stamps_ns[p.imu_i] <= due_ns:
+            self._publish_imu(p, p.imu_i)
+            p.imu_i += 1
+        if p.wheel_i == rec.wheel_stamps_ns.size and p.imu_i == rec.imu_stamps_ns.size:
+            self._end_ns = p.offset_ns + int(rec.wheel_stamps_ns[-1])
+            self.events_done += 1
+            self._playing = None
+
+    def _start_next(self) -> _Playing | None:
+        """Take the next simulated event for playback; None if there is none yet."""
+        if self.started >= len(self._events) and not self.get_parameter('loop').value:
+            self._finish()
+            return None
+        future = self._events[self.started % len(self._events)]
+        if not future.done():
+            # the simulation is behind: simulated time waits for it
+            self.state = 'waiting for the simulation of the next event'
+            return None
+        self.started += 1
+        try:
+            event = future.result()
+        except Exception as err:  # a failed event must not stop the campaign
+            self.get_logger().error(f'event {self.started - 1} failed to simulate: {err!r}')
+            return None
+        gap_ns = int(float(self.get_parameter('gap_s').value) * NS_PER_S)
+        self._playing = _Playing(event, offset_ns=self._end_ns + gap_ns)
+        self.state = f'playing {event.spec.name}'
+        truth = event.recording.truth_mu_max
+        if truth is not None and self.get_parameter('truth').value:
+            self.truth_publisher.publish(Float64(data=float(truth)))
+        self.get_logger().info(
+            f'event {event.spec.name}: mu_max {event.spec.mu_max:.3f}, '
+            f'{event.recording.duration_s:.2f} s from t = {self._playing.offset_ns / 1e9:.3f} s'
+        )
+        return self._playing
+
+    def _finish(self) -> None:
+        if self.done:
+            return
+        self.done = True
+        self.state = f'campaign done: {self.events_done} events'
+        self.timer.cancel()
+        self._pool.shutdown(wait=False)
+        self.get_logger().info(
+            f'campaign done: {self.events_done} events, {self.sim_ns / 1e9:.3f} s simulated'
+        )
+        self.diagnostics.publish_health()
+
+    def _publish_wheels(self, p: _Playing, i: int) -> None:
+        rec = p.event.recording
+        msg = JointState()
+        ns_to_stamp(p.offset_ns + int(rec.wheel_stamps_ns[i]), msg.header.stamp)
+        msg.header.frame_id = FRAME_ID
+        msg.name = list(rec.wheel_names)
+        msg.velocity = rec.omega_radps[i].tolist()
+        self.wheel_publisher.publish(msg)
+
+    def _publish_imu(self, p: _Playing, i: int) -> None:
+        if self.imu_publisher is None:
+            return
+        rec = p.event.recording
+        msg = Imu()
+        ns_to_stamp(p.offset_ns + int(rec.imu_stamps_ns[i]), msg.header.stamp)
+        msg.header.frame_id = FRAME_ID
+        # covariance[0] = -1 marks orientation and rate as not measured (sensor_msgs/Imu)
+        msg.orientation_covariance[0] = -1.0
+        msg.angular_velocity_covariance[0] = -1.0
+        msg.linear_acceleration.x = float(rec.imu_accel_mps2[i])
+        self.imu_publisher.publish(msg)
+
+    def _publish_clock(self) -> None:
+        if self.clock_publisher is not None and not self.done:
+            msg = ClockMsg()
+            ns_to_stamp(self.sim_ns, msg.clock)
+            self.clock_publisher.publish(msg)
+
+    def report(self) -> tuple[int, str, dict[str, Any]]:
+        """Health for `Diagnostics`: level, message and values."""
+        wall_ns = time.monotonic_ns()
+        last_wall_ns, last_sim_ns = self._report_at
+        self._report_at = (wall_ns, self.sim_ns)
+        achieved = (self.sim_ns - last_sim_ns) / max(wall_ns - last_wall_ns, 1)
+        level = WARN if self.state.startswith('waiting') and self.started else OK
+        return level, self.state, {
+            'campaign': self.campaign.name,
+            'events_done': self.events_done,
+            'events_total': len(self._events),
+            'sim_time_s': self.sim_ns / 1e9,
+            'rate': self.rate,
+            'real_time_factor': achieved,
+        }
+
+    def destroy_node(self) -> None:
+        """Stop the background simulation, then destroy the node."""
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
+
+
+def _default_campaign() -> Path:
+    from tirefriction_ros.cli import default_campaign_path
+
+    return default_campaign_path()
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Run the vehicle simulator until Ctrl-C."""
+    run(VehicleSimNode, args)
+
+
+if __name__ == '__main__':
+    main()

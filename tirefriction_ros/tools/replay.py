@@ -1,0 +1,301 @@
+"""`tirefriction replay`: publish a bag's topics with their recorded timing.
+
+Every message is published at its log time, relative to the first, divided
+by ``--rate``, by sleeping on the wall clock until it is due. Messages are
+published as the serialized bytes stored in the bag, so their content is
+unchanged. A foreign wheel report mapped in the wheel-speed mapping (see
+`tirefriction_ros.bagio.foreign`) is converted and published as the
+canonical sensor_msgs/JointState on ``/vehicle/wheel_speeds``. Topics whose
+type has no Python interface are skipped with a warning.
+
+Publishers are reliable (transient-local for ``/vehicle/truth/mu_max``), so
+that reliable and best-effort subscribers alike can match them. Before the
+first message they get up to `DISCOVERY_S` to match the subscribers already
+in the graph, plus `SETTLE_S` for those subscribers to see them (playback
+starts after `DISCOVERY_S` if no subscriber shows up); after the last one,
+reliable subscribers get up to `ACK_TIMEOUT_S` to acknowledge everything. So
+nothing is lost to discovery or to an early exit. With ``--clock``,
+``/clock`` carries the log time of each message before it is published.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import rclpy
+from mcap.reader import make_reader
+from rclpy.duration import Duration
+from rosbags.highlevel import AnyReader
+from rosgraph_msgs.msg import Clock
+
+from tirefriction_ros.bagio import (
+    TRUTH_MU_MAX_TOPIC,
+    WHEEL_SPEEDS_TOPIC,
+    BagFormatError,
+    WheelConverter,
+    load_wheel_mappings,
+    make_typestore,
+    resolve_bag,
+)
+from tirefriction_ros.bagio.writer import JOINT_STATE, NS_PER_S
+from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.nodes.bag_recorder_node import message_class
+from tirefriction_ros.nodes.common import LATCHED_QOS, PIPELINE_QOS, ns_to_stamp
+from tirefriction_ros.tools.progress import Progress
+
+if TYPE_CHECKING:
+    import argparse
+    from collections.abc import Callable, Iterator, Mapping
+    from pathlib import Path
+
+    from rclpy.node import Node
+    from rclpy.publisher import Publisher
+
+    from tirefriction_ros.bagio import WheelMapping
+
+#: Longest wait for publishers to match the graph's subscribers, s.
+DISCOVERY_S = 5.0
+#: Time given to subscribers to see the publishers that have matched them, s.
+SETTLE_S = 0.25
+#: Longest wait for reliable subscribers to acknowledge the last messages, s.
+ACK_TIMEOUT_S = 2.0
+CLOCK_TOPIC = '/clock'
+
+
+def _corrupt(bag: Path, err: Exception) -> BagFormatError:
+    msg = f'bag {str(bag)!r} is corrupt or truncated: {type(err).__name__}: {err}'
+    return BagFormatError(msg)
+
+
+class BagStream(contextlib.AbstractContextManager['BagStream']):
+    """The serialized messages of a bag, in log-time order.
+
+    A rosbag2 directory is read with rosbags, a lone ``.mcap`` file with
+    ``mcap``; both check the chunk CRCs.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A rosbag2 directory or a lone ``.mcap`` file.
+
+    Attributes
+    ----------
+    topics : dict of str to str
+        Topic name to message type.
+    message_count : int
+        Messages in the bag.
+
+    Raises
+    ------
+    BagFormatError
+        If the bag is missing, corrupt or truncated (also while iterating).
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = resolve_bag(path)
+        self._stack = contextlib.ExitStack()
+        try:
+            self._messages = self._open()
+        except Exception as err:
+            self._stack.close()
+            raise _corrupt(self.path, err) from err
+
+    def _open(self) -> Iterator[tuple[str, int, bytes]]:
+        if self.path.is_dir():
+            reader = self._stack.enter_context(
+                AnyReader([self.path], default_typestore=make_typestore())
+            )
+            self.topics = {c.topic: c.msgtype for c in reader.connections}
+            self.message_count = reader.message_count
+            return ((c.topic, t, bytes(data)) for c, t, data in reader.messages())
+        stream = self._stack.enter_context(self.path.open('rb'))
+        mcap = make_reader(stream, validate_crcs=True)
+        summary = mcap.get_summary()
+        if summary is None:
+            msg = 'no summary section'
+            raise ValueError(msg)
+        self.topics = {
+            c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()
+        }
+        stats = summary.statistics
+        self.message_count = stats.message_count if stats is not None else 0
+        return (
+            (channel.topic, m.log_time, bytes(m.data))
+            for _, channel, m in mcap.iter_messages(log_time_order=True)
+        )
+
+    def messages(self) -> Iterator[tuple[str, int, bytes]]:
+        """Yield (topic, log time in ns, serialized message) in log-time order."""
+        try:
+            yield from self._messages
+        except Exception as err:
+            raise _corrupt(self.path, err) from err
+
+    def __exit__(self, *exc_info: object) -> None:
+        self._stack.close()
+
+
+@dataclass(frozen=True)
+class _Route:
+    """Where the messages of one bag topic go, and how they are converted."""
+
+    publisher: Publisher
+    convert: Callable[[bytes], bytes | None] | None = None
+
+
+def _foreign(mapping: WheelMapping) -> Callable[[bytes], bytes | None]:
+    """Serialized foreign wheel report -> serialized canonical JointState (None: no speed)."""
+    store = make_typestore()
+    converter = WheelConverter(mapping)
+
+    def convert(data: bytes) -> bytes | None:
+        state = converter.joint_state(store.deserialize_cdr(data, mapping.msgtype))
+        return None if state is None else bytes(store.serialize_cdr(state, JOINT_STATE))
+
+    return convert
+
+
+def _routes(
+    node: Node, topics: Mapping[str, str], mappings: Mapping[str, WheelMapping]
+) -> dict[str, _Route]:
+    """One publisher per output topic; foreign wheel reports go to /vehicle/wheel_speeds."""
+    publishers: dict[str, Publisher] = {}
+    routes: dict[str, _Route] = {}
+    for topic, msgtype in sorted(topics.items()):
+        mapping = mappings.get(msgtype)
+        out_topic, out_type = (WHEEL_SPEEDS_TOPIC, JOINT_STATE) if mapping else (topic, msgtype)
+        cls = message_class(out_type)
+        if cls is None:
+            node.get_logger().warning(f'skipping {topic}: no Python interface for {msgtype}')
+            continue
+        if out_topic not in publishers:
+            qos = LATCHED_QOS if out_topic == TRUTH_MU_MAX_TOPIC else PIPELINE_QOS
+            publishers[out_topic] = node.create_publisher(cls, out_topic, qos)
+        routes[topic] = _Route(publishers[out_topic], _foreign(mapping) if mapping else None)
+    return routes
+
+
+def _wait_for_subscribers(node: Node, publishers: list[Publisher], timeout_s: float) -> None:
+    """Wait until the graph's subscribers have matched, and then `SETTLE_S` more.
+
+    A publisher sees a subscriber before the subscriber sees the publisher;
+    a volatile subscriber ignores what was sent in between, hence the settling.
+    """
+    deadline = time.monotonic() + timeout_s
+    settled_s: float | None = None
+    while time.monotonic() < deadline:
+        matched = [p.get_subscription_count() for p in publishers]
+        known = [node.count_subscribers(p.topic_name) for p in publishers]
+        if not (any(matched) and all(m >= k for m, k in zip(matched, known, strict=True))):
+            settled_s = None
+        elif settled_s is None:
+            settled_s = time.monotonic() + SETTLE_S
+        elif time.monotonic() >= settled_s:
+            return
+        time.sleep(0.01)
+
+
+@dataclass
+class _Played:
+    published: int = 0
+    lateness_s: float = 0.0
+    elapsed_s: float = 0.0
+
+
+def _play(
+    stream: BagStream,
+    routes: Mapping[str, _Route],
+    rate: float,
+    clock: Publisher | None,
+    bar: Progress | None,
+) -> _Played:
+    played = _Played()
+    start_s = time.perf_counter()
+    first_ns: int | None = None
+    clock_ns = -1
+    for topic, log_ns, data in stream.messages():
+        if bar is not None:
+            bar.advance()
+        route = routes.get(topic)
+        if route is None:
+            continue
+        payload = data if route.convert is None else route.convert(data)
+        if payload is None:
+            continue
+        if first_ns is not None:
+            # due = start + (t_log - t_first) / rate, on the wall clock
+            due_s = start_s + (log_ns - first_ns) / NS_PER_S / rate
+            delay_s = due_s - time.perf_counter()
+            if delay_s > 0:
+                time.sleep(delay_s)
+            played.lateness_s += time.perf_counter() - due_s
+        if clock is not None and log_ns > clock_ns:
+            clock_ns = log_ns
+            tick = Clock()
+            ns_to_stamp(log_ns, tick.clock)
+            clock.publish(tick)
+        route.publisher.publish(payload)
+        played.published += 1
+        if first_ns is None:
+            # the clock starts once the first message is out, whatever that took
+            first_ns, start_s = log_ns, time.perf_counter()
+    played.elapsed_s = time.perf_counter() - start_s
+    return played
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """Publish a bag's topics with their original timing; the `replay` subcommand.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``bag`` (pathlib.Path), ``rate`` (float, speed factor), ``mapping``
+        (pathlib.Path or None: the shipped wheel-speed mapping), ``clock``
+        (bool: also publish /clock) and ``quiet`` (bool: no progress bar).
+
+    Returns
+    -------
+    int
+        0, the exit status.
+
+    Raises
+    ------
+    ConfigError
+        If ``rate`` is not a positive number or the mapping is invalid.
+    BagFormatError
+        If the bag is missing, corrupt or truncated, or has no topic that
+        can be published.
+    """
+    rate = float(args.rate)
+    if not (math.isfinite(rate) and rate > 0):
+        msg = f'--rate must be a positive number, got {args.rate!r}'
+        raise ConfigError(msg)
+    mappings = load_wheel_mappings(args.mapping)
+    with BagStream(args.bag) as stream:
+        rclpy.init()
+        node: Node | None = None
+        try:
+            node = rclpy.create_node('tirefriction_replay')
+            routes = _routes(node, stream.topics, mappings)
+            if not routes:
+                msg = f'bag {str(args.bag)!r} has no topic to publish: {stream.topics!r}'
+                raise BagFormatError(msg)
+            clock = node.create_publisher(Clock, CLOCK_TOPIC, 10) if args.clock else None
+            publishers = list({id(r.publisher): r.publisher for r in routes.values()}.values())
+            _wait_for_subscribers(node, publishers, DISCOVERY_S)
+            bar = None if args.quiet else Progress(f'replay {args.bag}', stream.message_count)
+            played = _play(stream, routes, rate, clock, bar)
+            for publisher in publishers:
+                publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+    mean_ms = 1e3 * played.lateness_s / max(played.published - 1, 1)
+    print(f'replayed {played.published} messages of {len(routes)} topics in '
+          f'{played.elapsed_s:.2f} s at {rate:g}x; mean lateness {mean_ms:.2f} ms')
+    return 0
