@@ -17,6 +17,7 @@ from tirefriction_ros.bagio.reader import (
     resolve_bag,
 )
 from tirefriction_ros.bagio.recorder import BagRecorder
+from tirefriction_ros.bagio.stream import BagStream
 from tirefriction_ros.bagio.typestore import make_typestore, msg_defs_dir
 from tirefriction_ros.bagio.writer import (
     IMU_TOPIC,
@@ -37,6 +38,7 @@ __all__ = [
     'WHEEL_SPEEDS_TOPIC',
     'BagFormatError',
     'BagRecorder',
+    'BagStream',
     'RoadEstimateRecord',
     'WheelConverter',
     'WheelKind',

@@ -164,7 +164,7 @@ class RecursiveSlipSlope:
 
     @property
     def theta(self) -> NDArray[np.float64]:
-        """Parameter estimate :math:`[1/k, \\delta]`."""
+        r"""Parameter estimate :math:`[1/k, \delta]`."""
         return np.array(self._theta)
 
     @property

@@ -17,7 +17,6 @@ second.
 
 from __future__ import annotations
 
-import importlib
 import signal
 import threading
 import time
@@ -41,7 +40,14 @@ from tirefriction_ros.bagio import (
     BagRecorder,
 )
 from tirefriction_ros.core.errors import ConfigError
-from tirefriction_ros.nodes.common import OK, WARN, Diagnostics, RateMeter, make_executor
+from tirefriction_ros.nodes.common import (
+    OK,
+    WARN,
+    Diagnostics,
+    RateMeter,
+    make_executor,
+    message_class,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -61,15 +67,6 @@ DEFAULT_TOPICS = (
 #: How often the graph is searched for publishers of topics not yet subscribed, s.
 DISCOVERY_PERIOD_S = 0.5
 QUEUE_DEPTH = 100
-
-
-def message_class(msgtype: str) -> type | None:
-    """The rclpy message class of ``'pkg/msg/Name'``, or None without a Python interface."""
-    package, _, name = msgtype.rpartition('/')
-    try:
-        return getattr(importlib.import_module(package.replace('/', '.')), name, None)
-    except ImportError:
-        return None
 
 
 def adapted_qos(publishers: Sequence[TopicEndpointInfo]) -> QoSProfile:

@@ -9,6 +9,7 @@ schema's message as the reason.
 
 from __future__ import annotations
 
+import importlib
 import math
 import time
 from typing import TYPE_CHECKING, Any
@@ -69,6 +70,15 @@ def ns_to_stamp(stamp_ns: int, stamp: Time) -> Time:
     """Fill ``stamp`` with integer nanoseconds and return it."""
     stamp.sec, stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
     return stamp
+
+
+def message_class(msgtype: str) -> type | None:
+    """The rclpy message class of ``'pkg/msg/Name'``, or None without a Python interface."""
+    package, _, name = msgtype.rpartition('/')
+    try:
+        return getattr(importlib.import_module(package.replace('/', '.')), name, None)
+    except ImportError:
+        return None
 
 
 def descriptor(name: str, meta: Mapping[str, Any]) -> ParameterDescriptor:

@@ -20,37 +20,32 @@ nothing is lost to discovery or to an early exit. With ``--clock``,
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import rclpy
-from mcap.reader import make_reader
 from rclpy.duration import Duration
-from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 
 from tirefriction_ros.bagio import (
     TRUTH_MU_MAX_TOPIC,
     WHEEL_SPEEDS_TOPIC,
     BagFormatError,
+    BagStream,
     WheelConverter,
     load_wheel_mappings,
     make_typestore,
-    resolve_bag,
 )
 from tirefriction_ros.bagio.writer import JOINT_STATE, NS_PER_S
 from tirefriction_ros.core.errors import ConfigError
-from tirefriction_ros.nodes.bag_recorder_node import message_class
-from tirefriction_ros.nodes.common import LATCHED_QOS, PIPELINE_QOS, ns_to_stamp
+from tirefriction_ros.nodes.common import LATCHED_QOS, PIPELINE_QOS, message_class, ns_to_stamp
 from tirefriction_ros.tools.progress import Progress
 
 if TYPE_CHECKING:
     import argparse
-    from collections.abc import Callable, Iterator, Mapping
-    from pathlib import Path
+    from collections.abc import Callable, Mapping
 
     from rclpy.node import Node
     from rclpy.publisher import Publisher
@@ -66,77 +61,6 @@ ACK_TIMEOUT_S = 2.0
 CLOCK_TOPIC = '/clock'
 
 
-def _corrupt(bag: Path, err: Exception) -> BagFormatError:
-    msg = f'bag {str(bag)!r} is corrupt or truncated: {type(err).__name__}: {err}'
-    return BagFormatError(msg)
-
-
-class BagStream(contextlib.AbstractContextManager['BagStream']):
-    """The serialized messages of a bag, in log-time order.
-
-    A rosbag2 directory is read with rosbags, a lone ``.mcap`` file with
-    ``mcap``; both check the chunk CRCs.
-
-    Parameters
-    ----------
-    path : pathlib.Path
-        A rosbag2 directory or a lone ``.mcap`` file.
-
-    Attributes
-    ----------
-    topics : dict of str to str
-        Topic name to message type.
-    message_count : int
-        Messages in the bag.
-
-    Raises
-    ------
-    BagFormatError
-        If the bag is missing, corrupt or truncated (also while iterating).
-    """
-
-    def __init__(self, path: Path) -> None:
-        self.path = resolve_bag(path)
-        self._stack = contextlib.ExitStack()
-        try:
-            self._messages = self._open()
-        except Exception as err:
-            self._stack.close()
-            raise _corrupt(self.path, err) from err
-
-    def _open(self) -> Iterator[tuple[str, int, bytes]]:
-        if self.path.is_dir():
-            reader = self._stack.enter_context(
-                AnyReader([self.path], default_typestore=make_typestore())
-            )
-            self.topics = {c.topic: c.msgtype for c in reader.connections}
-            self.message_count = reader.message_count
-            return ((c.topic, t, bytes(data)) for c, t, data in reader.messages())
-        stream = self._stack.enter_context(self.path.open('rb'))
-        mcap = make_reader(stream, validate_crcs=True)
-        summary = mcap.get_summary()
-        if summary is None:
-            msg = 'no summary section'
-            raise ValueError(msg)
-        self.topics = {
-            c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()
-        }
-        stats = summary.statistics
-        self.message_count = stats.message_count if stats is not None else 0
-        return (
-            (channel.topic, m.log_time, bytes(m.data))
-            for _, channel, m in mcap.iter_messages(log_time_order=True)
-        )
-
-    def messages(self) -> Iterator[tuple[str, int, bytes]]:
-        """Yield (topic, log time in ns, serialized message) in log-time order."""
-        try:
-            yield from self._messages
-        except Exception as err:
-            raise _corrupt(self.path, err) from err
-
-    def __exit__(self, *exc_info: object) -> None:
-        self._stack.close()
 
 
 @dataclass(frozen=True)
