@@ -70,8 +70,8 @@ def _load_rosbag2(bag: Path, topics: Collection[str]) -> tuple[dict[str, str], l
         types = {c.topic: c.msgtype for c in reader.connections}
         wanted = [c for c in reader.connections if c.topic in topics]
         messages = [
-            (c.topic, reader.deserialize(raw, c.msgtype))
-            for c, _, raw in reader.messages(connections=wanted)
+            (c.topic, log_ns, reader.deserialize(raw, c.msgtype))
+            for c, log_ns, raw in reader.messages(connections=wanted)
         ]
     return types, messages
 
@@ -85,14 +85,14 @@ def _load_mcap(bag: Path, topics: Collection[str]) -> tuple[dict[str, str], list
             raise ValueError(msg)
         types = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
         messages = [
-            (channel.topic, decoded)
-            for _, channel, _, decoded in reader.iter_decoded_messages(topics=list(topics))
+            (channel.topic, message.log_time, decoded)
+            for _, channel, message, decoded in reader.iter_decoded_messages(topics=list(topics))
         ]
     return types, messages
 
 
 def _load(bag: Path, topics: Collection[str]) -> tuple[dict[str, str], list[Any]]:
-    """Return each topic's type and the decoded (topic, message) pairs of ``topics``.
+    """Return each topic's type and the decoded (topic, log time ns, message) of ``topics``.
 
     A rosbag2 directory is read with rosbags, a lone ``.mcap`` file with
     ``mcap`` (rosbags 0.11 opens only directories); both check the chunk CRCs.
@@ -185,8 +185,11 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
     bag = Path(path)
     types, messages = _load(bag, _RECORDING_TOPICS)
     by_topic: dict[str, list[Any]] = {topic: [] for topic in _RECORDING_TOPICS}
-    for topic, message in messages:
+    truth_log_ns: list[int] = []
+    for topic, log_ns, message in messages:
         by_topic[topic].append(message)
+        if topic == TRUTH_MU_MAX_TOPIC:
+            truth_log_ns.append(int(log_ns))
     if WHEEL_SPEEDS_TOPIC not in types:
         raise _missing_topic(bag, WHEEL_SPEEDS_TOPIC, types, 'has no topic')
     if types[WHEEL_SPEEDS_TOPIC] != JOINT_STATE:
@@ -217,6 +220,8 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
     ref = by_topic[REFERENCE_SPEED_TOPIC]
     ref_stamps, speed = _series([_stamp_ns(m) for m in ref], [m.twist.linear.x for m in ref])
     truth = by_topic[TRUTH_MU_MAX_TOPIC]
+    # Float64 has no header: the truth is stamped with its log time
+    truth_stamps, truth_values = _series(truth_log_ns, [m.data for m in truth])
     return VehicleRecording(
         wheel_names=names,
         wheel_stamps_ns=wheel_stamps,
@@ -226,6 +231,8 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
         ref_stamps_ns=ref_stamps,
         ref_speed_mps=speed,
         truth_mu_max=float(truth[-1].data) if truth else None,
+        truth_stamps_ns=truth_stamps,
+        truth_series=truth_values,
     )
 
 
@@ -260,5 +267,5 @@ def read_estimates(path: Path) -> list[RoadEstimateRecord]:
             surface=str(m.surface),
             **{name: float(getattr(m, name)) for name in floats},
         )
-        for _, m in messages
+        for _, _, m in messages
     ]

@@ -40,7 +40,11 @@ class VehicleRecording:
     ref_speed_mps : ndarray, shape (q,)
         Ground speed, m/s.
     truth_mu_max : float or None
-        True mu_max under the braked wheel (simulator only).
+        True mu_max under the braked wheel (simulator only); the last value
+        when it changes during the recording.
+    truth_stamps_ns, truth_series : ndarray, shape (p,)
+        Every truth value with its stamp, ns; empty when only
+        ``truth_mu_max`` is known.
     """
 
     wheel_names: tuple[str, ...]
@@ -51,6 +55,8 @@ class VehicleRecording:
     ref_stamps_ns: NDArray[np.int64] = field(default_factory=_empty_stamps)
     ref_speed_mps: NDArray[np.float64] = field(default_factory=_empty_values)
     truth_mu_max: float | None = None
+    truth_stamps_ns: NDArray[np.int64] = field(default_factory=_empty_stamps)
+    truth_series: NDArray[np.float64] = field(default_factory=_empty_values)
 
     def __post_init__(self) -> None:
         n = self.wheel_stamps_ns.shape[0]
@@ -63,9 +69,19 @@ class VehicleRecording:
         if self.imu_stamps_ns.shape != self.imu_accel_mps2.shape:
             msg = 'imu_stamps_ns and imu_accel_mps2 differ in length'
             raise ValueError(msg)
+        if self.truth_stamps_ns.shape != self.truth_series.shape:
+            msg = 'truth_stamps_ns and truth_series differ in length'
+            raise ValueError(msg)
         if self.ref_stamps_ns.shape != self.ref_speed_mps.shape:
             msg = 'ref_stamps_ns and ref_speed_mps differ in length'
             raise ValueError(msg)
+
+    def truth_at(self, stamp_ns: int) -> float | None:
+        """The true mu_max in force at ``stamp_ns``: the last value stamped before it."""
+        if self.truth_stamps_ns.size == 0:
+            return self.truth_mu_max
+        index = int(np.searchsorted(self.truth_stamps_ns, stamp_ns, side='right')) - 1
+        return float(self.truth_series[max(index, 0)])
 
     @property
     def duration_s(self) -> float:

@@ -36,18 +36,18 @@ def calibration_pairs(
     slopes: list[float] = []
     truth: list[float] = []
     for result in results:
-        if result.truth_mu_max is None:
+        if not result.estimates:
+            continue
+        event, mu_max = max(result.labelled(), key=lambda pair: pair[0].demand)
+        if mu_max is None:
             msg = (
                 f'bag {result.bag!r} carries no /vehicle/truth/mu_max; calibration needs truth'
                 ' (or pass --labels)'
             )
             raise EstimationError(msg)
-        if not result.estimates:
-            continue
-        event = max(result.estimates, key=lambda e: e.demand)
         reached = event.demand >= mu_cut and math.isfinite(event.k)
         slopes.append(event.k if reached else math.nan)
-        truth.append(result.truth_mu_max)
+        truth.append(mu_max)
     return np.asarray(slopes, dtype=np.float64), np.asarray(truth, dtype=np.float64)
 
 

@@ -14,7 +14,7 @@ from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.tools.progress import Progress
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping, Sequence
+    from collections.abc import Iterator, Mapping, Sequence
 
     from tirefriction_ros.core.config import ClassifierParams, EstimatorConfig
     from tirefriction_ros.core.estimator import EventEstimate
@@ -22,12 +22,21 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class BagResult:
-    """The estimates of one bag and its truth, if known."""
+    """The estimates of one bag and the true mu_max of each, where known."""
 
     bag: str
     path: Path
     estimates: list[EventEstimate]
-    truth_mu_max: float | None
+    truths: list[float | None]
+
+    @property
+    def has_truth(self) -> bool:
+        """Whether any event's truth is known."""
+        return any(t is not None for t in self.truths)
+
+    def labelled(self) -> Iterator[tuple[EventEstimate, float | None]]:
+        """Each estimate with its truth."""
+        return zip(self.estimates, self.truths, strict=True)
 
 
 def bag_name(path: Path) -> str:
@@ -68,10 +77,14 @@ def evaluate_bags(
         recording = read_recording(path, config.wheels.names)
         estimates, _ = estimate_recording(recording, config)
         name = bag_name(path)
-        truth = recording.truth_mu_max
-        if truth is None and labels is not None and name in labels:
-            truth = float(labels[name]['mu_max'])
-        results.append(BagResult(name, path, estimates, truth))
+        label = labels.get(name) if labels is not None else None
+        truths = [
+            # the truth in force when the event ended; a label covers a whole bag
+            recording.truth_at(e.t_end_ns) if recording.truth_mu_max is not None
+            else (float(label['mu_max']) if label is not None else None)
+            for e in estimates
+        ]
+        results.append(BagResult(name, path, estimates, truths))
         if bar is not None:
             bar.advance(name)
     return results
@@ -88,7 +101,8 @@ def _number(value: float) -> float | None:
 
 
 def event_record(
-    result: BagResult, estimate: EventEstimate, params: ClassifierParams
+    result: BagResult, estimate: EventEstimate, truth_mu_max: float | None,
+    params: ClassifierParams,
 ) -> dict[str, Any]:
     """The JSON record of one event, with the keys of the interface contract first."""
     d = estimate.decision
@@ -108,9 +122,9 @@ def event_record(
         'end_reason': estimate.end_reason.value,
         'reason': d.reason,
     }
-    if result.truth_mu_max is not None:
-        truth = truth_surface(result.truth_mu_max, params)
-        record['truth_mu_max'] = result.truth_mu_max
+    if truth_mu_max is not None:
+        truth = truth_surface(truth_mu_max, params)
+        record['truth_mu_max'] = truth_mu_max
         record['truth_surface'] = truth
         record['correct'] = None if d.surface is None else d.surface == truth
     return record
@@ -119,7 +133,7 @@ def event_record(
 def evaluation_document(results: Sequence[BagResult], config: EstimatorConfig) -> dict[str, Any]:
     """The `evaluate --json` document: events, a summary and the parameters used."""
     params = config.classifier
-    events = [event_record(r, e, params) for r in results for e in r.estimates]
+    events = [event_record(r, e, t, params) for r in results for e, t in r.labelled()]
     decided = [e for e in events if e['surface'] is not None]
     scored = [e for e in decided if e.get('correct') is not None]
     summary: dict[str, Any] = {

@@ -23,10 +23,10 @@ if TYPE_CHECKING:
 COLOURS = ('tab:orange', 'tab:blue', 'tab:green', 'tab:red', 'tab:purple')
 
 
-def _colour(result: BagResult, params: ClassifierParams) -> str:
-    if result.truth_mu_max is None:
+def _colour(truth: float | None, params: ClassifierParams) -> str:
+    if truth is None:
         return 'tab:gray'
-    index = int(np.argmin(np.abs(np.asarray(params.mu_max) - result.truth_mu_max)))
+    index = int(np.argmin(np.abs(np.asarray(params.mu_max) - truth)))
     return COLOURS[index % len(COLOURS)]
 
 
@@ -40,17 +40,17 @@ def _legend(ax: Axes, params: ClassifierParams, truth: bool) -> None:
 
 def plot_slip_curves(results: Sequence[BagResult], params: ClassifierParams, path: Path) -> None:
     """Mu versus s of every event with its fitted line s = mu/k + delta up to mu_cut."""
-    events = [(r, e) for r in results for e in r.estimates if e.samples]
+    events = [(r, e, t) for r in results for e, t in r.labelled() if e.samples]
     cols = max(1, min(6, math.ceil(math.sqrt(len(events) or 1))))
     rows = max(1, math.ceil(len(events) / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.2 * rows), squeeze=False,
                              sharex=True, sharey=True)
     for ax in axes.flat[len(events):]:
         ax.set_visible(False)
-    for ax, (result, event) in zip(axes.flat, events, strict=False):
+    for ax, (result, event, truth) in zip(axes.flat, events, strict=False):
         mu = np.array([s.mu for s in event.samples])
         s = np.array([s.s for s in event.samples])
-        colour = _colour(result, params)
+        colour = _colour(truth, params)
         ax.plot(-s, -mu, '.', ms=2, color=colour, alpha=0.6)
         if math.isfinite(event.k):
             line = np.linspace(0.0, event.mu_cut, 20)
@@ -74,10 +74,10 @@ def plot_k_cut(results: Sequence[BagResult], params: ClassifierParams, path: Pat
     """k_cut against mu_cut for every event (Fig. 9 of the paper)."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for result in results:
-        for event in result.estimates:
+        for event, truth in result.labelled():
             curve = event.curve
             ok = np.isfinite(curve.k) & (curve.n >= 5)
-            ax.plot(curve.mu_cut[ok], curve.k[ok], '-', lw=0.9, color=_colour(result, params),
+            ax.plot(curve.mu_cut[ok], curve.k[ok], '-', lw=0.9, color=_colour(truth, params),
                     alpha=0.8)
     ax.axvline(params.mu_cut, color='k', ls='--', lw=0.8, label=f'mu_cut = {params.mu_cut:g}')
     for threshold in params.k_threshold:
@@ -87,7 +87,7 @@ def plot_k_cut(results: Sequence[BagResult], params: ClassifierParams, path: Pat
     ax.set_xlabel('friction demand mu_cut')
     ax.set_ylabel('k_cut')
     ax.set_title('Slope of the fit versus friction demand (Fig. 9)')
-    _legend(ax, params, any(r.truth_mu_max is not None for r in results))
+    _legend(ax, params, any(r.has_truth for r in results))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -96,14 +96,14 @@ def plot_k_cut(results: Sequence[BagResult], params: ClassifierParams, path: Pat
 def plot_mu_max_vs_k(results: Sequence[BagResult], params: ClassifierParams, path: Path) -> None:
     """mu_max (truth when known, else the estimate) against k at mu_cut (Fig. 10)."""
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    truth = any(r.truth_mu_max is not None for r in results)
+    truth = any(r.has_truth for r in results)
     for result in results:
-        for event in result.estimates:
-            y = result.truth_mu_max if result.truth_mu_max is not None else event.decision.mu_max
+        for event, mu_max in result.labelled():
+            y = mu_max if mu_max is not None else event.decision.mu_max
             if y is None or not math.isfinite(event.k):
                 continue
             marker = 'o' if event.decision.decided else 'x'
-            ax.plot(event.k, y, marker, color=_colour(result, params))
+            ax.plot(event.k, y, marker, color=_colour(mu_max, params))
     for threshold in params.k_threshold:
         ax.axvline(threshold, color='k', ls='--', lw=0.8)
     ax.set_xlabel(f'k at mu_cut = {params.mu_cut:g}')
