@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import sys
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -293,7 +294,7 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> Non
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # Ctrl-C or a launch shutdown is a normal exit
     except ConfigError as err:
-        print(f'tirefriction: error: {err}')
+        print(f'tirefriction: error: {err}', file=sys.stderr)
         raise SystemExit(1) from None
     finally:
         if node is not None:

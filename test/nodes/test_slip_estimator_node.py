@@ -1,0 +1,210 @@
+"""The slip estimator node against the offline observer, with IMU and reference speed."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu, JointState
+
+from tirefriction_ros.core.config import EstimatorConfig, ObserverParams
+from tirefriction_ros.core.pipeline import estimate_recording, latest_before
+from tirefriction_ros.nodes.common import PIPELINE_QOS, ns_to_stamp, stamp_to_ns
+from tirefriction_ros.nodes.slip_estimator_node import AidBuffer, SlipEstimatorNode, wheel_speeds
+from tirefriction_ros.sim.scenario import load_campaign, simulate_event
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterator
+
+    from rclpy.context import Context
+    from rclpy.executors import Executor
+
+    from tirefriction_ros.core.recording import VehicleRecording
+
+CAMPAIGN = Path(__file__).resolve().parents[2] / 'config' / 'campaign_paper.yaml'
+NAMES = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
+BURST = 20
+
+
+def spin_until(executor: Executor, condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        executor.spin_once(timeout_sec=0.01)
+    return True
+
+
+@functools.cache
+def recording() -> VehicleRecording:
+    """One seeded dry event, with a radar speed stamped 5 ms after each wheel sample."""
+    campaign = load_campaign(CAMPAIGN)
+    first, second = campaign.surfaces
+    campaign = dataclasses.replace(campaign, surfaces=(
+        dataclasses.replace(first, count=1), dataclasses.replace(second, count=0)))
+    rec = simulate_event(campaign, campaign.events()[0]).recording
+    rng = np.random.default_rng(7)
+    rear = rec.columns(('wheel_rl', 'wheel_rr')).mean(axis=1) * campaign.vehicle.wheel_radius_m
+    return dataclasses.replace(
+        rec, ref_stamps_ns=rec.wheel_stamps_ns + 5_000_000,
+        ref_speed_mps=rear + rng.normal(0.0, 0.02, rear.size),
+    )
+
+
+def test_aid_buffer_matches_latest_before() -> None:
+    rng = np.random.default_rng(3)
+    stamps = np.sort(rng.choice(10_000, 200, replace=False)).astype(np.int64)
+    values = rng.normal(size=200)
+    buffer = AidBuffer()
+    for i in rng.permutation(200):  # aids may arrive out of order
+        buffer.add(int(stamps[i]), float(values[i]))
+    # random instants, and exactly at each stamp, where that sample counts
+    at = np.concatenate([rng.integers(-100, 10_100, 500), stamps])
+    expected = latest_before(stamps, values, at)
+    got = [buffer.latest_before(int(t)) for t in at]
+    np.testing.assert_array_equal(got, expected, err_msg='live lookup differs from offline')
+    assert math.isnan(buffer.latest_before(int(stamps[0]) - 1))
+    twice = AidBuffer()
+    twice.add(5, 1.0)
+    twice.add(5, 2.0)
+    dup = latest_before(np.array([5, 5]), np.array([1.0, 2.0]), np.array([5]))
+    assert twice.latest_before(5) == dup[0] == 2.0, 'equal stamps: the later arrival'
+
+
+def test_wheel_columns_are_found_by_name() -> None:
+    msg = JointState(name=['wheel_rr', 'wheel_fl', 'extra', 'wheel_rl', 'wheel_fr'],
+                     velocity=[4.0, 1.0, 9.0, 3.0, 2.0])
+    np.testing.assert_array_equal(wheel_speeds(msg, NAMES), [1.0, 2.0, 3.0, 4.0])
+    assert wheel_speeds(JointState(name=list(NAMES[:3]), velocity=[1.0] * 3), NAMES) is None
+    assert wheel_speeds(JointState(name=list(NAMES), velocity=[1.0] * 3), NAMES) is None
+
+
+class Rig:
+    """A slip estimator node, sources of its inputs and collectors of its outputs."""
+
+    def __init__(self, context: Context, overrides: list[Parameter]) -> None:
+        self.node = SlipEstimatorNode(context=context, parameter_overrides=overrides)
+        self.probe = Node('slip_probe', context=context)
+        self.wheels = self.probe.create_publisher(
+            JointState, '/tirefriction/wheel_speeds', PIPELINE_QOS
+        )
+        self.imu = self.probe.create_publisher(Imu, '/vehicle/imu', PIPELINE_QOS)
+        self.ref = self.probe.create_publisher(
+            TwistStamped, '/vehicle/reference_speed', PIPELINE_QOS
+        )
+        self.curve: list[JointState] = []
+        self.speed: list[TwistStamped] = []
+        self.accel: list[AccelStamped] = []
+        self.probe.create_subscription(
+            JointState, '/tirefriction/slip_curve', self.curve.append, PIPELINE_QOS
+        )
+        self.probe.create_subscription(
+            TwistStamped, '/tirefriction/ground_speed', self.speed.append, PIPELINE_QOS
+        )
+        self.probe.create_subscription(
+            AccelStamped, '/tirefriction/acceleration', self.accel.append, PIPELINE_QOS
+        )
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.probe)
+        pubs = (self.wheels, self.imu, self.ref, self.node.curve_pub, self.node.speed_pub,
+                self.node.accel_pub)
+        assert spin_until(self.executor, lambda: all(
+            p.get_subscription_count() >= 1 for p in pubs)), 'discovery timed out'
+
+    def feed(self, rec: VehicleRecording) -> None:
+        """Publish the recording in bursts: each burst's aids first, then its wheel speeds."""
+        n = rec.wheel_stamps_ns.size
+        for start in range(0, n, BURST):
+            stop = min(start + BURST, n)
+            aids = self.node.imu.received + self.node.reference.received
+            for i in range(start, stop):
+                if i < rec.imu_stamps_ns.size:
+                    msg = Imu()
+                    ns_to_stamp(int(rec.imu_stamps_ns[i]), msg.header.stamp)
+                    msg.linear_acceleration.x = float(rec.imu_accel_mps2[i])
+                    self.imu.publish(msg)
+                    aids += 1
+                if i < rec.ref_stamps_ns.size:
+                    ref = TwistStamped()
+                    ns_to_stamp(int(rec.ref_stamps_ns[i]), ref.header.stamp)
+                    ref.twist.linear.x = float(rec.ref_speed_mps[i])
+                    self.ref.publish(ref)
+                    aids += 1
+            assert spin_until(self.executor, lambda t=aids: (
+                self.node.imu.received + self.node.reference.received >= t)), 'aids lost'
+            for i in range(start, stop):
+                wheels = JointState(name=list(rec.wheel_names),
+                                    velocity=rec.omega_radps[i].tolist())
+                ns_to_stamp(int(rec.wheel_stamps_ns[i]), wheels.header.stamp)
+                self.wheels.publish(wheels)
+            assert spin_until(self.executor, lambda s=stop: self.node.wheel_rate.total >= s), (
+                f'slip estimator received {self.node.wheel_rate.total} of {stop} samples'
+            )
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.probe.destroy_node()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def rig(ros_context: Context) -> Iterator[Rig]:
+    rig = Rig(ros_context, [Parameter('observer.use_imu', value=True),
+                            Parameter('observer.use_reference_speed', value=True)])
+    yield rig
+    rig.close()
+
+
+def test_points_equal_offline_observer(rig: Rig) -> None:
+    rec = recording()
+    config = EstimatorConfig(observer=ObserverParams(use_imu=True, use_reference_speed=True))
+    _, points = estimate_recording(rec, config, keep_points=True)
+    rig.feed(rec)
+    n = len(points)
+    assert spin_until(rig.executor, lambda: min(
+        len(rig.curve), len(rig.speed), len(rig.accel)) >= n)
+    assert len(rig.curve) == n > 300
+    stamps = [stamp_to_ns(m.header.stamp) for m in rig.curve]
+    assert stamps == [p.stamp_ns for p in points], 'points carry their source stamps'
+    assert [stamp_to_ns(m.header.stamp) for m in rig.speed] == stamps
+    assert [stamp_to_ns(m.header.stamp) for m in rig.accel] == stamps
+    assert all(list(m.name) == list(NAMES) for m in rig.curve)
+    for key, live, ref in (
+        ('slip', [m.position for m in rig.curve], [p.slip for p in points]),
+        ('mu', [m.velocity for m in rig.curve], [p.mu for p in points]),
+        ('nz_n', [m.effort for m in rig.curve], [p.nz_n for p in points]),
+        ('speed_mps', [m.twist.linear.x for m in rig.speed], [p.speed_mps for p in points]),
+        ('accel_mps2', [m.accel.linear.x for m in rig.accel], [p.accel_mps2 for p in points]),
+    ):
+        np.testing.assert_allclose(np.asarray(live), np.asarray(ref), rtol=1e-12, atol=0.0,
+                                   err_msg=f'{key}: live differs from offline')
+    # the aids were really used: without them the points differ
+    _, plain = estimate_recording(rec, EstimatorConfig(), keep_points=True)
+    assert not np.allclose([p.accel_mps2 for p in plain[:n]], [p.accel_mps2 for p in points])
+    _, _, health = rig.node.health()
+    assert health['points'] == n
+    assert health['samples_with_imu'] == rec.wheel_stamps_ns.size
+    assert health['samples_with_reference'] == rec.wheel_stamps_ns.size - 1, 'first: none yet'
+
+
+def test_invalid_window_is_refused_and_valid_change_rebuilds(rig: Rig) -> None:
+    observer = rig.node.observer
+    result = rig.node.set_parameters([Parameter('observer.derivative_window', value=20)])[0]
+    assert not result.successful
+    assert 'observer.derivative_window' in result.reason
+    assert rig.node.observer is observer
+    result = rig.node.set_parameters([Parameter('observer.derivative_window', value=11)])[0]
+    assert result.successful, result.reason
+    assert rig.node.observer is not observer
+    assert rig.node.config.observer.derivative_window == 11

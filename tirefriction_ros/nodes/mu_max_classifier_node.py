@@ -1,0 +1,258 @@
+"""mu_max classifier node: slip-curve points in, one road estimate per braking event out.
+
+One `EventEstimator` per braked wheel (``wheels.braked``) segments that
+wheel's (mu, s) stream, fits the slip slope of Eq. (7) of [1]_ while an
+event is live and classifies k_cut when it ends, as the offline evaluation
+does.
+
+Topics
+------
+Subscribes ``/tirefriction/slip_curve`` (sensor_msgs/JointState: position =
+slip, velocity = mu, columns found by wheel name). Publishes:
+
+- ``/tirefriction/k_cut`` (geometry_msgs/Vector3Stamped), per sample of a
+  live event: frame_id = wheel, x = current k (NaN before a fit), y = delta,
+  z = friction demand so far;
+- ``/tirefriction/road_estimate`` (diagnostic_msgs/DiagnosticArray, latched),
+  per event, stamped with the event's last sample: one DiagnosticStatus named
+  ``tirefriction: road estimate``, also sent once to ``/diagnostics``;
+- ``/tirefriction/mu_max`` (geometry_msgs/Vector3Stamped, latched): frame_id =
+  wheel, x = mu_max (NaN when undecided), y = confidence, z = k;
+- ``/tirefriction/surface`` (std_msgs/String, latched): the class name, or
+  ``undecided``.
+
+The road-estimate values are text: ``wheel``; ``t_start`` and ``t_end`` in
+seconds, exact to the nanosecond; ``mu_cut``, ``k``, ``delta``,
+``confidence`` and ``demand`` in the shortest form that reads back as the
+same float; ``surface`` and ``mu_max``, both ``''`` when undecided (null in
+the ``evaluate`` JSON); ``n_samples``, ``end_reason`` and ``reason``. A
+NaN is ``''``.
+
+A runtime parameter change applies from the next sample on. A live event
+keeps its samples and fit and is decided with the new values; a wheel no
+longer braked has its live event decided at once.
+
+References
+----------
+.. [1] S. Mueller, M. Uchanski, K. Hedrick, ASME JDSMC 125 (2003) 607.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+from tirefriction_ros.core.classifier import SurfaceClassifier
+from tirefriction_ros.core.config import NODE_GROUPS
+from tirefriction_ros.core.estimator import EventEstimator
+from tirefriction_ros.core.events import SlipSample
+from tirefriction_ros.nodes.common import (
+    HARDWARE_ID,
+    LATCHED_QOS,
+    OK,
+    PIPELINE_QOS,
+    WARN,
+    Diagnostics,
+    RateMeter,
+    SchemaParameters,
+    ns_to_stamp,
+    run,
+    stamp_to_ns,
+)
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping, Sequence
+
+    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.core.estimator import EventEstimate
+    from tirefriction_ros.core.regression import SlopeFit
+
+SLIP_CURVE_TOPIC = '/tirefriction/slip_curve'
+K_CUT_TOPIC = '/tirefriction/k_cut'
+ROAD_ESTIMATE_TOPIC = '/tirefriction/road_estimate'
+MU_MAX_TOPIC = '/tirefriction/mu_max'
+SURFACE_TOPIC = '/tirefriction/surface'
+ROAD_ESTIMATE_NAME = 'tirefriction: road estimate'
+UNDECIDED = 'undecided'
+
+
+def _number(value: float | None) -> str:
+    # repr is the shortest text that reads back as the same float
+    return repr(float(value)) if value is not None and math.isfinite(value) else ''
+
+
+def _seconds(stamp_ns: int) -> str:
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return f'{sec}.{nsec:09d}'
+
+
+def road_estimate_values(estimate: EventEstimate) -> dict[str, str]:
+    """The values of the road-estimate status, as text (see the module docstring)."""
+    d = estimate.decision
+    return {
+        'wheel': estimate.wheel,
+        't_start': _seconds(estimate.t_start_ns),
+        't_end': _seconds(estimate.t_end_ns),
+        'mu_cut': _number(estimate.mu_cut),
+        'k': _number(estimate.k),
+        'delta': _number(estimate.delta),
+        'surface': d.surface or '',
+        'mu_max': _number(d.mu_max),
+        'confidence': _number(d.confidence),
+        'demand': _number(estimate.demand),
+        'n_samples': str(estimate.n_samples),
+        'end_reason': estimate.end_reason.value,
+        'reason': d.reason,
+    }
+
+
+def road_estimate_status(estimate: EventEstimate) -> DiagnosticStatus:
+    """The ``tirefriction: road estimate`` DiagnosticStatus of one event."""
+    d = estimate.decision
+    if d.decided:
+        message = f'{estimate.wheel}: {d.surface}, mu_max {d.mu_max:.2f}'
+    else:
+        message = f'{estimate.wheel}: {UNDECIDED} ({d.reason})'
+    values = road_estimate_values(estimate)
+    return DiagnosticStatus(
+        level=bytes([OK]), name=ROAD_ESTIMATE_NAME, message=message, hardware_id=HARDWARE_ID,
+        values=[KeyValue(key=k, value=v) for k, v in values.items()],
+    )
+
+
+class MuMaxClassifierNode(Node):
+    """Segment braking events, fit k_cut and classify the road, per braked wheel.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to `rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('mu_max_classifier_node', **kwargs)
+        self.schema = SchemaParameters(
+            self, NODE_GROUPS['mu_max_classifier_node'], on_change=self._on_config
+        )
+        self.config = self.schema.config
+        self.estimators = self._estimators(self.config.wheels.braked)
+        self.last_decision: EventEstimate | None = None
+        self.decisions = 0
+        self.undecided = 0
+        self.rejected = 0
+        self.sample_rate = RateMeter()
+        self.k_cut_pub = self.create_publisher(Vector3Stamped, K_CUT_TOPIC, PIPELINE_QOS)
+        self.road_pub = self.create_publisher(DiagnosticArray, ROAD_ESTIMATE_TOPIC, LATCHED_QOS)
+        self.mu_max_pub = self.create_publisher(Vector3Stamped, MU_MAX_TOPIC, LATCHED_QOS)
+        self.surface_pub = self.create_publisher(String, SURFACE_TOPIC, LATCHED_QOS)
+        self.curve_sub = self.create_subscription(
+            JointState, SLIP_CURVE_TOPIC, self.on_slip_curve, PIPELINE_QOS
+        )
+        self.diagnostics = Diagnostics(self, self.health)
+
+    def _estimators(self, wheels: Sequence[str]) -> dict[str, EventEstimator]:
+        return {w: EventEstimator(self.config, w, keep_samples=False) for w in wheels}
+
+    def _on_config(self, config: EstimatorConfig) -> None:
+        self.config = config
+        for wheel in [w for w in self.estimators if w not in config.wheels.braked]:
+            if (estimate := self.estimators.pop(wheel).finish()) is not None:
+                self.publish_decision(estimate)
+        for estimator in self.estimators.values():
+            # swap the settings in place so that a live event keeps its samples and fit
+            estimator.config = config
+            estimator.classifier = SurfaceClassifier(config.classifier)
+            estimator.detector.params = config.events
+            estimator.rls.forgetting = config.regression.forgetting
+            estimator.rls.initial_covariance = config.regression.initial_covariance
+        added = [w for w in config.wheels.braked if w not in self.estimators]
+        self.estimators.update(self._estimators(added))
+
+    def on_slip_curve(self, msg: JointState) -> None:
+        """Feed each braked wheel's (mu, s) to its estimator; publish k_cut and decisions."""
+        self.sample_rate.tick()
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        column = {name: i for i, name in enumerate(msg.name)}
+        for wheel, estimator in self.estimators.items():
+            i = column.get(wheel)
+            if i is None or i >= min(len(msg.position), len(msg.velocity)):
+                self.rejected += 1
+                continue
+            sample = SlipSample(stamp_ns, float(msg.velocity[i]), float(msg.position[i]))
+            estimate = estimator.push(sample)
+            if estimate is not None:
+                self.publish_decision(estimate)
+            if estimator.live:
+                self.publish_k_cut(wheel, stamp_ns, estimator.current_fit())
+
+    def finish(self) -> list[EventEstimate]:
+        """End the stream: decide the live events and start afresh, as at the end of a bag."""
+        done = [e for est in self.estimators.values() if (e := est.finish()) is not None]
+        for estimate in done:
+            self.publish_decision(estimate)
+        self.estimators = self._estimators(self.config.wheels.braked)
+        return done
+
+    def publish_k_cut(self, wheel: str, stamp_ns: int, fit: SlopeFit) -> None:
+        """Publish the running fit of a live event."""
+        msg = Vector3Stamped()
+        msg.header.frame_id = wheel
+        ns_to_stamp(stamp_ns, msg.header.stamp)
+        msg.vector.x, msg.vector.y, msg.vector.z = float(fit.k), float(fit.delta), fit.mu_cut
+        self.k_cut_pub.publish(msg)
+
+    def publish_decision(self, estimate: EventEstimate) -> None:
+        """Publish one event's decision on the road-estimate topics and /diagnostics."""
+        d = estimate.decision
+        self.last_decision = estimate
+        self.decisions += 1
+        self.undecided += not d.decided
+        status = road_estimate_status(estimate)
+        array = DiagnosticArray(status=[status])
+        ns_to_stamp(estimate.t_end_ns, array.header.stamp)
+        mu_max = Vector3Stamped()
+        mu_max.header.frame_id = estimate.wheel
+        ns_to_stamp(estimate.t_end_ns, mu_max.header.stamp)
+        mu_max.vector.x = math.nan if d.mu_max is None else float(d.mu_max)
+        mu_max.vector.y = float(d.confidence)
+        mu_max.vector.z = float(estimate.k)
+        self.road_pub.publish(array)
+        self.mu_max_pub.publish(mu_max)
+        self.surface_pub.publish(String(data=d.surface or UNDECIDED))
+        self.diagnostics.publish([status])
+        self.get_logger().info(status.message)
+
+    def health(self) -> tuple[int, str, Mapping[str, Any]]:
+        """Counts, live events and the last decision for the health status."""
+        values: dict[str, Any] = {
+            'sample_rate_hz': self.sample_rate.rate_hz,
+            'samples': self.sample_rate.total,
+            'rejected': self.rejected,
+            'live_events': ' '.join(w for w, e in self.estimators.items() if e.live),
+            'decisions': self.decisions,
+            'undecided': self.undecided,
+        }
+        if self.last_decision is not None:
+            last = road_estimate_values(self.last_decision)
+            values.update({f'last_{key}': last[key] for key in (
+                'wheel', 't_end', 'surface', 'mu_max', 'k', 'confidence', 'reason')})
+        if self.rejected:
+            return WARN, 'slip-curve messages without a braked wheel', values
+        if self.last_decision is None:
+            return OK, 'no decision yet', values
+        return OK, road_estimate_status(self.last_decision).message, values
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Run the mu_max classifier node."""
+    run(MuMaxClassifierNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,82 @@
+"""The whole live estimator in one process: wheel speeds, slip estimator, classifier.
+
+The three nodes share one executor, the one `make_executor` picks (the
+EventsExecutor, measured fastest by ``bench/executors.py``), spun by
+`tirefriction_ros.nodes.common.spin` so that Ctrl-C and SIGTERM stay
+responsive; messages between the nodes cost no extra process hop. Each node
+keeps its own name and parameters; one parameter file with a section per
+node configures them all::
+
+    ros2 run tirefriction_ros tirefriction_pipeline --ros-args --params-file params.yaml
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import TYPE_CHECKING, Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+
+from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.nodes.common import make_executor, spin
+from tirefriction_ros.nodes.mu_max_classifier_node import MuMaxClassifierNode
+from tirefriction_ros.nodes.slip_estimator_node import SlipEstimatorNode
+from tirefriction_ros.nodes.wheel_speed_node import WheelSpeedNode
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from rclpy.node import Node
+
+#: The pipeline's nodes, upstream first.
+NODE_CLASSES = (WheelSpeedNode, SlipEstimatorNode, MuMaxClassifierNode)
+
+
+def make_nodes(**kwargs: Any) -> list[Node]:
+    """Create the pipeline's nodes, upstream first; ``kwargs`` go to every node.
+
+    Raises
+    ------
+    ConfigError
+        If a node's parameters are invalid; the nodes made so far are destroyed.
+    """
+    nodes: list[Node] = []
+    try:
+        for cls in NODE_CLASSES:
+            nodes.append(cls(**kwargs))
+    except ConfigError:
+        for node in nodes:
+            node.destroy_node()
+        raise
+    return nodes
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Run the composed pipeline until Ctrl-C or shutdown.
+
+    Jazzy's ``rclpy.init`` is not a context manager, hence the explicit
+    try/finally: the nodes are destroyed before ``rclpy.try_shutdown``. A
+    configuration error ends the process with status 1 and the reason.
+    """
+    rclpy.init(args=args)
+    nodes: list[Node] = []
+    try:
+        nodes = make_nodes()
+        executor = make_executor()
+        for node in nodes:
+            executor.add_node(node)
+        spin(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # Ctrl-C or a launch shutdown is a normal exit
+    except ConfigError as err:
+        print(f'tirefriction: error: {err}', file=sys.stderr)
+        raise SystemExit(1) from None
+    finally:
+        for node in reversed(nodes):
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

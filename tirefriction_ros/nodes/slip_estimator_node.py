@@ -1,0 +1,238 @@
+"""Slip estimator node: validated wheel speeds in, slip-curve points out.
+
+Every wheel sample goes through one `SlipCurveObserver`, the class the
+offline evaluation runs, so a recording gives the same points live and
+offline. The optional IMU acceleration and reference speed of a sample are
+the last ones stamped at or before the wheel stamp among those received so
+far (the rule of `tirefriction_ros.core.pipeline.latest_before`); an aid
+that arrives after its wheel sample is not used for it.
+
+Topics
+------
+Subscribes ``/tirefriction/wheel_speeds`` (sensor_msgs/JointState),
+``/vehicle/imu`` (sensor_msgs/Imu, ``linear_acceleration.x``) and
+``/vehicle/reference_speed`` (geometry_msgs/TwistStamped, ``twist.linear.x``).
+Publishes, per observer point and stamped with the source stamp of its
+wheel sample:
+
+- ``/tirefriction/slip_curve`` (sensor_msgs/JointState): name = wheel names,
+  position = slip, velocity = mu, effort = normal force in N;
+- ``/tirefriction/ground_speed`` (geometry_msgs/TwistStamped): speed in m/s;
+- ``/tirefriction/acceleration`` (geometry_msgs/AccelStamped): m/s^2.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, JointState
+
+from tirefriction_ros.core.config import NODE_GROUPS
+from tirefriction_ros.core.observer import SlipCurveObserver, WheelSample
+from tirefriction_ros.nodes.common import (
+    OK,
+    PIPELINE_QOS,
+    SENSOR_QOS,
+    WARN,
+    Diagnostics,
+    RateMeter,
+    SchemaParameters,
+    ns_to_stamp,
+    run,
+    stamp_to_ns,
+)
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping, Sequence
+
+    from numpy.typing import NDArray
+
+    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.core.observer import SlipCurvePoint
+
+WHEEL_TOPIC = '/tirefriction/wheel_speeds'
+IMU_TOPIC = '/vehicle/imu'
+REFERENCE_TOPIC = '/vehicle/reference_speed'
+SLIP_CURVE_TOPIC = '/tirefriction/slip_curve'
+GROUND_SPEED_TOPIC = '/tirefriction/ground_speed'
+ACCELERATION_TOPIC = '/tirefriction/acceleration'
+
+
+class AidBuffer:
+    """Recent samples of an optional aid, looked up by the last one at or before a stamp.
+
+    Parameters
+    ----------
+    maxlen : int, optional
+        Samples kept; the oldest go first. Default 1000 (10 s at 100 Hz).
+    """
+
+    def __init__(self, maxlen: int = 1000) -> None:
+        self.maxlen = maxlen
+        self._stamps: list[int] = []
+        self._values: list[float] = []
+        self.received = 0
+
+    def add(self, stamp_ns: int, value: float) -> None:
+        """Insert a sample in stamp order; equal stamps keep their arrival order."""
+        index = bisect.bisect_right(self._stamps, stamp_ns)
+        self._stamps.insert(index, stamp_ns)
+        self._values.insert(index, value)
+        if len(self._stamps) > self.maxlen:
+            del self._stamps[0], self._values[0]
+        self.received += 1
+
+    def latest_before(self, at_ns: int) -> float:
+        """The last value stamped at or before ``at_ns``; NaN if none."""
+        index = bisect.bisect_right(self._stamps, at_ns) - 1
+        return self._values[index] if index >= 0 else math.nan
+
+    def clear(self) -> None:
+        """Forget every sample."""
+        self._stamps.clear()
+        self._values.clear()
+
+
+def wheel_speeds(msg: JointState, names: Sequence[str]) -> NDArray[np.float64] | None:
+    """The velocities of ``names`` in that order, rad/s; None if one is missing."""
+    if len(msg.velocity) != len(msg.name):
+        return None
+    if list(msg.name) == list(names):
+        return np.asarray(msg.velocity, dtype=np.float64)
+    column = {name: i for i, name in enumerate(msg.name)}
+    if any(name not in column for name in names):
+        return None
+    return np.asarray([msg.velocity[column[name]] for name in names], dtype=np.float64)
+
+
+class SlipEstimatorNode(Node):
+    """Run the slip-curve observer (Eq. 2, 4, 9-11) on the validated wheel speeds.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to `rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('slip_estimator_node', **kwargs)
+        self.schema = SchemaParameters(
+            self, NODE_GROUPS['slip_estimator_node'], on_change=self._on_config
+        )
+        self.config = self.schema.config
+        self.observer = SlipCurveObserver(self.config)
+        self.imu = AidBuffer()
+        self.reference = AidBuffer()
+        self.wheel_rate = RateMeter()
+        self.point_rate = RateMeter()
+        self.rejected = 0
+        self.with_imu = 0
+        self.with_reference = 0
+        self.curve_pub = self.create_publisher(JointState, SLIP_CURVE_TOPIC, PIPELINE_QOS)
+        self.speed_pub = self.create_publisher(TwistStamped, GROUND_SPEED_TOPIC, PIPELINE_QOS)
+        self.accel_pub = self.create_publisher(AccelStamped, ACCELERATION_TOPIC, PIPELINE_QOS)
+        self.wheel_sub = self.create_subscription(
+            JointState, WHEEL_TOPIC, self.on_wheel_speeds, PIPELINE_QOS
+        )
+        self.imu_sub = self.create_subscription(Imu, IMU_TOPIC, self.on_imu, SENSOR_QOS)
+        self.reference_sub = self.create_subscription(
+            TwistStamped, REFERENCE_TOPIC, self.on_reference, SENSOR_QOS
+        )
+        self.diagnostics = Diagnostics(self, self.health)
+
+    def _on_config(self, config: EstimatorConfig) -> None:
+        # the observer's filters and load model depend on every group it uses
+        self.config = config
+        self.observer = SlipCurveObserver(config)
+
+    def reset(self) -> None:
+        """Start a new stream: a fresh observer and no aid samples, as for a new bag."""
+        self.observer = SlipCurveObserver(self.config)
+        self.imu.clear()
+        self.reference.clear()
+
+    def on_imu(self, msg: Imu) -> None:
+        """Keep the forward acceleration, m/s^2."""
+        self.imu.add(stamp_to_ns(msg.header.stamp), float(msg.linear_acceleration.x))
+
+    def on_reference(self, msg: TwistStamped) -> None:
+        """Keep the external ground speed, m/s."""
+        self.reference.add(stamp_to_ns(msg.header.stamp), float(msg.twist.linear.x))
+
+    def on_wheel_speeds(self, msg: JointState) -> None:
+        """Push one wheel sample through the observer and publish the point it completes."""
+        omega = wheel_speeds(msg, self.config.wheels.names)
+        if omega is None:
+            self.rejected += 1
+            return
+        self.wheel_rate.tick()
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        sample = WheelSample(
+            stamp_ns, omega, self.imu.latest_before(stamp_ns),
+            self.reference.latest_before(stamp_ns),
+        )
+        self.with_imu += math.isfinite(sample.accel_mps2)
+        self.with_reference += math.isfinite(sample.ref_speed_mps)
+        point = self.observer.push(sample)
+        if point is not None:
+            self.publish_point(point)
+
+    def publish_point(self, point: SlipCurvePoint) -> None:
+        """Publish a point on the slip-curve, ground-speed and acceleration topics."""
+        self.point_rate.tick()
+        curve = JointState(
+            name=list(self.config.wheels.names),
+            position=point.slip.tolist(),
+            velocity=point.mu.tolist(),
+            effort=point.nz_n.tolist(),
+        )
+        ns_to_stamp(point.stamp_ns, curve.header.stamp)
+        speed = TwistStamped()
+        speed.header.stamp = curve.header.stamp
+        speed.twist.linear.x = float(point.speed_mps)
+        accel = AccelStamped()
+        accel.header.stamp = curve.header.stamp
+        accel.accel.linear.x = float(point.accel_mps2)
+        self.curve_pub.publish(curve)
+        self.speed_pub.publish(speed)
+        self.accel_pub.publish(accel)
+
+    def health(self) -> tuple[int, str, Mapping[str, Any]]:
+        """Rates, counts and aid use for the health status."""
+        obs = self.config.observer
+        values = {
+            'wheel_rate_hz': self.wheel_rate.rate_hz,
+            'point_rate_hz': self.point_rate.rate_hz,
+            'wheel_samples': self.wheel_rate.total,
+            'points': self.point_rate.total,
+            'rejected': self.rejected,
+            'use_imu': obs.use_imu,
+            'imu_messages': self.imu.received,
+            'samples_with_imu': self.with_imu,
+            'use_reference_speed': obs.use_reference_speed,
+            'reference_messages': self.reference.received,
+            'samples_with_reference': self.with_reference,
+        }
+        if self.wheel_rate.total == 0:
+            return WARN, 'no wheel speeds yet', values
+        if self.wheel_rate.rate_hz == 0.0:
+            return WARN, 'wheel speeds stopped', values
+        if obs.use_imu and self.imu.received == 0:
+            return WARN, 'observer.use_imu is set but no IMU message arrived', values
+        if obs.use_reference_speed and self.reference.received == 0:
+            return WARN, 'observer.use_reference_speed is set but no reference arrived', values
+        return OK, 'estimating', values
+
+
+def main(args: Sequence[str] | None = None) -> None:
+    """Run the slip estimator node."""
+    run(SlipEstimatorNode, args)
+
+
+if __name__ == '__main__':
+    main()
