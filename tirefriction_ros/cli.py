@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import shutil
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -19,7 +18,6 @@ if TYPE_CHECKING:
     from tirefriction_ros.tools.evaluate import BagResult
 
 DEFAULT_CAMPAIGN = 'campaign_paper.yaml'
-CALIBRATION_SEED = 1
 
 
 def default_campaign_path() -> Path:
@@ -159,50 +157,31 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """Calibrate on one simulated campaign, then classify another without truth."""
+    """Run the live pipeline on the paper campaign, then evaluate its recording offline."""
     from tirefriction_ros.sim.scenario import load_campaign
-    from tirefriction_ros.tools.calibrate import calibrate, write_calibration
-    from tirefriction_ros.tools.evaluate import (
-        evaluate_bags,
-        evaluation_document,
-        format_summary,
-        format_table,
-    )
+    from tirefriction_ros.tools.demo import demo, prepare
+    from tirefriction_ros.tools.evaluate import format_summary, format_table
     from tirefriction_ros.tools.report import write_report
-    from tirefriction_ros.tools.simulate import read_labels, simulate_campaign, with_overrides
 
     out: Path = args.out
-    if (out / '.tirefriction-demo').exists():
-        shutil.rmtree(out)
-    elif out.exists() and any(out.iterdir()):
-        msg = f'{str(out)!r} exists and is not a demo output; choose another --out'
-        raise ConfigError(msg)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / '.tirefriction-demo').touch()
+    prepare(out)
     campaign = load_campaign(default_campaign_path())
-    print(f'1/4 simulate a labelled calibration campaign (seed {CALIBRATION_SEED})')
-    calibration = with_overrides(campaign, CALIBRATION_SEED, True)
-    simulate_campaign(calibration, out / 'calibration', jobs=args.jobs)
-    print('2/4 calibrate the thresholds on it')
-    config = _config(None)
-    results = evaluate_bags(expand_bags([out / 'calibration']), config)
-    config, report = calibrate(results, config)
-    write_calibration(out / 'params.yaml', config, report)
-    print(report)
-    print(f'3/4 simulate the paper campaign (seed {campaign.seed}) without the truth topic')
-    test = with_overrides(campaign, None, False)
-    simulate_campaign(test, out / 'bags', jobs=args.jobs)
-    print('4/4 evaluate it with the calibrated parameters')
-    labels = read_labels(out / 'bags' / 'labels.json')
-    results = evaluate_bags(expand_bags([out / 'bags']), config, labels=labels)
-    document = _clean(evaluation_document(results, config))
+    config = _config(args.params)
+    events = len(campaign.events())
+    print(f'live: vehicle_sim_node plays the paper campaign ({events} brakings) at '
+          f'{args.rate:g}x real time into tirefriction_pipeline; bag_recorder_node records')
+    document, result = demo(out, config, events, args.rate)
+    document = _clean(document)
     _write_json(out / 'evaluation.json', document)
-    plots = write_report(results, config.classifier, out / 'report')
+    plots = write_report([result], config.classifier, out / 'report')
+    summary = document['summary']
     print()
     print(format_table(document['events']))
-    print(format_summary(document['summary']))
-    print(f'\nbags: {out / "bags"}\nparameters: {out / "params.yaml"}')
-    print(f'results: {out / "evaluation.json"}\nplots: {", ".join(str(p) for p in plots)}')
+    print(format_summary(summary))
+    print(f"live decisions equal to the offline evaluation of the recorded bag: "
+          f"{summary['live_equals_offline']}/{summary['compared']}")
+    print(f'\nbag: {out / "recording"}\nresults: {out / "evaluation.json"}')
+    print(f'plots: {", ".join(str(p) for p in plots)}\nlogs: {out / "logs"}')
     return 0
 
 
@@ -283,9 +262,10 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.set_defaults(func=cmd_replay)
 
-    p = sub.add_parser('demo', help='the whole workflow on the embedded paper campaign')
+    p = sub.add_parser('demo', help='the live pipeline end to end on the embedded campaign')
     p.add_argument('--out', type=Path, default=Path('out/demo'), metavar='DIR')
-    p.add_argument('--jobs', type=int)
+    p.add_argument('--rate', type=float, default=8.0, help='times real time (default 8)')
+    p.add_argument('--params', type=Path, metavar='P.yaml', help='ROS 2 parameter file')
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser('bench', help='performance figures')

@@ -183,7 +183,7 @@ def test_bag_without_wheel_speeds(tmp_path: Path) -> None:
     write_estimates(tmp_path / 'bag', [])
     expected = (
         r"bag '.*bag' has no topic /vehicle/wheel_speeds; "
-        r"its topics are \['/tirefriction/road_estimate'\]"
+        r"its topics are \['/tirefriction/evaluation/road_estimate'\]"
     )
     with pytest.raises(BagFormatError, match=expected):
         read_recording(tmp_path / 'bag')
@@ -254,7 +254,7 @@ def test_estimates_round_trip(tmp_path: Path) -> None:
         for g, e in zip(got, estimates, strict=True):
             assert same_estimate(g, e), (g, e)
     assert bag_topics(tmp_path / 'est') == {
-        '/tirefriction/road_estimate': 'tirefriction_ros/msg/RoadEstimate'
+        '/tirefriction/evaluation/road_estimate': 'tirefriction_ros/msg/RoadEstimate'
     }
 
 
@@ -262,7 +262,7 @@ def test_estimates_empty_and_missing_topic(tmp_path: Path) -> None:
     write_estimates(tmp_path / 'est', [])
     assert read_estimates(tmp_path / 'est') == []
     write_recording(tmp_path / 'drive', make_recording(np.random.default_rng(10)))
-    with pytest.raises(BagFormatError, match='has no topic /tirefriction/road_estimate'):
+    with pytest.raises(BagFormatError, match='has no topic /tirefriction/evaluation/road_estimate'):
         read_estimates(tmp_path / 'drive')
 
 

@@ -14,12 +14,14 @@ from tirefriction_ros.bagio.reader import (
     bag_topics,
     read_estimates,
     read_recording,
+    read_road_estimates,
     resolve_bag,
 )
 from tirefriction_ros.bagio.recorder import BagRecorder
 from tirefriction_ros.bagio.stream import BagStream
 from tirefriction_ros.bagio.typestore import make_typestore, msg_defs_dir
 from tirefriction_ros.bagio.writer import (
+    ESTIMATE_RECORD_TOPIC,
     IMU_TOPIC,
     REFERENCE_SPEED_TOPIC,
     ROAD_ESTIMATE_TOPIC,
@@ -31,6 +33,7 @@ from tirefriction_ros.bagio.writer import (
 )
 
 __all__ = [
+    'ESTIMATE_RECORD_TOPIC',
     'IMU_TOPIC',
     'REFERENCE_SPEED_TOPIC',
     'ROAD_ESTIMATE_TOPIC',
@@ -50,6 +53,7 @@ __all__ = [
     'msg_defs_dir',
     'read_estimates',
     'read_recording',
+    'read_road_estimates',
     'resolve_bag',
     'write_estimates',
     'write_recording',

@@ -14,6 +14,7 @@ from tirefriction_ros.bagio.errors import BagFormatError
 from tirefriction_ros.bagio.foreign import load_wheel_mappings, to_joint_states
 from tirefriction_ros.bagio.typestore import make_typestore
 from tirefriction_ros.bagio.writer import (
+    ESTIMATE_RECORD_TOPIC,
     IMU_TOPIC,
     JOINT_STATE,
     REFERENCE_SPEED_TOPIC,
@@ -255,9 +256,9 @@ def read_estimates(path: Path) -> list[RoadEstimateRecord]:
         If the bag is missing, corrupt or truncated, or has no such topic.
     """
     bag = Path(path)
-    types, messages = _load(bag, (ROAD_ESTIMATE_TOPIC,))
-    if ROAD_ESTIMATE_TOPIC not in types:
-        raise _missing_topic(bag, ROAD_ESTIMATE_TOPIC, types, 'has no topic')
+    types, messages = _load(bag, (ESTIMATE_RECORD_TOPIC,))
+    if ESTIMATE_RECORD_TOPIC not in types:
+        raise _missing_topic(bag, ESTIMATE_RECORD_TOPIC, types, 'has no topic')
     floats = ('t_start', 't_end', 'mu_cut', 'k', 'delta', 'demand', 'mu_max', 'confidence',
               'truth_mu_max')
     return [
@@ -268,4 +269,39 @@ def read_estimates(path: Path) -> list[RoadEstimateRecord]:
             **{name: float(getattr(m, name)) for name in floats},
         )
         for _, _, m in messages
+    ]
+
+
+#: Name of the DiagnosticStatus that carries one live decision.
+ROAD_ESTIMATE_STATUS = 'tirefriction: road estimate'
+
+
+def read_road_estimates(path: Path) -> list[dict[str, str]]:
+    """The live decisions recorded in a bag: the values of each road-estimate status.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A rosbag2 directory or a lone ``.mcap`` file with ``/tirefriction/road_estimate``.
+
+    Returns
+    -------
+    list of dict of str to str
+        One mapping of key to value per decision, in recorded order; empty if the
+        bag has the topic but no decision.
+
+    Raises
+    ------
+    BagFormatError
+        If the bag is missing, corrupt, or has no such topic.
+    """
+    bag = Path(path)
+    types, messages = _load(bag, (ROAD_ESTIMATE_TOPIC,))
+    if ROAD_ESTIMATE_TOPIC not in types:
+        raise _missing_topic(bag, ROAD_ESTIMATE_TOPIC, types, 'has no topic')
+    return [
+        {kv.key: kv.value for kv in status.values}
+        for _, _, array in messages
+        for status in array.status
+        if status.name == ROAD_ESTIMATE_STATUS
     ]

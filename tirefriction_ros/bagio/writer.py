@@ -33,7 +33,10 @@ WHEEL_SPEEDS_TOPIC = '/vehicle/wheel_speeds'
 IMU_TOPIC = '/vehicle/imu'
 REFERENCE_SPEED_TOPIC = '/vehicle/reference_speed'
 TRUTH_MU_MAX_TOPIC = '/vehicle/truth/mu_max'
+#: The live decisions, diagnostic_msgs/DiagnosticArray, as the classifier node publishes them.
 ROAD_ESTIMATE_TOPIC = '/tirefriction/road_estimate'
+#: Offline estimates, tirefriction_ros/msg/RoadEstimate, as `evaluate --report` writes them.
+ESTIMATE_RECORD_TOPIC = '/tirefriction/evaluation/road_estimate'
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 IMU = 'sensor_msgs/msg/Imu'
@@ -283,7 +286,7 @@ def write_estimates(path: Path, estimates: Sequence[RoadEstimateRecord]) -> None
     store = make_typestore()
     road_estimate = store.types[ROAD_ESTIMATE]
     with _open_writer(path) as writer:
-        connection = writer.add_connection(ROAD_ESTIMATE_TOPIC, ROAD_ESTIMATE, typestore=store)
+        connection = writer.add_connection(ESTIMATE_RECORD_TOPIC, ROAD_ESTIMATE, typestore=store)
         for e in sorted(estimates, key=lambda e: e.stamp_ns):
             message = road_estimate(
                 header=_header(store, e.stamp_ns),

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -117,6 +118,15 @@ class VehicleSimNode(Node):
         ))
         self.declare_parameter('truth', True, descriptor('truth', {
             'description': 'Publish the true mu_max on /vehicle/truth/mu_max.'}))
+        wait = descriptor('wait_for_subscribers', {
+            'description': 'Hold playback until this many subscribers see the wheel speeds.',
+            'low': 0, 'high': 100, 'integer': True})
+        wait.read_only = True
+        self.declare_parameter('wait_for_subscribers', 0, wait)
+        self.declare_parameter('exit_when_done', False, ParameterDescriptor(
+            description='Shut down 1 s after the campaign is done (for scripted runs).',
+            read_only=True,
+        ))
 
         path = str(self.get_parameter('campaign').value)
         seed_value = int(self.get_parameter('seed').value)
@@ -179,6 +189,10 @@ class VehicleSimNode(Node):
         wall_ns = time.monotonic_ns()
         step_ns = min(wall_ns - self._wall_ns, MAX_STEP_NS)
         self._wall_ns = wall_ns
+        wanted = int(self.get_parameter('wait_for_subscribers').value)
+        if self.sim_ns == 0 and self.wheel_publisher.get_subscription_count() < wanted:
+            self.state = f'waiting for {wanted} subscribers'
+            return
         p = self._playing or self._start_next()
         if p is None:
             self._publish_clock()
@@ -239,6 +253,14 @@ class VehicleSimNode(Node):
             f'campaign done: {self.events_done} events, {self.sim_ns / 1e9:.3f} s simulated'
         )
         self.diagnostics.publish_health()
+        if self.get_parameter('exit_when_done').value:
+            self._exit_timer = self.create_timer(
+                1.0, self._exit, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
+
+    def _exit(self) -> None:
+        # ends the spin loop of `run`, which then destroys the node
+        rclpy.try_shutdown(context=self.context)
 
     def _publish_wheels(self, p: _Playing, i: int) -> None:
         rec = p.event.recording

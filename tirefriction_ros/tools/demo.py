@@ -1,0 +1,197 @@
+"""`tirefriction demo`: the live ROS 2 pipeline end to end, then the offline check.
+
+Three processes run as on a vehicle computer: the synthetic vehicle playing
+the paper campaign faster than real time (with /clock), the composed
+estimator (`tirefriction_pipeline`), and the MCAP recorder. When the
+campaign is done the recorded bag is evaluated offline, and the live
+decisions (recorded from /tirefriction/road_estimate) are compared with the
+offline ones, event for event.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import IO, TYPE_CHECKING, Any
+
+from tirefriction_ros.bagio import read_road_estimates
+from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.tools.evaluate import evaluate_bags, evaluation_document
+from tirefriction_ros.tools.progress import Progress
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.tools.evaluate import BagResult
+
+MARKER = '.tirefriction-demo'
+RECORDED = ('/vehicle/wheel_speeds', '/vehicle/imu', '/vehicle/truth/mu_max',
+            '/tirefriction/road_estimate', '/tirefriction/k_cut')
+
+
+def executable(name: str) -> str:
+    """Path of one of the package's executables: beside this Python, or on PATH."""
+    beside = Path(sys.executable).with_name(name)
+    found = str(beside) if beside.exists() else shutil.which(name)
+    if found is None:
+        msg = f'executable {name!r} not found beside {sys.executable} or on PATH'
+        raise ConfigError(msg)
+    return found
+
+
+def prepare(out: Path) -> None:
+    """Empty a previous demo's output, but never a folder the demo did not make."""
+    if (out / MARKER).exists():
+        shutil.rmtree(out)
+    elif out.exists() and any(out.iterdir()):
+        msg = f'{str(out)!r} exists and is not a demo output; choose another --out'
+        raise ConfigError(msg)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MARKER).touch()
+
+
+def child_environment() -> dict[str, str]:
+    """The environment for the ROS processes, as a fresh shell would give them.
+
+    The PyPI ROS wheels set ``LD_LIBRARY_PATH`` at interpreter start and
+    re-execute; a child that inherits the result skips that step, and was seen
+    to stall at start. So the wheels' entries and their guard are removed, and
+    each child sets up its own. A ROS install's own entries are kept.
+    """
+    env = dict(os.environ)
+    if env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None) is not None:
+        own = Path(sys.prefix) / 'lib'
+        keep = [
+            part for part in env.get('LD_LIBRARY_PATH', '').split(os.pathsep)
+            if part and Path(part) != own
+            and not (Path(part).name.startswith('ros_') and part.endswith('.libs'))
+        ]
+        env['LD_LIBRARY_PATH'] = os.pathsep.join(keep)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    # pid-derived domain: another ROS graph on this machine cannot interfere
+    env.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+    return env
+
+
+def _ros_args(**params: Any) -> list[str]:
+    args = ['--ros-args']
+    for name, value in params.items():
+        text = str(value).lower() if isinstance(value, bool) else str(value)
+        args += ['-p', f'{name}:={text}']
+    return args
+
+
+def _follow(stream: IO[str], log: Path, bar: Progress) -> None:
+    """Copy a process's output to its log file; count the events the vehicle plays."""
+    with log.open('w') as sink:
+        for line in stream:
+            sink.write(line)
+            if ': event event_' in line:
+                bar.advance(line.split(': event ')[1].split(':')[0])
+
+
+class Processes:
+    """The demo's ROS processes, stopped with SIGINT in reverse order of start."""
+
+    def __init__(self, logs: Path) -> None:
+        self.logs = logs
+        self.running: list[tuple[str, subprocess.Popen[str]]] = []
+
+    def start(self, name: str, argv: Sequence[str], env: dict[str, str]) -> subprocess.Popen[str]:
+        """Start one process with its output to ``logs/<name>.log``."""
+        proc = subprocess.Popen(list(argv), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                text=True, env=env)
+        self.running.append((name, proc))
+        return proc
+
+    def stop(self) -> None:
+        """SIGINT each process, last started first; kill what does not exit in 15 s."""
+        for _, proc in reversed(self.running):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def run_live(out: Path, events: int, rate: float) -> Path:
+    """Play the campaign through the live pipeline; return the recorded bag."""
+    logs = out / 'logs'
+    logs.mkdir()
+    bag = out / 'recording'
+    env = child_environment()
+    procs = Processes(logs)
+    bar = Progress('live pipeline', events)
+    try:
+        procs.start('bag_recorder_node', [
+            executable('bag_recorder_node'),
+            *_ros_args(output=bag, use_sim_time=True),
+            '-p', f"topics:=[{','.join(RECORDED)}]",
+        ], env)
+        procs.start('tirefriction_pipeline', [
+            executable('tirefriction_pipeline'), *_ros_args(use_sim_time=True)], env)
+        vehicle = procs.start('vehicle_sim_node', [
+            executable('vehicle_sim_node'),
+            *_ros_args(rate=rate, publish_clock=True, exit_when_done=True,
+                       wait_for_subscribers=2),
+        ], env)
+        followers = [
+            threading.Thread(target=_follow, args=(p.stdout, logs / f'{n}.log', bar), daemon=True)
+            for n, p in procs.running
+        ]
+        for thread in followers:
+            thread.start()
+        while vehicle.poll() is None:
+            for name, proc in ((n, p) for n, p in procs.running if p is not vehicle):
+                if proc.poll() is not None:
+                    msg = f'{name} exited with {proc.returncode}; see {logs / (name + ".log")}'
+                    raise ConfigError(msg)
+            time.sleep(0.2)
+        if vehicle.returncode != 0:
+            msg = f'vehicle_sim_node exited with {vehicle.returncode}; see {logs}'
+            raise ConfigError(msg)
+        # the last decision travels to the recorder
+        time.sleep(1.5)
+    finally:
+        procs.stop()
+    return bag
+
+
+def compare(live: Sequence[dict[str, str]], result: BagResult) -> tuple[int, int]:
+    """Count the offline events whose live decision is the same: (agreeing, total)."""
+    agree = 0
+    for values, event in zip(live, result.estimates, strict=False):
+        same_time = abs(float(values['t_end']) - event.t_end) < 1e-6
+        same_surface = values['surface'] == (event.decision.surface or '')
+        k_live = float(values['k']) if values['k'] else float('nan')
+        same_k = abs(k_live - event.k) <= 1e-9 * abs(event.k) or (k_live != k_live
+                                                                   and event.k != event.k)
+        agree += same_time and same_surface and same_k
+    return agree, max(len(live), len(result.estimates))
+
+
+def demo(out: Path, config: EstimatorConfig, events: int,
+         rate: float) -> tuple[dict[str, Any], BagResult]:
+    """The live run, then the offline evaluation of its bag.
+
+    Returns the evaluation document, with the live-versus-offline comparison
+    in its summary, and the offline result.
+    """
+    bag = run_live(out, events, rate)
+    (result,) = evaluate_bags([bag], config, quiet=True)
+    live = read_road_estimates(bag)
+    agree, total = compare(live, result)
+    document = evaluation_document([result], config)
+    document['summary']['live_decisions'] = len(live)
+    document['summary']['live_equals_offline'] = agree
+    document['summary']['compared'] = total
+    return document, result
