@@ -262,7 +262,8 @@ def test_estimates_empty_and_missing_topic(tmp_path: Path) -> None:
     write_estimates(tmp_path / 'est', [])
     assert read_estimates(tmp_path / 'est') == []
     write_recording(tmp_path / 'drive', make_recording(np.random.default_rng(10)))
-    with pytest.raises(BagFormatError, match='has no topic /tirefriction/evaluation/road_estimate'):
+    with pytest.raises(BagFormatError,
+                       match='has no topic /tirefriction/evaluation/road_estimate'):
         read_estimates(tmp_path / 'drive')
 
 
