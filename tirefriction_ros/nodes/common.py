@@ -278,18 +278,26 @@ def spin(executor: rclpy.executors.Executor) -> None:
 
 
 def run(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> None:
-    """Init rclpy, spin one node until Ctrl-C or shutdown, then clean up.
+    """Init rclpy, spin one node until Ctrl-C or shutdown, then clean up."""
+    run_nodes(lambda: [make_node()], args)
+
+
+def run_nodes(make_nodes: Callable[[], Sequence[Node]],
+              args: Sequence[str] | None = None) -> None:
+    """Init rclpy, spin nodes on one executor until Ctrl-C or shutdown, then clean up.
 
     Jazzy's ``rclpy.init`` is not a context manager, hence the explicit
-    try/finally. A configuration error ends the process with status 1 and
-    the reason logged.
+    try/finally: the nodes are destroyed before ``rclpy.try_shutdown``. A
+    configuration error ends the process with status 1 and the reason on
+    stderr.
     """
     rclpy.init(args=args)
-    node = None
+    nodes: Sequence[Node] = ()
     try:
-        node = make_node()
+        nodes = make_nodes()
         executor = make_executor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
         spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # Ctrl-C or a launch shutdown is a normal exit
@@ -297,6 +305,6 @@ def run(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> Non
         print(f'tirefriction: error: {err}', file=sys.stderr)
         raise SystemExit(1) from None
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()

@@ -12,14 +12,10 @@ node configures them all::
 
 from __future__ import annotations
 
-import sys
 from typing import TYPE_CHECKING, Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
-
 from tirefriction_ros.core.errors import ConfigError
-from tirefriction_ros.nodes.common import make_executor, spin
+from tirefriction_ros.nodes.common import run_nodes
 from tirefriction_ros.nodes.mu_max_classifier_node import MuMaxClassifierNode
 from tirefriction_ros.nodes.slip_estimator_node import SlipEstimatorNode
 from tirefriction_ros.nodes.wheel_speed_node import WheelSpeedNode
@@ -53,30 +49,5 @@ def make_nodes(**kwargs: Any) -> list[Node]:
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    """Run the composed pipeline until Ctrl-C or shutdown.
-
-    Jazzy's ``rclpy.init`` is not a context manager, hence the explicit
-    try/finally: the nodes are destroyed before ``rclpy.try_shutdown``. A
-    configuration error ends the process with status 1 and the reason.
-    """
-    rclpy.init(args=args)
-    nodes: list[Node] = []
-    try:
-        nodes = make_nodes()
-        executor = make_executor()
-        for node in nodes:
-            executor.add_node(node)
-        spin(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # Ctrl-C or a launch shutdown is a normal exit
-    except ConfigError as err:
-        print(f'tirefriction: error: {err}', file=sys.stderr)
-        raise SystemExit(1) from None
-    finally:
-        for node in reversed(nodes):
-            node.destroy_node()
-        rclpy.try_shutdown()
-
-
-if __name__ == '__main__':
-    main()
+    """Run the composed pipeline on one executor until Ctrl-C or shutdown."""
+    run_nodes(make_nodes, args)
