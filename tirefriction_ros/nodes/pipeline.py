@@ -51,3 +51,7 @@ def make_nodes(**kwargs: Any) -> list[Node]:
 def main(args: Sequence[str] | None = None) -> None:
     """Run the composed pipeline on one executor until Ctrl-C or shutdown."""
     run_nodes(make_nodes, args)
+
+
+if __name__ == '__main__':
+    main()
