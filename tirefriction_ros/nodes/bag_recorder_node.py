@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
@@ -132,7 +133,11 @@ class BagRecorderNode(Node):
         self.stats: dict[str, _Recorded] = {}
         self._skipped: set[str] = set()
         self.get_logger().info(f'recording {len(self.topics)} topics to {self.output}')
-        self.discovery_timer = self.create_timer(DISCOVERY_PERIOD_S, self.discover)
+        # wall time: with use_sim_time the ROS clock stands still until /clock arrives,
+        # and /clock may be among the topics still to be found
+        self.discovery_timer = self.create_timer(
+            DISCOVERY_PERIOD_S, self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self.diagnostics = Diagnostics(self, self.report)
         self.discover()
 

@@ -23,6 +23,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
@@ -233,7 +234,10 @@ class Diagnostics:
         self.report = report
         self.name = f'{node.get_name()}: health'
         self.publisher = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        self.timer = node.create_timer(period_s, self.publish_health)
+        # wall time, so that health is reported even while a simulated clock stands still
+        self.timer = node.create_timer(
+            period_s, self.publish_health, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
 
     def publish_health(self) -> None:
         """Publish the health status now."""
