@@ -1,11 +1,10 @@
-"""`tirefriction demo` helpers: output folder safety and the children's environment.
-
-The live run itself is exercised by `make demo`; the equality of live and
-offline decisions is tested in test/nodes (test_live_vs_recorded.py).
-"""
+"""`tirefriction demo`: the live pipeline as separate processes, then the offline check."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -28,13 +27,24 @@ def test_prepare_replaces_a_demo_output_but_refuses_other_folders(tmp_path: Path
     assert (mine / 'keep.txt').exists()
 
 
-def test_children_set_up_the_ros_wheels_themselves(monkeypatch: pytest.MonkeyPatch) -> None:
-    import sys
+def test_demo_runs_live_and_agrees_with_offline(tmp_path: Path) -> None:
+    out = tmp_path / 'demo'
+    exe = Path(sys.executable).with_name('tirefriction')
+    result = subprocess.run([str(exe), 'demo', '--out', str(out), '--rate', '8'],
+                            capture_output=True, text=True, timeout=300, check=False)
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = json.loads((out / 'evaluation.json').read_text())['summary']
+    assert summary['events'] == summary['live_decisions'] == 28
+    assert summary['live_equals_offline'] == summary['compared'] == 28
+    assert summary['accuracy'] >= 0.7  # thresholds calibrated on another seed
+    assert (out / 'recording' / 'metadata.yaml').exists()
+    assert len(list((out / 'report').glob('*.png'))) == 3
+    assert 'live decisions equal to the offline evaluation' in result.stdout
 
-    own = str(Path(sys.prefix) / 'lib')
-    monkeypatch.setenv('_ROS_WHEELS_BOOTSTRAP_COMPLETE', '1')
-    monkeypatch.setenv('LD_LIBRARY_PATH', f'/opt/ros/jazzy/lib:{own}:/x/ros_rcl.libs')
+
+def test_child_environment_stays_on_this_machine(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv('ROS_AUTOMATIC_DISCOVERY_RANGE', raising=False)
+    monkeypatch.setenv('ROS_DOMAIN_ID', '42')
     env = child_environment()
-    assert '_ROS_WHEELS_BOOTSTRAP_COMPLETE' not in env
-    assert env['LD_LIBRARY_PATH'] == '/opt/ros/jazzy/lib'
-    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE']
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    assert env['ROS_DOMAIN_ID'] == '42'

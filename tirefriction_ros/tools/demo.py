@@ -58,22 +58,8 @@ def prepare(out: Path) -> None:
 
 
 def child_environment() -> dict[str, str]:
-    """The environment for the ROS processes, as a fresh shell would give them.
-
-    The PyPI ROS wheels set ``LD_LIBRARY_PATH`` at interpreter start and
-    re-execute; a child that inherits the result skips that step, and was seen
-    to stall at start. So the wheels' entries and their guard are removed, and
-    each child sets up its own. A ROS install's own entries are kept.
-    """
+    """The environment of the demo's ROS processes: this one's, kept on this machine."""
     env = dict(os.environ)
-    if env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None) is not None:
-        own = Path(sys.prefix) / 'lib'
-        keep = [
-            part for part in env.get('LD_LIBRARY_PATH', '').split(os.pathsep)
-            if part and Path(part) != own
-            and not (Path(part).name.startswith('ros_') and part.endswith('.libs'))
-        ]
-        env['LD_LIBRARY_PATH'] = os.pathsep.join(keep)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     # pid-derived domain: another ROS graph on this machine cannot interfere
     env.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
