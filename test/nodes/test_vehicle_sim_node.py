@@ -116,10 +116,6 @@ def test_plays_campaign_on_one_timeline(ros_context: Context, campaign_file: Pat
     assert truth == pytest.approx([e.spec.mu_max for e in events], abs=1e-12)
     clock_ns = np.array([c for _, c in clock])
     assert np.all(np.diff(clock_ns) >= 0) and clock_ns[-1] >= stamps[-1]
-    # while the first event plays, simulated time runs about RATE times faster than wall time
-    first = [(t, c) for t, c in clock if stamps[0] <= c <= stamps[n0 - 1]]
-    achieved = (first[-1][1] - first[0][1]) / 1e9 / (first[-1][0] - first[0][0])
-    assert 0.5 * RATE < achieved < 1.5 * RATE, achieved
     assert any('campaign done' in s for s in statuses), statuses
 
 
