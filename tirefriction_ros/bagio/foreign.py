@@ -18,12 +18,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
-import yaml
 from rosbags.interfaces import Nodetype
 
 from tirefriction_ros.bagio.errors import BagFormatError
 from tirefriction_ros.bagio.typestore import make_typestore
 from tirefriction_ros.bagio.writer import JOINT_STATE, NS_PER_S
+from tirefriction_ros.core.config import read_yaml
 from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.resources import find_share, share_candidates
 
@@ -280,15 +280,7 @@ def load_wheel_mappings(path: Path | None = None) -> dict[str, WheelMapping]:
         If the file is missing, unreadable or invalid (see `mappings_from_dict`).
     """
     path = default_mappings_path() if path is None else Path(path)
-    try:
-        tree = yaml.safe_load(path.read_text(encoding='utf-8'))
-    except FileNotFoundError:
-        msg = f'wheel-speed mapping {str(path)!r} does not exist'
-        raise ConfigError(msg) from None
-    except (OSError, yaml.YAMLError) as err:
-        msg = f'wheel-speed mapping {str(path)!r} cannot be read: {err}'
-        raise ConfigError(msg) from None
-    return mappings_from_dict(tree, source=str(path))
+    return mappings_from_dict(read_yaml(path, 'wheel-speed mapping'), source=str(path))
 
 
 def find_mapping(mappings: Mapping[str, WheelMapping], msgtype: str) -> WheelMapping:

@@ -238,7 +238,7 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
 
 
 def read_estimates(path: Path) -> list[RoadEstimateRecord]:
-    """Read the ``/tirefriction/road_estimate`` messages of a bag.
+    """Read the ``/tirefriction/evaluation/road_estimate`` records of a bag.
 
     Parameters
     ----------

@@ -487,6 +487,22 @@ def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     return out
 
 
+def read_yaml(path: Path | str, what: str, error: type[ConfigError] = ConfigError) -> Any:
+    """Load a YAML file, turning a missing or unreadable one into ``error``.
+
+    ``what`` names the file in the message, e.g. ``'parameter file'``.
+    """
+    path = Path(path)
+    try:
+        return yaml.safe_load(path.read_text(encoding='utf-8'))
+    except FileNotFoundError:
+        msg = f'{what} {str(path)!r} does not exist'
+        raise error(msg) from None
+    except (OSError, yaml.YAMLError) as err:
+        msg = f'{what} {str(path)!r} cannot be read: {err}'
+        raise error(msg) from None
+
+
 def read_parameter_file(path: Path | str) -> dict[str, Any]:
     """Read a ROS 2 parameter file and merge the parameters of all its nodes.
 
@@ -496,15 +512,7 @@ def read_parameter_file(path: Path | str) -> dict[str, Any]:
         If the file is missing, is not YAML, or is not in the
         ``node_name: ros__parameters:`` format.
     """
-    path = Path(path)
-    try:
-        tree = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        msg = f'parameter file {str(path)!r} does not exist'
-        raise ConfigError(msg) from None
-    except (OSError, yaml.YAMLError) as err:
-        msg = f'parameter file {str(path)!r} cannot be read: {err}'
-        raise ConfigError(msg) from None
+    tree = read_yaml(path, 'parameter file')
     if not isinstance(tree, dict) or not tree:
         msg = f'parameter file {str(path)!r} must map node names to ros__parameters'
         raise ConfigError(msg)

@@ -16,9 +16,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import yaml
 
-from tirefriction_ros.core.config import ConfigError, VehicleParams, WheelParams
+from tirefriction_ros.core.config import ConfigError, VehicleParams, WheelParams, read_yaml
 from tirefriction_ros.core.recording import VehicleRecording
 from tirefriction_ros.sim.errors import ScenarioError
 from tirefriction_ros.sim.sensors import (
@@ -269,15 +268,7 @@ def campaign_from_dict(tree: Mapping[str, Any], *, source: str = 'campaign') -> 
 
 def load_campaign(path: Path | str) -> Campaign:
     """Read and validate a campaign YAML file."""
-    path = Path(path)
-    try:
-        tree = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        msg = f'campaign file {str(path)!r} does not exist'
-        raise ScenarioError(msg) from None
-    except (OSError, yaml.YAMLError) as err:
-        msg = f'campaign file {str(path)!r} cannot be read: {err}'
-        raise ScenarioError(msg) from None
+    tree = read_yaml(path, 'campaign file', ScenarioError)
     return campaign_from_dict(tree, source=str(path))
 
 
