@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pytest
+from conftest import spin_until
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.executors import SingleThreadedExecutor
@@ -23,10 +24,8 @@ from tirefriction_ros.bagio import make_typestore
 from tirefriction_ros.nodes.common import LATCHED_QOS, ns_to_stamp
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
 
     from rclpy.context import Context
-    from rclpy.executors import Executor
 
 RECORDER = Path(sys.executable).with_name('bag_recorder_node')
 WHEELS = '/vehicle/wheel_speeds'
@@ -37,11 +36,6 @@ PERIOD_S = 0.01
 GRACE_S = 0.1
 
 
-def spin_until(executor: Executor, condition: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and not condition():
-        executor.spin_once(timeout_sec=0.02)
-    return condition()
 
 
 def bag_stamps(bag: Path) -> tuple[dict[str, list[int]], dict[str, int]]:

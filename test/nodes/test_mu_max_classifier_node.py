@@ -5,12 +5,12 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
+from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.executors import SingleThreadedExecutor
@@ -30,10 +30,9 @@ from tirefriction_ros.nodes.mu_max_classifier_node import (
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterator
+    from collections.abc import Iterator
 
     from rclpy.context import Context
-    from rclpy.executors import Executor
 
     from tirefriction_ros.core.estimator import EventEstimate
     from tirefriction_ros.core.observer import SlipCurvePoint
@@ -42,13 +41,6 @@ CAMPAIGN = Path(__file__).resolve().parents[2] / 'config' / 'campaign_paper.yaml
 BURST = 20
 
 
-def spin_until(executor: Executor, condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        executor.spin_once(timeout_sec=0.01)
-    return True
 
 
 @functools.cache

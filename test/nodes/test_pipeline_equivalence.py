@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -37,10 +38,8 @@ from tirefriction_ros.nodes.wheel_speed_node import WheelSpeedNode
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
 
     from rclpy.context import Context
-    from rclpy.executors import Executor
 
     from tirefriction_ros.core.estimator import EventEstimate
     from tirefriction_ros.core.recording import VehicleRecording
@@ -52,13 +51,6 @@ SPACING_NS = 100_000_000_000
 BURST = 10
 
 
-def spin_until(executor: Executor, condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        executor.spin_once(timeout_sec=0.01)
-    return True
 
 
 @functools.cache

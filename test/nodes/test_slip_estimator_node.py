@@ -5,12 +5,12 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
+from conftest import spin_until
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -24,10 +24,9 @@ from tirefriction_ros.nodes.slip_estimator_node import AidBuffer, SlipEstimatorN
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterator
+    from collections.abc import Iterator
 
     from rclpy.context import Context
-    from rclpy.executors import Executor
 
     from tirefriction_ros.core.recording import VehicleRecording
 
@@ -36,13 +35,6 @@ NAMES = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
 BURST = 20
 
 
-def spin_until(executor: Executor, condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        executor.spin_once(timeout_sec=0.01)
-    return True
 
 
 @functools.cache
