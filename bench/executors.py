@@ -56,8 +56,8 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
-from tirefriction_ros.core.config import EstimatorConfig
 from tirefriction_ros.core.observer import SlipCurveObserver, WheelSample
+from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.nodes.common import SENSOR_QOS, ns_to_stamp
 from tirefriction_ros.nodes.mu_max_classifier_node import MuMaxClassifierNode
 from tirefriction_ros.nodes.slip_estimator_node import SlipEstimatorNode

@@ -14,7 +14,7 @@ from tirefriction_ros.core.errors import ConfigError, TireFrictionError
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.tools.evaluate import BagResult
 
 DEFAULT_CAMPAIGN = 'campaign_paper.yaml'
@@ -47,7 +47,7 @@ def expand_bags(paths: Sequence[Path]) -> list[Path]:
 
 
 def _config(params: Path | None) -> EstimatorConfig:
-    from tirefriction_ros.core.config import load_config
+    from tirefriction_ros.core.paramfile import load_config
 
     return load_config(params)
 

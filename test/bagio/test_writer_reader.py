@@ -275,3 +275,26 @@ def test_typestore_knows_project_messages() -> None:
     assert fields == ['header', 'wheel', 't_start', 't_end', 'mu_cut', 'k', 'delta', 'demand',
                       'surface', 'mu_max', 'confidence', 'truth_mu_max']
     assert list(RoadEstimateRecord.__dataclass_fields__) == ['stamp_ns', *fields[1:]]
+
+
+def test_estimate_message_is_built_from_the_event_record(tmp_path: Path) -> None:
+    from tirefriction_ros.core.classifier import Decision, undecided
+    from tirefriction_ros.core.estimator import EventEstimate
+    from tirefriction_ros.core.events import EndReason
+    from tirefriction_ros.core.regression import KCutCurve
+
+    def event(decision: Decision, k: float) -> EventEstimate:
+        return EventEstimate('wheel_fl', T0_NS, T0_NS + 2_000_000_000, 0.4, k, 0.001, 0.6, 200,
+                             EndReason.LOCK, decision, KCutCurve.from_fits([]))
+
+    decided = event(Decision('dry', 1.0, 0.9), 31.5)
+    blank = event(undecided('too few samples'), math.nan)
+    records = [RoadEstimateRecord.from_estimate(decided, 1.0),
+               RoadEstimateRecord.from_estimate(blank)]
+    write_estimates(tmp_path / 'est', records)
+    got = read_estimates(tmp_path / 'est')
+    assert [same_estimate(g, r) for g, r in zip(got, records, strict=True)] == [True, True]
+    assert got[0].stamp_ns == decided.t_end_ns
+    assert (got[0].surface, got[0].k, got[0].t_start) == ('dry', 31.5, decided.t_start)
+    assert got[1].surface == '' and math.isnan(got[1].k) and math.isnan(got[1].mu_max)
+    assert math.isnan(got[1].truth_mu_max)

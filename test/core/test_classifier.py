@@ -8,8 +8,8 @@ from tirefriction_ros.core.classifier import (
     best_threshold,
     calibrate_classifier,
 )
-from tirefriction_ros.core.config import ClassifierParams
 from tirefriction_ros.core.errors import EstimationError
+from tirefriction_ros.core.params import ClassifierParams
 
 PARAMS = ClassifierParams(mu_cut=0.4, surfaces=('lubricated', 'dry'), mu_max=(0.6, 1.0),
                           k_mean=(22.0, 32.0), k_std=(3.0, 3.0), k_threshold=(27.0,))

@@ -5,20 +5,18 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tirefriction_ros.core.config import (
+from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.core.paramfile import load_config, read_parameter_file, write_parameter_file
+from tirefriction_ros.core.params import (
     GROUPS,
-    NODE_GROUPS,
     ClassifierParams,
     EstimatorConfig,
     EventParams,
     ObserverParams,
     VehicleParams,
     WheelParams,
-    load_config,
-    read_parameter_file,
-    write_parameter_file,
 )
-from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.nodes.names import NODE_GROUPS, node_parameters
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -60,7 +58,7 @@ def test_from_flat_checks_types_and_names() -> None:
 def test_parameter_file_round_trip(tmp_path: Path) -> None:
     config = EstimatorConfig(classifier=ClassifierParams(mu_cut=0.3, k_threshold=(25.5,)))
     path = tmp_path / 'p.yaml'
-    write_parameter_file(path, config.node_parameters(), header='calibrated\nfor a test')
+    write_parameter_file(path, node_parameters(config), header='calibrated\nfor a test')
     text = path.read_text()
     assert text.startswith('# calibrated\n# for a test\n')
     tree = yaml.safe_load(text)

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from tirefriction_ros.core.config import ClassifierParams, EstimatorConfig, RegressionParams
 from tirefriction_ros.core.estimator import EventEstimator
 from tirefriction_ros.core.events import EndReason, SlipSample
+from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig, RegressionParams
 from tirefriction_ros.core.regression import fit_slip_slope
 
 CONFIG = EstimatorConfig(regression=RegressionParams(initial_covariance=1e9))
@@ -83,3 +83,16 @@ def test_non_finite_samples_are_skipped() -> None:
     samples.insert(200, SlipSample(samples[199].stamp_ns + 1, math.nan, 0.0))
     (event,) = run(estimator, samples)
     assert event.decision.decided
+
+
+def test_record_holds_the_contract_keys_with_none_for_missing_numbers() -> None:
+    (event,) = run(EventEstimator(CONFIG, 'wheel_fl'), braking(np.random.default_rng(4), k=30.0))
+    record = event.to_record()
+    contract = ['wheel', 't_start', 't_end', 'mu_cut', 'k', 'delta', 'surface', 'mu_max',
+                'confidence']
+    assert list(record)[:len(contract)] == contract
+    assert record['t_start'] == event.t_start_ns / 1e9
+    assert record['k'] == event.k and record['surface'] == event.decision.surface
+    assert record['end_reason'] == 'lock'
+    blank = dataclasses.replace(event, k=math.nan, delta=math.inf)
+    assert blank.to_record()['k'] is None and blank.to_record()['delta'] is None

@@ -2,8 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tirefriction_ros.core.config import EventParams
 from tirefriction_ros.core.events import BrakingEventDetector, EndReason, SlipSample
+from tirefriction_ros.core.params import EventParams
 
 PARAMS = EventParams(mu_start=0.1, mu_end=0.03, release_hold_s=0.2, pre_roll_s=0.3,
                      slip_lock=0.15, max_gap_s=0.1)

@@ -3,7 +3,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tirefriction_ros.core.config import GRAVITY_MPS2, VehicleParams
 from tirefriction_ros.core.forces import (
     SuspensionModel,
     braked_wheel_force,
@@ -12,6 +11,7 @@ from tirefriction_ros.core.forces import (
     resistance_force,
     total_traction_force,
 )
+from tirefriction_ros.core.params import GRAVITY_MPS2, VehicleParams
 
 P = VehicleParams(mass_kg=1500.0, wheel_radius_m=0.3, wheel_inertia_kgm2=1.2,
                   drag_coefficient_kgpm=0.4, rolling_resistance=0.01)

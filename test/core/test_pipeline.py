@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tirefriction_ros.core.config import EstimatorConfig, ObserverParams
+from tirefriction_ros.core.params import EstimatorConfig, ObserverParams
 from tirefriction_ros.core.pipeline import estimate_recording, latest_before
 from tirefriction_ros.sim.scenario import SensorSpec, load_campaign, simulate_event
 from tirefriction_ros.sim.tires import make_tire, secant_slope

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from tirefriction_ros.core.config import EstimatorConfig, IngestionParams, WheelParams
+from tirefriction_ros.core.params import EstimatorConfig, IngestionParams, WheelParams
 from tirefriction_ros.core.pipeline import wheel_samples
 from tirefriction_ros.core.recording import VehicleRecording
 from tirefriction_ros.core.validation import DropReason, Verdict, WheelSpeedValidator

@@ -24,7 +24,7 @@ from test_pipeline_equivalence import (
 )
 
 from tirefriction_ros.cli import main
-from tirefriction_ros.core.config import EstimatorConfig
+from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.nodes.bag_recorder_node import BagRecorderNode
 from tirefriction_ros.nodes.pipeline import make_nodes
 from tirefriction_ros.tools.evaluate import evaluate_bags

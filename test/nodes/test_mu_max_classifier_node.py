@@ -19,14 +19,11 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from tirefriction_ros.core.config import EstimatorConfig
+from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording
+from tirefriction_ros.interfaces import ROAD_ESTIMATE_STATUS
 from tirefriction_ros.nodes.common import LATCHED_QOS, OK, PIPELINE_QOS, ns_to_stamp
-from tirefriction_ros.nodes.mu_max_classifier_node import (
-    ROAD_ESTIMATE_NAME,
-    MuMaxClassifierNode,
-    road_estimate_values,
-)
+from tirefriction_ros.nodes.mu_max_classifier_node import MuMaxClassifierNode, road_estimate_values
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
 if TYPE_CHECKING:
@@ -138,12 +135,14 @@ def test_decisions_equal_offline_event_for_event(rig: Rig) -> None:
     # the node is fed the offline points bit for bit, so the text must match exactly
     assert rig.live_values() == [road_estimate_values(e) for e in expected]
     for array, estimate in zip(rig.estimates, expected, strict=True):
-        assert array.status[0].name == ROAD_ESTIMATE_NAME
+        assert array.status[0].name == ROAD_ESTIMATE_STATUS
         assert (array.header.stamp.sec, array.header.stamp.nanosec) == divmod(
             estimate.t_end_ns, 1_000_000_000)
     assert spin_until(rig.executor, lambda: sum(
-        s.name == ROAD_ESTIMATE_NAME for a in rig.diagnostics for s in a.status) >= n)
-    on_diagnostics = [s for a in rig.diagnostics for s in a.status if s.name == ROAD_ESTIMATE_NAME]
+        s.name == ROAD_ESTIMATE_STATUS for a in rig.diagnostics for s in a.status) >= n)
+    on_diagnostics = [
+        s for a in rig.diagnostics for s in a.status if s.name == ROAD_ESTIMATE_STATUS
+    ]
     assert on_diagnostics == [a.status[0] for a in rig.estimates]
 
 

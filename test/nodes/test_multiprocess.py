@@ -23,10 +23,10 @@ from std_msgs.msg import String
 from test_pipeline_equivalence import assert_same_decisions, recordings, spin_until
 
 from tirefriction_ros.bagio import write_recording
-from tirefriction_ros.core.config import EstimatorConfig
+from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.recording import VehicleRecording
+from tirefriction_ros.interfaces import ROAD_ESTIMATE_STATUS
 from tirefriction_ros.nodes.common import LATCHED_QOS
-from tirefriction_ros.nodes.mu_max_classifier_node import ROAD_ESTIMATE_NAME
 from tirefriction_ros.tools.evaluate import evaluate_bags
 
 if TYPE_CHECKING:
@@ -82,7 +82,7 @@ def test_replay_into_separate_processes(ros_context: Context, tmp_path: Path,
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         for status in msg.status:
-            if status.name == ROAD_ESTIMATE_NAME:
+            if status.name == ROAD_ESTIMATE_STATUS:
                 diagnostics.append({kv.key: kv.value for kv in status.values})
             else:
                 health.add(status.name)

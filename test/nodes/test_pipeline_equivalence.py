@@ -28,10 +28,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 
-from tirefriction_ros.core.config import EstimatorConfig, ObserverParams
+from tirefriction_ros.core.params import EstimatorConfig, ObserverParams
 from tirefriction_ros.core.pipeline import estimate_recording
+from tirefriction_ros.interfaces import ROAD_ESTIMATE_STATUS
 from tirefriction_ros.nodes.common import PIPELINE_QOS, ns_to_stamp
-from tirefriction_ros.nodes.mu_max_classifier_node import ROAD_ESTIMATE_NAME, MuMaxClassifierNode
+from tirefriction_ros.nodes.mu_max_classifier_node import MuMaxClassifierNode
 from tirefriction_ros.nodes.pipeline import make_nodes
 from tirefriction_ros.nodes.slip_estimator_node import SlipEstimatorNode
 from tirefriction_ros.nodes.wheel_speed_node import WheelSpeedNode
@@ -119,7 +120,7 @@ class Probe:
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         self.on_diagnostics.extend(
             {kv.key: kv.value for kv in s.values} for s in msg.status
-            if s.name == ROAD_ESTIMATE_NAME
+            if s.name == ROAD_ESTIMATE_STATUS
         )
 
 

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 
-from tirefriction_ros.core.config import EstimatorConfig, ObserverParams
+from tirefriction_ros.core.params import EstimatorConfig, ObserverParams
 from tirefriction_ros.core.pipeline import estimate_recording, latest_before
 from tirefriction_ros.nodes.common import PIPELINE_QOS, ns_to_stamp, stamp_to_ns
 from tirefriction_ros.nodes.slip_estimator_node import AidBuffer, SlipEstimatorNode, wheel_speeds

@@ -13,8 +13,12 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from tirefriction_ros.core.validation import DropReason
-from tirefriction_ros.nodes.common import (
+from tirefriction_ros.interfaces import (
     DIAGNOSTICS_TOPIC,
+    VALIDATED_WHEEL_SPEEDS_TOPIC,
+    WHEEL_SPEEDS_TOPIC,
+)
+from tirefriction_ros.nodes.common import (
     ERROR,
     OK,
     PIPELINE_QOS,
@@ -23,7 +27,7 @@ from tirefriction_ros.nodes.common import (
     ns_to_stamp,
     stamp_to_ns,
 )
-from tirefriction_ros.nodes.wheel_speed_node import INPUT_TOPIC, OUTPUT_TOPIC, WheelSpeedNode
+from tirefriction_ros.nodes.wheel_speed_node import WheelSpeedNode
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator, Sequence
@@ -54,9 +58,9 @@ class Harness:
         self.executor.add_node(self.probe)
         self.outputs: list[JointState] = []
         self.health: list[DiagnosticStatus] = []
-        self.publisher = self.probe.create_publisher(JointState, INPUT_TOPIC, SENSOR_QOS)
+        self.publisher = self.probe.create_publisher(JointState, WHEEL_SPEEDS_TOPIC, SENSOR_QOS)
         self.output_sub = self.probe.create_subscription(
-            JointState, OUTPUT_TOPIC, self.outputs.append, PIPELINE_QOS
+            JointState, VALIDATED_WHEEL_SPEEDS_TOPIC, self.outputs.append, PIPELINE_QOS
         )
         self.diag_sub = self.probe.create_subscription(
             DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, 10

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from tirefriction_ros.core.config import GRAVITY_MPS2, VehicleParams
 from tirefriction_ros.core.forces import braked_wheel_force, resistance_force
+from tirefriction_ros.core.params import GRAVITY_MPS2, VehicleParams
 from tirefriction_ros.sim.tires import BrushTire
 from tirefriction_ros.sim.vehicle import Trajectory, imu_acceleration, simulate_braking
 

@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from tirefriction_ros.cli import main
-from tirefriction_ros.core.config import load_config
+from tirefriction_ros.core.paramfile import load_config
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / 'config' / 'campaign_paper.yaml'

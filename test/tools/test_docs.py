@@ -4,7 +4,9 @@ from pathlib import Path
 
 import yaml
 
-from tirefriction_ros.core.config import NODE_GROUPS, EstimatorConfig, load_config
+from tirefriction_ros.core.paramfile import load_config
+from tirefriction_ros.core.params import EstimatorConfig
+from tirefriction_ros.nodes.names import NODE_GROUPS
 from tirefriction_ros.tools.docs import parameter_table
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -21,24 +21,12 @@ from tirefriction_ros.bagio.recorder import BagRecorder
 from tirefriction_ros.bagio.stream import BagStream
 from tirefriction_ros.bagio.typestore import make_typestore, msg_defs_dir
 from tirefriction_ros.bagio.writer import (
-    ESTIMATE_RECORD_TOPIC,
-    IMU_TOPIC,
-    REFERENCE_SPEED_TOPIC,
-    ROAD_ESTIMATE_TOPIC,
-    TRUTH_MU_MAX_TOPIC,
-    WHEEL_SPEEDS_TOPIC,
     RoadEstimateRecord,
     write_estimates,
     write_recording,
 )
 
 __all__ = [
-    'ESTIMATE_RECORD_TOPIC',
-    'IMU_TOPIC',
-    'REFERENCE_SPEED_TOPIC',
-    'ROAD_ESTIMATE_TOPIC',
-    'TRUTH_MU_MAX_TOPIC',
-    'WHEEL_SPEEDS_TOPIC',
     'BagFormatError',
     'BagRecorder',
     'BagStream',

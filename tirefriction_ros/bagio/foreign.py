@@ -22,9 +22,9 @@ from rosbags.interfaces import Nodetype
 
 from tirefriction_ros.bagio.errors import BagFormatError
 from tirefriction_ros.bagio.typestore import make_typestore
-from tirefriction_ros.bagio.writer import JOINT_STATE, NS_PER_S
-from tirefriction_ros.core.config import read_yaml
 from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.core.paramfile import read_yaml
+from tirefriction_ros.interfaces import JOINT_STATE, NS_PER_S, ns_to_stamp, stamp_to_ns
 from tirefriction_ros.resources import find_share, share_candidates
 
 if TYPE_CHECKING:
@@ -363,7 +363,7 @@ class WheelConverter:
         """
         m = self.mapping
         stamp = _attribute(message, m.stamp)
-        stamp_ns = int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+        stamp_ns = stamp_to_ns(stamp.sec, stamp.nanosec)
         values = [_attribute(message, f) for f in m.fields]
         empty = np.zeros(0, dtype=np.float64)
         if m.kind is WheelKind.SPEED:
@@ -399,7 +399,7 @@ class WheelConverter:
         if not sample.velocity.size:
             return None
         store = make_typestore()
-        sec, nanosec = divmod(sample.stamp_ns, NS_PER_S)
+        sec, nanosec = ns_to_stamp(sample.stamp_ns)
         header = store.types['std_msgs/msg/Header'](
             stamp=store.types[TIME](sec=sec, nanosec=nanosec),
             frame_id=str(getattr(getattr(message, 'header', None), 'frame_id', '')),

@@ -13,17 +13,19 @@ from rosbags.highlevel import AnyReader
 from tirefriction_ros.bagio.errors import BagFormatError
 from tirefriction_ros.bagio.foreign import load_wheel_mappings, to_joint_states
 from tirefriction_ros.bagio.typestore import make_typestore
-from tirefriction_ros.bagio.writer import (
+from tirefriction_ros.bagio.writer import RoadEstimateRecord
+from tirefriction_ros.core.recording import VehicleRecording
+from tirefriction_ros.interfaces import (
     ESTIMATE_RECORD_TOPIC,
     IMU_TOPIC,
     JOINT_STATE,
     REFERENCE_SPEED_TOPIC,
+    ROAD_ESTIMATE_STATUS,
     ROAD_ESTIMATE_TOPIC,
     TRUTH_MU_MAX_TOPIC,
     WHEEL_SPEEDS_TOPIC,
-    RoadEstimateRecord,
+    stamp_to_ns,
 )
-from tirefriction_ros.core.recording import VehicleRecording
 
 if TYPE_CHECKING:
     from collections.abc import Collection, Sequence
@@ -130,7 +132,7 @@ def bag_topics(path: Path) -> dict[str, str]:
 
 def _stamp_ns(message: Any) -> int:
     stamp = message.header.stamp
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return stamp_to_ns(stamp.sec, stamp.nanosec)
 
 
 def _series(stamps: list[int], values: list[Any]) -> tuple[NDArray[np.int64], Any]:
@@ -272,8 +274,6 @@ def read_estimates(path: Path) -> list[RoadEstimateRecord]:
     ]
 
 
-#: Name of the DiagnosticStatus that carries one live decision.
-ROAD_ESTIMATE_STATUS = 'tirefriction: road estimate'
 
 
 def read_road_estimates(path: Path) -> list[dict[str, str]]:

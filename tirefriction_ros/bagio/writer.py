@@ -1,12 +1,14 @@
 """Write drives and estimates as rosbag2 directories with one MCAP file.
 
-The topic names and message types here are the project's contract with the
-nodes and with recorded bags.
+The topic names and message types are the contract of
+`tirefriction_ros.interfaces`, shared with the nodes.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import zlib
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -17,6 +19,20 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from tirefriction_ros.bagio.errors import BagFormatError
 from tirefriction_ros.bagio.typestore import make_typestore
+from tirefriction_ros.interfaces import (
+    ESTIMATE_RECORD_TOPIC,
+    FLOAT64,
+    FRAME_ID,
+    IMU,
+    IMU_TOPIC,
+    JOINT_STATE,
+    REFERENCE_SPEED_TOPIC,
+    ROAD_ESTIMATE,
+    TRUTH_MU_MAX_TOPIC,
+    TWIST_STAMPED,
+    WHEEL_SPEEDS_TOPIC,
+    ns_to_stamp,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Mapping, Sequence
@@ -25,28 +41,12 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
     from rosbags.typesys.store import Typestore
 
+    from tirefriction_ros.core.estimator import EventEstimate
     from tirefriction_ros.core.recording import VehicleRecording
 
     _Series = tuple[str, str, NDArray[np.int64], Callable[[Typestore, VehicleRecording, int], Any]]
 
-WHEEL_SPEEDS_TOPIC = '/vehicle/wheel_speeds'
-IMU_TOPIC = '/vehicle/imu'
-REFERENCE_SPEED_TOPIC = '/vehicle/reference_speed'
-TRUTH_MU_MAX_TOPIC = '/vehicle/truth/mu_max'
-#: The live decisions, diagnostic_msgs/DiagnosticArray, as the classifier node publishes them.
-ROAD_ESTIMATE_TOPIC = '/tirefriction/road_estimate'
-#: Offline estimates, tirefriction_ros/msg/RoadEstimate, as `evaluate --report` writes them.
-ESTIMATE_RECORD_TOPIC = '/tirefriction/evaluation/road_estimate'
-
-JOINT_STATE = 'sensor_msgs/msg/JointState'
-IMU = 'sensor_msgs/msg/Imu'
-TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
-FLOAT64 = 'std_msgs/msg/Float64'
-ROAD_ESTIMATE = 'tirefriction_ros/msg/RoadEstimate'
-
-FRAME_ID = 'base_link'
 TRUTH_PERIOD_NS = 100_000_000
-NS_PER_S = 1_000_000_000
 
 # byte offsets in an MCAP Chunk record: opcode (1), length (8), message start
 # and end time (8 + 8), uncompressed size (8), then the uncompressed CRC (4)
@@ -96,10 +96,26 @@ class RoadEstimateRecord:
     confidence: float
     truth_mu_max: float
 
+    @classmethod
+    def from_estimate(
+        cls, estimate: EventEstimate, truth_mu_max: float | None = None
+    ) -> RoadEstimateRecord:
+        """The message of one event, from `EventEstimate.to_record`, stamped at its end."""
+        record = estimate.to_record()
+        values: dict[str, Any] = {}
+        for f in dataclasses.fields(cls):
+            if f.name in ('stamp_ns', 'truth_mu_max'):
+                continue
+            value = record[f.name]
+            # the message has no null: an undecided surface is '', a missing number NaN
+            values[f.name] = ('' if f.type == 'str' else math.nan) if value is None else value
+        truth = math.nan if truth_mu_max is None else float(truth_mu_max)
+        return cls(stamp_ns=estimate.t_end_ns, truth_mu_max=truth, **values)
+
 
 def _header(store: Typestore, stamp_ns: int) -> Any:
     """Return a std_msgs Header stamped ``stamp_ns`` in the base frame."""
-    sec, nanosec = divmod(int(stamp_ns), NS_PER_S)
+    sec, nanosec = ns_to_stamp(stamp_ns)
     stamp = store.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec)
     return store.types['std_msgs/msg/Header'](stamp=stamp, frame_id=FRAME_ID)
 

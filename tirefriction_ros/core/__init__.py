@@ -8,10 +8,11 @@ from tirefriction_ros.core.classifier import (
     best_threshold,
     calibrate_classifier,
 )
-from tirefriction_ros.core.config import EstimatorConfig, load_config
 from tirefriction_ros.core.errors import ConfigError, EstimationError, TireFrictionError
 from tirefriction_ros.core.estimator import EventEstimate, EventEstimator
 from tirefriction_ros.core.observer import SlipCurveObserver, SlipCurvePoint, WheelSample
+from tirefriction_ros.core.paramfile import load_config
+from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import FrictionPipeline, estimate_recording
 from tirefriction_ros.core.recording import VehicleRecording
 from tirefriction_ros.core.regression import (

@@ -20,8 +20,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tirefriction_ros.core.config import ClassifierParams
 from tirefriction_ros.core.errors import EstimationError
+from tirefriction_ros.core.params import ClassifierParams
 
 if TYPE_CHECKING:
 
@@ -71,7 +71,7 @@ class SurfaceClassifier:
     Examples
     --------
     >>> from tirefriction_ros.core.classifier import SurfaceClassifier
-    >>> from tirefriction_ros.core.config import ClassifierParams
+    >>> from tirefriction_ros.core.params import ClassifierParams
     >>> c = SurfaceClassifier(ClassifierParams())
     >>> c.classify(35.0, demand=0.5).surface, c.classify(35.0, demand=0.2).reason
     ('dry', 'demand below mu_cut')

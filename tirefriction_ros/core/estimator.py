@@ -14,17 +14,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from tirefriction_ros.core.classifier import Decision, SurfaceClassifier, undecided
 from tirefriction_ros.core.events import BrakingEventDetector, EndReason, SlipSample
 from tirefriction_ros.core.regression import KCutCurve, RecursiveSlipSlope, SlopeFit
+from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
-    from tirefriction_ros.core.config import EstimatorConfig
     from tirefriction_ros.core.events import EventUpdate
+    from tirefriction_ros.core.params import EstimatorConfig
 
-NS_PER_S = 1e9
 
 
 @dataclass(frozen=True)
@@ -78,6 +78,52 @@ class EventEstimate:
     def t_end(self) -> float:
         """End stamp, s."""
         return self.t_end_ns / NS_PER_S
+
+    def to_record(self) -> dict[str, Any]:
+        """The event as plain values, keyed as the interface contract names them.
+
+        This one record is what the ``evaluate`` JSON, the road-estimate
+        status of the classifier node and the estimate bags hold.
+
+        Returns
+        -------
+        dict
+            ``wheel``; ``t_start`` and ``t_end`` in s; ``mu_cut``, ``k`` and
+            ``delta`` of the fit (None where not finite); ``surface`` and
+            ``mu_max`` (None when undecided); ``confidence``; ``demand``,
+            the largest abs(mu); ``n_samples``; ``end_reason`` and ``reason``.
+
+        Examples
+        --------
+        >>> from tirefriction_ros.core.classifier import undecided
+        >>> from tirefriction_ros.core.regression import KCutCurve
+        >>> e = EventEstimate('wheel_fl', 1_500_000_000, 4_000_000_000, 0.4, math.nan,
+        ...                   math.nan, 0.4, 3, EndReason.LOCK, undecided('too few samples'),
+        ...                   KCutCurve.from_fits([]))
+        >>> record = e.to_record()
+        >>> record['t_start'], record['k'], record['surface'], record['end_reason']
+        (1.5, None, None, 'lock')
+        """
+        d = self.decision
+        return {
+            'wheel': self.wheel,
+            't_start': self.t_start,
+            't_end': self.t_end,
+            'mu_cut': _finite(self.mu_cut),
+            'k': _finite(self.k),
+            'delta': _finite(self.delta),
+            'surface': d.surface,
+            'mu_max': d.mu_max,
+            'confidence': float(d.confidence),
+            'demand': _finite(self.demand),
+            'n_samples': int(self.n_samples),
+            'end_reason': self.end_reason.value,
+            'reason': d.reason,
+        }
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
 
 
 @dataclass(frozen=True)

@@ -21,10 +21,11 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, NamedTuple
 
-if TYPE_CHECKING:
-    from tirefriction_ros.core.config import EventParams
+from tirefriction_ros.interfaces import NS_PER_S
 
-NS_PER_S = 1_000_000_000
+if TYPE_CHECKING:
+    from tirefriction_ros.core.params import EventParams
+
 
 
 class SlipSample(NamedTuple):

@@ -15,12 +15,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.linalg import expm
 
-from tirefriction_ros.core.config import GRAVITY_MPS2
+from tirefriction_ros.core.params import GRAVITY_MPS2
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
 
-    from tirefriction_ros.core.config import VehicleParams
+    from tirefriction_ros.core.params import VehicleParams
 
 #: Below this normal force, N, mu is undefined (a wheel in the air).
 MIN_NORMAL_FORCE_N = 1.0
@@ -108,7 +108,7 @@ def free_wheel_force(
 
     Examples
     --------
-    >>> from tirefriction_ros.core.config import VehicleParams
+    >>> from tirefriction_ros.core.params import VehicleParams
     >>> from tirefriction_ros.core.forces import free_wheel_force
     >>> p = VehicleParams(wheel_inertia_kgm2=1.0, wheel_radius_m=0.5)
     >>> float(free_wheel_force(-10.0, p))
@@ -162,7 +162,7 @@ def braked_wheel_force(
     A coasting vehicle whose deceleration is all drag and rolling
     resistance has no brake force:
 
-    >>> from tirefriction_ros.core.config import VehicleParams
+    >>> from tirefriction_ros.core.params import VehicleParams
     >>> from tirefriction_ros.core.forces import braked_wheel_force, resistance_force
     >>> p = VehicleParams()
     >>> a = -float(resistance_force(20.0, p)) / p.mass_kg

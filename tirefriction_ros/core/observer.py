@@ -20,7 +20,6 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from tirefriction_ros.core.acceleration import StreamingDifferentiator
-from tirefriction_ros.core.config import GRAVITY_MPS2
 from tirefriction_ros.core.forces import (
     SuspensionModel,
     braked_wheel_force,
@@ -28,14 +27,15 @@ from tirefriction_ros.core.forces import (
     friction_coefficient,
     total_traction_force,
 )
+from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.core.slip import reference_speed, slip
+from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
-    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.core.params import EstimatorConfig
 
-NS_PER_S = 1e9
 
 
 def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
-    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.core.recording import VehicleRecording
 
 

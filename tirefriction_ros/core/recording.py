@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tirefriction_ros.interfaces import NS_PER_S
+
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
@@ -88,7 +90,7 @@ class VehicleRecording:
         """Time from the first to the last wheel-speed sample, s."""
         if self.wheel_stamps_ns.size < 2:
             return 0.0
-        return float(self.wheel_stamps_ns[-1] - self.wheel_stamps_ns[0]) / 1e9
+        return float(self.wheel_stamps_ns[-1] - self.wheel_stamps_ns[0]) / NS_PER_S
 
     def columns(self, names: tuple[str, ...]) -> NDArray[np.float64]:
         """Wheel speeds with columns in the order of ``names``, rad/s.

@@ -17,12 +17,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tirefriction_ros.interfaces import NS_PER_S
+
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from numpy.typing import NDArray
 
-    from tirefriction_ros.core.config import IngestionParams, WheelParams
+    from tirefriction_ros.core.params import IngestionParams, WheelParams
 
 
 class DropReason(enum.Enum):
@@ -128,7 +130,7 @@ class WheelSpeedValidator:
 
     Examples
     --------
-    >>> from tirefriction_ros.core.config import IngestionParams, WheelParams
+    >>> from tirefriction_ros.core.params import IngestionParams, WheelParams
     >>> v = WheelSpeedValidator(WheelParams(), IngestionParams())
     >>> names = ['wheel_rr', 'wheel_rl', 'wheel_fr', 'wheel_fl']
     >>> v.check(0, names, [4.0, 3.0, 2.0, 1.0], []).omega_radps.tolist()
@@ -144,8 +146,8 @@ class WheelSpeedValidator:
         self.accepted = 0
         self.gaps = 0
         self.unknown_names: Counter[str] = Counter()
-        self._min_spacing_ns = 0.5e9 / ingestion.nominal_rate_hz
-        self._max_gap_ns = ingestion.max_gap_s * 1e9
+        self._min_spacing_ns = 0.5 * NS_PER_S / ingestion.nominal_rate_hz
+        self._max_gap_ns = ingestion.max_gap_s * NS_PER_S
         self._last_stamp_ns: int | None = None
         self._last_angle_rad: NDArray[np.float64] | None = None
         self._names: tuple[str, ...] | None = None

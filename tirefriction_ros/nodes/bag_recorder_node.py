@@ -31,16 +31,17 @@ from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from tirefriction_ros.bagio import (
+from tirefriction_ros.bagio import BagFormatError, BagRecorder
+from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.interfaces import (
     IMU_TOPIC,
+    K_CUT_TOPIC,
     REFERENCE_SPEED_TOPIC,
     ROAD_ESTIMATE_TOPIC,
+    SLIP_CURVE_TOPIC,
     TRUTH_MU_MAX_TOPIC,
     WHEEL_SPEEDS_TOPIC,
-    BagFormatError,
-    BagRecorder,
 )
-from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.nodes.common import (
     OK,
     WARN,
@@ -62,8 +63,8 @@ DEFAULT_TOPICS = (
     REFERENCE_SPEED_TOPIC,
     TRUTH_MU_MAX_TOPIC,
     ROAD_ESTIMATE_TOPIC,
-    '/tirefriction/slip_curve',
-    '/tirefriction/k_cut',
+    SLIP_CURVE_TOPIC,
+    K_CUT_TOPIC,
 )
 #: How often the graph is searched for publishers of topics not yet subscribed, s.
 DISCOVERY_PERIOD_S = 0.5

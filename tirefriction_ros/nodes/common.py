@@ -1,7 +1,7 @@
 """What every node shares: parameters from the config schema, diagnostics, stamps, spin.
 
 Parameters are declared from the dataclass schema of
-`tirefriction_ros.core.config`, so a node, a parameter file and the offline
+`tirefriction_ros.core.schema`, so a node, a parameter file and the offline
 tools are validated by the same code. A runtime change is checked by
 rebuilding the parameter group; an invalid value is refused with the
 schema's message as the reason.
@@ -27,8 +27,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
-from tirefriction_ros.core.config import GROUPS, EstimatorConfig, ParamGroup
+from tirefriction_ros import interfaces
 from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.core.params import GROUPS, EstimatorConfig
+from tirefriction_ros.interfaces import DIAGNOSTICS_TOPIC, HARDWARE_ID
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -37,8 +39,8 @@ if TYPE_CHECKING:
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
-DIAGNOSTICS_TOPIC = '/diagnostics'
-HARDWARE_ID = 'tirefriction_ros'
+    from tirefriction_ros.core.schema import ParamGroup
+
 
 #: Vehicle inputs: best effort, shallow, as sensor drivers publish.
 SENSOR_QOS = QoSProfile(
@@ -65,12 +67,12 @@ LATCHED_QOS = QoSProfile(
 
 def stamp_to_ns(stamp: Time) -> int:
     """A ROS time stamp as integer nanoseconds."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return interfaces.stamp_to_ns(stamp.sec, stamp.nanosec)
 
 
 def ns_to_stamp(stamp_ns: int, stamp: Time) -> Time:
     """Fill ``stamp`` with integer nanoseconds and return it."""
-    stamp.sec, stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    stamp.sec, stamp.nanosec = interfaces.ns_to_stamp(stamp_ns)
     return stamp
 
 

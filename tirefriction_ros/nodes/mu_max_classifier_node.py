@@ -49,11 +49,20 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from tirefriction_ros.core.classifier import SurfaceClassifier
-from tirefriction_ros.core.config import NODE_GROUPS
 from tirefriction_ros.core.estimator import EventEstimator
 from tirefriction_ros.core.events import SlipSample
-from tirefriction_ros.nodes.common import (
+from tirefriction_ros.interfaces import (
     HARDWARE_ID,
+    K_CUT_TOPIC,
+    MU_MAX_TOPIC,
+    ROAD_ESTIMATE_STATUS,
+    ROAD_ESTIMATE_TOPIC,
+    SLIP_CURVE_TOPIC,
+    SURFACE_TOPIC,
+    UNDECIDED,
+    ns_to_seconds_text,
+)
+from tirefriction_ros.nodes.common import (
     LATCHED_QOS,
     OK,
     PIPELINE_QOS,
@@ -65,51 +74,34 @@ from tirefriction_ros.nodes.common import (
     run,
     stamp_to_ns,
 )
+from tirefriction_ros.nodes.names import NODE_GROUPS
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
 
-    from tirefriction_ros.core.config import EstimatorConfig
     from tirefriction_ros.core.estimator import EventEstimate
+    from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.core.regression import SlopeFit
 
-SLIP_CURVE_TOPIC = '/tirefriction/slip_curve'
-K_CUT_TOPIC = '/tirefriction/k_cut'
-ROAD_ESTIMATE_TOPIC = '/tirefriction/road_estimate'
-MU_MAX_TOPIC = '/tirefriction/mu_max'
-SURFACE_TOPIC = '/tirefriction/surface'
-ROAD_ESTIMATE_NAME = 'tirefriction: road estimate'
-UNDECIDED = 'undecided'
 
 
-def _number(value: float | None) -> str:
-    # repr is the shortest text that reads back as the same float
-    return repr(float(value)) if value is not None and math.isfinite(value) else ''
-
-
-def _seconds(stamp_ns: int) -> str:
-    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-    return f'{sec}.{nsec:09d}'
+def status_text(value: object) -> str:
+    """A record value as DiagnosticStatus text: '' for None, floats that read back exactly."""
+    if value is None:
+        return ''
+    if isinstance(value, float):
+        # repr is the shortest text that reads back as the same float
+        return repr(value) if math.isfinite(value) else ''
+    return str(value)
 
 
 def road_estimate_values(estimate: EventEstimate) -> dict[str, str]:
-    """The values of the road-estimate status, as text (see the module docstring)."""
-    d = estimate.decision
-    return {
-        'wheel': estimate.wheel,
-        't_start': _seconds(estimate.t_start_ns),
-        't_end': _seconds(estimate.t_end_ns),
-        'mu_cut': _number(estimate.mu_cut),
-        'k': _number(estimate.k),
-        'delta': _number(estimate.delta),
-        'surface': d.surface or '',
-        'mu_max': _number(d.mu_max),
-        'confidence': _number(d.confidence),
-        'demand': _number(estimate.demand),
-        'n_samples': str(estimate.n_samples),
-        'end_reason': estimate.end_reason.value,
-        'reason': d.reason,
-    }
+    """The values of the road-estimate status: `EventEstimate.to_record` as text."""
+    values = {key: status_text(value) for key, value in estimate.to_record().items()}
+    # stamps exact to the nanosecond; a float of seconds would round them
+    values['t_start'] = ns_to_seconds_text(estimate.t_start_ns)
+    values['t_end'] = ns_to_seconds_text(estimate.t_end_ns)
+    return values
 
 
 def road_estimate_status(estimate: EventEstimate) -> DiagnosticStatus:
@@ -121,7 +113,7 @@ def road_estimate_status(estimate: EventEstimate) -> DiagnosticStatus:
         message = f'{estimate.wheel}: {UNDECIDED} ({d.reason})'
     values = road_estimate_values(estimate)
     return DiagnosticStatus(
-        level=bytes([OK]), name=ROAD_ESTIMATE_NAME, message=message, hardware_id=HARDWARE_ID,
+        level=bytes([OK]), name=ROAD_ESTIMATE_STATUS, message=message, hardware_id=HARDWARE_ID,
         values=[KeyValue(key=k, value=v) for k, v in values.items()],
     )
 

@@ -30,16 +30,20 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 
 from tirefriction_ros.bagio import (
-    TRUTH_MU_MAX_TOPIC,
-    WHEEL_SPEEDS_TOPIC,
     BagFormatError,
     BagStream,
     WheelConverter,
     load_wheel_mappings,
     make_typestore,
 )
-from tirefriction_ros.bagio.writer import JOINT_STATE, NS_PER_S
 from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.interfaces import (
+    CLOCK_TOPIC,
+    JOINT_STATE,
+    NS_PER_S,
+    TRUTH_MU_MAX_TOPIC,
+    WHEEL_SPEEDS_TOPIC,
+)
 from tirefriction_ros.nodes.common import LATCHED_QOS, PIPELINE_QOS, message_class, ns_to_stamp
 from tirefriction_ros.tools.progress import Progress
 
@@ -58,7 +62,6 @@ DISCOVERY_S = 5.0
 SETTLE_S = 0.25
 #: Longest wait for reliable subscribers to acknowledge the last messages, s.
 ACK_TIMEOUT_S = 2.0
-CLOCK_TOPIC = '/clock'
 
 
 

@@ -32,8 +32,15 @@ from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
-from tirefriction_ros.core.config import NODE_GROUPS
 from tirefriction_ros.core.observer import SlipCurveObserver, WheelSample
+from tirefriction_ros.interfaces import (
+    ACCELERATION_TOPIC,
+    GROUND_SPEED_TOPIC,
+    IMU_TOPIC,
+    REFERENCE_SPEED_TOPIC,
+    SLIP_CURVE_TOPIC,
+    VALIDATED_WHEEL_SPEEDS_TOPIC,
+)
 from tirefriction_ros.nodes.common import (
     OK,
     PIPELINE_QOS,
@@ -46,21 +53,16 @@ from tirefriction_ros.nodes.common import (
     run,
     stamp_to_ns,
 )
+from tirefriction_ros.nodes.names import NODE_GROUPS
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
 
     from numpy.typing import NDArray
 
-    from tirefriction_ros.core.config import EstimatorConfig
     from tirefriction_ros.core.observer import SlipCurvePoint
+    from tirefriction_ros.core.params import EstimatorConfig
 
-WHEEL_TOPIC = '/tirefriction/wheel_speeds'
-IMU_TOPIC = '/vehicle/imu'
-REFERENCE_TOPIC = '/vehicle/reference_speed'
-SLIP_CURVE_TOPIC = '/tirefriction/slip_curve'
-GROUND_SPEED_TOPIC = '/tirefriction/ground_speed'
-ACCELERATION_TOPIC = '/tirefriction/acceleration'
 
 
 class AidBuffer:
@@ -137,11 +139,11 @@ class SlipEstimatorNode(Node):
         self.speed_pub = self.create_publisher(TwistStamped, GROUND_SPEED_TOPIC, PIPELINE_QOS)
         self.accel_pub = self.create_publisher(AccelStamped, ACCELERATION_TOPIC, PIPELINE_QOS)
         self.wheel_sub = self.create_subscription(
-            JointState, WHEEL_TOPIC, self.on_wheel_speeds, PIPELINE_QOS
+            JointState, VALIDATED_WHEEL_SPEEDS_TOPIC, self.on_wheel_speeds, PIPELINE_QOS
         )
         self.imu_sub = self.create_subscription(Imu, IMU_TOPIC, self.on_imu, SENSOR_QOS)
         self.reference_sub = self.create_subscription(
-            TwistStamped, REFERENCE_TOPIC, self.on_reference, SENSOR_QOS
+            TwistStamped, REFERENCE_SPEED_TOPIC, self.on_reference, SENSOR_QOS
         )
         self.diagnostics = Diagnostics(self, self.health)
 

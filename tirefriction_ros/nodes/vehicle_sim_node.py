@@ -39,9 +39,16 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
-from tirefriction_ros.bagio import IMU_TOPIC, TRUTH_MU_MAX_TOPIC, WHEEL_SPEEDS_TOPIC
-from tirefriction_ros.bagio.writer import FRAME_ID
 from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.interfaces import (
+    CLOCK_TOPIC,
+    FRAME_ID,
+    IMU_TOPIC,
+    NS_PER_S,
+    TRUTH_MU_MAX_TOPIC,
+    WHEEL_SPEEDS_TOPIC,
+    ns_to_seconds,
+)
 from tirefriction_ros.nodes.common import (
     LATCHED_QOS,
     OK,
@@ -63,13 +70,11 @@ if TYPE_CHECKING:
 
     from tirefriction_ros.sim.scenario import SimulatedEvent
 
-CLOCK_TOPIC = '/clock'
 #: Shortest playback timer period, s.
 MIN_PERIOD_S = 1e-3
 #: Longest wall time one tick may advance simulated time by, ns; a stalled
 #: process slows the simulation down instead of publishing a burst.
 MAX_STEP_NS = 50_000_000
-NS_PER_S = 1_000_000_000
 
 
 @dataclass
@@ -238,7 +243,8 @@ class VehicleSimNode(Node):
             self.truth_publisher.publish(Float64(data=float(truth)))
         self.get_logger().info(
             f'event {event.spec.name}: mu_max {event.spec.mu_max:.3f}, '
-            f'{event.recording.duration_s:.2f} s from t = {self._playing.offset_ns / 1e9:.3f} s'
+            f'{event.recording.duration_s:.2f} s from '
+            f't = {ns_to_seconds(self._playing.offset_ns):.3f} s'
         )
         return self._playing
 
@@ -250,7 +256,8 @@ class VehicleSimNode(Node):
         self.timer.cancel()
         self._pool.shutdown(wait=False)
         self.get_logger().info(
-            f'campaign done: {self.events_done} events, {self.sim_ns / 1e9:.3f} s simulated'
+            f'campaign done: {self.events_done} events, '
+            f'{ns_to_seconds(self.sim_ns):.3f} s simulated'
         )
         self.diagnostics.publish_health()
         if self.get_parameter('exit_when_done').value:
@@ -301,7 +308,7 @@ class VehicleSimNode(Node):
             'campaign': self.campaign.name,
             'events_done': self.events_done,
             'events_total': len(self._events),
-            'sim_time_s': self.sim_ns / 1e9,
+            'sim_time_s': ns_to_seconds(self.sim_ns),
             'rate': self.rate,
             'real_time_factor': achieved,
         }

@@ -15,8 +15,12 @@ from typing import TYPE_CHECKING, Any
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from tirefriction_ros.core.config import NODE_GROUPS
 from tirefriction_ros.core.validation import DropReason, WheelSpeedValidator
+from tirefriction_ros.interfaces import (
+    VALIDATED_WHEEL_SPEEDS_TOPIC,
+    WHEEL_SPEEDS_TOPIC,
+    ns_to_seconds_text,
+)
 from tirefriction_ros.nodes.common import (
     ERROR,
     OK,
@@ -29,22 +33,15 @@ from tirefriction_ros.nodes.common import (
     run,
     stamp_to_ns,
 )
+from tirefriction_ros.nodes.names import NODE_GROUPS
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.core.params import EstimatorConfig
 
-INPUT_TOPIC = '/vehicle/wheel_speeds'
-OUTPUT_TOPIC = '/tirefriction/wheel_speeds'
 #: Silence after which a node that had been receiving reports WARN, s.
 STALE_S = 1.0
-
-
-def seconds(stamp_ns: int) -> str:
-    """A stamp in seconds with all nine decimals, as text (a float would round it)."""
-    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-    return f'{sec}.{nsec:09d}'
 
 
 class WheelSpeedNode(Node):
@@ -67,9 +64,11 @@ class WheelSpeedNode(Node):
         self.received = RateMeter()
         self._last_receive_s: float | None = None
         self._dropped_at_report = 0
-        self.publisher = self.create_publisher(JointState, OUTPUT_TOPIC, PIPELINE_QOS)
+        self.publisher = self.create_publisher(
+            JointState, VALIDATED_WHEEL_SPEEDS_TOPIC, PIPELINE_QOS
+        )
         self.subscription = self.create_subscription(
-            JointState, INPUT_TOPIC, self.on_wheel_speeds, SENSOR_QOS
+            JointState, WHEEL_SPEEDS_TOPIC, self.on_wheel_speeds, SENSOR_QOS
         )
         self.diagnostics = Diagnostics(self, self.report)
 
@@ -130,7 +129,8 @@ class WheelSpeedNode(Node):
         values.update({f'dropped.{r.value}': v.counts[r.value] for r in DropReason})
         values['gaps'] = v.gaps
         values['ignored_names'] = sum(v.unknown_names.values())
-        values['last_stamp'] = '' if v.last_stamp_ns is None else seconds(v.last_stamp_ns)
+        last = v.last_stamp_ns
+        values['last_stamp'] = '' if last is None else ns_to_seconds_text(last)
         return level, message, values
 
 

@@ -17,8 +17,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tirefriction_ros.core.config import ConfigError, VehicleParams, WheelParams, read_yaml
+from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.core.paramfile import read_yaml
+from tirefriction_ros.core.params import VehicleParams, WheelParams
 from tirefriction_ros.core.recording import VehicleRecording
+from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.errors import ScenarioError
 from tirefriction_ros.sim.sensors import (
     ToothWheel,
@@ -34,7 +37,6 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
-NS_PER_S = 1_000_000_000
 
 
 def _range(name: str, value: Any) -> tuple[float, float]:

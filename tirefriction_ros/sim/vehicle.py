@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tirefriction_ros.core.config import GRAVITY_MPS2
 from tirefriction_ros.core.forces import SuspensionModel, resistance_force
+from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.core.slip import slip
 
 if TYPE_CHECKING:
@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
-    from tirefriction_ros.core.config import VehicleParams
+    from tirefriction_ros.core.params import VehicleParams
     from tirefriction_ros.sim.tires import TireModel
 
 

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tirefriction_ros.bagio import read_recording, write_recording
-from tirefriction_ros.core.config import EstimatorConfig
+from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.regression import RecursiveSlipSlope, fit_slip_slope
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event

@@ -9,14 +9,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tirefriction_ros.core.classifier import best_threshold, calibrate_classifier
-from tirefriction_ros.core.config import write_parameter_file
 from tirefriction_ros.core.errors import EstimationError
+from tirefriction_ros.core.paramfile import write_parameter_file
+from tirefriction_ros.nodes.names import node_parameters
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
     from pathlib import Path
 
-    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.tools.evaluate import BagResult
 
 
@@ -87,4 +88,4 @@ def write_calibration(path: Path, config: EstimatorConfig, report: str) -> None:
         'tirefriction_ros parameters written by `tirefriction calibrate`.\n'
         'Load with `--params` or `ros2 run ... --ros-args --params-file`.\n' + report
     )
-    write_parameter_file(path, config.node_parameters(), header)
+    write_parameter_file(path, node_parameters(config), header)

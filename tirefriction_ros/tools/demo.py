@@ -22,18 +22,24 @@ from typing import IO, TYPE_CHECKING, Any
 
 from tirefriction_ros.bagio import read_road_estimates
 from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.interfaces import (
+    IMU_TOPIC,
+    K_CUT_TOPIC,
+    ROAD_ESTIMATE_TOPIC,
+    TRUTH_MU_MAX_TOPIC,
+    WHEEL_SPEEDS_TOPIC,
+)
 from tirefriction_ros.tools.evaluate import evaluate_bags, evaluation_document
 from tirefriction_ros.tools.progress import Progress
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from tirefriction_ros.core.config import EstimatorConfig
+    from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.tools.evaluate import BagResult
 
 MARKER = '.tirefriction-demo'
-RECORDED = ('/vehicle/wheel_speeds', '/vehicle/imu', '/vehicle/truth/mu_max',
-            '/tirefriction/road_estimate', '/tirefriction/k_cut')
+RECORDED = (WHEEL_SPEEDS_TOPIC, IMU_TOPIC, TRUTH_MU_MAX_TOPIC, ROAD_ESTIMATE_TOPIC, K_CUT_TOPIC)
 
 
 def executable(name: str) -> str:

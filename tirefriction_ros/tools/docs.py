@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from tirefriction_ros.core.config import NODE_GROUPS
+from tirefriction_ros.nodes.names import NODE_GROUPS
 
 
 def _value(value: object) -> str:
@@ -23,7 +23,7 @@ def parameter_table() -> str:
     lines = [
         '# Parameters',
         '',
-        'Generated from `tirefriction_ros/core/config.py` by '
+        'Generated from the parameter schema by '
         '`python -m tirefriction_ros.tools.docs`; do not edit by hand.',
         'Every parameter is declared with this description and range, validated once by the',
         'schema, and refused at run time with the reason when invalid. Defaults ship in',

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -16,8 +15,8 @@ from tirefriction_ros.tools.progress import Progress
 if TYPE_CHECKING:
     from collections.abc import Iterator, Mapping, Sequence
 
-    from tirefriction_ros.core.config import ClassifierParams, EstimatorConfig
     from tirefriction_ros.core.estimator import EventEstimate
+    from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
 
 
 @dataclass(frozen=True)
@@ -96,32 +95,13 @@ def truth_surface(mu_max: float, params: ClassifierParams) -> str:
     return params.surfaces[index]
 
 
-def _number(value: float) -> float | None:
-    return value if math.isfinite(value) else None
-
-
 def event_record(
     result: BagResult, estimate: EventEstimate, truth_mu_max: float | None,
     params: ClassifierParams,
 ) -> dict[str, Any]:
-    """The JSON record of one event, with the keys of the interface contract first."""
+    """The JSON record of one event: its bag, `EventEstimate.to_record`, and the truth."""
     d = estimate.decision
-    record: dict[str, Any] = {
-        'bag': result.bag,
-        'wheel': estimate.wheel,
-        't_start': estimate.t_start,
-        't_end': estimate.t_end,
-        'mu_cut': estimate.mu_cut,
-        'k': _number(estimate.k),
-        'delta': _number(estimate.delta),
-        'surface': d.surface,
-        'mu_max': d.mu_max,
-        'confidence': d.confidence,
-        'demand': estimate.demand,
-        'n_samples': estimate.n_samples,
-        'end_reason': estimate.end_reason.value,
-        'reason': d.reason,
-    }
+    record: dict[str, Any] = {'bag': result.bag, **estimate.to_record()}
     if truth_mu_max is not None:
         truth = truth_surface(truth_mu_max, params)
         record['truth_mu_max'] = truth_mu_max

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
     from matplotlib.axes import Axes
 
-    from tirefriction_ros.core.config import ClassifierParams
+    from tirefriction_ros.core.params import ClassifierParams
     from tirefriction_ros.tools.evaluate import BagResult
 
 COLOURS = ('tab:orange', 'tab:blue', 'tab:green', 'tab:red', 'tab:purple')

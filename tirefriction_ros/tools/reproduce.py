@@ -31,8 +31,8 @@ from tirefriction_ros.tools.simulate import simulated_events
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from tirefriction_ros.core.config import EstimatorConfig
     from tirefriction_ros.core.estimator import EventEstimate
+    from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.sim.scenario import Campaign
 
 MU_CUTS = (0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)

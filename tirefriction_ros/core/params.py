@@ -1,142 +1,23 @@
-"""The one parameter schema of the estimator, validated once at construction.
+"""The estimator's parameter groups, and `EstimatorConfig`, which holds them all.
 
-Every tunable value is a field of a frozen dataclass. Field metadata carries
-the description, unit and allowed range, so the ROS nodes declare their
-parameters from this schema and a parameter file is checked by the same code
-whether it is loaded by a node or by the offline tools.
-
-A parameter file uses the ROS 2 format::
-
-    mu_max_classifier_node:
-      ros__parameters:
-        classifier.mu_cut: 0.4
-
-Nested mappings are flattened with dots, as ROS 2 does.
+Each group is one validated frozen dataclass of `tirefriction_ros.core.schema`;
+its dotted names (``classifier.mu_cut``) are the ROS parameter names.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar, Self
-
-import yaml
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from tirefriction_ros.core.errors import ConfigError
+from tirefriction_ros.core.schema import ParamGroup, param
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator, Mapping
+    from collections.abc import Mapping
 
 GRAVITY_MPS2 = 9.80665
 DEFAULT_WHEEL_NAMES = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
-
-
-def param(
-    default: Any,
-    description: str,
-    *,
-    low: float | None = None,
-    high: float | None = None,
-    integer: bool = False,
-) -> Any:
-    """Declare a schema field with its description and closed range ``[low, high]``."""
-    meta = {'description': description, 'low': low, 'high': high, 'integer': integer}
-    if isinstance(default, (list, tuple)):
-        return field(default_factory=lambda: tuple(default), metadata=meta)
-    return field(default=default, metadata=meta)
-
-
-@dataclass(frozen=True)
-class ParamGroup:
-    """Base of the parameter groups: range checks, flattening, and loading."""
-
-    prefix: ClassVar[str] = ''
-
-    def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            check_value(f'{self.prefix}.{f.name}', value, f.metadata)
-        self.validate()
-
-    def validate(self) -> None:
-        """Check constraints between fields; override in groups that have them."""
-
-    @classmethod
-    def specs(cls) -> Iterator[tuple[str, Any, Mapping[str, Any]]]:
-        """Yield ``(dotted name, default, metadata)`` for every field."""
-        for f in dataclasses.fields(cls):
-            default = f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[misc]
-            yield f'{cls.prefix}.{f.name}', default, f.metadata
-
-    @classmethod
-    def from_flat(cls, values: Mapping[str, Any]) -> Self:
-        """Build the group from dotted names; names of other groups are ignored."""
-        kwargs: dict[str, Any] = {}
-        for f in dataclasses.fields(cls):
-            key = f'{cls.prefix}.{f.name}'
-            if key in values:
-                kwargs[f.name] = coerce(key, values[key], f.type, f.metadata)
-        return cls(**kwargs)
-
-    def to_flat(self) -> dict[str, Any]:
-        """Return the group as dotted names mapped to plain YAML values."""
-        out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            out[f'{self.prefix}.{f.name}'] = list(value) if isinstance(value, tuple) else value
-        return out
-
-
-def check_value(name: str, value: Any, meta: Mapping[str, Any]) -> None:
-    """Raise `ConfigError` when ``value`` is outside the range in ``meta``."""
-    items = value if isinstance(value, tuple) else (value,)
-    for item in items:
-        if isinstance(item, bool) or not isinstance(item, (int, float)):
-            continue
-        if not math.isfinite(item):
-            msg = f'{name} must be finite, got {value!r}'
-            raise ConfigError(msg)
-        low, high = meta.get('low'), meta.get('high')
-        if (low is not None and item < low) or (high is not None and item > high):
-            msg = f'{name} must lie in [{low}, {high}], got {value!r}'
-            raise ConfigError(msg)
-
-
-def coerce(name: str, value: Any, annotation: Any, meta: Mapping[str, Any]) -> Any:
-    """Convert a YAML or ROS value to the field's type, or raise `ConfigError`."""
-    kind = str(annotation)
-    try:
-        if kind == 'bool':
-            if not isinstance(value, bool):
-                raise TypeError
-            return value
-        if kind == 'int':
-            if isinstance(value, bool) or int(value) != value:
-                raise TypeError
-            return int(value)
-        if kind == 'float':
-            if isinstance(value, bool):
-                raise TypeError
-            return float(value)
-        if kind == 'str':
-            if not isinstance(value, str):
-                raise TypeError
-            return value
-        if kind.startswith('tuple[str'):
-            if isinstance(value, str) or not all(isinstance(v, str) for v in value):
-                raise TypeError
-            return tuple(value)
-        if kind.startswith('tuple[float'):
-            if isinstance(value, str) or any(isinstance(v, bool) for v in value):
-                raise TypeError
-            return tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        msg = f'{name} must be of type {kind}, got {value!r}'
-        raise ConfigError(msg) from None
-    msg = f'{name}: unsupported schema type {kind}'
-    raise ConfigError(msg)
 
 
 @dataclass(frozen=True)
@@ -421,14 +302,6 @@ GROUPS: tuple[type[ParamGroup], ...] = (
 )
 
 
-#: The parameter groups each node declares, by node name.
-NODE_GROUPS: dict[str, tuple[type[ParamGroup], ...]] = {
-    'wheel_speed_node': (WheelParams, IngestionParams),
-    'slip_estimator_node': (VehicleParams, WheelParams, ObserverParams),
-    'mu_max_classifier_node': (WheelParams, EventParams, RegressionParams, ClassifierParams),
-}
-
-
 @dataclass(frozen=True)
 class EstimatorConfig:
     """Every parameter group of the estimator, as one validated value."""
@@ -463,80 +336,6 @@ class EstimatorConfig:
             out.update(getattr(self, group.prefix).to_flat())
         return out
 
-    def node_parameters(self) -> dict[str, dict[str, Any]]:
-        """The parameters of each node that runs a part of the estimator."""
-        return {
-            node: {k: v for g in groups for k, v in getattr(self, g.prefix).to_flat().items()}
-            for node, groups in NODE_GROUPS.items()
-        }
-
     def replace(self, **groups: ParamGroup) -> EstimatorConfig:
         """Return a copy with some groups replaced."""
         return dataclasses.replace(self, **groups)
-
-
-def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
-    """Flatten nested mappings into dotted names, as ROS 2 parameter files do."""
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f'{prefix}.{key}' if prefix else str(key)
-        if isinstance(value, dict):
-            out.update(flatten(value, name))
-        else:
-            out[name] = value
-    return out
-
-
-def read_yaml(path: Path | str, what: str, error: type[ConfigError] = ConfigError) -> Any:
-    """Load a YAML file, turning a missing or unreadable one into ``error``.
-
-    ``what`` names the file in the message, e.g. ``'parameter file'``.
-    """
-    path = Path(path)
-    try:
-        return yaml.safe_load(path.read_text(encoding='utf-8'))
-    except FileNotFoundError:
-        msg = f'{what} {str(path)!r} does not exist'
-        raise error(msg) from None
-    except (OSError, yaml.YAMLError) as err:
-        msg = f'{what} {str(path)!r} cannot be read: {err}'
-        raise error(msg) from None
-
-
-def read_parameter_file(path: Path | str) -> dict[str, Any]:
-    """Read a ROS 2 parameter file and merge the parameters of all its nodes.
-
-    Raises
-    ------
-    ConfigError
-        If the file is missing, is not YAML, or is not in the
-        ``node_name: ros__parameters:`` format.
-    """
-    tree = read_yaml(path, 'parameter file')
-    if not isinstance(tree, dict) or not tree:
-        msg = f'parameter file {str(path)!r} must map node names to ros__parameters'
-        raise ConfigError(msg)
-    merged: dict[str, Any] = {}
-    for node, body in tree.items():
-        if not isinstance(body, dict) or not isinstance(body.get('ros__parameters'), dict):
-            msg = f'parameter file {str(path)!r}: node {node!r} has no ros__parameters mapping'
-            raise ConfigError(msg)
-        merged.update(flatten(body['ros__parameters']))
-    return merged
-
-
-def load_config(path: Path | str | None = None) -> EstimatorConfig:
-    """Load the estimator configuration from a parameter file, or the defaults."""
-    if path is None:
-        return EstimatorConfig()
-    return EstimatorConfig.from_flat(read_parameter_file(path))
-
-
-def write_parameter_file(
-    path: Path | str, nodes: Mapping[str, Mapping[str, Any]], header: str = ''
-) -> None:
-    """Write ``{node: {dotted name: value}}`` in the ROS 2 parameter-file format."""
-    tree = {node: {'ros__parameters': dict(values)} for node, values in nodes.items()}
-    text = yaml.safe_dump(tree, sort_keys=False, default_flow_style=None)
-    lines = ''.join(f'# {line}\n' for line in header.splitlines())
-    Path(path).write_text(lines + text)
