@@ -187,7 +187,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     """Publish a recorded bag's topics with their original timing."""
-    from tirefriction_ros.nodes.replay import run_replay
+    from tirefriction_ros.tools.replay import run_replay
 
     return run_replay(args)
 
