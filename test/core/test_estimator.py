@@ -96,3 +96,41 @@ def test_record_holds_the_contract_keys_with_none_for_missing_numbers() -> None:
     assert record['end_reason'] == 'lock'
     blank = dataclasses.replace(event, k=math.nan, delta=math.inf)
     assert blank.to_record()['k'] is None and blank.to_record()['delta'] is None
+
+
+def test_reconfigure_defers_segmentation_and_fit_values_until_the_live_event_ends() -> None:
+    samples = braking(np.random.default_rng(5), k=30.0)
+    (reference,) = run(EventEstimator(CONFIG, 'wheel_fl'), samples)
+    estimator = EventEstimator(CONFIG, 'wheel_fl')
+    middle = next(i for i, s in enumerate(samples) if s.stamp_ns > reference.t_start_ns) + 50
+    assert not [r for s in samples[:middle] if (r := estimator.push(s)) is not None]
+    assert estimator.live
+    changed = dataclasses.replace(
+        CONFIG,
+        regression=RegressionParams(initial_covariance=1e9, forgetting=0.9),
+        classifier=ClassifierParams(k_threshold=(500.0,)),
+    )
+    estimator.reconfigure(changed)
+    assert estimator.pending_config == changed
+    assert estimator.rls.forgetting == 1.0, 'the live fit keeps its forgetting factor'
+    (event,) = [r for s in samples[middle:] if (r := estimator.push(s)) is not None]
+    assert event.k == reference.k and event.t_start_ns == reference.t_start_ns
+    assert event.decision.surface == 'lubricated', 'the new threshold decides the event'
+    assert estimator.pending_config is None
+    assert estimator.rls.forgetting == 0.9 and estimator.config == changed
+
+
+def test_wheel_estimators_decide_a_wheel_that_is_no_longer_braked() -> None:
+    from tirefriction_ros.core.estimator import WheelEstimators
+    from tirefriction_ros.core.params import WheelParams
+
+    samples = braking(np.random.default_rng(6), k=30.0)
+    both = dataclasses.replace(CONFIG, wheels=WheelParams(braked=('wheel_fl', 'wheel_fr')))
+    estimators = WheelEstimators(both)
+    for sample in samples[:250]:
+        for estimator in estimators.values():
+            estimator.push(sample)
+    assert estimators['wheel_fr'].live
+    done = estimators.reconfigure(CONFIG)
+    assert [e.wheel for e in done] == ['wheel_fr']
+    assert list(estimators) == ['wheel_fl'] and estimators['wheel_fl'].live

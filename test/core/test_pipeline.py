@@ -57,3 +57,43 @@ def test_latest_before() -> None:
     got = latest_before(stamps, values, np.array([5, 10, 25, 40], dtype=np.int64))
     np.testing.assert_array_equal(got, [np.nan, 1.0, 2.0, 3.0])
     assert np.isnan(latest_before(stamps[:0], values[:0], np.array([1]))).all()
+
+
+def _points(observer, samples) -> list:
+    return [p for s in samples if (p := observer.push(s)) is not None]
+
+
+def test_observer_reconfigure_keeps_its_filters_unless_they_change(ideal_campaign) -> None:
+    from tirefriction_ros.core.observer import SlipCurveObserver
+    from tirefriction_ros.core.params import VehicleParams
+    from tirefriction_ros.core.pipeline import wheel_samples
+
+    config = EstimatorConfig()
+    event = simulate_event(ideal_campaign, ideal_campaign.events()[3])
+    samples = list(wheel_samples(event.recording, config))
+    half = len(samples) // 2
+    reference = _points(SlipCurveObserver(config), samples)
+
+    same = SlipCurveObserver(config)
+    first = _points(same, samples[:half])
+    same.reconfigure(dataclasses.replace(config, observer=ObserverParams(min_speed_mps=2.5)))
+    kept = first + _points(same, samples[half:])
+    # the differentiator kept its window: no point is lost at the change
+    last = first[-1].stamp_ns
+    expected = [p for p in reference if p.speed_mps >= 2.5 or p.stamp_ns <= last]
+    assert [p.stamp_ns for p in kept] == [p.stamp_ns for p in expected]
+
+    wider = SlipCurveObserver(config)
+    first = _points(wider, samples[:half])
+    wider.reconfigure(dataclasses.replace(config, observer=ObserverParams(derivative_window=31)))
+    after = _points(wider, samples[half:])
+    # a new window restarts the filter: its first point needs 31 new samples
+    assert after[0].stamp_ns == samples[half + 15].stamp_ns
+
+    heavier = SlipCurveObserver(config)
+    _points(heavier, samples[:half])
+    state = heavier.suspension
+    heavier.reconfigure(config)
+    assert heavier.suspension is state, 'an unchanged vehicle keeps the load model state'
+    heavier.reconfigure(dataclasses.replace(config, vehicle=VehicleParams(mass_kg=1700.0)))
+    assert heavier.suspension is not state

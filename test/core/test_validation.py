@@ -244,27 +244,40 @@ def test_position_mode_gap_is_flagged() -> None:
     assert v.gaps == 1
 
 
-def test_rebuilt_keeps_counters_and_stamp_and_uses_new_limits() -> None:
+def test_reconfigure_keeps_counters_and_stamp_and_uses_new_limits() -> None:
     v = make()
     good(v, 0)
     good(v, 0)
     good(v, 100, [500.0] * 4)
-    new = v.rebuilt(WheelParams(), IngestionParams(max_speed_radps=1000.0))
-    assert new.accepted == 1
-    assert new.counts == {'stamp_repeated': 1, 'too_fast': 1}
-    assert new.last_stamp_ns == T0
-    assert good(new, 0).reason is DropReason.STAMP_REPEATED, 'stamp order survives a rebuild'
-    assert good(new, 100, [500.0] * 4).accepted
-    assert new.ingestion.max_speed_radps == 1000.0
+    v.reconfigure(EstimatorConfig(ingestion=IngestionParams(max_speed_radps=1000.0)))
+    assert v.accepted == 1
+    assert v.counts == {'stamp_repeated': 1, 'too_fast': 1}
+    assert v.last_stamp_ns == T0
+    assert good(v, 0).reason is DropReason.STAMP_REPEATED, 'stamp order survives a change'
+    assert good(v, 100, [500.0] * 4).accepted
+    assert v.ingestion.max_speed_radps == 1000.0
 
 
-def test_rebuilt_into_position_mode_primes_again() -> None:
+def test_reconfigure_into_position_mode_primes_again() -> None:
     v = make()
     good(v, 0)
-    new = v.rebuilt(WheelParams(), IngestionParams(source='position'))
-    assert position_check(new, 10, [1.0] * 4).reason is DropReason.PRIMING
-    assert position_check(new, 20, [1.5] * 4).accepted
-    assert new.accepted == 2
+    v.reconfigure(EstimatorConfig(ingestion=IngestionParams(source='position')))
+    assert position_check(v, 10, [1.0] * 4).reason is DropReason.PRIMING
+    assert position_check(v, 20, [1.5] * 4).accepted
+    assert v.accepted == 2
+
+
+def test_reconfigure_keeps_the_position_reference_when_source_and_names_stay() -> None:
+    v = make(source='position')
+    assert position_check(v, 10, [1.0] * 4).reason is DropReason.PRIMING
+    v.reconfigure(EstimatorConfig(ingestion=IngestionParams(source='position',
+                                                            max_speed_radps=900.0)))
+    assert position_check(v, 20, [1.5] * 4).accepted, 'no second priming'
+    renamed = WheelParams(names=('a', 'b', 'c', 'd'), braked=('a',), reference=('c', 'd'))
+    v.reconfigure(EstimatorConfig(wheels=renamed,
+                                  ingestion=IngestionParams(source='position')))
+    verdict = v.check(T0 + 30_000_000, ['a', 'b', 'c', 'd'], [], [2.0] * 4)
+    assert verdict.reason is DropReason.PRIMING, 'other wheels: their angles start again'
 
 
 def test_verdict_holds_exactly_one_outcome() -> None:

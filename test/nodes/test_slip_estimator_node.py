@@ -190,13 +190,19 @@ def test_points_equal_offline_observer(rig: Rig) -> None:
     assert health['samples_with_reference'] == rec.wheel_stamps_ns.size - 1, 'first: none yet'
 
 
-def test_invalid_window_is_refused_and_valid_change_rebuilds(rig: Rig) -> None:
-    observer = rig.node.observer
+def test_invalid_window_is_refused_and_valid_change_reconfigures(rig: Rig) -> None:
+    differentiator = rig.node.observer.differentiator
     result = rig.node.set_parameters([Parameter('observer.derivative_window', value=20)])[0]
     assert not result.successful
     assert 'observer.derivative_window' in result.reason
-    assert rig.node.observer is observer
+    assert rig.node.observer.differentiator is differentiator
     result = rig.node.set_parameters([Parameter('observer.derivative_window', value=11)])[0]
     assert result.successful, result.reason
-    assert rig.node.observer is not observer
+    assert rig.node.observer.differentiator is not differentiator, 'a new window, new filter'
+    assert rig.node.observer.differentiator.half == 5
     assert rig.node.config.observer.derivative_window == 11
+    differentiator = rig.node.observer.differentiator
+    result = rig.node.set_parameters([Parameter('observer.min_speed_mps', value=3.0)])[0]
+    assert result.successful, result.reason
+    assert rig.node.observer.differentiator is differentiator, 'the filter state is kept'
+    assert rig.node.observer.config.observer.min_speed_mps == 3.0

@@ -12,7 +12,9 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -22,6 +24,8 @@ from tirefriction_ros.core.regression import KCutCurve, RecursiveSlipSlope, Slop
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
+
     from tirefriction_ros.core.events import EventUpdate
     from tirefriction_ros.core.params import EstimatorConfig
 
@@ -160,6 +164,35 @@ class EventEstimator:
         self._samples: list[SlipSample] = []
         self._records: list[SlopeFit] = []
         self._start_ns = 0
+        self._deferred: EstimatorConfig | None = None
+
+    def reconfigure(self, config: EstimatorConfig) -> None:
+        """Apply new parameters without a half-changed event.
+
+        The ``classifier`` group applies at once: it acts only on the
+        decision, so a live event is decided with the new values. The
+        ``events`` and ``regression`` groups shape an event's samples and
+        fit, so while an event is live they wait until it ends; every event
+        is segmented and fitted with one set of values.
+        """
+        self.classifier = SurfaceClassifier(config.classifier)
+        if self.live:
+            self._deferred = config
+            self.config = dataclasses.replace(self.config, classifier=config.classifier)
+        else:
+            self._apply(config)
+
+    def _apply(self, config: EstimatorConfig) -> None:
+        self.config = config
+        self._deferred = None
+        self.detector.params = config.events
+        self.rls.forgetting = config.regression.forgetting
+        self.rls.initial_covariance = config.regression.initial_covariance
+
+    @property
+    def pending_config(self) -> EstimatorConfig | None:
+        """Parameters that wait for the live event to end; None if there are none."""
+        return self._deferred
 
     @property
     def live(self) -> bool:
@@ -176,6 +209,8 @@ class EventEstimator:
             return None
         update = self.detector.push(sample)
         result = self._close(update) if update.ended is not None else None
+        if update.ended is not None:
+            self._apply_deferred()
         if update.started:
             self._open(update.started)
         elif update.active:
@@ -185,7 +220,13 @@ class EventEstimator:
     def finish(self) -> EventEstimate | None:
         """End the stream; return the estimate of an event still running."""
         update = self.detector.finish()
-        return self._close(update) if update.ended is not None else None
+        result = self._close(update) if update.ended is not None else None
+        self._apply_deferred()
+        return result
+
+    def _apply_deferred(self) -> None:
+        if self._deferred is not None:
+            self._apply(self._deferred)
 
     def _open(self, samples: list[SlipSample]) -> None:
         self.rls.reset()
@@ -235,3 +276,54 @@ class EventEstimator:
             curve=curve,
             samples=tuple(samples) if self.keep_samples else (),
         )
+
+
+class WheelEstimators(Mapping[str, EventEstimator]):
+    """One `EventEstimator` per braked wheel (``wheels.braked``), reconfigured together.
+
+    Parameters
+    ----------
+    config : EstimatorConfig
+        The configuration; ``wheels.braked`` names the wheels.
+    keep_samples : bool, optional
+        Keep each event's samples in the estimates. Default True.
+    """
+
+    def __init__(self, config: EstimatorConfig, *, keep_samples: bool = True) -> None:
+        self.keep_samples = keep_samples
+        self._by_wheel = {
+            w: EventEstimator(config, w, keep_samples=keep_samples) for w in config.wheels.braked
+        }
+
+    def __getitem__(self, wheel: str) -> EventEstimator:
+        return self._by_wheel[wheel]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._by_wheel)
+
+    def __len__(self) -> int:
+        return len(self._by_wheel)
+
+    def reconfigure(self, config: EstimatorConfig) -> list[EventEstimate]:
+        """Apply new parameters; return the events of wheels that are no longer braked.
+
+        A wheel that leaves ``wheels.braked`` has its live event decided at
+        once; a wheel that joins starts with no history; the others keep
+        their live events (see `EventEstimator.reconfigure`).
+        """
+        done = []
+        for wheel in [w for w in self._by_wheel if w not in config.wheels.braked]:
+            if (estimate := self._by_wheel.pop(wheel).finish()) is not None:
+                done.append(estimate)
+        for estimator in self._by_wheel.values():
+            estimator.reconfigure(config)
+        for wheel in config.wheels.braked:
+            if wheel not in self._by_wheel:
+                self._by_wheel[wheel] = EventEstimator(
+                    config, wheel, keep_samples=self.keep_samples
+                )
+        return done
+
+    def finish(self) -> list[EventEstimate]:
+        """End the stream of every wheel; return the events still running."""
+        return [r for e in self._by_wheel.values() if (r := e.finish()) is not None]

@@ -123,17 +123,40 @@ class SlipCurveObserver:
 
     def __init__(self, config: EstimatorConfig) -> None:
         self.config = config
+        self._new_filters(config)
+        self.suspension = SuspensionModel(config.vehicle)
+        self._wheel_columns(config)
+
+    def _new_filters(self, config: EstimatorConfig) -> None:
         obs = config.observer
         self.differentiator = StreamingDifferentiator(
             obs.derivative_window, obs.derivative_polyorder
         )
-        self.suspension = SuspensionModel(config.vehicle)
         self._pending: deque[WheelSample] = deque(maxlen=obs.derivative_window)
         self._last_stamp_ns: int | None = None
         self._last_point_ns: int | None = None
+
+    def _wheel_columns(self, config: EstimatorConfig) -> None:
         self._braked = list(config.wheels.braked_index)
         self._free = list(config.wheels.free_index)
         self._reference = list(config.wheels.reference_index)
+
+    def reconfigure(self, config: EstimatorConfig) -> None:
+        """Apply new parameters from the next sample on, keeping what stays valid.
+
+        The differentiator's history is kept unless its window or order
+        changed, or the wheel names did (the columns then mean other
+        wheels); the load model keeps its state unless the vehicle changed.
+        """
+        old = self.config
+        self.config = config
+        filters = (config.observer.derivative_window, config.observer.derivative_polyorder)
+        old_filters = (old.observer.derivative_window, old.observer.derivative_polyorder)
+        if filters != old_filters or config.wheels.names != old.wheels.names:
+            self._new_filters(config)
+        if config.vehicle != old.vehicle:
+            self.suspension = SuspensionModel(config.vehicle)
+        self._wheel_columns(config)
 
     def reset(self) -> None:
         """Forget the sample history (the load model keeps its state)."""

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tirefriction_ros.core.estimator import EventEstimate, EventEstimator
+from tirefriction_ros.core.estimator import EventEstimate, WheelEstimators
 from tirefriction_ros.core.events import SlipSample
 from tirefriction_ros.core.observer import SlipCurveObserver, SlipCurvePoint, WheelSample
 from tirefriction_ros.core.validation import WheelSpeedValidator
@@ -41,12 +41,14 @@ class FrictionPipeline:
     def __init__(self, config: EstimatorConfig, *, keep_samples: bool = True) -> None:
         self.config = config
         self.observer = SlipCurveObserver(config)
-        self.estimators = {
-            name: EventEstimator(config, name, keep_samples=keep_samples)
-            for name in config.wheels.braked
-        }
-        self._columns = {name: config.wheels.index(name) for name in config.wheels.braked}
+        self.estimators = WheelEstimators(config, keep_samples=keep_samples)
         self.points: list[SlipCurvePoint] = []
+
+    def reconfigure(self, config: EstimatorConfig) -> list[EventEstimate]:
+        """Apply new parameters to both stages; return the events this decided at once."""
+        self.config = config
+        self.observer.reconfigure(config)
+        return self.estimators.reconfigure(config)
 
     def push(self, sample: WheelSample) -> list[EventEstimate]:
         """Feed one wheel sample; return the events it ended."""
@@ -59,7 +61,7 @@ class FrictionPipeline:
         """Feed one observer point to the event estimators."""
         done = []
         for name, estimator in self.estimators.items():
-            column = self._columns[name]
+            column = self.config.wheels.index(name)
             sample = SlipSample(point.stamp_ns, float(point.mu[column]), float(point.slip[column]))
             result = estimator.push(sample)
             if result is not None:
@@ -68,7 +70,7 @@ class FrictionPipeline:
 
     def finish(self) -> list[EventEstimate]:
         """End the stream; return the events still running."""
-        return [r for e in self.estimators.values() if (r := e.finish()) is not None]
+        return self.estimators.finish()
 
 
 def latest_before(

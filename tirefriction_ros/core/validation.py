@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
-    from tirefriction_ros.core.params import IngestionParams, WheelParams
+    from tirefriction_ros.core.params import EstimatorConfig, IngestionParams, WheelParams
 
 
 class DropReason(enum.Enum):
@@ -140,16 +140,20 @@ class WheelSpeedValidator:
     """
 
     def __init__(self, wheels: WheelParams, ingestion: IngestionParams) -> None:
-        self.wheels = wheels
-        self.ingestion = ingestion
         self.counts: Counter[str] = Counter()
         self.accepted = 0
         self.gaps = 0
         self.unknown_names: Counter[str] = Counter()
-        self._min_spacing_ns = 0.5 * NS_PER_S / ingestion.nominal_rate_hz
-        self._max_gap_ns = ingestion.max_gap_s * NS_PER_S
         self._last_stamp_ns: int | None = None
         self._last_angle_rad: NDArray[np.float64] | None = None
+        self._apply(wheels, ingestion)
+
+    def _apply(self, wheels: WheelParams, ingestion: IngestionParams) -> None:
+        self.wheels = wheels
+        self.ingestion = ingestion
+        self._min_spacing_ns = 0.5 * NS_PER_S / ingestion.nominal_rate_hz
+        self._max_gap_ns = ingestion.max_gap_s * NS_PER_S
+        # the column layout of the last name list seen, recomputed for new wheel names
         self._names: tuple[str, ...] | None = None
         self._layout: tuple[list[int] | DropReason, tuple[str, ...]] = ([], ())
 
@@ -163,19 +167,19 @@ class WheelSpeedValidator:
         """Stamp of the last accepted (or priming) message, ns; None before any."""
         return self._last_stamp_ns
 
-    def rebuilt(self, wheels: WheelParams, ingestion: IngestionParams) -> WheelSpeedValidator:
-        """A validator with new parameters that keeps this one's counters and last stamp.
+    def reconfigure(self, config: EstimatorConfig) -> None:
+        """Apply new ``wheels`` and ``ingestion`` parameters from the next message on.
 
-        The position reference is not kept, so in position mode the next
-        message primes again.
+        The counters and the last stamp are kept, so stamp order is still
+        checked across the change. The position reference is kept only while
+        the source field and the wheel names stay the same; otherwise the
+        next message in position mode primes again.
         """
-        new = WheelSpeedValidator(wheels, ingestion)
-        new.counts = self.counts
-        new.accepted = self.accepted
-        new.gaps = self.gaps
-        new.unknown_names = self.unknown_names
-        new._last_stamp_ns = self._last_stamp_ns
-        return new
+        same_angles = (config.ingestion.source == self.ingestion.source
+                       and config.wheels.names == self.wheels.names)
+        if not same_angles:
+            self._last_angle_rad = None
+        self._apply(config.wheels, config.ingestion)
 
     def check(
         self,
@@ -232,7 +236,7 @@ class WheelSpeedValidator:
                 self._last_stamp_ns = stamp_ns
                 return self._drop(DropReason.PRIMING, ignored)
             # omega = (theta_k - theta_{k-1}) / (t_k - t_{k-1}); dt_ns > 0 was checked above
-            omega = (values - self._last_angle_rad) / (dt_ns * 1e-9)
+            omega = (values - self._last_angle_rad) * (NS_PER_S / dt_ns)
         else:
             omega = values
         if np.any(omega < 0.0):

@@ -28,9 +28,10 @@ same float; ``surface`` and ``mu_max``, both ``''`` when undecided (null in
 the ``evaluate`` JSON); ``n_samples``, ``end_reason`` and ``reason``. A
 NaN is ``''``.
 
-A runtime parameter change applies from the next sample on. A live event
-keeps its samples and fit and is decided with the new values; a wheel no
-longer braked has its live event decided at once.
+A runtime parameter change never leaves an event half changed
+(`EventEstimator.reconfigure`): new ``classifier`` values decide a live event;
+new ``events`` and ``regression`` values wait until the live event ends; a
+wheel no longer braked has its live event decided at once.
 
 References
 ----------
@@ -48,8 +49,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from tirefriction_ros.core.classifier import SurfaceClassifier
-from tirefriction_ros.core.estimator import EventEstimator
+from tirefriction_ros.core.estimator import WheelEstimators
 from tirefriction_ros.core.events import SlipSample
 from tirefriction_ros.interfaces import (
     HARDWARE_ID,
@@ -133,7 +133,7 @@ class MuMaxClassifierNode(Node):
             self, NODE_GROUPS['mu_max_classifier_node'], on_change=self._on_config
         )
         self.config = self.schema.config
-        self.estimators = self._estimators(self.config.wheels.braked)
+        self.estimators = WheelEstimators(self.config, keep_samples=False)
         self.last_decision: EventEstimate | None = None
         self.decisions = 0
         self.undecided = 0
@@ -148,23 +148,10 @@ class MuMaxClassifierNode(Node):
         )
         self.diagnostics = Diagnostics(self, self.health)
 
-    def _estimators(self, wheels: Sequence[str]) -> dict[str, EventEstimator]:
-        return {w: EventEstimator(self.config, w, keep_samples=False) for w in wheels}
-
     def _on_config(self, config: EstimatorConfig) -> None:
         self.config = config
-        for wheel in [w for w in self.estimators if w not in config.wheels.braked]:
-            if (estimate := self.estimators.pop(wheel).finish()) is not None:
-                self.publish_decision(estimate)
-        for estimator in self.estimators.values():
-            # swap the settings in place so that a live event keeps its samples and fit
-            estimator.config = config
-            estimator.classifier = SurfaceClassifier(config.classifier)
-            estimator.detector.params = config.events
-            estimator.rls.forgetting = config.regression.forgetting
-            estimator.rls.initial_covariance = config.regression.initial_covariance
-        added = [w for w in config.wheels.braked if w not in self.estimators]
-        self.estimators.update(self._estimators(added))
+        for estimate in self.estimators.reconfigure(config):
+            self.publish_decision(estimate)
 
     def on_slip_curve(self, msg: JointState) -> None:
         """Feed each braked wheel's (mu, s) to its estimator; publish k_cut and decisions."""
@@ -185,10 +172,10 @@ class MuMaxClassifierNode(Node):
 
     def finish(self) -> list[EventEstimate]:
         """End the stream: decide the live events and start afresh, as at the end of a bag."""
-        done = [e for est in self.estimators.values() if (e := est.finish()) is not None]
+        done = self.estimators.finish()
         for estimate in done:
             self.publish_decision(estimate)
-        self.estimators = self._estimators(self.config.wheels.braked)
+        self.estimators = WheelEstimators(self.config, keep_samples=False)
         return done
 
     def publish_k_cut(self, wheel: str, stamp_ns: int, fit: SlopeFit) -> None:

@@ -148,9 +148,8 @@ class SlipEstimatorNode(Node):
         self.diagnostics = Diagnostics(self, self.health)
 
     def _on_config(self, config: EstimatorConfig) -> None:
-        # the observer's filters and load model depend on every group it uses
         self.config = config
-        self.observer = SlipCurveObserver(config)
+        self.observer.reconfigure(config)
 
     def reset(self) -> None:
         """Start a new stream: a fresh observer and no aid samples, as for a new bag."""

@@ -73,8 +73,8 @@ class WheelSpeedNode(Node):
         self.diagnostics = Diagnostics(self, self.report)
 
     def on_parameters(self, config: EstimatorConfig) -> None:
-        """Rebuild the validator after an accepted parameter change, keeping its counters."""
-        self.validator = self.validator.rebuilt(config.wheels, config.ingestion)
+        """Apply an accepted parameter change; the validator keeps its counters."""
+        self.validator.reconfigure(config)
 
     def on_wheel_speeds(self, msg: JointState) -> None:
         """Check one message and republish it if accepted."""
