@@ -189,20 +189,20 @@ def test_hostile_stream(harness: Harness) -> None:
 def test_health_levels(harness: Harness) -> None:
     h = harness
     h.node.diagnostics.timer.cancel()  # the test takes every report itself
-    level, message, _ = h.node.report()
+    level, message, _ = h.node.health()
     assert level == OK, message
     h.send(0, NAMES, [math.nan] * 4)
-    level, message, _ = h.node.report()
+    level, message, _ = h.node.health()
     assert level == ERROR, message
     h.send(10, NAMES, speeds(10))
     h.send(20, NAMES, [-1.0] * 4)
-    level, message, _ = h.node.report()
+    level, message, _ = h.node.health()
     assert (level, message) == (WARN, '1 messages dropped in the last period')
     h.send(30, NAMES, speeds(30))
-    level, message, _ = h.node.report()
+    level, message, _ = h.node.health()
     assert level == OK, message
     time.sleep(1.1)
-    level, message, _ = h.node.report()
+    level, message, _ = h.node.health()
     assert level == WARN, message
     assert message.startswith('no wheel speeds for')
 

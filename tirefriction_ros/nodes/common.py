@@ -13,7 +13,7 @@ import importlib
 import math
 import sys
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -25,18 +25,19 @@ from rcl_interfaces.msg import (
 )
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
 from tirefriction_ros import interfaces
 from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.core.params import GROUPS, EstimatorConfig
 from tirefriction_ros.interfaces import DIAGNOSTICS_TOPIC, HARDWARE_ID
+from tirefriction_ros.nodes.names import NODE_GROUPS
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterable, Mapping, Sequence
 
     from builtin_interfaces.msg import Time
-    from rclpy.node import Node
     from rclpy.parameter import Parameter
 
     from tirefriction_ros.core.schema import ParamGroup
@@ -263,6 +264,51 @@ class Diagnostics:
 
 # DiagnosticStatus levels are bytes constants in rclpy; these are their integer values
 OK, WARN, ERROR = 0, 1, 2
+
+
+class EstimatorNode(Node):
+    """Base of the estimator's nodes: schema parameters, `reconfigure`, health.
+
+    A subclass names itself in ``node_name`` (a key of
+    `tirefriction_ros.nodes.names.NODE_GROUPS`), builds its stage from
+    ``self.config`` after calling this constructor, and implements `health`
+    and, where its stage holds state, `reconfigure`.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to `rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
+
+    Attributes
+    ----------
+    config : EstimatorConfig
+        The current, validated configuration.
+    parameters : SchemaParameters
+        The declared parameters.
+    diagnostics : Diagnostics
+        The health publisher, once a second on ``/diagnostics``.
+    """
+
+    node_name: ClassVar[str]
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(self.node_name, **kwargs)
+        self.parameters = SchemaParameters(
+            self, NODE_GROUPS[self.node_name], on_change=self._on_config
+        )
+        self.config = self.parameters.config
+        self.diagnostics = Diagnostics(self, self.health)
+
+    def _on_config(self, config: EstimatorConfig) -> None:
+        self.config = config
+        self.reconfigure(config)
+
+    def reconfigure(self, config: EstimatorConfig) -> None:
+        """Apply an accepted parameter change to the node's stage (``config`` is set)."""
+
+    def health(self) -> tuple[int, str, Mapping[str, Any]]:
+        """The node's health status: level, message and values."""
+        raise NotImplementedError
 
 
 def make_executor() -> rclpy.executors.Executor:

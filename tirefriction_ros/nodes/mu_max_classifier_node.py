@@ -45,7 +45,6 @@ from typing import TYPE_CHECKING, Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -67,14 +66,13 @@ from tirefriction_ros.nodes.common import (
     OK,
     PIPELINE_QOS,
     WARN,
-    Diagnostics,
+    EstimatorNode,
     RateMeter,
-    SchemaParameters,
     ns_to_stamp,
     run,
     stamp_to_ns,
 )
-from tirefriction_ros.nodes.names import NODE_GROUPS
+from tirefriction_ros.nodes.names import MU_MAX_CLASSIFIER_NODE
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
@@ -118,7 +116,7 @@ def road_estimate_status(estimate: EventEstimate) -> DiagnosticStatus:
     )
 
 
-class MuMaxClassifierNode(Node):
+class MuMaxClassifierNode(EstimatorNode):
     """Segment braking events, fit k_cut and classify the road, per braked wheel.
 
     Parameters
@@ -127,12 +125,10 @@ class MuMaxClassifierNode(Node):
         Passed to `rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
     """
 
+    node_name = MU_MAX_CLASSIFIER_NODE
+
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('mu_max_classifier_node', **kwargs)
-        self.schema = SchemaParameters(
-            self, NODE_GROUPS['mu_max_classifier_node'], on_change=self._on_config
-        )
-        self.config = self.schema.config
+        super().__init__(**kwargs)
         self.estimators = WheelEstimators(self.config, keep_samples=False)
         self.last_decision: EventEstimate | None = None
         self.decisions = 0
@@ -146,10 +142,9 @@ class MuMaxClassifierNode(Node):
         self.curve_sub = self.create_subscription(
             JointState, SLIP_CURVE_TOPIC, self.on_slip_curve, PIPELINE_QOS
         )
-        self.diagnostics = Diagnostics(self, self.health)
 
-    def _on_config(self, config: EstimatorConfig) -> None:
-        self.config = config
+    def reconfigure(self, config: EstimatorConfig) -> None:
+        """Apply an accepted parameter change without half-changing a live event."""
         for estimate in self.estimators.reconfigure(config):
             self.publish_decision(estimate)
 

@@ -29,7 +29,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from geometry_msgs.msg import AccelStamped, TwistStamped
-from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 
 from tirefriction_ros.core.observer import SlipCurveObserver, WheelSample
@@ -46,14 +45,13 @@ from tirefriction_ros.nodes.common import (
     PIPELINE_QOS,
     SENSOR_QOS,
     WARN,
-    Diagnostics,
+    EstimatorNode,
     RateMeter,
-    SchemaParameters,
     ns_to_stamp,
     run,
     stamp_to_ns,
 )
-from tirefriction_ros.nodes.names import NODE_GROUPS
+from tirefriction_ros.nodes.names import SLIP_ESTIMATOR_NODE
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
@@ -112,7 +110,7 @@ def wheel_speeds(msg: JointState, names: Sequence[str]) -> NDArray[np.float64] |
     return np.asarray([msg.velocity[column[name]] for name in names], dtype=np.float64)
 
 
-class SlipEstimatorNode(Node):
+class SlipEstimatorNode(EstimatorNode):
     """Run the slip-curve observer (Eq. 2, 4, 9-11) on the validated wheel speeds.
 
     Parameters
@@ -121,12 +119,10 @@ class SlipEstimatorNode(Node):
         Passed to `rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
     """
 
+    node_name = SLIP_ESTIMATOR_NODE
+
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('slip_estimator_node', **kwargs)
-        self.schema = SchemaParameters(
-            self, NODE_GROUPS['slip_estimator_node'], on_change=self._on_config
-        )
-        self.config = self.schema.config
+        super().__init__(**kwargs)
         self.observer = SlipCurveObserver(self.config)
         self.imu = AidBuffer()
         self.reference = AidBuffer()
@@ -145,10 +141,9 @@ class SlipEstimatorNode(Node):
         self.reference_sub = self.create_subscription(
             TwistStamped, REFERENCE_SPEED_TOPIC, self.on_reference, SENSOR_QOS
         )
-        self.diagnostics = Diagnostics(self, self.health)
 
-    def _on_config(self, config: EstimatorConfig) -> None:
-        self.config = config
+    def reconfigure(self, config: EstimatorConfig) -> None:
+        """Apply an accepted parameter change; the observer keeps what stays valid."""
         self.observer.reconfigure(config)
 
     def reset(self) -> None:

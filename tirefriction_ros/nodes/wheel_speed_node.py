@@ -12,7 +12,6 @@ from __future__ import annotations
 import time
 from typing import TYPE_CHECKING, Any
 
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from tirefriction_ros.core.validation import DropReason, WheelSpeedValidator
@@ -27,13 +26,12 @@ from tirefriction_ros.nodes.common import (
     PIPELINE_QOS,
     SENSOR_QOS,
     WARN,
-    Diagnostics,
+    EstimatorNode,
     RateMeter,
-    SchemaParameters,
     run,
     stamp_to_ns,
 )
-from tirefriction_ros.nodes.names import NODE_GROUPS
+from tirefriction_ros.nodes.names import WHEEL_SPEED_NODE
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -44,7 +42,7 @@ if TYPE_CHECKING:
 STALE_S = 1.0
 
 
-class WheelSpeedNode(Node):
+class WheelSpeedNode(EstimatorNode):
     """Validate ``/vehicle/wheel_speeds`` and republish the accepted samples.
 
     Parameters
@@ -54,13 +52,11 @@ class WheelSpeedNode(Node):
         ``parameter_overrides``.
     """
 
+    node_name = WHEEL_SPEED_NODE
+
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('wheel_speed_node', **kwargs)
-        self.parameters = SchemaParameters(
-            self, NODE_GROUPS['wheel_speed_node'], on_change=self.on_parameters
-        )
-        config = self.parameters.config
-        self.validator = WheelSpeedValidator(config.wheels, config.ingestion)
+        super().__init__(**kwargs)
+        self.validator = WheelSpeedValidator(self.config.wheels, self.config.ingestion)
         self.received = RateMeter()
         self._last_receive_s: float | None = None
         self._dropped_at_report = 0
@@ -70,9 +66,8 @@ class WheelSpeedNode(Node):
         self.subscription = self.create_subscription(
             JointState, WHEEL_SPEEDS_TOPIC, self.on_wheel_speeds, SENSOR_QOS
         )
-        self.diagnostics = Diagnostics(self, self.report)
 
-    def on_parameters(self, config: EstimatorConfig) -> None:
+    def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply an accepted parameter change; the validator keeps its counters."""
         self.validator.reconfigure(config)
 
@@ -100,7 +95,7 @@ class WheelSpeedNode(Node):
         out.velocity = verdict.omega_radps.tolist()
         self.publisher.publish(out)
 
-    def report(self) -> tuple[int, str, dict[str, Any]]:
+    def health(self) -> tuple[int, str, dict[str, Any]]:
         """Health for `Diagnostics`: level, message and values."""
         v = self.validator
         received = self.received.total
