@@ -18,10 +18,12 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q test
+	$(BIN)/mypy tirefriction_ros/interfaces.py tirefriction_ros/core tirefriction_ros/bagio
+	$(BIN)/python -m pytest -q --doctest-modules test tirefriction_ros
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/mypy tirefriction_ros/interfaces.py tirefriction_ros/core tirefriction_ros/bagio
 
 clean:
-	rm -rf $(VENV) build install log out .pytest_cache .ruff_cache
+	rm -rf $(VENV) build install log out .pytest_cache .ruff_cache .mypy_cache

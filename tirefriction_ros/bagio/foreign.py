@@ -194,8 +194,9 @@ def _mapping(msgtype: str, tree: Any, source: str) -> WheelMapping:
         raise ConfigError(msg)
     ticks = tree.get('ticks_per_rev')
     if kind is WheelKind.TICKS:
-        number = isinstance(ticks, (int, float)) and not isinstance(ticks, bool)
-        if not (number and math.isfinite(ticks) and ticks > 0):
+        positive = (isinstance(ticks, (int, float)) and not isinstance(ticks, bool)
+                    and math.isfinite(ticks) and ticks > 0)
+        if not positive:
             msg = f'{where}.ticks_per_rev must be a positive number for ticks, got {ticks!r}'
             raise ConfigError(msg)
     elif ticks is not None:
@@ -348,6 +349,10 @@ class WheelConverter:
         self._counts = np.zeros(len(mapping.names), dtype=np.int64)
         self._stamp_ns = 0
 
+    def _angles(self, counts: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Cumulative wheel angles of unwrapped counts, rad."""
+        return (counts * self.mapping.rad_per_count).astype(np.float64)
+
     def convert(self, message: Any) -> WheelSample:
         """Convert one decoded message of the mapped type.
 
@@ -379,11 +384,13 @@ class WheelConverter:
             dt_ns = stamp_ns - self._stamp_ns
             if dt_ns <= 0:
                 # no time has passed: no speed, and the last good sample stays the reference
-                return WheelSample(stamp_ns, m.names, empty, counts * m.rad_per_count)
+                return WheelSample(stamp_ns, m.names, empty, self._angles(counts))
             # omega = phi (n_k - n_k-1) / (t_k - t_k-1)
-            velocity = (counts - self._counts) * m.rad_per_count * (NS_PER_S / dt_ns)
+            velocity = ((counts - self._counts) * m.rad_per_count * (NS_PER_S / dt_ns)).astype(
+                np.float64
+            )
         self._raw, self._counts, self._stamp_ns = raw, counts, stamp_ns
-        return WheelSample(stamp_ns, m.names, velocity, counts * m.rad_per_count)
+        return WheelSample(stamp_ns, m.names, velocity, self._angles(counts))
 
     def joint_state(self, message: Any) -> Any | None:
         """Convert one decoded message to a canonical JointState, if it gives speeds.

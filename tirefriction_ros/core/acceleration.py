@@ -83,7 +83,10 @@ def differentiate(
     if data.shape[0] < window:
         msg = f'x needs at least window={window} samples, got {data.shape[0]}'
         raise ValueError(msg)
-    return savgol_filter(data, window, polyorder, deriv=1, delta=dt_s, axis=0, mode='interp')
+    rates: NDArray[np.float64] = savgol_filter(
+        data, window, polyorder, deriv=1, delta=dt_s, axis=0, mode='interp'
+    )
+    return rates
 
 
 class StreamingDifferentiator:

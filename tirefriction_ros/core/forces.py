@@ -170,7 +170,9 @@ def braked_wheel_force(
     0.0
     """
     free = free_wheel_force(omega_dot_free_radps2, vehicle)
-    return total_traction_force(accel_mps2, speed_mps, vehicle) - np.sum(free, axis=-1)
+    total = total_traction_force(accel_mps2, speed_mps, vehicle)
+    braked: NDArray[np.float64] = total - np.sum(free, axis=-1)
+    return braked
 
 
 class SuspensionModel:
@@ -260,4 +262,5 @@ class SuspensionModel:
     def steady_state(self, total_force_n: float) -> NDArray[np.float64]:
         """Normal forces once the body has settled under a constant force, N."""
         x = np.linalg.solve(self._a, -self._b * total_force_n)
-        return self.static_n + self.output @ x
+        loads: NDArray[np.float64] = self.static_n + self.output @ x
+        return loads

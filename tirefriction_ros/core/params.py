@@ -327,7 +327,8 @@ class EstimatorConfig:
         if unknown:
             msg = f'unknown parameters {unknown!r}'
             raise ConfigError(msg)
-        return cls(**{g.prefix: g.from_flat(values) for g in GROUPS})
+        groups: dict[str, Any] = {g.prefix: g.from_flat(values) for g in GROUPS}
+        return cls(**groups)
 
     def to_flat(self) -> dict[str, Any]:
         """Return every parameter as a dotted name."""
@@ -338,4 +339,5 @@ class EstimatorConfig:
 
     def replace(self, **groups: ParamGroup) -> EstimatorConfig:
         """Return a copy with some groups replaced."""
-        return dataclasses.replace(self, **groups)
+        changes: dict[str, Any] = dict(groups)
+        return dataclasses.replace(self, **changes)

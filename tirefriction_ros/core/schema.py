@@ -68,7 +68,8 @@ class ParamGroup:
     def specs(cls) -> Iterator[tuple[str, Any, Mapping[str, Any]]]:
         """Yield ``(dotted name, default, metadata)`` for every field."""
         for f in dataclasses.fields(cls):
-            default = f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[misc]
+            factory: Any = f.default_factory
+            default = factory() if f.default is dataclasses.MISSING else f.default
             yield f'{cls.prefix}.{f.name}', default, f.metadata
 
     @classmethod
