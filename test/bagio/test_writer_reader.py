@@ -182,8 +182,10 @@ def test_directory_without_metadata(tmp_path: Path) -> None:
 def test_bag_without_wheel_speeds(tmp_path: Path) -> None:
     write_estimates(tmp_path / 'bag', [])
     expected = (
-        r"bag '.*bag' has no topic /vehicle/wheel_speeds; "
-        r"its topics are \['/tirefriction/evaluation/road_estimate'\]"
+        r"bag '.*bag' has no wheel report: no /vehicle/wheel_speeds and no topic of a mapped "
+        r"type \(dbw_ford_msgs/msg/WheelPositionReport, dbw_ford_msgs/msg/WheelSpeedReport\); "
+        r"its topics are /tirefriction/evaluation/road_estimate "
+        r"\(tirefriction_ros/msg/RoadEstimate\); name the wheel topic with --wheel-topic"
     )
     with pytest.raises(BagFormatError, match=expected):
         read_recording(tmp_path / 'bag')

@@ -19,6 +19,7 @@ from tirefriction_ros.bagio.reader import (
 )
 from tirefriction_ros.bagio.recorder import BagRecorder
 from tirefriction_ros.bagio.stream import BagStream
+from tirefriction_ros.bagio.topics import InputTopics, resolve_topics
 from tirefriction_ros.bagio.typestore import make_typestore, msg_defs_dir
 from tirefriction_ros.bagio.writer import (
     ESTIMATE_RECORD_TOPIC,
@@ -42,6 +43,7 @@ __all__ = [
     'BagFormatError',
     'BagRecorder',
     'BagStream',
+    'InputTopics',
     'RoadEstimateRecord',
     'WheelConverter',
     'WheelKind',
@@ -55,6 +57,7 @@ __all__ = [
     'read_recording',
     'read_road_estimates',
     'resolve_bag',
+    'resolve_topics',
     'write_estimates',
     'write_recording',
 ]

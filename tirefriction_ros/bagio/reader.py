@@ -12,25 +12,26 @@ from rosbags.highlevel import AnyReader
 
 from tirefriction_ros.bagio.errors import BagFormatError
 from tirefriction_ros.bagio.foreign import load_wheel_mappings, to_joint_states
+from tirefriction_ros.bagio.topics import InputTopics, resolve_topics
 from tirefriction_ros.bagio.typestore import make_typestore
 from tirefriction_ros.bagio.writer import (
     ESTIMATE_RECORD_TOPIC,
-    IMU_TOPIC,
-    JOINT_STATE,
     REFERENCE_SPEED_TOPIC,
     ROAD_ESTIMATE_TOPIC,
     TRUTH_MU_MAX_TOPIC,
-    WHEEL_SPEEDS_TOPIC,
     RoadEstimateRecord,
 )
+from tirefriction_ros.core.errors import TireFrictionError
 from tirefriction_ros.core.recording import VehicleRecording
 
 if TYPE_CHECKING:
-    from collections.abc import Collection, Sequence
+    from collections.abc import Callable, Collection, Sequence
 
     from numpy.typing import NDArray
 
-_RECORDING_TOPICS = (WHEEL_SPEEDS_TOPIC, IMU_TOPIC, REFERENCE_SPEED_TOPIC, TRUTH_MU_MAX_TOPIC)
+    #: Which topics to decode, chosen from the bag's {topic: type} once it is open.
+    _Select = Callable[[dict[str, str]], Collection[str]]
+
 
 
 def resolve_bag(path: Path) -> Path:
@@ -66,18 +67,20 @@ def resolve_bag(path: Path) -> Path:
     return path
 
 
-def _load_rosbag2(bag: Path, topics: Collection[str]) -> tuple[dict[str, str], list[Any]]:
+def _load_rosbag2(bag: Path, select: _Select) -> tuple[dict[str, str], list[Any]]:
     with AnyReader([bag], default_typestore=make_typestore()) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
+        topics = select(types)
         wanted = [c for c in reader.connections if c.topic in topics]
+        # rosbags reads every connection when given none
         messages = [
             (c.topic, log_ns, reader.deserialize(raw, c.msgtype))
             for c, log_ns, raw in reader.messages(connections=wanted)
-        ]
+        ] if wanted else []
     return types, messages
 
 
-def _load_mcap(bag: Path, topics: Collection[str]) -> tuple[dict[str, str], list[Any]]:
+def _load_mcap(bag: Path, select: _Select) -> tuple[dict[str, str], list[Any]]:
     with bag.open('rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()], validate_crcs=True)
         summary = reader.get_summary()
@@ -85,22 +88,29 @@ def _load_mcap(bag: Path, topics: Collection[str]) -> tuple[dict[str, str], list
             msg = 'no summary section'
             raise ValueError(msg)
         types = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        topics = list(select(types))
         messages = [
             (channel.topic, message.log_time, decoded)
-            for _, channel, message, decoded in reader.iter_decoded_messages(topics=list(topics))
-        ]
+            for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics)
+        ] if topics else []
     return types, messages
 
 
-def _load(bag: Path, topics: Collection[str]) -> tuple[dict[str, str], list[Any]]:
+def _load(
+    bag: Path, topics: Collection[str] | _Select
+) -> tuple[dict[str, str], list[Any]]:
     """Return each topic's type and the decoded (topic, log time ns, message) of ``topics``.
 
-    A rosbag2 directory is read with rosbags, a lone ``.mcap`` file with
+    ``topics`` may be a function of the bag's {topic: type} that returns
+    them. A rosbag2 directory is read with rosbags, a lone ``.mcap`` file with
     ``mcap`` (rosbags 0.11 opens only directories); both check the chunk CRCs.
     """
     bag = resolve_bag(bag)
+    select: _Select = topics if callable(topics) else (lambda _types: topics)
     try:
-        return _load_rosbag2(bag, topics) if bag.is_dir() else _load_mcap(bag, topics)
+        return _load_rosbag2(bag, select) if bag.is_dir() else _load_mcap(bag, select)
+    except TireFrictionError:
+        raise
     except Exception as err:
         # damage surfaces as any exception of the container or CDR decoders
         msg = f'bag {str(bag)!r} is corrupt or truncated: {type(err).__name__}: {err}'
@@ -145,12 +155,20 @@ def _missing_topic(bag: Path, topic: str, types: dict[str, str], why: str) -> Ba
     return BagFormatError(msg)
 
 
-def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> VehicleRecording:
+def read_recording(
+    path: Path,
+    wheel_names: Sequence[str] | None = None,
+    *,
+    wheel_topic: str | None = None,
+    imu_topic: str | None = None,
+) -> VehicleRecording:
     """Read a drive written by `write_recording`, or recorded from the same topics.
 
-    ``/vehicle/wheel_speeds`` may also hold a foreign wheel report mapped in
-    ``config/wheel_speed_mappings.yaml`` (see `tirefriction_ros.bagio.foreign`);
-    tick counters become speeds by differencing, stamped at the later message.
+    The wheel speeds may also be a foreign wheel report mapped in
+    ``config/wheel_speed_mappings.yaml`` (see `tirefriction_ros.bagio.foreign`),
+    on any topic; tick counters become speeds by differencing, stamped at the
+    later message. Which topics hold the wheel speeds and the IMU is decided by
+    `tirefriction_ros.bagio.topics.resolve_topics`.
 
     Parameters
     ----------
@@ -160,6 +178,12 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
         Wheels to read, in the column order wanted; matched by name in each
         JointState. None by default: the names of the first message.
         Messages that lack one of these wheels are skipped.
+    wheel_topic : str, optional
+        The wheel-speed topic. None by default: ``/vehicle/wheel_speeds``, or
+        else the one topic of a mapped wheel-report type.
+    imu_topic : str, optional
+        The IMU topic. None by default: ``/vehicle/imu``, or else the one
+        topic of type sensor_msgs/msg/Imu, or else none.
 
     Returns
     -------
@@ -171,12 +195,12 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
     Raises
     ------
     BagFormatError
-        If the bag is missing, corrupt or truncated, has no wheel-speed
-        messages, or none with all of ``wheel_names``, or its wheel speeds
-        have a type without a mapping.
+        If the bag is missing, corrupt or truncated; if its topics cannot be
+        resolved (no wheel report, a type without a mapping, two candidates,
+        a named topic that is missing); if it has no wheel-speed messages, or
+        none with all of ``wheel_names``.
     ConfigError
-        If the shipped wheel-speed mapping is missing or invalid (foreign
-        wheel types only).
+        If the shipped wheel-speed mapping is missing or invalid.
     ValueError
         If ``wheel_names`` is empty or repeats a name.
     """
@@ -184,43 +208,56 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
         msg = f'wheel_names must be distinct names, got {wheel_names!r}'
         raise ValueError(msg)
     bag = Path(path)
-    types, messages = _load(bag, _RECORDING_TOPICS)
-    by_topic: dict[str, list[Any]] = {topic: [] for topic in _RECORDING_TOPICS}
+    mappings = load_wheel_mappings()
+    found: list[InputTopics] = []
+
+    def select(types: dict[str, str]) -> list[str]:
+        found.append(resolve_topics(str(bag), types, mappings, wheel_topic=wheel_topic,
+                                    imu_topic=imu_topic))
+        inputs = found[0]
+        return [inputs.wheel, *([inputs.imu] if inputs.imu else []),
+                REFERENCE_SPEED_TOPIC, TRUTH_MU_MAX_TOPIC]
+
+    types, messages = _load(bag, select)
+    inputs = found[0]
+    wheel_messages: list[Any] = []
+    imu: list[Any] = []
+    ref: list[Any] = []
+    truth: list[Any] = []
     truth_log_ns: list[int] = []
     for topic, log_ns, message in messages:
-        by_topic[topic].append(message)
-        if topic == TRUTH_MU_MAX_TOPIC:
+        if topic == inputs.wheel:
+            wheel_messages.append(message)
+        elif topic == inputs.imu:
+            imu.append(message)
+        elif topic == REFERENCE_SPEED_TOPIC:
+            ref.append(message)
+        elif topic == TRUTH_MU_MAX_TOPIC:
+            truth.append(message)
             truth_log_ns.append(int(log_ns))
-    if WHEEL_SPEEDS_TOPIC not in types:
-        raise _missing_topic(bag, WHEEL_SPEEDS_TOPIC, types, 'has no topic')
-    if types[WHEEL_SPEEDS_TOPIC] != JOINT_STATE:
+    if inputs.mapping is not None:
         # a foreign wheel report: JointStates in rad/s by config/wheel_speed_mappings.yaml
-        by_topic[WHEEL_SPEEDS_TOPIC] = to_joint_states(
-            load_wheel_mappings(), types[WHEEL_SPEEDS_TOPIC], by_topic[WHEEL_SPEEDS_TOPIC]
-        )
-    if not by_topic[WHEEL_SPEEDS_TOPIC]:
-        raise _missing_topic(bag, WHEEL_SPEEDS_TOPIC, types, 'has no messages on')
+        wheel_messages = to_joint_states(mappings, inputs.wheel_type, wheel_messages)
+    if not wheel_messages:
+        raise _missing_topic(bag, inputs.wheel, types, 'has no messages on')
 
-    names = tuple(wheel_names or by_topic[WHEEL_SPEEDS_TOPIC][0].name)
+    names = tuple(wheel_names or wheel_messages[0].name)
     stamps: list[int] = []
     rows: list[list[float]] = []
-    for message in by_topic[WHEEL_SPEEDS_TOPIC]:
+    for message in wheel_messages:
         velocity = list(message.velocity)
         column = {name: i for i, name in enumerate(message.name) if i < len(velocity)}
         if all(name in column for name in names):
             stamps.append(_stamp_ns(message))
             rows.append([velocity[column[name]] for name in names])
     if not stamps:
-        msg = f'bag {str(bag)!r} has no {WHEEL_SPEEDS_TOPIC} message with all of {names!r}'
+        msg = f'bag {str(bag)!r} has no {inputs.wheel} message with all of {names!r}'
         raise BagFormatError(msg)
     wheel_stamps, omega = _series(stamps, rows)
 
-    imu = by_topic[IMU_TOPIC]
     imu_stamps, accel = _series([_stamp_ns(m) for m in imu],
                                 [m.linear_acceleration.x for m in imu])
-    ref = by_topic[REFERENCE_SPEED_TOPIC]
     ref_stamps, speed = _series([_stamp_ns(m) for m in ref], [m.twist.linear.x for m in ref])
-    truth = by_topic[TRUTH_MU_MAX_TOPIC]
     # Float64 has no header: the truth is stamped with its log time
     truth_stamps, truth_values = _series(truth_log_ns, [m.data for m in truth])
     return VehicleRecording(
