@@ -100,7 +100,8 @@ def _evaluate(args: argparse.Namespace, config: EstimatorConfig) -> list[BagResu
     from tirefriction_ros.tools.evaluate import evaluate_bags
 
     return evaluate_bags(
-        expand_bags(args.bags), config, labels=_labels(args.labels), quiet=args.quiet
+        expand_bags(args.bags), config, labels=_labels(args.labels), quiet=args.quiet,
+        wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
     )
 
 
@@ -216,6 +217,14 @@ def build_parser() -> argparse.ArgumentParser:
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument('--quiet', action='store_true', help='draw no progress bar')
 
+    def input_topics(p: argparse.ArgumentParser) -> None:
+        p.add_argument('--wheel-topic', metavar='TOPIC',
+                       help='wheel-speed topic (default: /vehicle/wheel_speeds, else the '
+                       'one topic of a mapped wheel-report type)')
+        p.add_argument('--imu-topic', metavar='TOPIC',
+                       help='IMU topic (default: /vehicle/imu, else the one topic of type '
+                       'sensor_msgs/msg/Imu)')
+
     p = sub.add_parser('simulate', help='write one rosbag2 (MCAP) per braking event')
     p.add_argument('campaign', type=Path, metavar='CAMPAIGN.yaml')
     p.add_argument('--out', type=Path, required=True, metavar='DIR')
@@ -233,6 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--params', type=Path, metavar='P.yaml', help='ROS 2 parameter file')
         p.add_argument('--labels', type=Path, metavar='labels.json',
                        help='truth for bags without /vehicle/truth/mu_max')
+        input_topics(p)
         common(p)
         if name == 'evaluate':
             p.add_argument('--json', type=Path, metavar='OUT')
@@ -259,6 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--mapping', type=Path, metavar='MAP.yaml',
                    help='foreign wheel-speed type mapping (default: the shipped one)')
     p.add_argument('--clock', action='store_true', help='also publish /clock (use_sim_time)')
+    input_topics(p)
     common(p)
     p.set_defaults(func=cmd_replay)
 

@@ -28,7 +28,7 @@ from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.resources import find_share, share_candidates
 
 if TYPE_CHECKING:
-    from collections.abc import Iterable, Mapping
+    from collections.abc import Iterable, Mapping, Sequence
 
     from numpy.typing import NDArray
 
@@ -92,6 +92,57 @@ class WheelMapping:
         if self.ticks_per_rev is None:
             return math.nan
         return self.scale * 2.0 * math.pi / self.ticks_per_rev
+
+    def report(
+        self, header: Any, names: Sequence[str], omega_radps: NDArray[np.float64]
+    ) -> Any:
+        """The foreign message that converts back to the given speeds: the reverse mapping.
+
+        Parameters
+        ----------
+        header : object
+            The message's ``std_msgs/msg/Header`` (rosbags type), at `stamp`.
+        names : sequence of str
+            Wheel names of the columns of ``omega_radps``; must hold every
+            wheel of the mapping.
+        omega_radps : ndarray, shape (len(names),)
+            Wheel angular speeds, rad/s.
+
+        Returns
+        -------
+        object
+            A rosbags message of type `msgtype`, each wheel's field set to its
+            speed divided by `scale` (rounded to the field's type on writing).
+
+        Raises
+        ------
+        ValueError
+            If the mapping is of tick counters (their counts depend on the
+            whole history), its stamp is not ``header.stamp``, the type has
+            fields besides the header and the wheels, or a wheel is missing
+            from ``names``.
+        """
+        others = sorted(
+            {name for name, _ in make_typestore().fielddefs[self.msgtype][1]}
+            - {'header', *self.fields}
+        )
+        if others:
+            msg = f'{self.msgtype}: cannot write its fields {others!r}, which map to no wheel'
+            raise ValueError(msg)
+        if self.kind is not WheelKind.SPEED or self.stamp != 'header.stamp':
+            msg = (f'{self.msgtype}: only speed reports stamped at header.stamp can be '
+                   f'written, not kind {self.kind.value!r} stamped at {self.stamp!r}')
+            raise ValueError(msg)
+        missing = sorted(set(self.names) - set(names))
+        if missing:
+            msg = f'{self.msgtype}: names {list(names)!r} lack the wheels {missing!r}'
+            raise ValueError(msg)
+        column = {name: i for i, name in enumerate(names)}
+        values = {
+            field: float(omega_radps[column[name]]) / self.scale
+            for name, field in zip(self.names, self.fields, strict=True)
+        }
+        return make_typestore().types[self.msgtype](header=header, **values)
 
 
 class WheelSample(NamedTuple):

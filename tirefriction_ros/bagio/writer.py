@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
     from rosbags.typesys.store import Typestore
 
+    from tirefriction_ros.bagio.foreign import WheelMapping
     from tirefriction_ros.core.recording import VehicleRecording
 
     _Series = tuple[str, str, NDArray[np.int64], Callable[[Typestore, VehicleRecording, int], Any]]
@@ -144,11 +145,28 @@ def _truth(store: Typestore, rec: VehicleRecording, _i: int) -> Any:
     return store.types[FLOAT64](data=float(rec.truth_mu_max or 0.0))
 
 
-def _series(rec: VehicleRecording) -> list[_Series]:
+def _wheel_report(mapping: WheelMapping) -> Callable[[Typestore, VehicleRecording, int], Any]:
+    """Message maker of a foreign wheel report, by the reverse of ``mapping``."""
+
+    def make(store: Typestore, rec: VehicleRecording, i: int) -> Any:
+        return mapping.report(_header(store, rec.wheel_stamps_ns[i]), rec.wheel_names,
+                              rec.omega_radps[i])
+
+    return make
+
+
+def _series(
+    rec: VehicleRecording, wheel_topic: str, wheel_mapping: WheelMapping | None, imu_topic: str
+) -> list[_Series]:
     """Return (topic, msgtype, stamps, message maker) of each topic with samples."""
-    series: list[_Series] = [(WHEEL_SPEEDS_TOPIC, JOINT_STATE, rec.wheel_stamps_ns, _joint_state)]
+    wheels: _Series = (
+        (wheel_topic, JOINT_STATE, rec.wheel_stamps_ns, _joint_state) if wheel_mapping is None
+        else (wheel_topic, wheel_mapping.msgtype, rec.wheel_stamps_ns,
+              _wheel_report(wheel_mapping))
+    )
+    series: list[_Series] = [wheels]
     if rec.imu_stamps_ns.size:
-        series.append((IMU_TOPIC, IMU, rec.imu_stamps_ns, _imu))
+        series.append((imu_topic, IMU, rec.imu_stamps_ns, _imu))
     if rec.ref_stamps_ns.size:
         series.append((REFERENCE_SPEED_TOPIC, TWIST_STAMPED, rec.ref_stamps_ns, _twist))
     if rec.truth_mu_max is not None:
@@ -195,7 +213,13 @@ def _label_text(key: str, value: object) -> str:
 
 
 def write_recording(
-    path: Path, rec: VehicleRecording, *, labels: Mapping[str, object] | None = None
+    path: Path,
+    rec: VehicleRecording,
+    *,
+    labels: Mapping[str, object] | None = None,
+    wheel_topic: str = WHEEL_SPEEDS_TOPIC,
+    wheel_mapping: WheelMapping | None = None,
+    imu_topic: str = IMU_TOPIC,
 ) -> None:
     """Write a drive as a rosbag2 directory with one MCAP file.
 
@@ -213,6 +237,14 @@ def write_recording(
     labels : mapping of str to object, optional
         Scenario facts stored in the bag metadata's ``custom_data``, each value
         as its JSON text. None by default: no labels.
+    wheel_topic : str, optional
+        Topic of the wheel speeds; default ``/vehicle/wheel_speeds``.
+    wheel_mapping : WheelMapping, optional
+        Write the wheel speeds as this foreign speed report (the reverse of
+        its mapping, e.g. Dataspeed's float32 ``WheelSpeedReport``), as a real
+        vehicle logs them. None by default: sensor_msgs/JointState.
+    imu_topic : str, optional
+        Topic of the IMU samples; default ``/vehicle/imu``.
 
     Raises
     ------
@@ -220,7 +252,8 @@ def write_recording(
         If ``path`` exists.
     ValueError
         If ``rec`` has no wheel-speed samples, a negative stamp, or a label
-        that is not JSON-serializable.
+        that is not JSON-serializable, or ``wheel_mapping`` cannot be written
+        (see `WheelMapping.report`).
 
     Notes
     -----
@@ -239,7 +272,10 @@ def write_recording(
     texts = {key: _label_text(key, value) for key, value in (labels or {}).items()}
 
     store = make_typestore()
-    series = _series(rec)
+    series = _series(rec, wheel_topic, wheel_mapping, imu_topic)
+    if wheel_mapping is not None:
+        # refuse a mapping that cannot be written before the bag exists
+        series[0][3](store, rec, 0)
     # one global time order; ties keep the topic order of _series, then the sample order
     all_stamps = np.concatenate([s for _, _, s, _ in series])
     topic_of = np.concatenate([np.full(s.size, j) for j, (_, _, s, _) in enumerate(series)])

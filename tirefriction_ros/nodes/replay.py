@@ -3,10 +3,13 @@
 Every message is published at its log time, relative to the first, divided
 by ``--rate``, by sleeping on the wall clock until it is due. Messages are
 published as the serialized bytes stored in the bag, so their content is
-unchanged. A foreign wheel report mapped in the wheel-speed mapping (see
-`tirefriction_ros.bagio.foreign`) is converted and published as the
-canonical sensor_msgs/JointState on ``/vehicle/wheel_speeds``. Topics whose
-type has no Python interface are skipped with a warning.
+unchanged. The wheel-speed and IMU topics are found as the offline tools
+find them (`tirefriction_ros.bagio.resolve_topics`, ``--wheel-topic`` and
+``--imu-topic``) and published on ``/vehicle/wheel_speeds`` and
+``/vehicle/imu``; a foreign wheel report mapped in the wheel-speed mapping
+(see `tirefriction_ros.bagio.foreign`) is converted to the canonical
+sensor_msgs/JointState. Topics whose type has no Python interface are
+skipped with a warning.
 
 Publishers are reliable (transient-local for ``/vehicle/truth/mu_max``), so
 that reliable and best-effort subscribers alike can match them. Before the
@@ -30,6 +33,7 @@ from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock
 
 from tirefriction_ros.bagio import (
+    IMU_TOPIC,
     TRUTH_MU_MAX_TOPIC,
     WHEEL_SPEEDS_TOPIC,
     BagFormatError,
@@ -37,8 +41,9 @@ from tirefriction_ros.bagio import (
     WheelConverter,
     load_wheel_mappings,
     make_typestore,
+    resolve_topics,
 )
-from tirefriction_ros.bagio.writer import JOINT_STATE, NS_PER_S
+from tirefriction_ros.bagio.writer import IMU, JOINT_STATE, NS_PER_S
 from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.nodes.common import LATCHED_QOS, PIPELINE_QOS, message_class, ns_to_stamp
 from tirefriction_ros.tools.progress import Progress
@@ -50,7 +55,7 @@ if TYPE_CHECKING:
     from rclpy.node import Node
     from rclpy.publisher import Publisher
 
-    from tirefriction_ros.bagio import WheelMapping
+    from tirefriction_ros.bagio import InputTopics, WheelMapping
 
 #: Longest wait for publishers to match the graph's subscribers, s.
 DISCOVERY_S = 5.0
@@ -83,15 +88,25 @@ def _foreign(mapping: WheelMapping) -> Callable[[bytes], bytes | None]:
     return convert
 
 
-def _routes(
-    node: Node, topics: Mapping[str, str], mappings: Mapping[str, WheelMapping]
-) -> dict[str, _Route]:
-    """One publisher per output topic; foreign wheel reports go to /vehicle/wheel_speeds."""
+def _routes(node: Node, topics: Mapping[str, str], inputs: InputTopics) -> dict[str, _Route]:
+    """One publisher per output topic.
+
+    The wheel-speed and IMU topics found in the bag are published on
+    /vehicle/wheel_speeds and /vehicle/imu (a foreign wheel report converted
+    to JointState); any other bag topic of those names is left out.
+    """
+    renamed = {inputs.wheel: (WHEEL_SPEEDS_TOPIC, JOINT_STATE)}
+    if inputs.imu is not None:
+        renamed[inputs.imu] = (IMU_TOPIC, IMU)
+    # output topic -> the bag topic replayed on it
+    taken = {out_topic: topic for topic, (out_topic, _) in renamed.items()}
     publishers: dict[str, Publisher] = {}
     routes: dict[str, _Route] = {}
     for topic, msgtype in sorted(topics.items()):
-        mapping = mappings.get(msgtype)
-        out_topic, out_type = (WHEEL_SPEEDS_TOPIC, JOINT_STATE) if mapping else (topic, msgtype)
+        out_topic, out_type = renamed.get(topic, (topic, msgtype))
+        if topic not in renamed and topic in taken:
+            node.get_logger().warning(f'skipping {topic}: {taken[topic]} is replayed on it')
+            continue
         cls = message_class(out_type)
         if cls is None:
             node.get_logger().warning(f'skipping {topic}: no Python interface for {msgtype}')
@@ -99,7 +114,8 @@ def _routes(
         if out_topic not in publishers:
             qos = LATCHED_QOS if out_topic == TRUTH_MU_MAX_TOPIC else PIPELINE_QOS
             publishers[out_topic] = node.create_publisher(cls, out_topic, qos)
-        routes[topic] = _Route(publishers[out_topic], _foreign(mapping) if mapping else None)
+        convert = _foreign(inputs.mapping) if topic == inputs.wheel and inputs.mapping else None
+        routes[topic] = _Route(publishers[out_topic], convert)
     return routes
 
 
@@ -178,8 +194,9 @@ def run_replay(args: argparse.Namespace) -> int:
     ----------
     args : argparse.Namespace
         ``bag`` (pathlib.Path), ``rate`` (float, speed factor), ``mapping``
-        (pathlib.Path or None: the shipped wheel-speed mapping), ``clock``
-        (bool: also publish /clock) and ``quiet`` (bool: no progress bar).
+        (pathlib.Path or None: the shipped wheel-speed mapping), ``wheel_topic``
+        and ``imu_topic`` (str or None: found by type), ``clock`` (bool: also
+        publish /clock) and ``quiet`` (bool: no progress bar).
 
     Returns
     -------
@@ -191,8 +208,8 @@ def run_replay(args: argparse.Namespace) -> int:
     ConfigError
         If ``rate`` is not a positive number or the mapping is invalid.
     BagFormatError
-        If the bag is missing, corrupt or truncated, or has no topic that
-        can be published.
+        If the bag is missing, corrupt or truncated, its wheel-speed or IMU
+        topic cannot be resolved, or it has no topic that can be published.
     """
     rate = float(args.rate)
     if not (math.isfinite(rate) and rate > 0):
@@ -200,11 +217,13 @@ def run_replay(args: argparse.Namespace) -> int:
         raise ConfigError(msg)
     mappings = load_wheel_mappings(args.mapping)
     with BagStream(args.bag) as stream:
+        inputs = resolve_topics(str(args.bag), stream.topics, mappings,
+                                wheel_topic=args.wheel_topic, imu_topic=args.imu_topic)
         rclpy.init()
         node: Node | None = None
         try:
             node = rclpy.create_node('tirefriction_replay')
-            routes = _routes(node, stream.topics, mappings)
+            routes = _routes(node, stream.topics, inputs)
             if not routes:
                 msg = f'bag {str(args.bag)!r} has no topic to publish: {stream.topics!r}'
                 raise BagFormatError(msg)

@@ -50,6 +50,8 @@ def evaluate_bags(
     *,
     labels: Mapping[str, Mapping[str, Any]] | None = None,
     quiet: bool = False,
+    wheel_topic: str | None = None,
+    imu_topic: str | None = None,
 ) -> list[BagResult]:
     """Run the estimator on each bag.
 
@@ -64,17 +66,22 @@ def evaluate_bags(
         not carry ``/vehicle/truth/mu_max``.
     quiet : bool, optional
         Draw no progress bar.
+    wheel_topic, imu_topic : str, optional
+        The wheel-speed and IMU topics of every bag; None by default: found
+        by type in each bag (see `tirefriction_ros.bagio.resolve_topics`).
 
     Raises
     ------
     BagFormatError
-        If a bag is missing, corrupt or has no wheel speeds.
+        If a bag is missing, corrupt, has no wheel speeds, or its topics
+        cannot be resolved.
     """
     resolved = [resolve_bag(Path(p)) for p in paths]
     bar = None if quiet else Progress('evaluate', len(resolved))
     results = []
     for path in resolved:
-        recording = read_recording(path, config.wheels.names)
+        recording = read_recording(path, config.wheels.names, wheel_topic=wheel_topic,
+                                   imu_topic=imu_topic)
         estimates, _ = estimate_recording(recording, config)
         name = bag_name(path)
         label = labels.get(name) if labels is not None else None
