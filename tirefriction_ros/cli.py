@@ -86,11 +86,17 @@ def _clean(document: Any) -> Any:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Write one bag per event of a campaign."""
     from tirefriction_ros.sim.scenario import load_campaign
-    from tirefriction_ros.tools.simulate import simulate_campaign, with_overrides
+    from tirefriction_ros.tools.simulate import simulate_campaign, simulate_drive, with_overrides
 
     campaign = with_overrides(
         load_campaign(args.campaign), args.seed, False if args.no_truth else None
     )
+    if args.drive:
+        labels = simulate_drive(campaign, args.out, gap_s=args.gap, jobs=args.jobs,
+                                quiet=args.quiet)
+        print(f'wrote a drive of {len(labels)} brakings, {args.out / campaign.name}, '
+              f'and labels.json to {args.out}')
+        return 0
     labels = simulate_campaign(campaign, args.out, jobs=args.jobs, quiet=args.quiet)
     print(f'wrote {len(labels)} bags and labels.json to {args.out}')
     return 0
@@ -231,6 +237,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--seed', type=int, help="override the campaign's seed")
     p.add_argument('--no-truth', action='store_true', help='leave out /vehicle/truth/mu_max')
     p.add_argument('--jobs', type=int, help='processes to use (default: all cores)')
+    p.add_argument('--drive', action='store_true',
+                   help='write every event into one bag, one after another, named after '
+                   'the campaign')
+    p.add_argument('--gap', type=float, default=1.0, metavar='S',
+                   help='with --drive: time between one braking and the next, s (default 1)')
     common(p)
     p.set_defaults(func=cmd_simulate)
 

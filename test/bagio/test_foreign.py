@@ -219,5 +219,5 @@ def test_unmapped_foreign_type_is_a_bag_error(tmp_path: Path, monkeypatch: Any) 
     ))
     monkeypatch.setattr('tirefriction_ros.bagio.foreign.default_mappings_path', lambda: only_ticks)
     write_foreign_bag(tmp_path / 'dbw', SPEED, np.ones((5, 4), dtype=np.float32))
-    with pytest.raises(BagFormatError, match='has type dbw_ford_msgs/msg/WheelSpeedReport, which has no mapping'):
+    with pytest.raises(BagFormatError, match=f'has type {SPEED}, which has no mapping'):
         read_recording(tmp_path / 'dbw')

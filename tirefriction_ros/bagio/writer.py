@@ -141,8 +141,13 @@ def _twist(store: Typestore, rec: VehicleRecording, i: int) -> Any:
     return store.types[TWIST_STAMPED](header=_header(store, rec.ref_stamps_ns[i]), twist=twist)
 
 
-def _truth(store: Typestore, rec: VehicleRecording, _i: int) -> Any:
-    return store.types[FLOAT64](data=float(rec.truth_mu_max or 0.0))
+def _truth(stamps: NDArray[np.int64]) -> Callable[[Typestore, VehicleRecording, int], Any]:
+    """Message maker of the truth at ``stamps``: the value in force at each."""
+
+    def make(store: Typestore, rec: VehicleRecording, i: int) -> Any:
+        return store.types[FLOAT64](data=float(rec.truth_at(int(stamps[i])) or 0.0))
+
+    return make
 
 
 def _wheel_report(mapping: WheelMapping) -> Callable[[Typestore, VehicleRecording, int], Any]:
@@ -171,8 +176,12 @@ def _series(
         series.append((REFERENCE_SPEED_TOPIC, TWIST_STAMPED, rec.ref_stamps_ns, _twist))
     if rec.truth_mu_max is not None:
         t0, t1 = int(rec.wheel_stamps_ns[0]), int(rec.wheel_stamps_ns[-1])
-        stamps = np.arange(t0, max(t0, t1) + 1, TRUTH_PERIOD_NS, dtype=np.int64)
-        series.append((TRUTH_MU_MAX_TOPIC, FLOAT64, stamps, _truth))
+        # every 0.1 s, and at once where the truth changes (a drive onto another road)
+        stamps = np.union1d(
+            np.arange(t0, max(t0, t1) + 1, TRUTH_PERIOD_NS, dtype=np.int64),
+            rec.truth_stamps_ns,
+        ).astype(np.int64)
+        series.append((TRUTH_MU_MAX_TOPIC, FLOAT64, stamps, _truth(stamps)))
     return series
 
 
@@ -259,7 +268,9 @@ def write_recording(
     -----
     ``truth_mu_max``, if known, goes to ``/vehicle/truth/mu_max``
     (std_msgs/Float64) at the first wheel stamp and every 0.1 s after it up
-    to the last. Each message is logged at its header stamp, in time order.
+    to the last, and at each stamp of ``truth_stamps_ns``; each message holds
+    the value in force at its stamp (`VehicleRecording.truth_at`). Each
+    message is logged at its header stamp, in time order.
     """
     if rec.wheel_stamps_ns.size == 0:
         msg = f'rec has no wheel-speed samples: wheel_stamps_ns={rec.wheel_stamps_ns!r}'

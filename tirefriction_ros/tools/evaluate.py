@@ -12,6 +12,7 @@ import numpy as np
 from tirefriction_ros.bagio import read_recording, resolve_bag
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.tools.progress import Progress
+from tirefriction_ros.tools.simulate import label_truth
 
 if TYPE_CHECKING:
     from collections.abc import Iterator, Mapping, Sequence
@@ -88,7 +89,7 @@ def evaluate_bags(
         truths = [
             # the truth in force when the event ended; a label covers a whole bag
             recording.truth_at(e.t_end_ns) if recording.truth_mu_max is not None
-            else (float(label['mu_max']) if label is not None else None)
+            else (label_truth(label, e.t_end) if label is not None else None)
             for e in estimates
         ]
         results.append(BagResult(name, path, estimates, truths))

@@ -1,20 +1,26 @@
-"""`tirefriction simulate`: one rosbag2 MCAP directory per braking event, plus labels.json."""
+"""`tirefriction simulate`: one rosbag2 MCAP directory per braking event, plus labels.json.
+
+With ``--drive``, every event of the campaign goes into one bag instead, on one
+timeline (`tirefriction_ros.sim.drive.join_events`).
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 from concurrent.futures import ProcessPoolExecutor
 from typing import TYPE_CHECKING, Any
 
 from tirefriction_ros.bagio import write_recording
+from tirefriction_ros.sim.drive import join_events
 from tirefriction_ros.sim.errors import ScenarioError
 from tirefriction_ros.sim.scenario import Campaign, SimulatedEvent, simulate_event
 from tirefriction_ros.tools.progress import Progress
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator
+    from collections.abc import Iterator, Mapping
     from pathlib import Path
 
 LABELS = 'labels.json'
@@ -56,10 +62,7 @@ def simulate_campaign(
     ScenarioError
         If ``out`` already holds bags of a campaign.
     """
-    if (out / LABELS).exists():
-        msg = f'output directory {str(out)!r} already holds a campaign ({LABELS}); choose another'
-        raise ScenarioError(msg)
-    out.mkdir(parents=True, exist_ok=True)
+    _claim(out)
     specs = campaign.events()
     bar = None if quiet else Progress(f'simulate {campaign.name}', len(specs))
     labels: list[dict[str, Any]] = []
@@ -68,18 +71,64 @@ def simulate_campaign(
         labels.append(event.label)
         if bar is not None:
             bar.advance(event.spec.name)
+    _write_labels(out, campaign, labels)
+    return labels
+
+
+def simulate_drive(
+    campaign: Campaign, out: Path, *, gap_s: float = 1.0, jobs: int | None = None,
+    quiet: bool = False,
+) -> list[dict[str, Any]]:
+    """Write the campaign's events as one drive, the bag ``out/<campaign name>``.
+
+    The events follow each other in campaign order, ``gap_s`` apart; the
+    labels in ``out/labels.json`` name that bag and give each event's
+    ``t_start`` and ``t_end`` on the drive's timeline, s.
+
+    Raises
+    ------
+    ScenarioError
+        If ``out`` already holds bags of a campaign, or ``gap_s`` is invalid.
+    """
+    _claim(out)
+    specs = campaign.events()
+    bar = None if quiet else Progress(f'simulate {campaign.name} drive', len(specs))
+    events = []
+    for event in simulated_events(campaign, jobs):
+        events.append(event)
+        if bar is not None:
+            bar.advance(event.spec.name)
+    drive = join_events(events, gap_s)
+    labels = [{**label, 'event': label['bag'], 'bag': campaign.name} for label in drive.labels]
+    write_recording(out / campaign.name, drive.recording)
+    _write_labels(out, campaign, labels, gap_s=gap_s)
+    return labels
+
+
+def _claim(out: Path) -> None:
+    if (out / LABELS).exists():
+        msg = f'output directory {str(out)!r} already holds a campaign ({LABELS}); choose another'
+        raise ScenarioError(msg)
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _write_labels(out: Path, campaign: Campaign, labels: list[dict[str, Any]],
+                  **extra: object) -> None:
     document = {
         'campaign': campaign.name,
         'seed': campaign.seed,
         'truth_topic': campaign.truth_topic,
+        **extra,
         'events': labels,
     }
     (out / LABELS).write_text(json.dumps(document, indent=2) + '\n')
-    return labels
 
 
 def read_labels(path: Path) -> dict[str, dict[str, Any]]:
     """Read a labels.json into ``{bag name: label}``.
+
+    The events of a drive share one bag; its label is then
+    ``{'bag': name, 'segments': [the events' labels, in time order]}``.
 
     Raises
     ------
@@ -88,10 +137,35 @@ def read_labels(path: Path) -> dict[str, dict[str, Any]]:
     """
     try:
         document = json.loads(path.read_text())
-        return {str(e['bag']): e for e in document['events']}
+        by_bag: dict[str, list[dict[str, Any]]] = {}
+        for event in document['events']:
+            by_bag.setdefault(str(event['bag']), []).append(event)
+        return {
+            bag: events[0] if len(events) == 1 else {
+                'bag': bag, 'segments': sorted(events, key=lambda e: float(e['t_start'])),
+            }
+            for bag, events in by_bag.items()
+        }
     except FileNotFoundError:
         msg = f'labels file {str(path)!r} does not exist'
         raise ScenarioError(msg) from None
     except (OSError, ValueError, KeyError, TypeError) as err:
         msg = f'labels file {str(path)!r} is malformed: {err}'
+        raise ScenarioError(msg) from None
+
+
+def label_truth(label: Mapping[str, Any], t_s: float) -> float:
+    """The true mu_max a label gives at ``t_s``, s: a drive's is that of the event under way.
+
+    Raises
+    ------
+    ScenarioError
+        If the label has no ``mu_max``.
+    """
+    segments = label.get('segments', [label])
+    started = [s for s in segments if float(s.get('t_start', -math.inf)) <= t_s]
+    try:
+        return float((started or segments)[-1]['mu_max'])
+    except (KeyError, TypeError, ValueError):
+        msg = f'label of bag {label.get("bag")!r} has no valid mu_max'
         raise ScenarioError(msg) from None
