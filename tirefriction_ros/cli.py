@@ -33,17 +33,31 @@ def default_campaign_path() -> Path:
 
 
 def expand_bags(paths: Sequence[Path]) -> list[Path]:
-    """Bags named on the command line; a folder of bags stands for the bags in it."""
+    """Bags named on the command line; a folder of bags stands for every bag under it.
+
+    A folder without ``metadata.yaml`` is searched recursively: each rosbag2
+    directory in it (not searched further) and each lone ``.mcap`` file is a
+    bag, in sorted path order. A folder with no bag in it stays as it is, for
+    the reader to refuse.
+    """
     out: list[Path] = []
     for path in paths:
-        children = []
-        if path.is_dir() and not (path / 'metadata.yaml').exists():
-            children = sorted(
-                p for p in path.iterdir()
-                if (p.is_dir() and (p / 'metadata.yaml').exists()) or p.suffix == '.mcap'
-            )
-        out.extend(children or [path])
+        out.extend(_bags_under(path) or [path])
     return out
+
+
+def _bags_under(path: Path) -> list[Path]:
+    if not path.is_dir() or (path / 'metadata.yaml').exists():
+        return []
+    found: list[Path] = []
+    for child in sorted(path.iterdir()):
+        if child.is_dir() and (child / 'metadata.yaml').exists():
+            found.append(child)
+        elif child.is_dir():
+            found.extend(_bags_under(child))
+        elif child.suffix == '.mcap':
+            found.append(child)
+    return found
 
 
 def _config(params: Path | None) -> EstimatorConfig:
@@ -93,11 +107,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     )
     if args.drive:
         labels = simulate_drive(campaign, args.out, gap_s=args.gap, jobs=args.jobs,
-                                quiet=args.quiet)
+                                quiet=args.quiet, only=args.events)
         print(f'wrote a drive of {len(labels)} brakings, {args.out / campaign.name}, '
               f'and labels.json to {args.out}')
         return 0
-    labels = simulate_campaign(campaign, args.out, jobs=args.jobs, quiet=args.quiet)
+    labels = simulate_campaign(campaign, args.out, jobs=args.jobs, quiet=args.quiet,
+                               only=args.events)
     print(f'wrote {len(labels)} bags and labels.json to {args.out}')
     return 0
 
@@ -211,6 +226,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _indices(text: str) -> list[int]:
+    """``'0,1,18'`` -> [0, 1, 18], for ``--events``."""
+    try:
+        return [int(part) for part in text.split(',')]
+    except ValueError:
+        msg = f'expected event indices like 0,1,18, got {text!r}'
+        raise argparse.ArgumentTypeError(msg) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(
@@ -237,6 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--seed', type=int, help="override the campaign's seed")
     p.add_argument('--no-truth', action='store_true', help='leave out /vehicle/truth/mu_max')
     p.add_argument('--jobs', type=int, help='processes to use (default: all cores)')
+    p.add_argument('--events', type=_indices, metavar='I,J,...',
+                   help="only these events, by index in the campaign (default: all); they "
+                   "keep their parameters and names")
     p.add_argument('--drive', action='store_true',
                    help='write every event into one bag, one after another, named after '
                    'the campaign')

@@ -16,11 +16,11 @@ from typing import TYPE_CHECKING, Any
 from tirefriction_ros.bagio import write_recording
 from tirefriction_ros.sim.drive import join_events
 from tirefriction_ros.sim.errors import ScenarioError
-from tirefriction_ros.sim.scenario import Campaign, SimulatedEvent, simulate_event
+from tirefriction_ros.sim.scenario import Campaign, EventSpec, SimulatedEvent, simulate_event
 from tirefriction_ros.tools.progress import Progress
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator, Mapping
+    from collections.abc import Iterator, Mapping, Sequence
     from pathlib import Path
 
 LABELS = 'labels.json'
@@ -31,9 +31,34 @@ def _simulate(args: tuple[Campaign, Any]) -> SimulatedEvent:
     return simulate_event(campaign, spec)
 
 
-def simulated_events(campaign: Campaign, jobs: int | None = None) -> Iterator[SimulatedEvent]:
-    """Simulate every event of a campaign, in order, on ``jobs`` processes."""
+def select_events(campaign: Campaign, only: Sequence[int] | None = None) -> list[EventSpec]:
+    """The campaign's events, or those of the indices ``only``, in campaign order.
+
+    The events keep the parameters, seeds and names they have in the whole
+    campaign, so a selection gives the same bags as the whole campaign does.
+
+    Raises
+    ------
+    ScenarioError
+        If an index is not one of the campaign's events.
+    """
     specs = campaign.events()
+    if only is None:
+        return specs
+    bad = sorted({i for i in only if not 0 <= i < len(specs)})
+    if bad:
+        msg = (f'campaign {campaign.name!r} has events 0 to {len(specs) - 1}, '
+               f'not {", ".join(map(str, bad))}')
+        raise ScenarioError(msg)
+    wanted = set(only)
+    return [spec for spec in specs if spec.index in wanted]
+
+
+def simulated_events(
+    campaign: Campaign, jobs: int | None = None, only: Sequence[int] | None = None
+) -> Iterator[SimulatedEvent]:
+    """Simulate the events of a campaign (see `select_events`), in order, on ``jobs`` processes."""
+    specs = select_events(campaign, only)
     workers = min(jobs or os.cpu_count() or 1, len(specs))
     if workers <= 1:
         yield from (simulate_event(campaign, spec) for spec in specs)
@@ -53,20 +78,24 @@ def with_overrides(campaign: Campaign, seed: int | None, truth: bool | None) -> 
 
 
 def simulate_campaign(
-    campaign: Campaign, out: Path, *, jobs: int | None = None, quiet: bool = False
+    campaign: Campaign, out: Path, *, jobs: int | None = None, quiet: bool = False,
+    only: Sequence[int] | None = None,
 ) -> list[dict[str, Any]]:
     """Write the campaign's bags under ``out`` and return the labels.
+
+    ``only``: the indices of the events to write (see `select_events`);
+    None by default: every event.
 
     Raises
     ------
     ScenarioError
-        If ``out`` already holds bags of a campaign.
+        If ``out`` already holds bags of a campaign, or an index is not an event.
     """
+    specs = select_events(campaign, only)
     _claim(out)
-    specs = campaign.events()
     bar = None if quiet else Progress(f'simulate {campaign.name}', len(specs))
     labels: list[dict[str, Any]] = []
-    for event in simulated_events(campaign, jobs):
+    for event in simulated_events(campaign, jobs, only):
         write_recording(out / event.spec.name, event.recording)
         labels.append(event.label)
         if bar is not None:
@@ -77,24 +106,29 @@ def simulate_campaign(
 
 def simulate_drive(
     campaign: Campaign, out: Path, *, gap_s: float = 1.0, jobs: int | None = None,
-    quiet: bool = False,
+    quiet: bool = False, only: Sequence[int] | None = None,
 ) -> list[dict[str, Any]]:
     """Write the campaign's events as one drive, the bag ``out/<campaign name>``.
 
-    The events follow each other in campaign order, ``gap_s`` apart; the
-    labels in ``out/labels.json`` name that bag and give each event's
-    ``t_start`` and ``t_end`` on the drive's timeline, s.
+    The events (those of ``only``, as in `simulate_campaign`) follow each
+    other in campaign order, ``gap_s`` apart; the labels in
+    ``out/labels.json`` name that bag and give each event's ``t_start`` and
+    ``t_end`` on the drive's timeline, s.
 
     Raises
     ------
     ScenarioError
-        If ``out`` already holds bags of a campaign, or ``gap_s`` is invalid.
+        If ``out`` already holds bags of a campaign, an index is not an
+        event, or ``gap_s`` is invalid.
     """
+    specs = select_events(campaign, only)
+    if not (math.isfinite(gap_s) and gap_s >= 0):
+        msg = f'the gap between brakings must be a finite number >= 0 s, got {gap_s!r}'
+        raise ScenarioError(msg)
     _claim(out)
-    specs = campaign.events()
     bar = None if quiet else Progress(f'simulate {campaign.name} drive', len(specs))
     events = []
-    for event in simulated_events(campaign, jobs):
+    for event in simulated_events(campaign, jobs, only):
         events.append(event)
         if bar is not None:
             bar.advance(event.spec.name)
