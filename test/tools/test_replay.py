@@ -17,10 +17,10 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
 
-from tirefriction_ros.bagio import make_typestore, write_recording
+from tirefriction_ros.bagio import load_wheel_mappings, make_typestore, write_recording
 from tirefriction_ros.bagio.writer import seal_chunks
 from tirefriction_ros.nodes.common import LATCHED_QOS, stamp_to_ns
 from tirefriction_ros.sim.scenario import campaign_from_dict, simulate_event
@@ -70,7 +70,9 @@ class Listener:
         self.wheels: list[tuple[float, JointState]] = []
         self.truth: list[float] = []
         self.clock: list[int] = []
+        self.imu: list[Imu] = []
         deep = QoSProfile(depth=5000)
+        self.node.create_subscription(Imu, '/vehicle/imu', self.imu.append, deep)
         self.node.create_subscription(
             JointState, WHEELS, lambda m: self.wheels.append((time.monotonic(), m)), deep
         )
@@ -166,6 +168,25 @@ def test_foreign_wheel_type_replays_as_joint_state(
     assert [stamp_to_ns(m.header.stamp) for m in messages] == \
         [t0_ns + i * 20_000_000 for i in range(40)]
     np.testing.assert_allclose(np.array([m.velocity for m in messages]), omega, rtol=0, atol=0)
+
+
+def test_dataspeed_log_replays_on_the_canonical_topics(
+    listener: Listener, simulated: tuple[Path, VehicleRecording], tmp_path: Path
+) -> None:
+    """Wheel reports and IMU found by type are published as /vehicle/wheel_speeds and /imu."""
+    _, rec = simulated
+    bag = tmp_path / 'dbw'
+    write_recording(bag, rec, wheel_topic='/vehicle/wheel_speed_report',
+                    wheel_mapping=load_wheel_mappings()[SPEED], imu_topic='/vehicle/imu/data_raw')
+    result = listener.replay(str(bag), '--rate', str(RATE))
+    assert result.returncode == 0, result.stderr
+    messages = [m for _, m in listener.wheels]
+    assert [stamp_to_ns(m.header.stamp) for m in messages] == rec.wheel_stamps_ns.tolist()
+    np.testing.assert_array_equal(np.array([m.velocity for m in messages]),
+                                  rec.omega_radps.astype(np.float32))
+    assert [stamp_to_ns(m.header.stamp) for m in listener.imu] == rec.imu_stamps_ns.tolist()
+    np.testing.assert_array_equal([m.linear_acceleration.x for m in listener.imu],
+                                  rec.imu_accel_mps2)
 
 
 def test_missing_bag_is_one_line_error(listener: Listener, tmp_path: Path) -> None:
