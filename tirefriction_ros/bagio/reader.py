@@ -33,7 +33,6 @@ if TYPE_CHECKING:
     _Select = Callable[[dict[str, str]], Collection[str]]
 
 
-
 def resolve_bag(path: Path) -> Path:
     """Check that ``path`` is a readable kind of bag.
 
