@@ -33,17 +33,31 @@ def default_campaign_path() -> Path:
 
 
 def expand_bags(paths: Sequence[Path]) -> list[Path]:
-    """Bags named on the command line; a folder of bags stands for the bags in it."""
+    """Bags named on the command line; a folder of bags stands for every bag under it.
+
+    A folder without ``metadata.yaml`` is searched recursively: each rosbag2
+    directory in it (not searched further) and each lone ``.mcap`` file is a
+    bag, in sorted path order. A folder with no bag in it stays as it is, for
+    the reader to refuse.
+    """
     out: list[Path] = []
     for path in paths:
-        children = []
-        if path.is_dir() and not (path / 'metadata.yaml').exists():
-            children = sorted(
-                p for p in path.iterdir()
-                if (p.is_dir() and (p / 'metadata.yaml').exists()) or p.suffix == '.mcap'
-            )
-        out.extend(children or [path])
+        out.extend(_bags_under(path) or [path])
     return out
+
+
+def _bags_under(path: Path) -> list[Path]:
+    if not path.is_dir() or (path / 'metadata.yaml').exists():
+        return []
+    found: list[Path] = []
+    for child in sorted(path.iterdir()):
+        if child.is_dir() and (child / 'metadata.yaml').exists():
+            found.append(child)
+        elif child.is_dir():
+            found.extend(_bags_under(child))
+        elif child.suffix == '.mcap':
+            found.append(child)
+    return found
 
 
 def _config(params: Path | None) -> EstimatorConfig:
@@ -86,12 +100,19 @@ def _clean(document: Any) -> Any:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Write one bag per event of a campaign."""
     from tirefriction_ros.sim.scenario import load_campaign
-    from tirefriction_ros.tools.simulate import simulate_campaign, with_overrides
+    from tirefriction_ros.tools.simulate import simulate_campaign, simulate_drive, with_overrides
 
     campaign = with_overrides(
         load_campaign(args.campaign), args.seed, False if args.no_truth else None
     )
-    labels = simulate_campaign(campaign, args.out, jobs=args.jobs, quiet=args.quiet)
+    if args.drive:
+        labels = simulate_drive(campaign, args.out, gap_s=args.gap, jobs=args.jobs,
+                                quiet=args.quiet, only=args.events)
+        print(f'wrote a drive of {len(labels)} brakings, {args.out / campaign.name}, '
+              f'and labels.json to {args.out}')
+        return 0
+    labels = simulate_campaign(campaign, args.out, jobs=args.jobs, quiet=args.quiet,
+                               only=args.events)
     print(f'wrote {len(labels)} bags and labels.json to {args.out}')
     return 0
 
@@ -100,7 +121,8 @@ def _evaluate(args: argparse.Namespace, config: EstimatorConfig) -> list[BagResu
     from tirefriction_ros.tools.evaluate import evaluate_bags
 
     return evaluate_bags(
-        expand_bags(args.bags), config, labels=_labels(args.labels), quiet=args.quiet
+        expand_bags(args.bags), config, labels=_labels(args.labels), quiet=args.quiet,
+        wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
     )
 
 
@@ -204,6 +226,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _indices(text: str) -> list[int]:
+    """``'0,1,18'`` -> [0, 1, 18], for ``--events``."""
+    try:
+        return [int(part) for part in text.split(',')]
+    except ValueError:
+        msg = f'expected event indices like 0,1,18, got {text!r}'
+        raise argparse.ArgumentTypeError(msg) from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(
@@ -216,12 +247,28 @@ def build_parser() -> argparse.ArgumentParser:
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument('--quiet', action='store_true', help='draw no progress bar')
 
+    def input_topics(p: argparse.ArgumentParser) -> None:
+        p.add_argument('--wheel-topic', metavar='TOPIC',
+                       help='wheel-speed topic (default: /vehicle/wheel_speeds, else the '
+                       'one topic of a mapped wheel-report type)')
+        p.add_argument('--imu-topic', metavar='TOPIC',
+                       help='IMU topic (default: /vehicle/imu, else the one topic of type '
+                       'sensor_msgs/msg/Imu)')
+
     p = sub.add_parser('simulate', help='write one rosbag2 (MCAP) per braking event')
     p.add_argument('campaign', type=Path, metavar='CAMPAIGN.yaml')
     p.add_argument('--out', type=Path, required=True, metavar='DIR')
     p.add_argument('--seed', type=int, help="override the campaign's seed")
     p.add_argument('--no-truth', action='store_true', help='leave out /vehicle/truth/mu_max')
     p.add_argument('--jobs', type=int, help='processes to use (default: all cores)')
+    p.add_argument('--events', type=_indices, metavar='I,J,...',
+                   help="only these events, by index in the campaign (default: all); they "
+                   "keep their parameters and names")
+    p.add_argument('--drive', action='store_true',
+                   help='write every event into one bag, one after another, named after '
+                   'the campaign')
+    p.add_argument('--gap', type=float, default=1.0, metavar='S',
+                   help='with --drive: time between one braking and the next, s (default 1)')
     common(p)
     p.set_defaults(func=cmd_simulate)
 
@@ -233,6 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--params', type=Path, metavar='P.yaml', help='ROS 2 parameter file')
         p.add_argument('--labels', type=Path, metavar='labels.json',
                        help='truth for bags without /vehicle/truth/mu_max')
+        input_topics(p)
         common(p)
         if name == 'evaluate':
             p.add_argument('--json', type=Path, metavar='OUT')
@@ -259,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--mapping', type=Path, metavar='MAP.yaml',
                    help='foreign wheel-speed type mapping (default: the shipped one)')
     p.add_argument('--clock', action='store_true', help='also publish /clock (use_sim_time)')
+    input_topics(p)
     common(p)
     p.set_defaults(func=cmd_replay)
 

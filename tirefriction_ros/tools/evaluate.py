@@ -11,6 +11,7 @@ import numpy as np
 from tirefriction_ros.bagio import read_recording, resolve_bag
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.tools.progress import Progress
+from tirefriction_ros.tools.simulate import label_truth
 
 if TYPE_CHECKING:
     from collections.abc import Iterator, Mapping, Sequence
@@ -49,6 +50,8 @@ def evaluate_bags(
     *,
     labels: Mapping[str, Mapping[str, Any]] | None = None,
     quiet: bool = False,
+    wheel_topic: str | None = None,
+    imu_topic: str | None = None,
 ) -> list[BagResult]:
     """Run the estimator on each bag.
 
@@ -63,24 +66,29 @@ def evaluate_bags(
         not carry ``/vehicle/truth/mu_max``.
     quiet : bool, optional
         Draw no progress bar.
+    wheel_topic, imu_topic : str, optional
+        The wheel-speed and IMU topics of every bag; None by default: found
+        by type in each bag (see `tirefriction_ros.bagio.resolve_topics`).
 
     Raises
     ------
     BagFormatError
-        If a bag is missing, corrupt or has no wheel speeds.
+        If a bag is missing, corrupt, has no wheel speeds, or its topics
+        cannot be resolved.
     """
     resolved = [resolve_bag(Path(p)) for p in paths]
     bar = None if quiet else Progress('evaluate', len(resolved))
     results = []
     for path in resolved:
-        recording = read_recording(path, config.wheels.names)
+        recording = read_recording(path, config.wheels.names, wheel_topic=wheel_topic,
+                                   imu_topic=imu_topic)
         estimates, _ = estimate_recording(recording, config)
         name = bag_name(path)
         label = labels.get(name) if labels is not None else None
         truths = [
             # the truth in force when the event ended; a label covers a whole bag
             recording.truth_at(e.t_end_ns) if recording.truth_mu_max is not None
-            else (float(label['mu_max']) if label is not None else None)
+            else (label_truth(label, e.t_end) if label is not None else None)
             for e in estimates
         ]
         results.append(BagResult(name, path, estimates, truths))
