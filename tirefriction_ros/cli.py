@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from tirefriction_ros.core.config import EstimatorConfig
-    from tirefriction_ros.tools.evaluate import BagResult
+    from tirefriction_ros.tools.evaluate import FleetEvaluation
 
 DEFAULT_CAMPAIGN = 'campaign_paper.yaml'
 
@@ -32,15 +32,25 @@ def default_campaign_path() -> Path:
     return found
 
 
+def _is_bag_dir(path: Path) -> bool:
+    """A rosbag2 directory, or one whose writer died before its ``metadata.yaml``."""
+    return path.is_dir() and (
+        (path / 'metadata.yaml').exists() or any(path.glob('*.mcap'))
+    )
+
+
 def expand_bags(paths: Sequence[Path]) -> list[Path]:
-    """Bags named on the command line; a folder of bags stands for the bags in it."""
+    """Bags named on the command line; a folder of bags stands for the bags in it.
+
+    A sub-directory with an ``.mcap`` file but no ``metadata.yaml`` counts
+    as a bag, so that a recording cut short is reported, not passed over.
+    """
     out: list[Path] = []
     for path in paths:
         children = []
-        if path.is_dir() and not (path / 'metadata.yaml').exists():
+        if path.is_dir() and not _is_bag_dir(path):
             children = sorted(
-                p for p in path.iterdir()
-                if (p.is_dir() and (p / 'metadata.yaml').exists()) or p.suffix == '.mcap'
+                p for p in path.iterdir() if _is_bag_dir(p) or p.suffix == '.mcap'
             )
         out.extend(children or [path])
     return out
@@ -96,21 +106,29 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _evaluate(args: argparse.Namespace, config: EstimatorConfig) -> list[BagResult]:
-    from tirefriction_ros.tools.evaluate import evaluate_bags
+def _evaluate(args: argparse.Namespace, config: EstimatorConfig) -> FleetEvaluation:
+    """Evaluate the bags; each bad one gets one line on stderr."""
+    from tirefriction_ros.tools.evaluate import evaluate_fleet
 
-    return evaluate_bags(
-        expand_bags(args.bags), config, labels=_labels(args.labels), quiet=args.quiet
+    fleet = evaluate_fleet(
+        expand_bags(args.bags), config, labels=_labels(args.labels), quiet=args.quiet,
+        strict=args.strict,
     )
+    for failure in fleet.failures:
+        print(f'tirefriction: {failure.line()}', file=sys.stderr)
+    return fleet
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    """Run the estimator on bags and print the decisions."""
+    """Run the estimator on bags and print the decisions; exit status 1 if a bag was bad."""
     from tirefriction_ros.tools.evaluate import evaluation_document, format_summary, format_table
 
     config = _config(args.params)
-    results = _evaluate(args, config)
-    document = _clean(evaluation_document(results, config))
+    fleet = _evaluate(args, config)
+    if args.strict and fleet.failures:
+        return 1
+    results = fleet.results
+    document = _clean(evaluation_document(results, config, fleet.failures))
     print(format_table(document['events']))
     print(format_summary(document['summary']))
     if args.json is not None:
@@ -121,20 +139,26 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
         for path in write_report(results, config.classifier, args.report):
             print(f'plot: {path}')
-    return 0
+    return 1 if fleet.failures else 0
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    """Fit thresholds from bags with truth and write a parameter file."""
+    """Fit thresholds from bags with truth and write a parameter file; 1 if a bag was bad."""
     from tirefriction_ros.tools.calibrate import calibrate, write_calibration
 
     config = _config(args.params)
-    calibrated, report = calibrate(_evaluate(args, config), config)
+    fleet = _evaluate(args, config)
+    if args.strict and fleet.failures:
+        return 1
+    calibrated, report = calibrate(fleet.results, config)
+    if fleet.failures:
+        skipped = ', '.join(f.bag for f in fleet.failures)
+        report += f'\n  skipped, as bad: {skipped}'
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_calibration(args.out, calibrated, report)
     print(report)
     print(f'parameters: {args.out}')
-    return 0
+    return 1 if fleet.failures else 0
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -233,6 +257,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--params', type=Path, metavar='P.yaml', help='ROS 2 parameter file')
         p.add_argument('--labels', type=Path, metavar='labels.json',
                        help='truth for bags without /vehicle/truth/mu_max')
+        p.add_argument('--strict', action='store_true',
+                       help='stop at the first bad bag (default: skip it, evaluate the rest, '
+                       'exit status 1)')
         common(p)
         if name == 'evaluate':
             p.add_argument('--json', type=Path, metavar='OUT')

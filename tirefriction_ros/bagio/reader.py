@@ -59,6 +59,8 @@ def resolve_bag(path: Path) -> Path:
     if path.is_dir():
         if not (path / 'metadata.yaml').is_file():
             msg = f'bag {str(path)!r} is a directory without metadata.yaml, not a rosbag2 bag'
+            if any(path.glob('*.mcap')):
+                msg += ' (its writer died? `tirefriction reindex` rebuilds it)'
             raise BagFormatError(msg)
     elif path.suffix != '.mcap':
         msg = f'bag {str(path)!r} is neither a rosbag2 directory nor an .mcap file'

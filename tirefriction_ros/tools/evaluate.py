@@ -9,7 +9,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tirefriction_ros.bagio import read_recording, resolve_bag
+from tirefriction_ros.bagio import BagFormatError, read_recording, resolve_bag
+from tirefriction_ros.core.errors import ConfigError, TireFrictionError
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.tools.progress import Progress
 
@@ -39,9 +40,142 @@ class BagResult:
         return zip(self.estimates, self.truths, strict=True)
 
 
+@dataclass(frozen=True)
+class BagFailure:
+    """A bag that could not be evaluated, and why: a value, so a fleet loop can collect it.
+
+    Attributes
+    ----------
+    bag : str
+        The bag's name (see `bag_name`).
+    path : Path
+        The bag as given.
+    reason : str
+        Why it was skipped, one line.
+    """
+
+    bag: str
+    path: Path
+    reason: str
+
+    def line(self) -> str:
+        """The one line reported on stderr: ``bad bag PATH: reason``."""
+        return f'bad bag {self.path}: {self.reason}'
+
+    def to_record(self) -> dict[str, str]:
+        """The JSON record of the `evaluate` summary's ``bad_bags``."""
+        return {'bag': self.bag, 'path': str(self.path), 'reason': self.reason}
+
+
+@dataclass(frozen=True)
+class FleetEvaluation:
+    """The outcome of many bags: the good ones' results and the bad ones' failures."""
+
+    results: list[BagResult]
+    failures: list[BagFailure]
+
+
 def bag_name(path: Path) -> str:
     """The name a bag goes by in results: its directory name, or the file's stem."""
     return path.stem if path.suffix == '.mcap' else path.name
+
+
+def _reason(path: Path, err: Exception) -> str:
+    """``err`` as a reason, without the ``bag 'PATH' is`` that the bad-bag line already says."""
+    text = str(err) if isinstance(err, TireFrictionError) else f'{type(err).__name__}: {err}'
+    for prefix in (f'bag {str(path)!r} is ', f'bag {str(path)!r} '):
+        if text.startswith(prefix):
+            return text[len(prefix):]
+    return text
+
+
+def evaluate_bag(
+    path: Path,
+    config: EstimatorConfig,
+    *,
+    labels: Mapping[str, Mapping[str, Any]] | None = None,
+) -> BagResult | BagFailure:
+    """Run the estimator on one bag; a bad bag is a `BagFailure`, not an exception.
+
+    This is the unit of work that `evaluate_fleet` maps over bags; it takes
+    and returns only picklable values, so it can run in worker processes.
+
+    Parameters
+    ----------
+    path : Path
+        A rosbag2 directory or ``.mcap`` file.
+    config : EstimatorConfig
+        Estimator configuration.
+    labels : mapping, optional
+        ``{bag name: label}`` whose ``mu_max`` is the truth for bags that do
+        not carry ``/vehicle/truth/mu_max``. None by default.
+
+    Returns
+    -------
+    BagResult or BagFailure
+        The estimates, or why the bag could not be read or estimated.
+    """
+    path = Path(path)
+    name = bag_name(path)
+    try:
+        recording = read_recording(resolve_bag(path), config.wheels.names)
+        estimates, _ = estimate_recording(recording, config)
+    except ConfigError:
+        raise  # the configuration is shared by every bag: not this bag's fault
+    except Exception as err:  # any damage of one bag is that bag's failure alone
+        return BagFailure(name, path, _reason(path, err))
+    label = labels.get(name) if labels is not None else None
+    truths = [
+        # the truth in force when the event ended; a label covers a whole bag
+        recording.truth_at(e.t_end_ns) if recording.truth_mu_max is not None
+        else (float(label['mu_max']) if label is not None else None)
+        for e in estimates
+    ]
+    return BagResult(name, path, estimates, truths)
+
+
+def evaluate_fleet(
+    paths: Sequence[Path],
+    config: EstimatorConfig,
+    *,
+    labels: Mapping[str, Mapping[str, Any]] | None = None,
+    quiet: bool = False,
+    strict: bool = False,
+) -> FleetEvaluation:
+    """Run the estimator on each bag, skipping the bad ones.
+
+    Parameters
+    ----------
+    paths : sequence of Path
+        rosbag2 directories or ``.mcap`` files.
+    config : EstimatorConfig
+        Estimator configuration.
+    labels : mapping, optional
+        Truth by bag name, as in `evaluate_bag`.
+    quiet : bool, optional
+        Draw no progress bar; False by default. One bag gets none either.
+    strict : bool, optional
+        Stop at the first bad bag; False by default: evaluate all the others.
+
+    Returns
+    -------
+    FleetEvaluation
+        The good bags' results and the bad bags' failures, each in the order
+        of ``paths``.
+    """
+    bar = None if quiet or len(paths) < 2 else Progress('evaluate', len(paths))
+    fleet = FleetEvaluation([], [])
+    for path in paths:
+        outcome = evaluate_bag(Path(path), config, labels=labels)
+        if isinstance(outcome, BagFailure):
+            fleet.failures.append(outcome)
+            if strict:
+                break
+        else:
+            fleet.results.append(outcome)
+        if bar is not None:
+            bar.advance(outcome.bag if isinstance(outcome, BagResult) else f'{outcome.bag} (bad)')
+    return fleet
 
 
 def evaluate_bags(
@@ -51,7 +185,7 @@ def evaluate_bags(
     labels: Mapping[str, Mapping[str, Any]] | None = None,
     quiet: bool = False,
 ) -> list[BagResult]:
-    """Run the estimator on each bag.
+    """Run the estimator on each bag, all of which must be good.
 
     Parameters
     ----------
@@ -60,34 +194,19 @@ def evaluate_bags(
     config : EstimatorConfig
         Estimator configuration.
     labels : mapping, optional
-        ``{bag name: label}`` whose ``mu_max`` is the truth for bags that do
-        not carry ``/vehicle/truth/mu_max``.
+        Truth by bag name, as in `evaluate_bag`.
     quiet : bool, optional
         Draw no progress bar.
 
     Raises
     ------
     BagFormatError
-        If a bag is missing, corrupt or has no wheel speeds.
+        At the first bag that is missing, corrupt or has no wheel speeds.
     """
-    resolved = [resolve_bag(Path(p)) for p in paths]
-    bar = None if quiet else Progress('evaluate', len(resolved))
-    results = []
-    for path in resolved:
-        recording = read_recording(path, config.wheels.names)
-        estimates, _ = estimate_recording(recording, config)
-        name = bag_name(path)
-        label = labels.get(name) if labels is not None else None
-        truths = [
-            # the truth in force when the event ended; a label covers a whole bag
-            recording.truth_at(e.t_end_ns) if recording.truth_mu_max is not None
-            else (float(label['mu_max']) if label is not None else None)
-            for e in estimates
-        ]
-        results.append(BagResult(name, path, estimates, truths))
-        if bar is not None:
-            bar.advance(name)
-    return results
+    fleet = evaluate_fleet(paths, config, labels=labels, quiet=quiet, strict=True)
+    if fleet.failures:
+        raise BagFormatError(fleet.failures[0].line())
+    return fleet.results
 
 
 def truth_surface(mu_max: float, params: ClassifierParams) -> str:
@@ -130,8 +249,16 @@ def event_record(
     return record
 
 
-def evaluation_document(results: Sequence[BagResult], config: EstimatorConfig) -> dict[str, Any]:
-    """The `evaluate --json` document: events, a summary and the parameters used."""
+def evaluation_document(
+    results: Sequence[BagResult],
+    config: EstimatorConfig,
+    failures: Sequence[BagFailure] = (),
+) -> dict[str, Any]:
+    """The `evaluate --json` document: events, a summary and the parameters used.
+
+    The summary's ``bags`` counts the bags evaluated; ``bad_bags`` lists the
+    skipped ones, each with its ``bag``, ``path`` and ``reason``.
+    """
     params = config.classifier
     events = [event_record(r, e, t, params) for r in results for e, t in r.labelled()]
     decided = [e for e in events if e['surface'] is not None]
@@ -141,6 +268,7 @@ def evaluation_document(results: Sequence[BagResult], config: EstimatorConfig) -
         'events': len(events),
         'decided': len(decided),
         'bags_without_event': sorted(r.bag for r in results if not r.estimates),
+        'bad_bags': [f.to_record() for f in failures],
     }
     if scored:
         right = sum(1 for e in scored if e['correct'])
@@ -194,4 +322,6 @@ def format_summary(summary: Mapping[str, Any]) -> str:
             f"; {summary['correct']}/{summary['scored']} correct "
             f"({100 * summary['accuracy']:.1f}%)"
         )
+    if bad := len(summary.get('bad_bags', ())):
+        text += f"; {bad} bad bag{'s' if bad > 1 else ''} skipped"
     return text
