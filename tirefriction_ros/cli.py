@@ -1,4 +1,4 @@
-"""The `tirefriction` command: simulate, evaluate, calibrate, reproduce, replay, demo, bench."""
+"""The `tirefriction` command: simulate, evaluate, calibrate, reproduce, replay, reindex, ..."""
 
 from __future__ import annotations
 
@@ -216,6 +216,14 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return run_replay(args)
 
 
+def cmd_reindex(args: argparse.Namespace) -> int:
+    """Rebuild the MCAP summary and metadata.yaml of a bag whose writer died."""
+    from tirefriction_ros.bagio import reindex
+
+    print('\n'.join(reindex(args.bag).lines()))
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     """Measure the estimator and simulator against real time."""
     from tirefriction_ros.tools.bench import format_bench, run_bench
@@ -288,6 +296,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--clock', action='store_true', help='also publish /clock (use_sim_time)')
     common(p)
     p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser('reindex', help='as `ros2 bag reindex`: rebuild the MCAP summary and '
+                       'metadata.yaml of a bag whose writer died')
+    p.add_argument('bag', type=Path, metavar='BAG',
+                   help='rosbag2 directory with one .mcap file, or a lone .mcap file')
+    p.set_defaults(func=cmd_reindex)
 
     p = sub.add_parser('demo', help='the live pipeline end to end on the embedded campaign')
     p.add_argument('--out', type=Path, default=Path('out/demo'), metavar='DIR')

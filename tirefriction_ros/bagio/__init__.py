@@ -18,6 +18,7 @@ from tirefriction_ros.bagio.reader import (
     resolve_bag,
 )
 from tirefriction_ros.bagio.recorder import BagRecorder
+from tirefriction_ros.bagio.reindex import ReindexReport, reindex
 from tirefriction_ros.bagio.stream import BagStream
 from tirefriction_ros.bagio.typestore import make_typestore, msg_defs_dir
 from tirefriction_ros.bagio.writer import (
@@ -42,6 +43,7 @@ __all__ = [
     'BagFormatError',
     'BagRecorder',
     'BagStream',
+    'ReindexReport',
     'RoadEstimateRecord',
     'WheelConverter',
     'WheelKind',
@@ -54,6 +56,7 @@ __all__ = [
     'read_estimates',
     'read_recording',
     'read_road_estimates',
+    'reindex',
     'resolve_bag',
     'write_estimates',
     'write_recording',

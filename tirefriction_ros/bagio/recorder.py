@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import os
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
@@ -18,16 +21,22 @@ if TYPE_CHECKING:
 
 #: Default MCAP chunk size, bytes; rosbags' own is 1 MiB.
 CHUNK_BYTES = 64 * 1024
+#: Default longest time a written message waits in memory before its chunk goes to disk, s.
+FLUSH_PERIOD_S = 0.5
 
 
 class BagRecorder:
     """A new rosbag2 (MCAP, version 9) bag that takes serialized CDR messages.
 
     A connection is added the first time a (topic, message type) pair is
-    written. Chunks are closed and written to disk once they hold
-    ``chunk_bytes``, so little is buffered in memory; `close` writes the
-    summary and ``metadata.yaml`` and seals the chunk CRCs (see
-    `tirefriction_ros.bagio.writer.seal_chunks`).
+    written. A chunk is closed and written to disk (and synced, so it also
+    survives a power loss) once it holds ``chunk_bytes``, or once its first
+    message is ``flush_period_s`` old: by `write` itself, and by `flush`,
+    which a recorder calls on a timer so that a quiet topic is flushed too.
+    A writer killed at any moment thus loses at most the last
+    ``flush_period_s`` of messages, and `tirefriction_ros.bagio.reindex`
+    recovers the rest. `close` writes the summary and ``metadata.yaml`` and
+    seals the chunk CRCs (see `tirefriction_ros.bagio.writer.seal_chunks`).
 
     Parameters
     ----------
@@ -35,13 +44,18 @@ class BagRecorder:
         Bag directory to create; it must not exist.
     chunk_bytes : int, optional
         Chunk size, bytes; default `CHUNK_BYTES`.
+    flush_period_s : float, optional
+        Longest time a message stays in memory, s; default `FLUSH_PERIOD_S`.
+    sync : bool, optional
+        ``os.fsync`` the file at every flush; True by default. Without it a
+        flushed chunk survives the death of the process, not of the machine.
 
     Raises
     ------
     BagFormatError
         If ``path`` exists.
     ValueError
-        If ``chunk_bytes`` is not positive.
+        If ``chunk_bytes`` or ``flush_period_s`` is not positive.
 
     Examples
     --------
@@ -56,13 +70,27 @@ class BagRecorder:
     1
     """
 
-    def __init__(self, path: Path, *, chunk_bytes: int = CHUNK_BYTES) -> None:
+    def __init__(
+        self,
+        path: Path,
+        *,
+        chunk_bytes: int = CHUNK_BYTES,
+        flush_period_s: float = FLUSH_PERIOD_S,
+        sync: bool = True,
+    ) -> None:
         if chunk_bytes <= 0:
             msg = f'chunk_bytes must be positive, got {chunk_bytes!r}'
             raise ValueError(msg)
+        if not (math.isfinite(flush_period_s) and flush_period_s > 0):
+            msg = f'flush_period_s must be a positive number of seconds, got {flush_period_s!r}'
+            raise ValueError(msg)
         self.path = Path(path)
         self.chunk_bytes = chunk_bytes
+        self.flush_period_s = float(flush_period_s)
+        self.sync = sync
         self.message_count = 0
+        # steady time of the oldest message not yet on disk; None when there is none
+        self._pending_since: float | None = None
         self._store = make_typestore()
         self._connections: dict[tuple[str, str], Connection] = {}
         self._writer = _open_writer(self.path)
@@ -115,10 +143,32 @@ class BagRecorder:
         connection = self.add_connection(topic, msgtype)
         self._writer.write(connection, int(stamp_ns), data)
         self.message_count += 1
+        now = time.monotonic()
+        if self._pending_since is None:
+            self._pending_since = now
         storage = cast('McapWriter', self._writer.storage)
-        if storage.chunk.bio.tell() >= self.chunk_bytes:
-            storage.close_chunk()
-            storage.bio.flush()
+        if (storage.chunk.bio.tell() >= self.chunk_bytes
+                or now - self._pending_since >= self.flush_period_s):
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the pending chunk, if it holds a message, and put it on disk.
+
+        Raises
+        ------
+        BagFormatError
+            If the bag is closed.
+        """
+        self._check_open()
+        storage = cast('McapWriter', self._writer.storage)
+        if not storage.chunk.msgs:
+            return
+        # rosbags closes a chunk by itself at 1 MiB, which is flushed here too
+        storage.close_chunk()
+        storage.bio.flush()
+        if self.sync:
+            os.fsync(storage.bio.fileno())
+        self._pending_since = None
 
     def _check_open(self) -> None:
         if self._closed:

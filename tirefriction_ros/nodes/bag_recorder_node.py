@@ -10,7 +10,11 @@ simulated time. Header stamps stay inside the messages.
 
 SIGINT and SIGTERM end the node the same way: the signal only sets a flag,
 the message in hand is written whole, and the bag is closed (summary,
-``metadata.yaml``, chunk CRCs) before the process exits. Health, with the
+``metadata.yaml``, chunk CRCs) before the process exits. Against SIGKILL or
+a power loss, the pending chunk goes to disk at least every
+``flush_period_s`` (0.5 s by default), on a wall-time timer that runs even
+when no message arrives; ``tirefriction reindex`` then rebuilds the bag from
+what is on disk. Health, with the
 messages, rate and bytes of each topic, goes to ``/diagnostics`` once a
 second.
 """
@@ -24,7 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -40,6 +44,7 @@ from tirefriction_ros.bagio import (
     BagFormatError,
     BagRecorder,
 )
+from tirefriction_ros.bagio.recorder import FLUSH_PERIOD_S
 from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.nodes.common import (
     OK,
@@ -119,14 +124,23 @@ class BagRecorderNode(Node):
             description='Topics to record; any message type with a Python interface.',
             read_only=True,
         ))
+        self.declare_parameter('flush_period_s', FLUSH_PERIOD_S, ParameterDescriptor(
+            description='Longest time a received message waits in memory before its chunk is '
+            'written and synced to disk, s: what a SIGKILL or a power loss can lose at most.',
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)],
+            read_only=True,
+        ))
         self.output = Path(self.get_parameter('output').value)
         self.topics = tuple(self.get_parameter('topics').value)
+        self.flush_period_s = float(self.get_parameter('flush_period_s').value)
         if not self.topics:
             self.get_logger().fatal('invalid parameters: topics is empty')
             msg = 'topics must name at least one topic'
             raise ConfigError(msg)
         try:
-            self.recorder: BagRecorder | None = BagRecorder(self.output)
+            self.recorder: BagRecorder | None = BagRecorder(
+                self.output, flush_period_s=self.flush_period_s
+            )
         except BagFormatError as err:
             self.get_logger().fatal(f'invalid parameters: output: {err}')
             raise ConfigError(str(err)) from None
@@ -138,8 +152,17 @@ class BagRecorderNode(Node):
         self.discovery_timer = self.create_timer(
             DISCOVERY_PERIOD_S, self.discover, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+        # wall time too: the flush bounds what a crash loses in real seconds
+        self.flush_timer = self.create_timer(
+            self.flush_period_s, self.flush, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
         self.diagnostics = Diagnostics(self, self.report)
         self.discover()
+
+    def flush(self) -> None:
+        """Put the messages received since the last flush on disk."""
+        if self.recorder is not None:
+            self.recorder.flush()
 
     def discover(self) -> None:
         """Subscribe every wanted topic that has publishers and no subscription yet."""
@@ -189,7 +212,10 @@ class BagRecorderNode(Node):
             level, message = WARN, f'cannot record {sorted(self._skipped)!r}'
         else:
             level, message = OK, f'recording {len(self.stats)} of {len(self.topics)} topics'
-        values: dict[str, Any] = {'output': str(self.output), 'waiting_for': ' '.join(missing)}
+        values: dict[str, Any] = {
+            'output': str(self.output), 'waiting_for': ' '.join(missing),
+            'flush_period_s': self.flush_period_s,
+        }
         for topic, s in self.stats.items():
             values[f'{topic}.messages'] = s.meter.total
             values[f'{topic}.rate_hz'] = s.meter.rate_hz
