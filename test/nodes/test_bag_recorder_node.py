@@ -108,3 +108,54 @@ def test_signal_closes_bag_with_every_message(
     # ... and nothing from long after it: the recorder did stop
     assert len(recorded) <= len([s for t, s in sent if t <= signalled_at + 0.5])
     assert counts[TRUTH] == 1
+
+
+def test_sigkill_loses_at_most_the_last_flush_period(ros_context: Context, tmp_path: Path) -> None:
+    """A recorder killed outright: after `tirefriction reindex`, both readers hold every
+    message published more than 1 s before the kill (the flush period is 0.5 s)."""
+    bag = tmp_path / 'recording'
+    log = (tmp_path / 'recorder.log').open('w')
+    process = subprocess.Popen(
+        [str(RECORDER), '--ros-args', '-p', f'output:={bag}', '-p', f"topics:=['{WHEELS}']"],
+        stdout=log, stderr=subprocess.STDOUT,
+    )
+    probe = Node('recorder_probe', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(probe)
+    sent: list[tuple[float, int]] = []  # (wall time, header stamp nanosec)
+    try:
+        wheels = probe.create_publisher(JointState, WHEELS, QoSProfile(depth=100))
+        assert spin_until(executor, lambda: wheels.get_subscription_count() > 0, 30.0), \
+            'the recorder did not subscribe'
+        start = time.monotonic()
+        for i in range(400):  # 4 s at 100 Hz
+            time.sleep(max(0.0, start + i * PERIOD_S - time.monotonic()))
+            msg = JointState(name=['wheel_fl'], velocity=[float(i)])
+            ns_to_stamp(T0 + i * 1_000_000, msg.header.stamp)
+            wheels.publish(msg)
+            sent.append((time.monotonic(), msg.header.stamp.nanosec))
+        process.kill()
+        killed_at = time.monotonic()
+        assert process.wait(timeout=15) == -signal.SIGKILL
+    finally:
+        if process.poll() is None:
+            process.kill()
+        log.close()
+        executor.remove_node(probe)
+        probe.destroy_node()
+    assert not (bag / 'metadata.yaml').exists(), 'SIGKILL left the bag closed: the test is void'
+    exe = Path(sys.executable).with_name('tirefriction')
+    result = subprocess.run([str(exe), 'reindex', str(bag)], capture_output=True, text=True,
+                            timeout=120, check=False)
+    assert result.returncode == 0, result.stderr
+    stamps, _ = bag_stamps(bag)
+    assert stamps['rosbags'] == stamps['mcap']
+    recorded = stamps['rosbags']
+    sent_stamps = [s for _, s in sent]
+    must_have = [s for t, s in sent if t <= killed_at - 1.0]
+    figures = (f'published {len(sent)}, recovered {len(recorded)}, lost '
+               f'{len(sent) - len(recorded)}; {len(must_have)} published more than 1 s before '
+               f'the kill\n{result.stdout}')
+    print(figures)
+    assert recorded == sent_stamps[:len(recorded)], figures
+    assert len(recorded) >= len(must_have), figures

@@ -95,6 +95,8 @@ class BagRecorder:
         self._connections: dict[tuple[str, str], Connection] = {}
         self._writer = _open_writer(self.path)
         self._writer.open()
+        # the magic and header on disk at once: a bag killed before its first chunk is still MCAP
+        cast('McapWriter', self._writer.storage).bio.flush()
         self._closed = False
 
     def add_connection(self, topic: str, msgtype: str) -> Connection:
