@@ -48,7 +48,7 @@ def expand_bags(paths: Sequence[Path]) -> list[Path]:
     out: list[Path] = []
     for path in paths:
         children = []
-        if path.is_dir() and not _is_bag_dir(path):
+        if path.is_dir() and not (path / 'metadata.yaml').exists():
             children = sorted(
                 p for p in path.iterdir() if _is_bag_dir(p) or p.suffix == '.mcap'
             )

@@ -195,6 +195,19 @@ def test_files_of_the_mcap_writer_are_recovered(
         assert len(kept) >= 0.45 * len(written)
 
 
+def test_a_lone_mcap_file_is_rebuilt_in_place(tmp_path: Path, crashed: bytes,
+                                              written: Written) -> None:
+    path = tmp_path / 'lone.mcap'
+    path.write_bytes(crashed)
+    report = reindex(path)
+    assert report.path == path and report.backup == tmp_path / 'lone.mcap.bak'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['lone.mcap', 'lone.mcap.bak']
+    with path.open('rb') as f:
+        reader = make_reader(f, validate_crcs=True)
+        kept = [(ch.topic, m.log_time, bytes(m.data)) for _, ch, m in reader.iter_messages()]
+    assert kept == written
+
+
 def test_not_an_mcap_file_is_refused(tmp_path: Path) -> None:
     for name, data in (('empty', b''), ('short', b'\x89MC'), ('text', b'hello world' * 10)):
         bag = tmp_path / name

@@ -131,6 +131,7 @@ def test_a_recording_without_metadata_is_reported_not_passed_over(
     shutil.copytree(fleet / good_bags(fleet)[0], folder / 'good')
     shutil.copytree(fleet / good_bags(fleet)[1], folder / 'killed')
     (folder / 'killed' / 'metadata.yaml').unlink()
-    assert [p.name for p in expand_bags([folder])] == ['good', 'killed']
+    shutil.copy(fleet / good_bags(fleet)[2] / f'{good_bags(fleet)[2]}.mcap', folder / 'lone.mcap')
+    assert [p.name for p in expand_bags([folder])] == ['good', 'killed', 'lone.mcap']
     outcome = evaluate_bag(folder / 'killed', EstimatorConfig())
     assert isinstance(outcome, BagFailure) and 'reindex' in outcome.reason

@@ -84,7 +84,7 @@ def _load_mcap(bag: Path, topics: Collection[str]) -> tuple[dict[str, str], list
         reader = make_reader(stream, decoder_factories=[DecoderFactory()], validate_crcs=True)
         summary = reader.get_summary()
         if summary is None:
-            msg = 'no summary section'
+            msg = 'no summary section (its writer died? `tirefriction reindex` rebuilds it)'
             raise ValueError(msg)
         types = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
         messages = [

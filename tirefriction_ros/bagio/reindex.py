@@ -146,6 +146,8 @@ class _Salvage:
         self.report = report
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, tuple[Channel, Connection | None]] = {}
+        # channels that differ only in id share one connection, which rosbags adds only once
+        self._connections: dict[tuple[str, str, str, str], Connection] = {}
 
     def add(self, record: Any) -> None:
         """Take one top-level record, or one record from inside a chunk."""
@@ -165,14 +167,18 @@ class _Salvage:
         schema = self.schemas.get(channel.schema_id)
         if schema is None or schema.encoding not in {'ros2msg', 'ros2idl'}:
             return None
-        return self.writer.add_connection(
-            channel.topic,
-            schema.name,
-            msgdef=schema.data.decode('utf-8'),
-            rihs01=_rihs01(schema),
-            serialization_format=channel.message_encoding,
-            offered_qos_profiles=parse_qos(channel.metadata.get('offered_qos_profiles', '')),
-        )
+        qos = channel.metadata.get('offered_qos_profiles', '')
+        key = (channel.topic, schema.name, channel.message_encoding, qos)
+        if key not in self._connections:
+            self._connections[key] = self.writer.add_connection(
+                channel.topic,
+                schema.name,
+                msgdef=schema.data.decode('utf-8'),
+                rihs01=_rihs01(schema),
+                serialization_format=channel.message_encoding,
+                offered_qos_profiles=parse_qos(qos),
+            )
+        return self._connections[key]
 
 
 def _records(stream: Any, size: int) -> Iterator[tuple[Any, int]]:

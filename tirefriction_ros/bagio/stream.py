@@ -67,7 +67,7 @@ class BagStream(contextlib.AbstractContextManager['BagStream']):
         mcap = make_reader(stream, validate_crcs=True)
         summary = mcap.get_summary()
         if summary is None:
-            msg = 'no summary section'
+            msg = 'no summary section (its writer died? `tirefriction reindex` rebuilds it)'
             raise ValueError(msg)
         self.topics = {
             c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()
