@@ -46,6 +46,8 @@ _OP_CHUNK = 0x06
 # size (8) and CRC (4), then the compression string (4 + n) and the records' length (8)
 _CHUNK_FIXED = 1 + 8 + 8 + 8 + 8 + 4
 _IDL_SEPARATOR = '=' * 80 + '\n'
+#: How much of a torn tail is read to count the messages in it, bytes.
+_TAIL_BYTES = 64 * 2**20
 
 
 @dataclass
@@ -256,19 +258,19 @@ def salvage(mcap_path: Path, out: Path) -> ReindexReport:
                     copy.add(item)
                 report.chunks += isinstance(record, Chunk)
                 end = next_end
+            writer.close()
+            seal_chunks(report.path)
         except Exception as err:
             writer.abort()
             msg = f'cannot rebuild {str(mcap_path)!r}: {type(err).__name__}: {err}'
             raise BagFormatError(msg) from None
-        writer.close()
         if end < size:
             stream.seek(end)
-            report.lost_messages = _tail_messages(stream.read())
+            report.lost_messages = _tail_messages(stream.read(_TAIL_BYTES))
     report.kept_bytes = min(end, size)
     report.lost_bytes = size - report.kept_bytes
     if report.torn.startswith('EndOfFile') and report.lost_bytes == 0:
         report.torn = 'the file ends without its data-end record'
-    seal_chunks(report.path)
     return report
 
 
