@@ -119,3 +119,31 @@ def test_refuses_existing_bag_unknown_type_and_closed_bag(tmp_path: Path) -> Non
         bag.write('/mu', FLOAT64, float64(1.0), 0)
     with pytest.raises(ValueError, match='chunk_bytes'):
         BagRecorder(tmp_path / 'other', chunk_bytes=0)
+
+
+def test_flush_puts_every_message_on_disk_before_close(tmp_path: Path) -> None:
+    """What a killed recorder leaves is recovered whole once it has flushed."""
+    from tirefriction_ros.bagio.reindex import salvage
+
+    bag = BagRecorder(tmp_path / 'bag', sync=False)
+    bag.write('/mu', FLOAT64, float64(0.5), 1_000)
+    bag.flush()
+    bag.flush()  # nothing pending: no empty chunk
+    snapshot = tmp_path / 'snapshot.mcap'
+    snapshot.write_bytes((tmp_path / 'bag' / 'bag.mcap').read_bytes())
+    report = salvage(snapshot, tmp_path / 'one')
+    assert (report.messages, report.chunks) == (1, 1)
+    # a period shorter than between two writes: the next write flushes, without a timer;
+    # writes 1-2 go to disk at write 2, write 3 waits for write 4 (or a timer)
+    eager = BagRecorder(tmp_path / 'eager', flush_period_s=1e-9, sync=True)
+    for i in range(3):
+        eager.write('/mu', FLOAT64, float64(0.1 * i), 1_000 + i)
+    snapshot.write_bytes((tmp_path / 'eager' / 'eager.mcap').read_bytes())
+    report = salvage(snapshot, tmp_path / 'three')
+    assert (report.messages, report.chunks) == (2, 1)
+    bag.close()
+    eager.close()
+    with pytest.raises(ValueError, match='flush_period_s'):
+        BagRecorder(tmp_path / 'bad', flush_period_s=0.0)
+    with pytest.raises(BagFormatError, match='closed'):
+        bag.flush()
