@@ -1,4 +1,4 @@
-"""The `tirefriction` command: simulate, evaluate, calibrate, reproduce, replay, demo, bench."""
+"""The `tirefriction` command: simulate, evaluate, calibrate, reproduce, replay, reindex, ..."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from tirefriction_ros.core.params import EstimatorConfig
-    from tirefriction_ros.tools.evaluate import BagResult
+    from tirefriction_ros.tools.evaluate import FleetEvaluation
 
 DEFAULT_CAMPAIGN = 'campaign_paper.yaml'
 
@@ -37,8 +37,10 @@ def expand_bags(paths: Sequence[Path]) -> list[Path]:
 
     A folder without ``metadata.yaml`` is searched recursively: each rosbag2
     directory in it (not searched further) and each lone ``.mcap`` file is a
-    bag, in sorted path order. A folder with no bag in it stays as it is, for
-    the reader to refuse.
+    bag, in sorted path order. A sub-folder that holds ``.mcap`` files and no
+    folder is a recording whose writer died before its ``metadata.yaml``: it
+    counts as a bag, so that it is reported, not passed over. A folder with
+    no bag in it stays as it is, for the reader to refuse.
     """
     out: list[Path] = []
     for path in paths:
@@ -51,13 +53,19 @@ def _bags_under(path: Path) -> list[Path]:
         return []
     found: list[Path] = []
     for child in sorted(path.iterdir()):
-        if child.is_dir() and (child / 'metadata.yaml').exists():
+        if child.is_dir() and ((child / 'metadata.yaml').exists() or _cut_short(child)):
             found.append(child)
         elif child.is_dir():
             found.extend(_bags_under(child))
         elif child.suffix == '.mcap':
             found.append(child)
     return found
+
+
+def _cut_short(folder: Path) -> bool:
+    """A folder of ``.mcap`` files only: a rosbag2 bag whose writer died."""
+    children = list(folder.iterdir())
+    return any(c.suffix == '.mcap' for c in children) and not any(c.is_dir() for c in children)
 
 
 def _config(params: Path | None) -> EstimatorConfig:
@@ -117,22 +125,29 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _evaluate(args: argparse.Namespace, config: EstimatorConfig) -> list[BagResult]:
-    from tirefriction_ros.tools.evaluate import evaluate_bags
+def _evaluate(args: argparse.Namespace, config: EstimatorConfig) -> FleetEvaluation:
+    """Evaluate the bags; each bad one gets one line on stderr."""
+    from tirefriction_ros.tools.evaluate import evaluate_fleet
 
-    return evaluate_bags(
+    fleet = evaluate_fleet(
         expand_bags(args.bags), config, labels=_labels(args.labels), quiet=args.quiet,
-        wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
+        strict=args.strict, wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
     )
+    for failure in fleet.failures:
+        print(f'tirefriction: {failure.line()}', file=sys.stderr)
+    return fleet
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    """Run the estimator on bags and print the decisions."""
+    """Run the estimator on bags and print the decisions; exit status 1 if a bag was bad."""
     from tirefriction_ros.tools.evaluate import evaluation_document, format_summary, format_table
 
     config = _config(args.params)
-    results = _evaluate(args, config)
-    document = _clean(evaluation_document(results, config))
+    fleet = _evaluate(args, config)
+    if args.strict and fleet.failures:
+        return 1
+    results = fleet.results
+    document = _clean(evaluation_document(results, config, fleet.failures))
     print(format_table(document['events']))
     print(format_summary(document['summary']))
     if args.json is not None:
@@ -143,20 +158,26 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
         for path in write_report(results, config.classifier, args.report):
             print(f'plot: {path}')
-    return 0
+    return 1 if fleet.failures else 0
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    """Fit thresholds from bags with truth and write a parameter file."""
+    """Fit thresholds from bags with truth and write a parameter file; 1 if a bag was bad."""
     from tirefriction_ros.tools.calibrate import calibrate, write_calibration
 
     config = _config(args.params)
-    calibrated, report = calibrate(_evaluate(args, config), config)
+    fleet = _evaluate(args, config)
+    if fleet.failures and (args.strict or not fleet.results):
+        return 1  # nothing good to calibrate from: each bad bag has had its line
+    calibrated, report = calibrate(fleet.results, config)
+    if fleet.failures:
+        skipped = ', '.join(f.bag for f in fleet.failures)
+        report += f'\n  skipped, as bad: {skipped}'
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_calibration(args.out, calibrated, report)
     print(report)
     print(f'parameters: {args.out}')
-    return 0
+    return 1 if fleet.failures else 0
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -212,6 +233,14 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from tirefriction_ros.tools.replay import run_replay
 
     return run_replay(args)
+
+
+def cmd_reindex(args: argparse.Namespace) -> int:
+    """Rebuild the MCAP summary and metadata.yaml of a bag whose writer died."""
+    from tirefriction_ros.bagio import reindex
+
+    print('\n'.join(reindex(args.bag).lines()))
+    return 0
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -281,6 +310,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--labels', type=Path, metavar='labels.json',
                        help='truth for bags without /vehicle/truth/mu_max')
         input_topics(p)
+        p.add_argument('--strict', action='store_true',
+                       help='stop at the first bad bag (default: skip it, evaluate the rest, '
+                       'exit status 1)')
         common(p)
         if name == 'evaluate':
             p.add_argument('--json', type=Path, metavar='OUT')
@@ -310,6 +342,12 @@ def build_parser() -> argparse.ArgumentParser:
     input_topics(p)
     common(p)
     p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser('reindex', help='as `ros2 bag reindex`: rebuild the MCAP summary and '
+                       'metadata.yaml of a bag whose writer died')
+    p.add_argument('bag', type=Path, metavar='BAG',
+                   help='rosbag2 directory with one .mcap file, or a lone .mcap file')
+    p.set_defaults(func=cmd_reindex)
 
     p = sub.add_parser('demo', help='the live pipeline end to end on the embedded campaign')
     p.add_argument('--out', type=Path, default=Path('out/demo'), metavar='DIR')

@@ -91,7 +91,9 @@ def error_line(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
     """Run the CLI, expect exit 1 and exactly one line on stderr; return it."""
     assert main(list(argv)) == 1
     err = capsys.readouterr().err
-    assert err.count('\n') == 1 and err.startswith('tirefriction: error: bag '), err
+    # evaluate and calibrate skip a bad bag with one line; replay has one bag, and stops
+    prefix = 'tirefriction: error: bag ' if argv[0] == 'replay' else 'tirefriction: bad bag '
+    assert err.count('\n') == 1 and err.startswith(prefix), err
     assert 'Traceback' not in err
     return err
 
@@ -171,7 +173,7 @@ def test_unresolvable_logs_are_one_line(
     # no wheel report: the wheel speeds were dropped; the bag's topics are listed
     bag = copy_bag(source, tmp_path / 'no_wheels', drop=[WHEEL_REPORT])
     err = error_line(capsys, command, str(bag), *extra, '--quiet')
-    assert f"bag '{bag}' has no wheel report" in err
+    assert str(bag) in err and 'has no wheel report' in err
     assert f'{IMU_RAW} ({IMU})' in err and '--wheel-topic' in err
     # an unmapped type where the wheel speeds should be
     bag = copy_bag(source, tmp_path / 'unmapped', drop=[WHEEL_REPORT],
@@ -192,4 +194,4 @@ def test_installed_command_gives_no_traceback(pair: tuple[Path, Path], tmp_path:
                             text=True, timeout=120, check=False)
     assert result.returncode == 1
     assert result.stderr.count('\n') == 1 and 'Traceback' not in result.stderr, result.stderr
-    assert f"bag '{bag}' has no wheel report" in result.stderr
+    assert result.stderr.startswith(f'tirefriction: bad bag {bag}: has no wheel report')

@@ -18,6 +18,7 @@ from tirefriction_ros.bagio.reader import (
     resolve_bag,
 )
 from tirefriction_ros.bagio.recorder import BagRecorder
+from tirefriction_ros.bagio.reindex import ReindexReport, reindex
 from tirefriction_ros.bagio.stream import BagStream
 from tirefriction_ros.bagio.topics import InputTopics, resolve_topics
 from tirefriction_ros.bagio.typestore import make_typestore, msg_defs_dir
@@ -32,6 +33,7 @@ __all__ = [
     'BagRecorder',
     'BagStream',
     'InputTopics',
+    'ReindexReport',
     'RoadEstimateRecord',
     'WheelConverter',
     'WheelKind',
@@ -44,6 +46,7 @@ __all__ = [
     'read_estimates',
     'read_recording',
     'read_road_estimates',
+    'reindex',
     'resolve_bag',
     'resolve_topics',
     'write_estimates',

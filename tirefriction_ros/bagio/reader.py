@@ -61,6 +61,8 @@ def resolve_bag(path: Path) -> Path:
     if path.is_dir():
         if not (path / 'metadata.yaml').is_file():
             msg = f'bag {str(path)!r} is a directory without metadata.yaml, not a rosbag2 bag'
+            if any(path.glob('*.mcap')):
+                msg += ' (its writer died? `tirefriction reindex` rebuilds it)'
             raise BagFormatError(msg)
     elif path.suffix != '.mcap':
         msg = f'bag {str(path)!r} is neither a rosbag2 directory nor an .mcap file'
@@ -86,7 +88,7 @@ def _load_mcap(bag: Path, select: _Select) -> tuple[dict[str, str], list[Any]]:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()], validate_crcs=True)
         summary = reader.get_summary()
         if summary is None:
-            msg = 'no summary section'
+            msg = 'no summary section (its writer died? `tirefriction reindex` rebuilds it)'
             raise ValueError(msg)
         types = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
         topics = list(select(types))
