@@ -9,28 +9,14 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from tirefriction_ros.core.errors import ConfigError, TireFrictionError
+from tirefriction_ros.core.errors import TireFrictionError
+from tirefriction_ros.resources import default_campaign_path
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from tirefriction_ros.core.config import EstimatorConfig
     from tirefriction_ros.tools.evaluate import BagResult
-
-DEFAULT_CAMPAIGN = 'campaign_paper.yaml'
-
-
-def default_campaign_path() -> Path:
-    """The embedded paper campaign, from the source tree or the installed share directory."""
-    from tirefriction_ros.resources import find_share, share_candidates
-
-    found = find_share(f'config/{DEFAULT_CAMPAIGN}')
-    if found is None:
-        looked = [str(p) for p in share_candidates(f'config/{DEFAULT_CAMPAIGN}')]
-        msg = f'the default campaign is not installed; looked in {looked!r}'
-        raise ConfigError(msg)
-    return found
-
 
 def expand_bags(paths: Sequence[Path]) -> list[Path]:
     """Bags named on the command line; a folder of bags stands for the bags in it."""
@@ -85,8 +71,8 @@ def _clean(document: Any) -> Any:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Write one bag per event of a campaign."""
-    from tirefriction_ros.sim.scenario import load_campaign
-    from tirefriction_ros.tools.simulate import simulate_campaign, with_overrides
+    from tirefriction_ros.sim.scenario import load_campaign, with_overrides
+    from tirefriction_ros.tools.simulate import simulate_campaign
 
     campaign = with_overrides(
         load_campaign(args.campaign), args.seed, False if args.no_truth else None

@@ -5,7 +5,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from tirefriction_ros.core.errors import ConfigError
+
 PACKAGE = 'tirefriction_ros'
+#: The embedded paper campaign, below ``config/``.
+DEFAULT_CAMPAIGN = 'campaign_paper.yaml'
 
 
 def _ament_share() -> Path | None:
@@ -41,3 +45,20 @@ def share_candidates(relative: str) -> list[Path]:
 def find_share(relative: str) -> Path | None:
     """The first existing candidate for ``relative``, or None."""
     return next((p for p in share_candidates(relative) if p.exists()), None)
+
+
+def default_campaign_path() -> Path:
+    """The embedded paper campaign, from the source tree or the installed share directory.
+
+    Raises
+    ------
+    ConfigError
+        If the campaign is installed in none of the places of `share_candidates`.
+    """
+    relative = f'config/{DEFAULT_CAMPAIGN}'
+    found = find_share(relative)
+    if found is None:
+        looked = [str(p) for p in share_candidates(relative)]
+        msg = f'the default campaign is not installed; looked in {looked!r}'
+        raise ConfigError(msg)
+    return found

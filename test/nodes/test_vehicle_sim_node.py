@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
 import yaml
+from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_process import STARTED, RosProcess
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64
@@ -23,11 +27,7 @@ from tirefriction_ros.nodes.vehicle_sim_node import VehicleSimNode
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
-    from pathlib import Path
-
     from rclpy.context import Context
-    from rclpy.executors import Executor
 
 RATE = 10.0
 GAP_S = 0.3
@@ -37,13 +37,8 @@ CAMPAIGN = {
     'surfaces': [{'name': 'dry', 'count': 1, 'mu_max': [0.9, 1.0], 'stiffness': [30.0, 32.0]},
                  {'name': 'wet', 'count': 1, 'mu_max': [0.5, 0.6], 'stiffness': [26.0, 28.0]}],
 }
-
-
-def spin_until(executor: Executor, condition: Callable[[], bool], timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and not condition():
-        executor.spin_once(timeout_sec=0.01)
-    return condition()
+#: Generous limits for waiting on conditions; a slow machine takes longer, not fails.
+TIMEOUT_S = 120.0
 
 
 @pytest.fixture
@@ -61,6 +56,8 @@ def test_plays_campaign_on_one_timeline(ros_context: Context, campaign_file: Pat
         Parameter('rate', value=RATE),
         Parameter('gap_s', value=GAP_S),
         Parameter('publish_clock', value=True),
+        # at 10x real time best effort may drop samples: reliable, so that all can be counted
+        Parameter('reliable', value=True),
     ])
     probe = Node('sim_probe', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
@@ -71,14 +68,11 @@ def test_plays_campaign_on_one_timeline(ros_context: Context, campaign_file: Pat
     truth: list[float] = []
     clock: list[tuple[float, int]] = []
     statuses: list[str] = []
-    # deep queues, so that the probe drops no sample
-    probe.create_subscription(
-        JointState, '/vehicle/wheel_speeds',
-        lambda m: wheels.append((time.monotonic(), m)),
-        QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT),
-    )
-    probe.create_subscription(Imu, '/vehicle/imu', imu.append,
-                              QoSProfile(depth=5000, reliability=ReliabilityPolicy.BEST_EFFORT))
+    # reliable and deep queues, so that the probe loses no sample however slow it is
+    deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+    probe.create_subscription(JointState, '/vehicle/wheel_speeds',
+                              lambda m: wheels.append((time.monotonic(), m)), deep)
+    probe.create_subscription(Imu, '/vehicle/imu', imu.append, deep)
     probe.create_subscription(Float64, '/vehicle/truth/mu_max', lambda m: truth.append(m.data),
                               LATCHED_QOS)
     probe.create_subscription(Clock, '/clock',
@@ -89,16 +83,23 @@ def test_plays_campaign_on_one_timeline(ros_context: Context, campaign_file: Pat
         lambda m: statuses.extend(s.message for s in m.status if s.name.startswith('vehicle_sim')),
         10,
     )
+    expected = sum(e.recording.wheel_stamps_ns.size for e in events)
+
+    def all_arrived() -> bool:
+        return (node.done and len(wheels) >= expected and len(imu) >= expected
+                and any('campaign done' in s for s in statuses))
+
     try:
-        assert spin_until(executor, lambda: node.done, 60.0), node.state
-        spin_until(executor, lambda: any('campaign done' in s for s in statuses), 3.0)
+        assert spin_until(executor, all_arrived, TIMEOUT_S), (
+            f'{node.state}; received {len(wheels)} wheel and {len(imu)} IMU samples of '
+            f'{expected}, statuses {statuses[-3:]}'
+        )
     finally:
         executor.remove_node(node)
         executor.remove_node(probe)
         probe.destroy_node()
         node.destroy_node()
 
-    expected = sum(e.recording.wheel_stamps_ns.size for e in events)
     stamps = np.array([stamp_to_ns(m.header.stamp) for _, m in wheels])
     assert stamps.size == expected
     assert len(imu) == expected
@@ -124,3 +125,34 @@ def test_rejects_missing_campaign(ros_context: Context, tmp_path: Path) -> None:
         VehicleSimNode(context=ros_context, parameter_overrides=[
             Parameter('campaign', value=str(tmp_path / 'missing.yaml')),
         ])
+
+
+def test_sensor_streams_are_best_effort_unless_reliable(ros_context: Context,
+                                                        campaign_file: Path) -> None:
+    for reliable, wanted in ((False, ReliabilityPolicy.BEST_EFFORT),
+                             (True, ReliabilityPolicy.RELIABLE)):
+        node = VehicleSimNode(context=ros_context, parameter_overrides=[
+            Parameter('campaign', value=str(campaign_file)),
+            Parameter('reliable', value=reliable),
+        ])
+        try:
+            assert node.wheel_publisher.qos_profile.reliability == wanted
+            assert node.imu_publisher is not None
+            assert node.imu_publisher.qos_profile.reliability == wanted
+        finally:
+            node.destroy_node()
+
+
+def test_sigint_while_simulating_ends_the_process_at_once(tmp_path: Path) -> None:
+    # one event of 60 s coasting: seconds of integration on any machine, so that SIGINT
+    # comes while it is being simulated; waiting for it would show in the log line below
+    path = tmp_path / 'long.yaml'
+    path.write_text(yaml.safe_dump({**CAMPAIGN, 'coast_s': 60.0, 'speed_mps': [30.0, 30.0]}))
+    exe = Path(sys.executable).with_name('vehicle_sim_node')
+    with RosProcess([str(exe), '--ros-args', '-p', f'campaign:={path}'], cwd=tmp_path) as proc:
+        assert proc.wait_for(STARTED, TIMEOUT_S), f'not started:\n{proc.output}'
+        status, elapsed = proc.interrupt(TIMEOUT_S)
+    report = f'exit status {status} {elapsed:.2f} s after SIGINT:\n{proc.output}'
+    assert status == 0, report
+    assert 'simulation stopped before the campaign was simulated' in proc.output, report
+    assert 'Traceback' not in proc.output, report

@@ -21,7 +21,7 @@ from tirefriction_ros.sim.scenario import (
     simulate_event,
 )
 
-PAPER = Path('/work/main/config/campaign_paper.yaml')
+PAPER = Path(__file__).resolve().parents[2] / 'config' / 'campaign_paper.yaml'
 NS_PER_S = 1_000_000_000
 
 

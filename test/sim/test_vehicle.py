@@ -11,8 +11,14 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from tirefriction_ros.core.config import GRAVITY_MPS2, VehicleParams
 from tirefriction_ros.core.forces import braked_wheel_force, resistance_force
+from tirefriction_ros.sim.errors import SimulationCancelledError
 from tirefriction_ros.sim.tires import BrushTire
-from tirefriction_ros.sim.vehicle import Trajectory, imu_acceleration, simulate_braking
+from tirefriction_ros.sim.vehicle import (
+    CANCEL_CHECK_STEPS,
+    Trajectory,
+    imu_acceleration,
+    simulate_braking,
+)
 
 P = VehicleParams()
 RADII = np.full(4, P.wheel_radius_m)
@@ -224,3 +230,22 @@ def test_imu_sees_gravity_through_the_pitch(braking: Trajectory) -> None:
                                pitch_rad=np.full_like(theta, math.radians(30)))
     assert_allclose(imu_acceleration(tilt), -0.5 * GRAVITY_MPS2, rtol=1e-12,
                     err_msg='30 degrees nose down at rest')
+
+
+def test_simulate_braking_asks_to_cancel_every_chunk_and_stops_when_told() -> None:
+    asked = []
+
+    def cancel_on_third() -> bool:
+        asked.append(len(asked))
+        return len(asked) == 3
+
+    # asked at steps 0, CANCEL_CHECK_STEPS and 2 * CANCEL_CHECK_STEPS, then stopped
+    stop_s = 2 * CANCEL_CHECK_STEPS * DT
+    with pytest.raises(SimulationCancelledError, match=f'cancelled at t = {stop_s:.3f} s'):
+        simulate_braking(P, [TIRE] * 4, RADII, no_brake, 20.0, 10.0, cancelled=cancel_on_third)
+    assert len(asked) == 3
+
+
+def test_simulate_braking_never_cancelled_equals_no_callback(coast: Trajectory) -> None:
+    again = simulate_braking(P, [TIRE] * 4, RADII, no_brake, 20.0, 2.0, cancelled=lambda: False)
+    assert_array_equal(again.omega_radps, coast.omega_radps)

@@ -293,7 +293,7 @@ def run_nodes(make_nodes: Callable[[], Sequence[Node]],
     Jazzy's ``rclpy.init`` is not a context manager, hence the explicit
     try/finally: the nodes are destroyed before ``rclpy.try_shutdown``. A
     configuration error ends the process with status 1 and the reason on
-    stderr.
+    stderr. Each node logs ``started`` once it is spinning.
     """
     rclpy.init(args=args)
     nodes: Sequence[Node] = ()
@@ -302,6 +302,9 @@ def run_nodes(make_nodes: Callable[[], Sequence[Node]],
         executor = make_executor()
         for node in nodes:
             executor.add_node(node)
+        for node in nodes:
+            # the line a script can wait for: from here on the node serves its callbacks
+            node.get_logger().info('started')
         spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass  # Ctrl-C or a launch shutdown is a normal exit

@@ -1,21 +1,23 @@
 """Play a simulated braking campaign live: wheel speeds, IMU and the true mu_max.
 
 The campaign's events are simulated one at a time in a background thread
-(`tirefriction_ros.sim.scenario.simulate_event`), ahead of playback, and
-played on one continuous simulated timeline: each event's stamps are offset
+(`tirefriction_ros.sim.background.BackgroundSimulation`), ahead of playback,
+and played on one continuous simulated timeline: each event's stamps are offset
 so that it starts ``gap_s`` after the previous one ended, and time only moves
 forward, also across loops. A wall-clock timer at the sample rate times
 ``rate`` (at most 1 kHz) publishes every sample whose simulated time has
 come. If the next event is not simulated yet, simulated time waits for it,
 and a stalled process slows simulated time down instead of catching up in a
-burst.
+burst. The thread is a daemon that stops within milliseconds when asked, so
+Ctrl-C ends the node at once, whatever is being simulated.
 
 Topics:
 
 - ``/vehicle/wheel_speeds`` (sensor_msgs/JointState, velocity in rad/s,
-  header.stamp = simulated measurement time), sensor QoS;
+  header.stamp = simulated measurement time), sensor QoS (best effort, as a
+  vehicle's drivers publish), or reliable if ``reliable``;
 - ``/vehicle/imu`` (sensor_msgs/Imu, linear_acceleration.x in m/s^2), if
-  the campaign's vehicle has an IMU, sensor QoS;
+  the campaign's vehicle has an IMU, with the same QoS;
 - ``/vehicle/truth/mu_max`` (std_msgs/Float64), once at the start of each
   event, reliable and transient-local, if ``truth``;
 - ``/clock`` (rosgraph_msgs/Clock), the simulated time, if ``publish_clock``:
@@ -26,7 +28,6 @@ Topics:
 from __future__ import annotations
 
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -45,6 +46,7 @@ from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.nodes.common import (
     LATCHED_QOS,
     OK,
+    PIPELINE_QOS,
     SENSOR_QOS,
     WARN,
     Diagnostics,
@@ -52,12 +54,12 @@ from tirefriction_ros.nodes.common import (
     ns_to_stamp,
     run,
 )
-from tirefriction_ros.sim.scenario import load_campaign, simulate_event
-from tirefriction_ros.tools.simulate import with_overrides
+from tirefriction_ros.resources import default_campaign_path
+from tirefriction_ros.sim.background import BackgroundSimulation
+from tirefriction_ros.sim.scenario import load_campaign, with_overrides
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
-    from concurrent.futures import Future
 
     from rclpy.parameter import Parameter
 
@@ -118,6 +120,11 @@ class VehicleSimNode(Node):
         ))
         self.declare_parameter('truth', True, descriptor('truth', {
             'description': 'Publish the true mu_max on /vehicle/truth/mu_max.'}))
+        self.declare_parameter('reliable', False, ParameterDescriptor(
+            description='Publish wheel speeds and IMU reliably (for lossless recording faster '
+                        'than real time); default best effort, as sensor drivers do.',
+            read_only=True,
+        ))
         wait = descriptor('wait_for_subscribers', {
             'description': 'Hold playback until this many subscribers see the wheel speeds.',
             'low': 0, 'high': 100, 'integer': True})
@@ -131,22 +138,19 @@ class VehicleSimNode(Node):
         path = str(self.get_parameter('campaign').value)
         seed_value = int(self.get_parameter('seed').value)
         try:
-            campaign = load_campaign(Path(path) if path else _default_campaign())
+            campaign = load_campaign(Path(path) if path else default_campaign_path())
         except ConfigError as err:
             self.get_logger().fatal(f'invalid parameters: campaign: {err}')
             raise
         # truth is always simulated; the `truth` parameter decides whether it is published
         self.campaign = with_overrides(campaign, seed_value if seed_value >= 0 else None, True)
         self.specs = self.campaign.events()
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='vehicle_sim')
-        self._events: list[Future[SimulatedEvent]] = [
-            self._pool.submit(simulate_event, self.campaign, spec) for spec in self.specs
-        ]
+        self.simulation = BackgroundSimulation(self.campaign, self.specs)
 
-        self.wheel_publisher = self.create_publisher(JointState, WHEEL_SPEEDS_TOPIC, SENSOR_QOS)
+        qos = PIPELINE_QOS if self.get_parameter('reliable').value else SENSOR_QOS
+        self.wheel_publisher = self.create_publisher(JointState, WHEEL_SPEEDS_TOPIC, qos)
         self.imu_publisher = (
-            self.create_publisher(Imu, IMU_TOPIC, SENSOR_QOS) if self.campaign.sensors.imu
-            else None
+            self.create_publisher(Imu, IMU_TOPIC, qos) if self.campaign.sensors.imu else None
         )
         self.truth_publisher = self.create_publisher(Float64, TRUTH_MU_MAX_TOPIC, LATCHED_QOS)
         self.clock_publisher = (
@@ -216,20 +220,21 @@ class VehicleSimNode(Node):
 
     def _start_next(self) -> _Playing | None:
         """Take the next simulated event for playback; None if there is none yet."""
-        if self.started >= len(self._events) and not self.get_parameter('loop').value:
+        if self.started >= len(self.specs) and not self.get_parameter('loop').value:
             self._finish()
             return None
-        future = self._events[self.started % len(self._events)]
-        if not future.done():
+        index = self.started % len(self.specs)
+        try:
+            event = self.simulation.result(index)
+        except Exception as err:  # a failed event must not stop the campaign
+            self.started += 1
+            self.get_logger().error(f'event {index} failed to simulate: {err!r}')
+            return None
+        if event is None:
             # the simulation is behind: simulated time waits for it
             self.state = 'waiting for the simulation of the next event'
             return None
         self.started += 1
-        try:
-            event = future.result()
-        except Exception as err:  # a failed event must not stop the campaign
-            self.get_logger().error(f'event {self.started - 1} failed to simulate: {err!r}')
-            return None
         gap_ns = int(float(self.get_parameter('gap_s').value) * NS_PER_S)
         self._playing = _Playing(event, offset_ns=self._end_ns + gap_ns)
         self.state = f'playing {event.spec.name}'
@@ -248,7 +253,7 @@ class VehicleSimNode(Node):
         self.done = True
         self.state = f'campaign done: {self.events_done} events'
         self.timer.cancel()
-        self._pool.shutdown(wait=False)
+        self.simulation.stop(timeout_s=0.0)
         self.get_logger().info(
             f'campaign done: {self.events_done} events, {self.sim_ns / 1e9:.3f} s simulated'
         )
@@ -300,22 +305,21 @@ class VehicleSimNode(Node):
         return level, self.state, {
             'campaign': self.campaign.name,
             'events_done': self.events_done,
-            'events_total': len(self._events),
+            'events_total': len(self.specs),
             'sim_time_s': self.sim_ns / 1e9,
             'rate': self.rate,
             'real_time_factor': achieved,
         }
 
     def destroy_node(self) -> None:
-        """Stop the background simulation, then destroy the node."""
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        """Stop the background simulation (waiting at most 1 s), then destroy the node."""
+        if self.simulation.running:
+            if self.simulation.stop(timeout_s=1.0):
+                self.get_logger().info('simulation stopped before the campaign was simulated')
+            else:
+                # a daemon thread: it does not keep the process alive
+                self.get_logger().warning('simulation thread did not stop within 1 s')
         super().destroy_node()
-
-
-def _default_campaign() -> Path:
-    from tirefriction_ros.cli import default_campaign_path
-
-    return default_campaign_path()
 
 
 def main(args: Sequence[str] | None = None) -> None:

@@ -30,7 +30,7 @@ from tirefriction_ros.sim.tires import make_tire
 from tirefriction_ros.sim.vehicle import imu_acceleration, simulate_braking
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping
+    from collections.abc import Callable, Mapping
 
     from numpy.typing import NDArray
 
@@ -281,8 +281,50 @@ class SimulatedEvent:
     label: dict[str, Any]
 
 
-def simulate_event(campaign: Campaign, spec: EventSpec) -> SimulatedEvent:
-    """Simulate one crescendo braking and sample its sensors."""
+def with_overrides(campaign: Campaign, seed: int | None, truth: bool | None) -> Campaign:
+    """Return the campaign with another seed and/or truth-topic setting.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The campaign as read.
+    seed : int or None
+        The new seed; None keeps the campaign's.
+    truth : bool or None
+        Whether the bags carry ``/vehicle/truth/mu_max``; None keeps the
+        campaign's setting.
+    """
+    changes: dict[str, Any] = {}
+    if seed is not None:
+        changes['seed'] = seed
+    if truth is not None:
+        changes['truth_topic'] = truth
+    return dataclasses.replace(campaign, **changes)
+
+
+def simulate_event(
+    campaign: Campaign,
+    spec: EventSpec,
+    *,
+    cancelled: Callable[[], bool] | None = None,
+) -> SimulatedEvent:
+    """Simulate one crescendo braking and sample its sensors.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The vehicle, sensors and campaign settings.
+    spec : EventSpec
+        The event's drawn parameters.
+    cancelled : callable, optional
+        Asked regularly during the integration; True stops it (see
+        `tirefriction_ros.sim.vehicle.simulate_braking`). Default: never stop.
+
+    Raises
+    ------
+    SimulationCancelledError
+        If ``cancelled()`` returned True.
+    """
     rng = np.random.default_rng(spec.seed)
     p, sensors, wheels = campaign.vehicle, campaign.sensors, campaign.wheels
     tire = make_tire(campaign.tire_model, spec.mu_max, spec.stiffness)
@@ -305,7 +347,7 @@ def simulate_event(campaign: Campaign, spec: EventSpec) -> SimulatedEvent:
     ])
     truth = simulate_braking(
         p, [tire] * 4, radii, brake_torque, spec.speed_mps, duration_s,
-        load_ripple=ripple, dt_s=dt_s,
+        load_ripple=ripple, dt_s=dt_s, cancelled=cancelled,
     )
     period = 1.0 / sensors.sample_rate_hz
     sample_t = np.arange(period, truth.t_s[-1], period)

@@ -18,6 +18,7 @@ import numpy as np
 from tirefriction_ros.core.config import GRAVITY_MPS2
 from tirefriction_ros.core.forces import SuspensionModel, resistance_force
 from tirefriction_ros.core.slip import slip
+from tirefriction_ros.sim.errors import SimulationCancelledError
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -26,6 +27,10 @@ if TYPE_CHECKING:
 
     from tirefriction_ros.core.config import VehicleParams
     from tirefriction_ros.sim.tires import TireModel
+
+#: Integration steps between two checks of ``cancelled``: 0.1 s simulated at
+#: the default step, a few milliseconds of wall time.
+CANCEL_CHECK_STEPS = 200
 
 
 @dataclass(frozen=True)
@@ -71,6 +76,7 @@ def simulate_braking(
     dt_s: float = 5e-4,
     stop_slip: float = -0.6,
     tail_s: float = 0.2,
+    cancelled: Callable[[], bool] | None = None,
 ) -> Trajectory:
     """Integrate a straight-line braking manoeuvre in neutral.
 
@@ -96,11 +102,19 @@ def simulate_braking(
         Stop ``tail_s`` after any wheel's slip falls below this. Default -0.6.
     tail_s : float, optional
         Time simulated after the stop condition, s. Default 0.2.
+    cancelled : callable, optional
+        Asked every `CANCEL_CHECK_STEPS` steps; when it returns True the
+        simulation stops. Default: never stop.
 
     Returns
     -------
     trajectory : Trajectory
         Truth at every step.
+
+    Raises
+    ------
+    SimulationCancelledError
+        If ``cancelled()`` returned True.
     """
     if not (speed_mps > 0 and duration_s > 0 and dt_s > 0):
         msg = (
@@ -137,6 +151,9 @@ def simulate_braking(
 
     last = n - 1
     for i in range(n):
+        if cancelled is not None and i % CANCEL_CHECK_STEPS == 0 and cancelled():
+            msg = f'braking simulation cancelled at t = {t[i]:.3f} s'
+            raise SimulationCancelledError(msg)
         nz = suspension.normal_forces() * (1.0 + ripple[i])
         torque = brake_torque(t[i])
         rate, s, _, fx = wheel_rate(omega, nz, torque)

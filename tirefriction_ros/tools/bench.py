@@ -23,6 +23,7 @@ from tirefriction_ros.bagio import read_recording, write_recording
 from tirefriction_ros.core.config import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.regression import RecursiveSlipSlope, fit_slip_slope
+from tirefriction_ros.resources import default_campaign_path
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
 if TYPE_CHECKING:
@@ -41,8 +42,6 @@ def _best_of(repeats: int, work: Callable[[], Any]) -> float:
 
 def run_bench(repeats: int = 3, campaign_path: Path | None = None) -> dict[str, Any]:
     """Measure every stage; return the figures as a JSON-ready mapping."""
-    from tirefriction_ros.cli import default_campaign_path
-
     campaign = load_campaign(campaign_path or default_campaign_path())
     spec = campaign.events()[0]
     config = EstimatorConfig()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -34,16 +33,6 @@ def simulated_events(campaign: Campaign, jobs: int | None = None) -> Iterator[Si
         return
     with ProcessPoolExecutor(workers) as pool:
         yield from pool.map(_simulate, [(campaign, spec) for spec in specs])
-
-
-def with_overrides(campaign: Campaign, seed: int | None, truth: bool | None) -> Campaign:
-    """Return the campaign with another seed and/or truth-topic setting."""
-    changes: dict[str, Any] = {}
-    if seed is not None:
-        changes['seed'] = seed
-    if truth is not None:
-        changes['truth_topic'] = truth
-    return dataclasses.replace(campaign, **changes)
 
 
 def simulate_campaign(
