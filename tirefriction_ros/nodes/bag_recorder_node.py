@@ -225,6 +225,7 @@ def main(args: Sequence[str] | None = None) -> None:
         node = BagRecorderNode()
         executor = make_executor()
         executor.add_node(node)
+        node.get_logger().info('started')  # as `run_nodes` logs it
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except ExternalShutdownException:
