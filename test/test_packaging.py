@@ -42,6 +42,28 @@ NOT_SOURCE = ('.venv', '.git', 'build', 'install', 'log', 'out', '__pycache__', 
 BUILD_TIMEOUT_S = 900.0
 START_TIMEOUT_S = 120.0
 STOP_TIMEOUT_S = 60.0
+#: rosdep key of each module the package imports: ROS package names, rosdistro's system keys
+#: (rosdep/base.yaml, python.yaml) and its pip keys for what is on PyPI only.
+ROSDEP_KEYS = {
+    'ament_index_python': 'ament_index_python',
+    'builtin_interfaces': 'builtin_interfaces',
+    'diagnostic_msgs': 'diagnostic_msgs',
+    'geometry_msgs': 'geometry_msgs',
+    'launch': 'launch',
+    'launch_ros': 'launch_ros',
+    'matplotlib': 'python3-matplotlib',
+    'mcap': 'python3-mcap-pip',
+    'mcap_ros2': 'python3-mcap-ros2-support-pip',
+    'numpy': 'python3-numpy',
+    'rcl_interfaces': 'rcl_interfaces',
+    'rclpy': 'rclpy',
+    'rosbags': 'python3-rosbags-pip',
+    'rosgraph_msgs': 'rosgraph_msgs',
+    'scipy': 'python3-scipy',
+    'sensor_msgs': 'sensor_msgs',
+    'std_msgs': 'std_msgs',
+    'yaml': 'python3-yaml',
+}
 TINY_CAMPAIGN = {
     'name': 'tiny', 'seed': 11, 'speed_mps': [12.0, 14.0], 'ramp_s': [0.6, 0.8],
     'coast_s': 0.2,
@@ -82,16 +104,39 @@ def test_every_folder_with_modules_is_a_package_that_setup_finds() -> None:
     assert found == wanted, (sorted(wanted - found), sorted(found - wanted))
 
 
-def test_package_xml_is_format_3_with_the_ros_and_pip_dependencies() -> None:
+def imported_modules() -> set[str]:
+    """Top-level names of the modules the package and its launch file import, stdlib aside."""
+    names: set[str] = set()
+    for path in [*(ROOT / PACKAGE).rglob('*.py'), *(ROOT / 'launch').glob('*.py')]:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names.update(alias.name.partition('.')[0] for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.partition('.')[0])
+    return names - set(sys.stdlib_module_names) - {PACKAGE}
+
+
+def test_package_xml_is_format_3_with_a_rosdep_key_for_every_import() -> None:
     root = ET.parse(ROOT / 'package.xml').getroot()
     assert root.get('format') == '3'
     assert root.findtext('name') == PACKAGE
     assert root.find('export/build_type').text == 'ament_python'
     depends = {e.text for e in root.iter() if e.tag.endswith('depend')}
-    for key in ('rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs',
-                'python3-numpy', 'python3-scipy', 'python3-yaml', 'python3-matplotlib',
-                'python3-rosbags-pip', 'python3-mcap-pip'):
-        assert key in depends, key
+    unknown = sorted(imported_modules() - set(ROSDEP_KEYS))
+    assert not unknown, f'imports without a rosdep key in ROSDEP_KEYS: {unknown}'
+    missing = sorted(set(ROSDEP_KEYS.values()) - depends)
+    assert not missing, f'package.xml lacks {missing}'
+
+
+def test_pip_keys_are_the_pinned_pypi_only_dependencies() -> None:
+    pinned = {line.split('==')[0].lower() for line in (ROOT / 'requirements.txt').read_text()
+              .splitlines() if '==' in line}
+    pip_keys = {key for key in ROSDEP_KEYS.values() if key.endswith('-pip')}
+    # rosdistro's pip keys are python3-<PyPI name>-pip
+    assert {key.removeprefix('python3-').removesuffix('-pip') for key in pip_keys} <= pinned
+    readme = (ROOT / 'README.md').read_text()
+    for key in pip_keys:
+        assert key in readme, f'README does not say that {key} is installed with pip'
 
 
 def test_scripts_go_where_ros2_run_looks() -> None:
