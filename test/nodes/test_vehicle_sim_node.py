@@ -41,6 +41,13 @@ CAMPAIGN = {
 TIMEOUT_S = 120.0
 
 
+def reliable(endpoint: str, depth: int = 1000) -> list[Parameter]:
+    """QoS overrides that make the sensor streams reliable and deep."""
+    return [Parameter(f'qos_overrides.{topic}.{endpoint}.{policy}', value=value)
+            for topic in ('/vehicle/wheel_speeds', '/vehicle/imu')
+            for policy, value in (('reliability', 'reliable'), ('depth', depth))]
+
+
 @pytest.fixture
 def campaign_file(tmp_path: Path) -> Path:
     path = tmp_path / 'tiny.yaml'
@@ -57,7 +64,7 @@ def test_plays_campaign_on_one_timeline(ros_context: Context, campaign_file: Pat
         Parameter('gap_s', value=GAP_S),
         Parameter('publish_clock', value=True),
         # at 10x real time best effort may drop samples: reliable, so that all can be counted
-        Parameter('reliable', value=True),
+        *reliable('publisher'),
     ])
     probe = Node('sim_probe', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
@@ -127,18 +134,17 @@ def test_rejects_missing_campaign(ros_context: Context, tmp_path: Path) -> None:
         ])
 
 
-def test_sensor_streams_are_best_effort_unless_reliable(ros_context: Context,
-                                                        campaign_file: Path) -> None:
-    for reliable, wanted in ((False, ReliabilityPolicy.BEST_EFFORT),
-                             (True, ReliabilityPolicy.RELIABLE)):
+def test_sensor_streams_are_best_effort_unless_overridden(ros_context: Context,
+                                                          campaign_file: Path) -> None:
+    for overrides, wanted in (([], ReliabilityPolicy.BEST_EFFORT),
+                              (reliable('publisher'), ReliabilityPolicy.RELIABLE)):
         node = VehicleSimNode(context=ros_context, parameter_overrides=[
-            Parameter('campaign', value=str(campaign_file)),
-            Parameter('reliable', value=reliable),
+            Parameter('campaign', value=str(campaign_file)), *overrides,
         ])
         try:
-            assert node.wheel_publisher.qos_profile.reliability == wanted
-            assert node.imu_publisher is not None
-            assert node.imu_publisher.qos_profile.reliability == wanted
+            for publisher in (node.wheel_publisher, node.imu_publisher):
+                assert publisher is not None
+                assert publisher.qos_profile.reliability == wanted, overrides
         finally:
             node.destroy_node()
 

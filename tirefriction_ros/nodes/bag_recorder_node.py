@@ -67,7 +67,9 @@ DEFAULT_TOPICS = (
 )
 #: How often the graph is searched for publishers of topics not yet subscribed, s.
 DISCOVERY_PERIOD_S = 0.5
-QUEUE_DEPTH = 100
+#: Messages a subscription holds while the recorder is busy: over a second of a 100 Hz stream
+#: played at 8x real time, so that a reliable publisher loses nothing on a busy machine.
+QUEUE_DEPTH = 1000
 
 
 def adapted_qos(publishers: Sequence[TopicEndpointInfo]) -> QoSProfile:

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import importlib
 import math
+import signal
 import sys
+import threading
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -26,6 +28,8 @@ from rcl_interfaces.msg import (
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.qos_overriding_options import QoSOverridingOptions
+from rclpy.signals import SignalHandlerOptions
 
 from tirefriction_ros.core.config import GROUPS, EstimatorConfig, ParamGroup
 from tirefriction_ros.core.errors import ConfigError
@@ -47,6 +51,26 @@ SENSOR_QOS = QoSProfile(
     reliability=QoSReliabilityPolicy.BEST_EFFORT,
     durability=QoSDurabilityPolicy.VOLATILE,
 )
+#: The vehicle streams' QoS may be changed at start with ROS 2 QoS overrides, for example
+#: ``-p qos_overrides./vehicle/wheel_speeds.subscription.reliability:=reliable``: history,
+#: depth and reliability of each publisher and subscription of the vehicle topics.
+SENSOR_QOS_OVERRIDES = QoSOverridingOptions.with_default_policies()
+
+
+def sensor_qos() -> QoSProfile:
+    """A fresh copy of `SENSOR_QOS`, for an endpoint that takes QoS overrides.
+
+    rclpy applies the overrides to the profile it is given, in place: a shared
+    profile would carry one endpoint's overrides to the next.
+    """
+    return QoSProfile(
+        history=SENSOR_QOS.history,
+        depth=SENSOR_QOS.depth,
+        reliability=SENSOR_QOS.reliability,
+        durability=SENSOR_QOS.durability,
+    )
+
+
 #: Between the project's own nodes: reliable, so no sample of an event is lost.
 PIPELINE_QOS = QoSProfile(
     history=QoSHistoryPolicy.KEEP_LAST,
@@ -270,14 +294,14 @@ def make_executor() -> rclpy.executors.Executor:
     return EventsExecutor()
 
 
-def spin(executor: rclpy.executors.Executor) -> None:
-    """Spin until the executor's context shuts down.
+def spin(executor: rclpy.executors.Executor, stop: threading.Event | None = None) -> None:
+    """Spin until the executor's context shuts down or ``stop`` is set.
 
     ``EventsExecutor.spin()`` of the Jazzy PyPI wheels blocks in C++ without
     running callbacks or letting Python's signal handlers in; ``spin_once``
-    in a loop runs them and keeps Ctrl-C and SIGTERM responsive.
+    in a loop runs them and sees ``stop`` within 0.1 s.
     """
-    while executor.context.ok():
+    while executor.context.ok() and not (stop is not None and stop.is_set()):
         executor.spin_once(timeout_sec=0.1)
 
 
@@ -294,8 +318,16 @@ def run_nodes(make_nodes: Callable[[], Sequence[Node]],
     try/finally: the nodes are destroyed before ``rclpy.try_shutdown``. A
     configuration error ends the process with status 1 and the reason on
     stderr. Each node logs ``started`` once it is spinning.
+
+    SIGINT and SIGTERM only set a flag that the spin loop sees within 0.1 s.
+    rclpy's own handlers would shut the context down under a running
+    ``spin_once`` (an RCLError) and raise KeyboardInterrupt at any line,
+    also in the middle of the clean-up.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     nodes: Sequence[Node] = ()
     try:
         nodes = make_nodes()
@@ -305,9 +337,9 @@ def run_nodes(make_nodes: Callable[[], Sequence[Node]],
         for node in nodes:
             # the line a script can wait for: from here on the node serves its callbacks
             node.get_logger().info('started')
-        spin(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass  # Ctrl-C or a launch shutdown is a normal exit
+        spin(executor, stop)
+    except ExternalShutdownException:
+        pass  # a launch shutdown is a normal exit
     except ConfigError as err:
         print(f'tirefriction: error: {err}', file=sys.stderr)
         raise SystemExit(1) from None

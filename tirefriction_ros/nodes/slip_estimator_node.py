@@ -37,13 +37,14 @@ from tirefriction_ros.core.observer import SlipCurveObserver, WheelSample
 from tirefriction_ros.nodes.common import (
     OK,
     PIPELINE_QOS,
-    SENSOR_QOS,
+    SENSOR_QOS_OVERRIDES,
     WARN,
     Diagnostics,
     RateMeter,
     SchemaParameters,
     ns_to_stamp,
     run,
+    sensor_qos,
     stamp_to_ns,
 )
 
@@ -139,9 +140,12 @@ class SlipEstimatorNode(Node):
         self.wheel_sub = self.create_subscription(
             JointState, WHEEL_TOPIC, self.on_wheel_speeds, PIPELINE_QOS
         )
-        self.imu_sub = self.create_subscription(Imu, IMU_TOPIC, self.on_imu, SENSOR_QOS)
+        self.imu_sub = self.create_subscription(
+            Imu, IMU_TOPIC, self.on_imu, sensor_qos(), qos_overriding_options=SENSOR_QOS_OVERRIDES
+        )
         self.reference_sub = self.create_subscription(
-            TwistStamped, REFERENCE_TOPIC, self.on_reference, SENSOR_QOS
+            TwistStamped, REFERENCE_TOPIC, self.on_reference, sensor_qos(),
+            qos_overriding_options=SENSOR_QOS_OVERRIDES,
         )
         self.diagnostics = Diagnostics(self, self.health)
 

@@ -15,7 +15,8 @@ Topics:
 
 - ``/vehicle/wheel_speeds`` (sensor_msgs/JointState, velocity in rad/s,
   header.stamp = simulated measurement time), sensor QoS (best effort, as a
-  vehicle's drivers publish), or reliable if ``reliable``;
+  vehicle's drivers publish; QoS overrides may make it reliable, for lossless
+  recording faster than real time);
 - ``/vehicle/imu`` (sensor_msgs/Imu, linear_acceleration.x in m/s^2), if
   the campaign's vehicle has an IMU, with the same QoS;
 - ``/vehicle/truth/mu_max`` (std_msgs/Float64), once at the start of each
@@ -46,13 +47,13 @@ from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.nodes.common import (
     LATCHED_QOS,
     OK,
-    PIPELINE_QOS,
-    SENSOR_QOS,
+    SENSOR_QOS_OVERRIDES,
     WARN,
     Diagnostics,
     descriptor,
     ns_to_stamp,
     run,
+    sensor_qos,
 )
 from tirefriction_ros.resources import default_campaign_path
 from tirefriction_ros.sim.background import BackgroundSimulation
@@ -120,11 +121,6 @@ class VehicleSimNode(Node):
         ))
         self.declare_parameter('truth', True, descriptor('truth', {
             'description': 'Publish the true mu_max on /vehicle/truth/mu_max.'}))
-        self.declare_parameter('reliable', False, ParameterDescriptor(
-            description='Publish wheel speeds and IMU reliably (for lossless recording faster '
-                        'than real time); default best effort, as sensor drivers do.',
-            read_only=True,
-        ))
         wait = descriptor('wait_for_subscribers', {
             'description': 'Hold playback until this many subscribers see the wheel speeds.',
             'low': 0, 'high': 100, 'integer': True})
@@ -147,10 +143,14 @@ class VehicleSimNode(Node):
         self.specs = self.campaign.events()
         self.simulation = BackgroundSimulation(self.campaign, self.specs)
 
-        qos = PIPELINE_QOS if self.get_parameter('reliable').value else SENSOR_QOS
-        self.wheel_publisher = self.create_publisher(JointState, WHEEL_SPEEDS_TOPIC, qos)
+        self.wheel_publisher = self.create_publisher(
+            JointState, WHEEL_SPEEDS_TOPIC, sensor_qos(),
+            qos_overriding_options=SENSOR_QOS_OVERRIDES,
+        )
         self.imu_publisher = (
-            self.create_publisher(Imu, IMU_TOPIC, qos) if self.campaign.sensors.imu else None
+            self.create_publisher(
+                Imu, IMU_TOPIC, sensor_qos(), qos_overriding_options=SENSOR_QOS_OVERRIDES
+            ) if self.campaign.sensors.imu else None
         )
         self.truth_publisher = self.create_publisher(Float64, TRUTH_MU_MAX_TOPIC, LATCHED_QOS)
         self.clock_publisher = (

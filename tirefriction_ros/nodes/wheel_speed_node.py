@@ -21,12 +21,13 @@ from tirefriction_ros.nodes.common import (
     ERROR,
     OK,
     PIPELINE_QOS,
-    SENSOR_QOS,
+    SENSOR_QOS_OVERRIDES,
     WARN,
     Diagnostics,
     RateMeter,
     SchemaParameters,
     run,
+    sensor_qos,
     stamp_to_ns,
 )
 
@@ -69,7 +70,8 @@ class WheelSpeedNode(Node):
         self._dropped_at_report = 0
         self.publisher = self.create_publisher(JointState, OUTPUT_TOPIC, PIPELINE_QOS)
         self.subscription = self.create_subscription(
-            JointState, INPUT_TOPIC, self.on_wheel_speeds, SENSOR_QOS
+            JointState, INPUT_TOPIC, self.on_wheel_speeds, sensor_qos(),
+            qos_overriding_options=SENSOR_QOS_OVERRIDES,
         )
         self.diagnostics = Diagnostics(self, self.report)
 

@@ -34,6 +34,15 @@ if TYPE_CHECKING:
 MARKER = '.tirefriction-demo'
 RECORDED = ('/vehicle/wheel_speeds', '/vehicle/imu', '/vehicle/truth/mu_max',
             '/tirefriction/road_estimate', '/tirefriction/k_cut')
+#: The vehicle streams, made reliable and deep for the demo: at faster than real time on a
+#: busy machine, best effort would drop samples, and the pipeline and the recorder would
+#: then see different data.
+LOSSLESS_TOPICS = ('/vehicle/wheel_speeds', '/vehicle/imu')
+LOSSLESS_DEPTH = 1000
+#: A line the classifier logs once per event it has decided (or left undecided).
+DECISION_LOG = 'mu_max_classifier_node]: wheel_'
+#: Longest wait for the pipeline to decide the last event after the vehicle is done, s.
+DECISION_TIMEOUT_S = 120.0
 
 
 def executable(name: str) -> str:
@@ -74,13 +83,32 @@ def _ros_args(**params: Any) -> list[str]:
     return args
 
 
-def _follow(stream: IO[str], log: Path, bar: Progress) -> None:
-    """Copy a process's output to its log file; count the events the vehicle plays."""
-    with log.open('w') as sink:
-        for line in stream:
-            sink.write(line)
-            if ': event event_' in line:
-                bar.advance(line.split(': event ')[1].split(':')[0])
+def _lossless(endpoint: str) -> list[str]:
+    """QoS overrides that make the vehicle streams reliable and deep at ``endpoint``."""
+    args: list[str] = []
+    for topic in LOSSLESS_TOPICS:
+        args += ['-p', f'qos_overrides.{topic}.{endpoint}.reliability:=reliable',
+                 '-p', f'qos_overrides.{topic}.{endpoint}.depth:={LOSSLESS_DEPTH}']
+    return args
+
+
+class _Follower:
+    """Copy a process's output to its log file; count played events and decisions."""
+
+    def __init__(self, stream: IO[str], log: Path, bar: Progress) -> None:
+        self.decisions = 0
+        self.thread = threading.Thread(target=self._run, args=(stream, log, bar), daemon=True)
+        self.thread.start()
+
+    def _run(self, stream: IO[str], log: Path, bar: Progress) -> None:
+        with log.open('w') as sink:
+            for line in stream:
+                sink.write(line)
+                sink.flush()
+                if ': event event_' in line:
+                    bar.advance(line.split(': event ')[1].split(':')[0])
+                if DECISION_LOG in line:
+                    self.decisions += 1
 
 
 class Processes:
@@ -123,19 +151,18 @@ def run_live(out: Path, events: int, rate: float) -> Path:
             *_ros_args(output=bag, use_sim_time=True),
             '-p', f"topics:=[{','.join(RECORDED)}]",
         ], env)
-        procs.start('tirefriction_pipeline', [
-            executable('tirefriction_pipeline'), *_ros_args(use_sim_time=True)], env)
+        pipeline = procs.start('tirefriction_pipeline', [
+            executable('tirefriction_pipeline'), *_ros_args(use_sim_time=True),
+            *_lossless('subscription'),
+        ], env)
         vehicle = procs.start('vehicle_sim_node', [
             executable('vehicle_sim_node'),
             *_ros_args(rate=rate, publish_clock=True, exit_when_done=True,
                        wait_for_subscribers=2),
+            *_lossless('publisher'),
         ], env)
-        followers = [
-            threading.Thread(target=_follow, args=(p.stdout, logs / f'{n}.log', bar), daemon=True)
-            for n, p in procs.running
-        ]
-        for thread in followers:
-            thread.start()
+        followers = {p.pid: _Follower(p.stdout, logs / f'{n}.log', bar)
+                     for n, p in procs.running if p.stdout is not None}
         while vehicle.poll() is None:
             for name, proc in ((n, p) for n, p in procs.running if p is not vehicle):
                 if proc.poll() is not None:
@@ -145,6 +172,12 @@ def run_live(out: Path, events: int, rate: float) -> Path:
         if vehicle.returncode != 0:
             msg = f'vehicle_sim_node exited with {vehicle.returncode}; see {logs}'
             raise ConfigError(msg)
+        # a busy machine may leave the pipeline behind the vehicle: wait for its last decision
+        deadline = time.monotonic() + DECISION_TIMEOUT_S
+        while followers[pipeline.pid].decisions < events and time.monotonic() < deadline:
+            if pipeline.poll() is not None:
+                break
+            time.sleep(0.2)
         # the last decision travels to the recorder
         time.sleep(1.5)
     finally:
