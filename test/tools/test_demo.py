@@ -30,8 +30,9 @@ def test_prepare_replaces_a_demo_output_but_refuses_other_folders(tmp_path: Path
 def test_demo_runs_live_and_agrees_with_offline(tmp_path: Path) -> None:
     out = tmp_path / 'demo'
     exe = Path(sys.executable).with_name('tirefriction')
+    # a hang guard, not a time limit: on one core shared with a busy loop the demo takes ~4 min
     result = subprocess.run([str(exe), 'demo', '--out', str(out), '--rate', '8'],
-                            capture_output=True, text=True, timeout=300, check=False)
+                            capture_output=True, text=True, timeout=1200, check=False)
     assert result.returncode == 0, result.stdout + result.stderr
     summary = json.loads((out / 'evaluation.json').read_text())['summary']
     assert summary['events'] == summary['live_decisions'] == 28

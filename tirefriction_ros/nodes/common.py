@@ -72,9 +72,12 @@ def sensor_qos() -> QoSProfile:
 
 
 #: Between the project's own nodes: reliable, so no sample of an event is lost.
+#: Deep enough to hold the backlog of a 1000-deep input (the demo's lossless vehicle streams):
+#: the EventsExecutor serves events in arrival order, so a stage's output waits behind every
+#: input that came before it.
 PIPELINE_QOS = QoSProfile(
     history=QoSHistoryPolicy.KEEP_LAST,
-    depth=200,
+    depth=2000,
     reliability=QoSReliabilityPolicy.RELIABLE,
     durability=QoSDurabilityPolicy.VOLATILE,
 )
