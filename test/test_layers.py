@@ -23,7 +23,7 @@ ROS = frozenset({
 #: rank and below.
 LAYERS: dict[str, tuple[int, frozenset[str]]] = {
     'interfaces': (0, frozenset()),
-    'resources': (0, frozenset({'ament_index_python'})),
+    'resources': (1, frozenset({'ament_index_python'})),
     'core': (1, frozenset({'numpy', 'scipy', 'yaml'})),
     'sim': (2, frozenset({'numpy', 'scipy', 'yaml'})),
     'bagio': (3, frozenset({'numpy', 'yaml', 'rosbags', 'mcap', 'mcap_ros2'})),

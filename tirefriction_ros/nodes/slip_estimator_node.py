@@ -43,12 +43,13 @@ from tirefriction_ros.interfaces import (
 from tirefriction_ros.nodes.common import (
     OK,
     PIPELINE_QOS,
-    SENSOR_QOS,
+    SENSOR_QOS_OVERRIDES,
     WARN,
     EstimatorNode,
     RateMeter,
     ns_to_stamp,
     run,
+    sensor_qos,
     stamp_to_ns,
 )
 from tirefriction_ros.nodes.names import SLIP_ESTIMATOR_NODE
@@ -137,9 +138,12 @@ class SlipEstimatorNode(EstimatorNode):
         self.wheel_sub = self.create_subscription(
             JointState, VALIDATED_WHEEL_SPEEDS_TOPIC, self.on_wheel_speeds, PIPELINE_QOS
         )
-        self.imu_sub = self.create_subscription(Imu, IMU_TOPIC, self.on_imu, SENSOR_QOS)
+        self.imu_sub = self.create_subscription(
+            Imu, IMU_TOPIC, self.on_imu, sensor_qos(), qos_overriding_options=SENSOR_QOS_OVERRIDES
+        )
         self.reference_sub = self.create_subscription(
-            TwistStamped, REFERENCE_SPEED_TOPIC, self.on_reference, SENSOR_QOS
+            TwistStamped, REFERENCE_SPEED_TOPIC, self.on_reference, sensor_qos(),
+            qos_overriding_options=SENSOR_QOS_OVERRIDES,
         )
 
     def reconfigure(self, config: EstimatorConfig) -> None:

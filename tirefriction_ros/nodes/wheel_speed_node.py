@@ -24,11 +24,12 @@ from tirefriction_ros.nodes.common import (
     ERROR,
     OK,
     PIPELINE_QOS,
-    SENSOR_QOS,
+    SENSOR_QOS_OVERRIDES,
     WARN,
     EstimatorNode,
     RateMeter,
     run,
+    sensor_qos,
     stamp_to_ns,
 )
 from tirefriction_ros.nodes.names import WHEEL_SPEED_NODE
@@ -64,7 +65,8 @@ class WheelSpeedNode(EstimatorNode):
             JointState, VALIDATED_WHEEL_SPEEDS_TOPIC, PIPELINE_QOS
         )
         self.subscription = self.create_subscription(
-            JointState, WHEEL_SPEEDS_TOPIC, self.on_wheel_speeds, SENSOR_QOS
+            JointState, WHEEL_SPEEDS_TOPIC, self.on_wheel_speeds, sensor_qos(),
+            qos_overriding_options=SENSOR_QOS_OVERRIDES,
         )
 
     def reconfigure(self, config: EstimatorConfig) -> None:

@@ -6,7 +6,6 @@ timeline (`tirefriction_ros.sim.drive.join_events`).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -65,16 +64,6 @@ def simulated_events(
         return
     with ProcessPoolExecutor(workers) as pool:
         yield from pool.map(_simulate, [(campaign, spec) for spec in specs])
-
-
-def with_overrides(campaign: Campaign, seed: int | None, truth: bool | None) -> Campaign:
-    """Return the campaign with another seed and/or truth-topic setting."""
-    changes: dict[str, Any] = {}
-    if seed is not None:
-        changes['seed'] = seed
-    if truth is not None:
-        changes['truth_topic'] = truth
-    return dataclasses.replace(campaign, **changes)
 
 
 def simulate_campaign(
