@@ -41,9 +41,14 @@ def param(
     low: float | None = None,
     high: float | None = None,
     integer: bool = False,
+    read_only: bool = False,
 ) -> Any:
-    """Declare a schema field with its description and closed range ``[low, high]``."""
-    meta = {'description': description, 'low': low, 'high': high, 'integer': integer}
+    """Declare a schema field with its description and closed range ``[low, high]``.
+
+    A ``read_only`` parameter is set at start and refused at run time.
+    """
+    meta = {'description': description, 'low': low, 'high': high, 'integer': integer,
+            'read_only': read_only}
     if isinstance(default, (list, tuple)):
         return field(default_factory=lambda: tuple(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -51,14 +56,23 @@ def param(
 
 @dataclass(frozen=True)
 class ParamGroup:
-    """Base of the parameter groups: range checks, flattening, and loading."""
+    """Base of the parameter groups: range checks, flattening, and loading.
+
+    A group's parameters are named ``prefix.field``; a group without a
+    prefix (a node's own settings) names them ``field``.
+    """
 
     prefix: ClassVar[str] = ''
+
+    @classmethod
+    def dotted(cls, name: str) -> str:
+        """The parameter name of field ``name``."""
+        return f'{cls.prefix}.{name}' if cls.prefix else name
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            check_value(f'{self.prefix}.{f.name}', value, f.metadata)
+            check_value(self.dotted(f.name), value, f.metadata)
         self.validate()
 
     def validate(self) -> None:
@@ -70,14 +84,14 @@ class ParamGroup:
         for f in dataclasses.fields(cls):
             factory: Any = f.default_factory
             default = factory() if f.default is dataclasses.MISSING else f.default
-            yield f'{cls.prefix}.{f.name}', default, f.metadata
+            yield cls.dotted(f.name), default, f.metadata
 
     @classmethod
     def from_flat(cls, values: Mapping[str, Any]) -> Self:
         """Build the group from dotted names; names of other groups are ignored."""
         kwargs: dict[str, Any] = {}
         for f in dataclasses.fields(cls):
-            key = f'{cls.prefix}.{f.name}'
+            key = cls.dotted(f.name)
             if key in values:
                 kwargs[f.name] = coerce(key, values[key], f.type, f.metadata)
         return cls(**kwargs)
@@ -87,7 +101,7 @@ class ParamGroup:
         out: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            out[f'{self.prefix}.{f.name}'] = list(value) if isinstance(value, tuple) else value
+            out[self.dotted(f.name)] = list(value) if isinstance(value, tuple) else value
         return out
 
 

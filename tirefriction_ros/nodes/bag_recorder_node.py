@@ -28,7 +28,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -36,25 +35,18 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReli
 from rclpy.signals import SignalHandlerOptions
 
 from tirefriction_ros.bagio import BagFormatError, BagRecorder
-from tirefriction_ros.bagio.recorder import FLUSH_PERIOD_S
+from tirefriction_ros.bagio.params import RecorderParams
 from tirefriction_ros.core.errors import ConfigError
-from tirefriction_ros.interfaces import (
-    IMU_TOPIC,
-    K_CUT_TOPIC,
-    REFERENCE_SPEED_TOPIC,
-    ROAD_ESTIMATE_TOPIC,
-    SLIP_CURVE_TOPIC,
-    TRUTH_MU_MAX_TOPIC,
-    WHEEL_SPEEDS_TOPIC,
-)
 from tirefriction_ros.nodes.common import (
     OK,
     WARN,
     Diagnostics,
     RateMeter,
+    declare_group,
     make_executor,
     message_class,
 )
+from tirefriction_ros.nodes.names import BAG_RECORDER_NODE
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -62,15 +54,6 @@ if TYPE_CHECKING:
     from rclpy.subscription import Subscription
     from rclpy.topic_endpoint_info import TopicEndpointInfo
 
-DEFAULT_TOPICS = (
-    WHEEL_SPEEDS_TOPIC,
-    IMU_TOPIC,
-    REFERENCE_SPEED_TOPIC,
-    TRUTH_MU_MAX_TOPIC,
-    ROAD_ESTIMATE_TOPIC,
-    SLIP_CURVE_TOPIC,
-    K_CUT_TOPIC,
-)
 #: How often the graph is searched for publishers of topics not yet subscribed, s.
 DISCOVERY_PERIOD_S = 0.5
 #: Messages a subscription holds while the recorder is busy: over a second of a 100 Hz stream
@@ -117,29 +100,11 @@ class BagRecorderNode(Node):
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('bag_recorder_node', **kwargs)
-        default_output = f'bags/recording_{time.strftime("%Y%m%d_%H%M%S")}'
-        self.declare_parameter('output', default_output, ParameterDescriptor(
-            description='Bag directory to create; it must not exist.', read_only=True,
-        ))
-        self.declare_parameter('topics', list(DEFAULT_TOPICS), ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY,
-            description='Topics to record; any message type with a Python interface.',
-            read_only=True,
-        ))
-        self.declare_parameter('flush_period_s', FLUSH_PERIOD_S, ParameterDescriptor(
-            description='Longest time a received message waits in memory before its chunk is '
-            'written and synced to disk, s: what a SIGKILL or a power loss can lose at most.',
-            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)],
-            read_only=True,
-        ))
-        self.output = Path(self.get_parameter('output').value)
-        self.topics = tuple(self.get_parameter('topics').value)
-        self.flush_period_s = float(self.get_parameter('flush_period_s').value)
-        if not self.topics:
-            self.get_logger().fatal('invalid parameters: topics is empty')
-            msg = 'topics must name at least one topic'
-            raise ConfigError(msg)
+        super().__init__(BAG_RECORDER_NODE, **kwargs)
+        params = declare_group(self, RecorderParams)
+        self.output = Path(params.output or f'bags/recording_{time.strftime("%Y%m%d_%H%M%S")}')
+        self.topics = params.topics
+        self.flush_period_s = params.flush_period_s
         try:
             self.recorder: BagRecorder | None = BagRecorder(
                 self.output, flush_period_s=self.flush_period_s

@@ -15,7 +15,7 @@ import signal
 import sys
 import threading
 import time
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -46,6 +46,8 @@ if TYPE_CHECKING:
 
     from tirefriction_ros.core.schema import ParamGroup
 
+
+G = TypeVar('G', bound='ParamGroup')
 
 #: Vehicle inputs: best effort, shallow, as sensor drivers publish.
 SENSOR_QOS = QoSProfile(
@@ -115,7 +117,8 @@ def message_class(msgtype: str) -> type | None:
 
 def descriptor(name: str, meta: Mapping[str, Any]) -> ParameterDescriptor:
     """A ROS parameter descriptor from a schema field's metadata."""
-    desc = ParameterDescriptor(name=name, description=str(meta.get('description', '')))
+    desc = ParameterDescriptor(name=name, description=str(meta.get('description', '')),
+                               read_only=bool(meta.get('read_only', False)))
     low, high = meta.get('low'), meta.get('high')
     if low is not None and high is not None:
         if meta.get('integer'):
@@ -129,6 +132,27 @@ def descriptor(name: str, meta: Mapping[str, Any]) -> ParameterDescriptor:
 
 def _ros_value(value: Any) -> Any:
     return list(value) if isinstance(value, tuple) else value
+
+
+def declare_group(node: Node, group: type[G]) -> G:
+    """Declare every parameter of ``group`` on ``node``; return the values it started with.
+
+    Ranges and read-only flags go into the descriptors, so rclpy refuses a
+    runtime change outside them.
+
+    Raises
+    ------
+    ConfigError
+        If a value given at start is invalid; the node logs it as fatal.
+    """
+    for name, default, meta in group.specs():
+        node.declare_parameter(name, _ros_value(default), descriptor(name, meta))
+    values = {name: node.get_parameter(name).value for name, _, _ in group.specs()}
+    try:
+        return group.from_flat(values)
+    except ConfigError as err:
+        node.get_logger().fatal(f'invalid parameters: {err}')
+        raise
 
 
 class SchemaParameters:

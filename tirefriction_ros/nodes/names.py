@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from tirefriction_ros.bagio.params import RecorderParams
 from tirefriction_ros.core.params import (
     ClassifierParams,
     EventParams,
@@ -18,6 +19,7 @@ from tirefriction_ros.core.params import (
     VehicleParams,
     WheelParams,
 )
+from tirefriction_ros.sim.params import SimulatorParams
 
 if TYPE_CHECKING:
     from tirefriction_ros.core.params import EstimatorConfig
@@ -26,12 +28,21 @@ if TYPE_CHECKING:
 WHEEL_SPEED_NODE = 'wheel_speed_node'
 SLIP_ESTIMATOR_NODE = 'slip_estimator_node'
 MU_MAX_CLASSIFIER_NODE = 'mu_max_classifier_node'
+VEHICLE_SIM_NODE = 'vehicle_sim_node'
+BAG_RECORDER_NODE = 'bag_recorder_node'
 
 #: The estimator's parameter groups each estimator node declares, by node name.
 NODE_GROUPS: dict[str, tuple[type[ParamGroup], ...]] = {
     WHEEL_SPEED_NODE: (WheelParams, IngestionParams),
     SLIP_ESTIMATOR_NODE: (VehicleParams, WheelParams, ObserverParams),
     MU_MAX_CLASSIFIER_NODE: (WheelParams, EventParams, RegressionParams, ClassifierParams),
+}
+
+#: Every node's parameter groups: the estimator's, the simulator's and the recorder's.
+ALL_NODE_GROUPS: dict[str, tuple[type[ParamGroup], ...]] = {
+    **NODE_GROUPS,
+    VEHICLE_SIM_NODE: (SimulatorParams,),
+    BAG_RECORDER_NODE: (RecorderParams,),
 }
 
 

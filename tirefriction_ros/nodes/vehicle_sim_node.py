@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -57,13 +56,15 @@ from tirefriction_ros.nodes.common import (
     SENSOR_QOS_OVERRIDES,
     WARN,
     Diagnostics,
-    descriptor,
+    declare_group,
     ns_to_stamp,
     run,
     sensor_qos,
 )
+from tirefriction_ros.nodes.names import VEHICLE_SIM_NODE
 from tirefriction_ros.resources import default_campaign_path
 from tirefriction_ros.sim.background import BackgroundSimulation
+from tirefriction_ros.sim.params import SimulatorParams
 from tirefriction_ros.sim.scenario import load_campaign, with_overrides
 
 if TYPE_CHECKING:
@@ -106,38 +107,9 @@ class VehicleSimNode(Node):
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('vehicle_sim_node', **kwargs)
-        self.declare_parameter('campaign', '', ParameterDescriptor(
-            description='Campaign YAML; empty: the embedded paper campaign.', read_only=True,
-        ))
-        seed = descriptor('seed', {'description': "Campaign seed; -1: the campaign's own.",
-                                   'low': -1, 'high': 2**31 - 1, 'integer': True})
-        seed.read_only = True
-        self.declare_parameter('seed', -1, seed)
-        self.declare_parameter('rate', 1.0, descriptor('rate', {
-            'description': 'Speed of playback, times real time.', 'low': 0.1, 'high': 100.0}))
-        self.declare_parameter('gap_s', 1.0, descriptor('gap_s', {
-            'description': 'Simulated pause between events, s.', 'low': 0.0, 'high': 3600.0}))
-        self.declare_parameter('loop', False, descriptor('loop', {
-            'description': 'Start the campaign over when it is done.'}))
-        self.declare_parameter('publish_clock', False, ParameterDescriptor(
-            description='Publish the simulated time on /clock, for nodes with use_sim_time.',
-            read_only=True,
-        ))
-        self.declare_parameter('truth', True, descriptor('truth', {
-            'description': 'Publish the true mu_max on /vehicle/truth/mu_max.'}))
-        wait = descriptor('wait_for_subscribers', {
-            'description': 'Hold playback until this many subscribers see the wheel speeds.',
-            'low': 0, 'high': 100, 'integer': True})
-        wait.read_only = True
-        self.declare_parameter('wait_for_subscribers', 0, wait)
-        self.declare_parameter('exit_when_done', False, ParameterDescriptor(
-            description='Shut down 1 s after the campaign is done (for scripted runs).',
-            read_only=True,
-        ))
-
-        path = str(self.get_parameter('campaign').value)
-        seed_value = int(self.get_parameter('seed').value)
+        super().__init__(VEHICLE_SIM_NODE, **kwargs)
+        params = declare_group(self, SimulatorParams)
+        path, seed_value = params.campaign, params.seed
         try:
             campaign = load_campaign(Path(path) if path else default_campaign_path())
         except ConfigError as err:
@@ -160,10 +132,10 @@ class VehicleSimNode(Node):
         self.truth_publisher = self.create_publisher(Float64, TRUTH_MU_MAX_TOPIC, LATCHED_QOS)
         self.clock_publisher = (
             self.create_publisher(ClockMsg, CLOCK_TOPIC, 10)
-            if self.get_parameter('publish_clock').value else None
+            if params.publish_clock else None
         )
 
-        self.rate = float(self.get_parameter('rate').value)
+        self.rate = params.rate
         self.started = 0            # events taken for playback, across loops
         self.events_done = 0
         self.done = False

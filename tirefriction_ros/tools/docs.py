@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from tirefriction_ros.nodes.names import NODE_GROUPS
+from tirefriction_ros.nodes.names import ALL_NODE_GROUPS
 
 
 def _value(value: object) -> str:
@@ -30,15 +30,16 @@ def parameter_table() -> str:
         '`config/tirefriction_params.yaml`.',
         '',
     ]
-    for node, groups in NODE_GROUPS.items():
+    for node, groups in ALL_NODE_GROUPS.items():
         lines += [f'## `{node}`', '', '| parameter | default | range | description |',
                   '|---|---|---|---|']
         for group in groups:
             for name, default, meta in group.specs():
                 low, high = meta.get('low'), meta.get('high')
                 span = f'[{low:g}, {high:g}]' if low is not None and high is not None else ''
+                fixed = ' (read only)' if meta.get('read_only') else ''
                 lines.append(f"| `{name}` | `{_value(default)}` | {span} | "
-                             f"{meta['description']} |")
+                             f"{meta['description']}{fixed} |")
         lines.append('')
     return '\n'.join(lines)
 
