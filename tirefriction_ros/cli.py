@@ -196,7 +196,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """Measure the estimator and simulator against real time."""
     from tirefriction_ros.tools.bench import format_bench, run_bench
 
-    document = run_bench(repeats=args.repeats)
+    document = run_bench(
+        repeats=args.repeats, quick=args.quick, live=not args.no_live,
+        messages=args.messages, rates_hz=args.rates, layouts=args.layouts,
+    )
     print(format_bench(document))
     if args.json is not None:
         _write_json(args.json, _clean(document))
@@ -270,7 +273,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser('bench', help='performance figures')
     p.add_argument('--json', type=Path, metavar='OUT')
-    p.add_argument('--repeats', type=int, default=3)
+    p.add_argument('--repeats', type=int, default=3, help='runs of each offline figure')
+    p.add_argument('--quick', action='store_true',
+                   help='a short run: one braking, 100 Hz and 1 kHz, fewer messages')
+    p.add_argument('--no-live', action='store_true', help='only the offline figures')
+    p.add_argument('--messages', type=int, metavar='N', help='messages per offered rate')
+    p.add_argument('--rates', type=float, nargs='+', metavar='HZ', help='offered rates, Hz')
+    p.add_argument('--layouts', nargs='+', metavar='NAME',
+                   choices=('relay', 'composed', 'separate', 'composed_dds'),
+                   help='live layouts to measure (default: all)')
     p.set_defaults(func=cmd_bench)
     return parser
 

@@ -1,17 +1,48 @@
-"""`tirefriction bench`: throughput of the estimator's stages, as ratios to real time.
+"""`tirefriction bench`: the performance figures, measured side by side in one run.
 
-Each figure is measured in the same run, on the same data, and is reported
-as a ratio so that a slow or busy machine shifts all of them together:
+A slow or busy machine shifts every figure, so the live figures are ratios
+to a ceiling measured in the same run, and the document names the machine:
+its cores, its CPU model and a plain-Python speed figure.
 
-* the real-time factor of the whole offline estimator (samples processed per
-  second over the 100 Hz the vehicle produces);
-* the same for reading a bag, and for the simulator;
-* the recursive fit against refitting the batch least squares at every new
-  sample, which is what a live estimator would otherwise have to do.
+Live (`run_live`, processes as in `tirefriction_ros.tools.bench_live`):
+
+* **ceiling**: a bare rclpy relay (JointState in, JointState out) on the
+  executor the pipeline uses, in its own process, fed by an outside
+  publisher process;
+* **pipeline**: the composed pipeline (``tirefriction_pipeline``), the three
+  node executables as separate processes and, for comparison, the three
+  nodes in one process linked through DDS, fed by the same publisher with
+  held-out simulated wheel speeds (the paper campaign, seed 2003; the
+  shipped thresholds were calibrated on seed 1).
+
+For each, at every offered rate (a fixed count of messages per rate,
+ascending, stopping after the first rate with loss once 1 kHz is done): what
+arrives downstream; the highest lossless rate (the relay: every message
+relayed; a pipeline: as many slip-curve points per input message as at
+100 Hz); the CPU per input message at 100 Hz, from ``/proc/<pid>/stat``
+(utime + stime, summed over the layout's processes); the idle CPU; and the
+latency from the send time of the wheel-speed message that completed a
+slip-curve point (or a decision) to its arrival at the sink, p50, p99 and
+max, at 100 Hz and 1 kHz. The publisher puts its wall-clock send time in
+the stamp, and the pipeline keeps source stamps end to end; a slip-curve
+point stamped with sample i is completed by sample i + (window - 1) / 2 (the
+differentiator's centring, 0.1 s at 100 Hz, is the algorithm's lag, not
+processing), and a decision stamped with an event's last sample is
+completed by the next point.
+
+Offline (`run_offline`): the estimator, bag reading and the simulator as
+times real time, and the recursive fit against refitting the batch least
+squares at every sample.
 """
 
 from __future__ import annotations
 
+import contextlib
+import math
+import multiprocessing
+import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,11 +54,406 @@ from tirefriction_ros.bagio import read_recording, write_recording
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.regression import RecursiveSlipSlope, fit_slip_slope
+from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Sequence
 
+    from numpy.typing import NDArray
+
+    from tirefriction_ros.core.recording import VehicleRecording
+    from tirefriction_ros.sim.scenario import Campaign
+
+#: Offered rates of the search, Hz.
+RATES_HZ = (100.0, 300.0, 1000.0, 2000.0, 3000.0)
+#: The layouts measured, and how each one starts: a list of commands.
+LAYOUTS: dict[str, list[list[str]]] = {
+    'relay': [[sys.executable, '-m', 'tirefriction_ros.tools.bench_live', 'relay']],
+    'composed': [[sys.executable, '-m', 'tirefriction_ros.nodes.pipeline']],
+    'separate': [[sys.executable, '-m', f'tirefriction_ros.nodes.{name}'] for name in (
+        'wheel_speed_node', 'slip_estimator_node', 'mu_max_classifier_node')],
+    'composed_dds': [[sys.executable, '-m', 'tirefriction_ros.tools.bench_live',
+                      'dds-composed']],
+}
+#: Every process under test: no rate limit in the validator (the publisher's stamps are
+#: its send times, which may come closer than half of 100 Hz), quiet logs.
+ROS_ARGS = ['--ros-args', '-p', 'ingestion.nominal_rate_hz:=10000.0', '--log-level', 'warn']
+#: Silence after the last message of a trial, s, before it counts as complete.
+QUIET_S = 1.0
+#: Pause between trials, s: longer than every max_gap_s, so each trial starts afresh.
+PAUSE_S = 0.5
+
+
+# -- the machine ----------------------------------------------------------------------------
+
+def python_speed(seconds: float = 0.3) -> float:
+    """A plain-Python speed figure: iterations per second of a fixed integer-and-call loop.
+
+    Like pystone, it measures the interpreter, not numpy; best of three.
+    """
+
+    def step(a: int, b: int) -> int:
+        return (a * 31 + b) % 1_000_003
+
+    best = 0.0
+    for _ in range(3):
+        n, acc = 0, 1
+        start = time.perf_counter()
+        while True:
+            for i in range(1000):
+                acc = step(acc, i)
+                if acc & 1:
+                    acc += 1
+            n += 1000
+            elapsed = time.perf_counter() - start
+            if elapsed >= seconds / 3:
+                break
+        best = max(best, n / elapsed)
+    return best
+
+
+def cpu_model() -> str:
+    """The CPU model from /proc/cpuinfo, or the platform's processor string."""
+    with contextlib.suppress(OSError):
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                return line.split(':', 1)[1].strip()
+    import platform
+
+    return platform.processor() or 'unknown'
+
+
+def machine() -> dict[str, Any]:
+    """Cores, usable cores, CPU model, load and the plain-Python speed of this machine."""
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else None
+    load = os.getloadavg()[0] if hasattr(os, 'getloadavg') else math.nan
+    return {
+        'cpu_count': os.cpu_count(),
+        'usable_cpus': usable,
+        'cpu_model': cpu_model(),
+        'load_average_1min': load,
+        'python_loops_per_s': python_speed(),
+        'python': sys.version.split()[0],
+        'rmw': os.environ.get('RMW_IMPLEMENTATION', 'default'),
+    }
+
+
+# -- the held-out stream --------------------------------------------------------------------
+
+def held_out_stream(campaign: Campaign, events: int) -> tuple[tuple[str, ...],
+                                                              NDArray[np.float64]]:
+    """Wheel speeds of ``events`` simulated brakings (dry, soapy, ...), trimmed to the braking.
+
+    Each braking keeps 0.5 s before its event and 0.3 s after, so a short
+    trial still holds a decision; the publisher cycles through the rows.
+    """
+    dry, soapy = campaign.surfaces[:2]
+    specs = [s for s in campaign.events() if s.surface == dry.name][: (events + 1) // 2]
+    specs += [s for s in campaign.events() if s.surface == soapy.name][: events // 2]
+    config = EstimatorConfig()
+    rows: list[NDArray[np.float64]] = []
+    names: tuple[str, ...] = ()
+    for spec in specs:
+        rec = simulate_event(campaign, spec).recording
+        names = tuple(rec.wheel_names)
+        found, _ = estimate_recording(rec, config)
+        stamps = rec.wheel_stamps_ns
+        if found:
+            lo = found[0].t_start_ns - NS_PER_S // 2
+            hi = found[-1].t_end_ns + 3 * NS_PER_S // 10
+            keep = (stamps >= lo) & (stamps <= hi)
+        else:
+            keep = np.ones(stamps.size, dtype=bool)
+        rows.append(rec.omega_radps[keep])
+    return names, np.concatenate(rows)
+
+
+# -- processes ------------------------------------------------------------------------------
+
+def proc_cpu_s(pid: int) -> float:
+    """User plus system CPU time of a process so far, s (from /proc/<pid>/stat)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    # after the command name: state is field 3, utime and stime are fields 14 and 15
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+class Layout:
+    """The processes of one layout under test."""
+
+    def __init__(self, commands: list[list[str]]) -> None:
+        self.procs = [subprocess.Popen([*c, *ROS_ARGS], stdout=subprocess.DEVNULL,
+                                       stderr=subprocess.PIPE, text=True) for c in commands]
+
+    def cpu_s(self) -> float:
+        """Summed CPU time of the layout's processes, s."""
+        return sum(proc_cpu_s(p.pid) for p in self.procs)
+
+    def alive(self) -> bool:
+        """Whether every process still runs."""
+        return all(p.poll() is None for p in self.procs)
+
+    def stop(self) -> None:
+        """SIGINT, then kill what does not end within 10 s."""
+        import signal
+
+        for p in self.procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in self.procs:
+            try:
+                p.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+class Harness:
+    """The outside publisher and the sink, as two spawned processes."""
+
+    def __init__(self, names: tuple[str, ...], omega: NDArray[np.float64]) -> None:
+        from tirefriction_ros.tools import bench_live
+
+        spawn = multiprocessing.get_context('spawn')
+        self.pub_conn, pub_child = spawn.Pipe()
+        self.sink_conn, sink_child = spawn.Pipe()
+        self.publisher = spawn.Process(target=bench_live.publisher_main,
+                                       args=(names, omega, pub_child), daemon=True)
+        self.sink = spawn.Process(target=bench_live.sink_main, args=(sink_child,), daemon=True)
+        self.publisher.start()
+        self.sink.start()
+
+    def subscribers(self) -> int:
+        """Subscriptions matched to the publisher."""
+        self.pub_conn.send(('subscribers',))
+        return int(self.pub_conn.recv())
+
+    def publishers(self) -> dict[str, int]:
+        """Publishers the sink sees, by topic."""
+        self.sink_conn.send('publishers')
+        return dict(self.sink_conn.recv())
+
+    def send(self, rate_hz: float, n: int) -> NDArray[np.int64]:
+        """Offer ``n`` messages at ``rate_hz``; return their send stamps, ns."""
+        self.pub_conn.send(('run', rate_hz, n))
+        return np.asarray(self.pub_conn.recv(), dtype=np.int64)
+
+    def records(self) -> dict[str, NDArray[np.int64]]:
+        """Everything the sink received: per output, rows of (stamp, arrival), ns."""
+        self.sink_conn.send('records')
+        return {k: np.asarray(v, dtype=np.int64).reshape(-1, 2)
+                for k, v in self.sink_conn.recv().items()}
+
+    def close(self) -> None:
+        """Stop both processes."""
+        for conn in (self.pub_conn, self.sink_conn):
+            with contextlib.suppress(OSError, BrokenPipeError):
+                conn.send(('stop',) if conn is self.pub_conn else 'stop')
+        for proc in (self.publisher, self.sink):
+            proc.join(timeout=10.0)
+            if proc.is_alive():
+                proc.kill()
+
+
+def _wait(condition: Callable[[], bool], timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            msg = f'bench: {what} timed out after {timeout_s:.0f} s'
+            raise RuntimeError(msg)
+        time.sleep(0.05)
+
+
+def _settle(harness: Harness, key: str, expected: int, since_ns: int) -> int:
+    """Wait until ``expected`` outputs stamped from ``since_ns`` arrived, or QUIET_S of none."""
+    last, quiet_from = -1, time.monotonic()
+    while True:
+        rows = harness.records()[key]
+        count = int(np.count_nonzero(rows[:, 0] >= since_ns)) if rows.size else 0
+        now = time.monotonic()
+        if count != last:
+            last, quiet_from = count, now
+        if count >= expected or now - quiet_from > QUIET_S:
+            return count
+        time.sleep(0.1)
+
+
+# -- figures --------------------------------------------------------------------------------
+
+def percentiles_ms(latency_ns: NDArray[np.int64]) -> dict[str, Any]:
+    """p50, p99 and max of latencies, ms, with their count; None without any."""
+    if latency_ns.size == 0:
+        return {'count': 0, 'p50_ms': None, 'p99_ms': None, 'max_ms': None}
+    ms = latency_ns / 1e6
+    return {'count': int(ms.size), 'p50_ms': float(np.percentile(ms, 50)),
+            'p99_ms': float(np.percentile(ms, 99)), 'max_ms': float(ms.max())}
+
+
+def completion_latency(rows: NDArray[np.int64], sent: NDArray[np.int64],
+                       lag: int) -> NDArray[np.int64]:
+    """Arrival minus the send time of the input ``lag`` messages after each output's stamp.
+
+    Outputs whose stamp is no sent stamp, or whose completing input lies past
+    the end of ``sent``, are left out.
+    """
+    if rows.size == 0 or sent.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    index = np.searchsorted(sent, rows[:, 0])
+    ok = index < sent.size
+    ok[ok] = sent[index[ok]] == rows[ok, 0]
+    done = index + lag
+    ok &= done < sent.size
+    return rows[ok, 1] - sent[done[ok]]
+
+
+def decision_latency(decisions: NDArray[np.int64], points: NDArray[np.int64],
+                     sent: NDArray[np.int64], lag: int) -> NDArray[np.int64]:
+    """Latency of each decision from the input that completed the point which ended it.
+
+    A decision is stamped with its event's last sample; the event ended on
+    the next slip-curve point, which sample ``lag`` messages later completed.
+    """
+    if decisions.size == 0 or points.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    stamps = np.sort(points[:, 0])
+    after = np.searchsorted(stamps, decisions[:, 0], side='right')
+    ok = after < stamps.size
+    trigger = np.column_stack([stamps[after[ok]], decisions[ok, 1]])
+    return completion_latency(trigger, sent, lag)
+
+
+def _in_trial(rows: NDArray[np.int64], sent: NDArray[np.int64]) -> NDArray[np.int64]:
+    if rows.size == 0:
+        return rows
+    keep = (rows[:, 0] >= sent[0]) & (rows[:, 0] <= sent[-1])
+    return rows[keep]
+
+
+def measure_layout(name: str, harness: Harness, rates_hz: Sequence[float], n: int,
+                   idle_s: float) -> dict[str, Any]:
+    """Start one layout, run the rate search against it, stop it; return its figures."""
+    key = 'relay' if name == 'relay' else 'slip_curve'
+    lag = 0 if name == 'relay' else (EstimatorConfig().observer.derivative_window - 1) // 2
+    topic = '/bench/relay' if name == 'relay' else '/tirefriction/slip_curve'
+    layout = Layout(LAYOUTS[name])
+    trials: dict[str, dict[str, Any]] = {}
+    all_sent: list[NDArray[np.int64]] = []
+    sents: dict[str, NDArray[np.int64]] = {}
+    try:
+        _wait(lambda: harness.subscribers() >= 1 and harness.publishers()[topic] >= 1
+              and layout.alive(), 60.0, f'discovery of {name}')
+        # a warm-up run, until the whole chain delivers
+        _wait(lambda: _warm_up(harness, key), 60.0, f'warm-up of {name}')
+        reference: int | None = None
+        for rate in sorted(rates_hz):
+            time.sleep(PAUSE_S)
+            cpu0, wall0 = layout.cpu_s(), time.monotonic()
+            sent = harness.send(rate, n)
+            expected = n if name == 'relay' or reference is None else reference
+            delivered = _settle(harness, key, expected, int(sent[0]))
+            cpu_s, wall_s = layout.cpu_s() - cpu0, time.monotonic() - wall0
+            all_sent.append(sent)
+            sents[f'{rate:g}'] = sent
+            if reference is None:
+                reference = delivered
+            lossless = delivered == (n if name == 'relay' else reference) and delivered > 0
+            trials[f'{rate:g}'] = {
+                'rate_hz': rate,
+                'achieved_hz': (n - 1) / max((sent[-1] - sent[0]) / NS_PER_S, 1e-9),
+                'sent': n,
+                'delivered': delivered,
+                'delivered_per_message': delivered / n,
+                'lossless': lossless,
+                'cpu_us_per_message': 1e6 * cpu_s / n,
+                'cpu_share_of_a_core': cpu_s / wall_s,
+            }
+            if not lossless and rate >= 1000.0:
+                break
+        time.sleep(PAUSE_S)
+        cpu0, wall0 = layout.cpu_s(), time.monotonic()
+        time.sleep(idle_s)
+        idle = (layout.cpu_s() - cpu0) / (time.monotonic() - wall0)
+        records = harness.records()
+        if not layout.alive():
+            msg = f'bench: a process of {name} died: {_stderr(layout)}'
+            raise RuntimeError(msg)
+    finally:
+        layout.stop()
+    sent_all = np.sort(np.concatenate(all_sent))
+    for label, trial in trials.items():
+        sent = sents[label]
+        outputs = _in_trial(records[key], sent)
+        latency: dict[str, Any] = {key: percentiles_ms(completion_latency(outputs, sent, lag))}
+        if name != 'relay':
+            decisions = _in_trial(records['decision'], sent)
+            latency['decision'] = percentiles_ms(
+                decision_latency(decisions, records['slip_curve'], sent_all, lag))
+        trial['latency'] = latency
+    lossless_rates = [t['rate_hz'] for t in trials.values() if t['lossless']]
+    # the highest rate below which every rate was lossless
+    highest = 0.0
+    for t in trials.values():
+        if not t['lossless']:
+            break
+        highest = t['rate_hz']
+    at_100 = trials.get('100', {})
+    return {
+        'processes': len(LAYOUTS[name]),
+        'trials': trials,
+        'highest_lossless_hz': highest,
+        'lossless_rates_hz': lossless_rates,
+        'cpu_us_per_message_100hz': at_100.get('cpu_us_per_message', math.nan),
+        'idle_cpu_share_of_a_core': idle,
+    }
+
+
+def _warm_up(harness: Harness, key: str) -> bool:
+    sent = harness.send(100.0, 40)
+    time.sleep(0.5)
+    rows = harness.records()[key]
+    return bool(rows.size and np.any(rows[:, 0] >= sent[0]))
+
+
+def _stderr(layout: Layout) -> str:
+    out = []
+    for p in layout.procs:
+        if p.poll() is not None and p.stderr is not None:
+            out.append(p.stderr.read().strip().splitlines()[-1:] or [''])
+    return '; '.join(line for lines in out for line in lines)
+
+
+def run_live(campaign: Campaign, *, messages: int, rates_hz: Sequence[float],
+             layouts: Sequence[str], events: int, idle_s: float) -> dict[str, Any]:
+    """Measure every layout against the relay with one publisher and one sink."""
+    os.environ.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    names, omega = held_out_stream(campaign, events)
+    harness = Harness(names, omega)
+    results: dict[str, Any] = {}
+    try:
+        for name in layouts:
+            results[name] = measure_layout(name, harness, rates_hz, messages, idle_s)
+    finally:
+        harness.close()
+    relay = results.get('relay')
+    if relay is not None:
+        for name, result in results.items():
+            if name == 'relay':
+                continue
+            result['highest_lossless_ratio_to_relay'] = (
+                result['highest_lossless_hz'] / relay['highest_lossless_hz']
+                if relay['highest_lossless_hz'] > 0 else math.nan)
+            result['cpu_ratio_to_relay_100hz'] = (
+                result['cpu_us_per_message_100hz'] / relay['cpu_us_per_message_100hz'])
+    return {
+        'messages_per_rate': messages,
+        'rates_hz': list(rates_hz),
+        'stream_rows': int(omega.shape[0]),
+        'layouts': results,
+    }
+
+
+# -- offline --------------------------------------------------------------------------------
 
 def _best_of(repeats: int, work: Callable[[], Any]) -> float:
     """Shortest wall time of ``repeats`` runs, s: the least disturbed by other load."""
@@ -39,16 +465,12 @@ def _best_of(repeats: int, work: Callable[[], Any]) -> float:
     return min(times)
 
 
-def run_bench(repeats: int = 3, campaign_path: Path | None = None) -> dict[str, Any]:
-    """Measure every stage; return the figures as a JSON-ready mapping."""
-    from tirefriction_ros.cli import default_campaign_path
-
-    campaign = load_campaign(campaign_path or default_campaign_path())
+def run_offline(campaign: Campaign, repeats: int) -> dict[str, Any]:
+    """The estimator, bag reading and the simulator against real time; RLS against refits."""
     spec = campaign.events()[0]
     config = EstimatorConfig()
     sim_s = _best_of(repeats, lambda: simulate_event(campaign, spec))
-    event = simulate_event(campaign, spec)
-    recording = event.recording
+    recording: VehicleRecording = simulate_event(campaign, spec).recording
     samples = recording.wheel_stamps_ns.size
     data_s = recording.duration_s
     estimate_s = _best_of(repeats, lambda: estimate_recording(recording, config))
@@ -84,16 +506,104 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None) -> dict[str, 
     }
 
 
+# -- the whole bench ------------------------------------------------------------------------
+
+def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: bool = False,
+              live: bool = True, messages: int | None = None,
+              rates_hz: Sequence[float] | None = None,
+              layouts: Sequence[str] | None = None) -> dict[str, Any]:
+    """Measure everything; return the figures as a JSON-ready mapping.
+
+    Parameters
+    ----------
+    repeats : int, optional
+        Runs of each offline figure; the fastest counts. Default 3.
+    campaign_path : Path, optional
+        Campaign of the simulated data. Default: the paper campaign.
+    quick : bool, optional
+        A short run for tests: one braking, 100 Hz and 1 kHz only, 300
+        messages, no DDS-composed comparison, one offline repeat.
+    live : bool, optional
+        Measure the live layouts. Default True.
+    messages : int, optional
+        Messages per rate. Default 1000 (300 with ``quick``).
+    rates_hz : sequence of float, optional
+        Offered rates. Default `RATES_HZ` (100 and 1000 with ``quick``).
+    layouts : sequence of str, optional
+        Keys of `LAYOUTS`. Default all (no ``composed_dds`` with ``quick``).
+    """
+    from tirefriction_ros.cli import default_campaign_path
+
+    campaign = load_campaign(campaign_path or default_campaign_path())
+    if quick:
+        repeats = 1
+    document: dict[str, Any] = {'machine': machine(), 'quick': quick}
+    document['offline'] = run_offline(campaign, repeats)
+    if live:
+        document['live'] = run_live(
+            campaign,
+            messages=messages or (300 if quick else 1000),
+            rates_hz=tuple(rates_hz or ((100.0, 1000.0) if quick else RATES_HZ)),
+            layouts=tuple(layouts or (('relay', 'composed', 'separate') if quick
+                                      else tuple(LAYOUTS))),
+            events=1 if quick else 2,
+            idle_s=1.0 if quick else 3.0,
+        )
+    return document
+
+
+def _num(value: Any, spec: str) -> str:
+    return '-' if value is None or (isinstance(value, float) and not math.isfinite(value)) \
+        else format(value, spec)
+
+
 def format_bench(document: dict[str, Any]) -> str:
-    """The figures as a two-column table."""
-    rows = [
-        ('one braking event', f"{document['samples']} samples, {document['recorded_s']:.2f} s"),
-        ('estimator, x real time', f"{document['estimator_real_time_factor']:.1f}"),
-        ('estimator, samples/s', f"{document['estimator_samples_per_s']:.0f}"),
-        ('bag read, x real time', f"{document['bag_read_real_time_factor']:.1f}"),
-        ('simulator, x real time', f"{document['simulator_real_time_factor']:.1f}"),
-        ('RLS vs batch refit per sample, x faster',
-         f"{document['rls_vs_batch_refit_speedup']:.1f}"),
+    """The figures as text tables."""
+    m = document['machine']
+    off = document['offline']
+    lines = [
+        f"machine: {m['cpu_model']}, {m['cpu_count']} cores ({m['usable_cpus']} usable), "
+        f"load {m['load_average_1min']:.1f}, Python {m['python']}: "
+        f"{m['python_loops_per_s'] / 1e6:.2f} M loops/s",
+        f"offline: one braking of {off['samples']} samples, {off['recorded_s']:.2f} s; "
+        f"estimator {off['estimator_real_time_factor']:.0f}x real time "
+        f"({off['estimator_samples_per_s']:.0f} samples/s), bag read "
+        f"{off['bag_read_real_time_factor']:.0f}x, simulator "
+        f"{off['simulator_real_time_factor']:.1f}x, RLS vs batch refit "
+        f"{off['rls_vs_batch_refit_speedup']:.1f}x",
     ]
-    width = max(len(r[0]) for r in rows)
-    return '\n'.join(f'{name.ljust(width)}  {value}' for name, value in rows)
+    live = document.get('live')
+    if live:
+        lines.append(f"live: {live['messages_per_rate']} messages per rate")
+        header = (f"{'layout':<14}{'procs':>6}{'lossless Hz':>12}{'x relay':>8}"
+                  f"{'CPU us/msg':>11}{'x relay':>8}{'idle %':>7}"
+                  f"{'slip p50/p99/max ms (100 Hz | 1 kHz)':>42}"
+                  f"{'decision p99 ms':>16}")
+        lines.append(header)
+        for name, r in live['layouts'].items():
+            key = 'relay' if name == 'relay' else 'slip_curve'
+            cells = []
+            for rate in ('100', '1000'):
+                t = r['trials'].get(rate)
+                lat = t['latency'][key] if t else {}
+                cells.append('/'.join(_num(lat.get(k), '.2f') for k in (
+                    'p50_ms', 'p99_ms', 'max_ms')))
+            decision = '-'
+            t = r['trials'].get('1000') or r['trials'].get('100')
+            if t and 'decision' in t['latency']:
+                decision = ' | '.join(
+                    _num(r['trials'][rate]['latency']['decision']['p99_ms'], '.2f')
+                    for rate in ('100', '1000') if rate in r['trials'])
+            lines.append(
+                f"{name:<14}{r['processes']:>6}{r['highest_lossless_hz']:>12.0f}"
+                f"{_num(r.get('highest_lossless_ratio_to_relay'), '.2f'):>8}"
+                f"{r['cpu_us_per_message_100hz']:>11.0f}"
+                f"{_num(r.get('cpu_ratio_to_relay_100hz'), '.2f'):>8}"
+                f"{100 * r['idle_cpu_share_of_a_core']:>7.1f}"
+                f"{' | '.join(cells):>42}{decision:>16}")
+        for name, r in live['layouts'].items():
+            per_rate = ', '.join(
+                f"{t['rate_hz']:g} Hz ({t['achieved_hz']:.0f}): {t['delivered']}/{t['sent']}"
+                for t in r['trials'].values())
+            lines.append(f'  {name}: {per_rate}')
+    return '\n'.join(lines)
