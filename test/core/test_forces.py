@@ -90,3 +90,28 @@ def test_eq9_a_brake_step_overshoots_then_settles() -> None:
     final = model.steady_state(-6000.0)[0]
     assert max(front) > final  # underdamped pitch
     assert abs(front[-1] - final) < 1e-3 * final
+
+
+@pytest.mark.parametrize('dt_s', [1e-4, 9.87654e-3, 1e-2, 0.0123, 0.1, 1.0])
+def test_suspension_discretisation_equals_expm_of_the_augmented_matrix(dt_s: float) -> None:
+    from scipy.linalg import expm
+
+    for vehicle in (P, VehicleParams(mass_kg=2400.0, front_spring_npm=60000.0)):
+        model = SuspensionModel(vehicle)
+        block = np.zeros((5, 5))
+        block[:4, :4] = model._a
+        block[:4, 4] = model._b
+        full = expm(block * dt_s)
+        ad, bd = model._discrete(dt_s)
+        np.testing.assert_allclose(ad, full[:4, :4], rtol=1e-9, atol=1e-12,
+                                   err_msg=f'Ad, dt {dt_s}')
+        np.testing.assert_allclose(bd, full[:4, 4], rtol=1e-9, atol=1e-15,
+                                   err_msg=f'Bd, dt {dt_s}')
+
+
+def test_suspension_steps_with_jittered_stamps_keep_a_bounded_cache() -> None:
+    model = SuspensionModel(P)
+    rng = np.random.default_rng(3)
+    for dt_s in 0.01 + rng.uniform(0.0, 2e-4, 500):
+        model.step(-3000.0, float(dt_s))
+    assert len(model._cache) <= 16

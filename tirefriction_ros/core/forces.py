@@ -13,7 +13,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.linalg import expm
 
 from tirefriction_ros.core.params import GRAVITY_MPS2
 
@@ -229,7 +228,11 @@ class SuspensionModel:
         a[3] = 2.0 * (-lf * front + lr * rear) / iy
         b = np.array([0.0, 0.0, 0.0, -p.cg_height_m / iy])
         self._a, self._b = a, b
-        self._cache: dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+        # A = V diag(lam) V^-1, once: then exp(A dt) costs a handful of small products
+        self._lam, self._v = np.linalg.eig(a)
+        self._v_inv = np.linalg.solve(self._v, np.eye(4))
+        self._a_inv_b = np.linalg.solve(a, b)
+        self._cache: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
         self.state = np.zeros(4)
 
     def reset(self) -> None:
@@ -237,15 +240,25 @@ class SuspensionModel:
         self.state = np.zeros(4)
 
     def _discrete(self, dt_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        key = round(dt_s, 7)
-        if key not in self._cache:
-            # [[Ad, Bd], [0, 1]] = expm([[A, B], [0, 0]] dt)     (zero-order hold)
-            block = np.zeros((5, 5))
-            block[:4, :4] = self._a
-            block[:4, 4] = self._b
-            full = expm(block * dt_s)
-            self._cache[key] = (full[:4, :4], full[:4, 4])
-        return self._cache[key]
+        """The zero-order-hold discretisation ``(Ad, Bd)`` for a step of ``dt_s``.
+
+        Stamps with jitter give a new step at every sample, so this is a
+        closed form from the eigendecomposition of A made once, not a fresh
+        ``expm`` (equal to ``scipy.linalg.expm`` of the augmented matrix to
+        1e-9, tested). The last few steps are cached, for regular stamps.
+        """
+        key = round(dt_s * 1e9)
+        found = self._cache.get(key)
+        if found is not None:
+            return found
+        # Ad = exp(A dt) = V diag(exp(lam dt)) V^-1
+        ad = ((self._v * np.exp(self._lam * dt_s)) @ self._v_inv).real
+        # Bd = int_0^dt exp(A t) dt B = A^-1 (Ad - I) B = Ad A^-1 B - A^-1 B  (A invertible)
+        bd = ad @ self._a_inv_b - self._a_inv_b
+        if len(self._cache) >= 16:
+            self._cache.clear()
+        self._cache[key] = (ad, bd)
+        return ad, bd
 
     def normal_forces(self) -> NDArray[np.float64]:
         """Normal forces N at FL, FR, RL, RR for the current state, N."""
