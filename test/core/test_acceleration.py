@@ -56,3 +56,40 @@ def test_differentiate_checks_its_arguments() -> None:
         differentiate(np.zeros(30), 0.0)
     with pytest.raises(ValueError, match='at least window'):
         differentiate(np.zeros(5), 0.01, 11)
+
+
+@pytest.mark.parametrize(('window', 'order'), [(21, 2), (11, 3), (5, 1)])
+def test_ring_buffer_equals_scipy_savgol_derivative(window: int, order: int) -> None:
+    from scipy.signal import savgol_filter
+
+    rng = np.random.default_rng(7)
+    dt_s = 0.01
+    x = np.cumsum(rng.normal(0.0, 1.0, (300, 5)), axis=0)
+    expected = savgol_filter(x, window, order, deriv=1, delta=dt_s, axis=0)
+    stream = StreamingDifferentiator(window, order)
+    buffer = None
+    half = (window - 1) // 2
+    for n in range(x.shape[0]):
+        out = stream.push(n * dt_s, x[n])
+        if n < window - 1:
+            assert out is None
+            continue
+        buffer = stream._values if buffer is None else buffer
+        assert stream._values is buffer, 'the ring buffer is allocated once'
+        np.testing.assert_allclose(out, expected[n - half], rtol=1e-9, atol=1e-9,
+                                   err_msg=f'sample {n}, window {window}, order {order}')
+
+
+def test_ring_buffer_restarts_after_reset() -> None:
+    from scipy.signal import savgol_filter
+
+    x = np.sin(np.arange(60) * 0.1)
+    expected = savgol_filter(x, 7, 2, deriv=1, delta=0.01)
+    stream = StreamingDifferentiator(7, 2)
+    for n in range(20):
+        stream.push(n * 0.01, [x[n] + 100.0])  # history that must not leak
+    stream.reset()
+    outs = [stream.push(n * 0.01, [x[n]]) for n in range(30, 60)]
+    assert all(o is None for o in outs[:6])
+    np.testing.assert_allclose([o[0] for o in outs[6:]], expected[33:57], rtol=1e-9,
+                               atol=1e-9)

@@ -13,7 +13,6 @@ References
 
 from __future__ import annotations
 
-from collections import deque
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -106,32 +105,60 @@ class StreamingDifferentiator:
 
     Notes
     -----
+    The samples live in a ring buffer allocated once, and the taps are
+    computed once: a sample costs one write and one dot product of
+    ``window`` taps, with no allocation but the result. Every sample is
+    written twice, at ``i`` and ``i + window``, so the last ``window``
+    samples are always one contiguous slice, oldest first.
+
     In the interior of a uniformly sampled record the output equals
-    `differentiate` to rounding.
+    `differentiate` (and `scipy.signal.savgol_filter` with ``deriv=1``) to
+    rounding.
+
+    Examples
+    --------
+    >>> d = StreamingDifferentiator(window=5)
+    >>> [d.push(0.01 * i, [2.0 * 0.01 * i]) for i in range(4)]
+    [None, None, None, None]
+    >>> d.push(0.04, [0.08]).round(9).tolist()
+    [2.0]
     """
 
     def __init__(self, window: int = 11, polyorder: int = 2) -> None:
         _check_window(window, polyorder)
         self.window = window
         self.half = (window - 1) // 2
-        # savgol_coeffs returns taps ready for convolution, i.e. reversed in time
+        # savgol_coeffs(use='dot') gives taps for samples in time order, oldest first
         self._taps = savgol_coeffs(window, polyorder, deriv=1, use='dot')
-        self._stamps: deque[float] = deque(maxlen=window)
-        self._values: deque[NDArray[np.float64]] = deque(maxlen=window)
+        self._stamps = np.zeros(2 * window)
+        self._values: NDArray[np.float64] | None = None
+        self._next = 0
+        self._held = 0
 
     def reset(self) -> None:
         """Forget every sample, for example after a gap."""
-        self._stamps.clear()
-        self._values.clear()
+        self._next = 0
+        self._held = 0
 
     def push(self, stamp_s: float, value: ArrayLike) -> NDArray[np.float64] | None:
         """Add one sample; return the derivative at the window's middle, or None."""
-        self._stamps.append(float(stamp_s))
-        self._values.append(np.asarray(value, dtype=np.float64))
-        if len(self._stamps) < self.window:
+        w = self.window
+        row = np.asarray(value, dtype=np.float64)
+        if self._values is None or self._values.shape[1:] != row.shape:
+            self._values = np.zeros((2 * w, *row.shape))
+            self._held = 0
+        i = self._next
+        self._stamps[i] = self._stamps[i + w] = stamp_s
+        self._values[i] = self._values[i + w] = row
+        self._next = (i + 1) % w
+        self._held = min(self._held + 1, w)
+        if self._held < w:
             return None
-        dt_s = (self._stamps[-1] - self._stamps[0]) / (self.window - 1)
+        # the last w samples, oldest first: rows next .. next + w - 1 of the doubled buffer
+        first = self._next
+        dt_s = (self._stamps[first + w - 1] - self._stamps[first]) / (w - 1)
         if not dt_s > 0:
             return None
         # xdot = sum_j c_j x_{n+j} / dt
-        return np.asarray(self._taps @ np.stack(self._values) / dt_s, dtype=np.float64)
+        rates: NDArray[np.float64] = self._taps @ self._values[first:first + w] / dt_s
+        return rates
