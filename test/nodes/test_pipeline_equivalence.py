@@ -200,10 +200,10 @@ def test_composed_pipeline_decides_as_offline(ros_context: Context) -> None:
     for node in (*nodes, probe.node):
         executor.add_node(node)
     try:
+        # one hop: the stages hand samples to each other directly
+        assert slip.wheel_sub is None and classifier.curve_sub is None
         assert spin_until(executor, lambda: (
             probe.wheels.get_subscription_count() >= 1
-            and wheel.publisher.get_subscription_count() >= 1
-            and slip.curve_pub.get_subscription_count() >= 1
             and classifier.road_pub.get_subscription_count() >= 1
         )), 'discovery timed out'
         expected: list[EventEstimate] = []

@@ -39,6 +39,7 @@ if TYPE_CHECKING:
 
     from builtin_interfaces.msg import Time
     from rclpy.parameter import Parameter
+    from rclpy.publisher import Publisher
 
     from tirefriction_ros.core.schema import ParamGroup
 
@@ -156,6 +157,9 @@ class SchemaParameters:
 
     def _on_set(self, params: Iterable[Parameter]) -> SetParametersResult:
         values = self.values()
+        params = list(params)
+        if not any(p.name in values for p in params):
+            return SetParametersResult(successful=True)  # none of the schema's
         for p in params:
             if p.name in values:
                 values[p.name] = p.value
@@ -265,6 +269,9 @@ class Diagnostics:
 # DiagnosticStatus levels are bytes constants in rclpy; these are their integer values
 OK, WARN, ERROR = 0, 1, 2
 
+#: The node parameter that turns the intermediate topics for observers on or off.
+PUBLISH_INTERMEDIATE = 'publish_intermediate'
+
 
 class EstimatorNode(Node):
     """Base of the estimator's nodes: schema parameters, `reconfigure`, health.
@@ -287,17 +294,41 @@ class EstimatorNode(Node):
         The declared parameters.
     diagnostics : Diagnostics
         The health publisher, once a second on ``/diagnostics``.
+    publish_intermediate : bool
+        The ``publish_intermediate`` parameter: publish the intermediate
+        topics that only observers read (see `observed`).
     """
 
     node_name: ClassVar[str]
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.node_name, **kwargs)
+        # declared before the schema's on-set callback exists, which would run for it
+        self.publish_intermediate = bool(self.declare_parameter(
+            PUBLISH_INTERMEDIATE, True, ParameterDescriptor(
+                name=PUBLISH_INTERMEDIATE, description=(
+                    'Publish the intermediate topics for observers. In the composed pipeline '
+                    'the stages hand samples to each other directly, and an intermediate '
+                    'topic is published only while it has subscribers.'))).value)
+        self.add_post_set_parameters_callback(self._on_transport)
         self.parameters = SchemaParameters(
             self, NODE_GROUPS[self.node_name], on_change=self._on_config
         )
         self.config = self.parameters.config
         self.diagnostics = Diagnostics(self, self.health)
+
+    def _on_transport(self, params: Sequence[Parameter]) -> None:
+        for p in params:
+            if p.name == PUBLISH_INTERMEDIATE:
+                self.publish_intermediate = bool(p.value)
+
+    def observed(self, publisher: Publisher) -> bool:
+        """Whether to publish an intermediate topic now: asked for, and someone listens.
+
+        A subscription count is one cheap call into rcl; it saves the
+        message, its serialisation and the DDS write when nobody reads.
+        """
+        return self.publish_intermediate and publisher.get_subscription_count() > 0
 
     def _on_config(self, config: EstimatorConfig) -> None:
         self.config = config

@@ -12,7 +12,8 @@ slip, velocity = mu, columns found by wheel name). Publishes:
 
 - ``/tirefriction/k_cut`` (geometry_msgs/Vector3Stamped), per sample of a
   live event: frame_id = wheel, x = current k (NaN before a fit), y = delta,
-  z = friction demand so far;
+  z = friction demand so far; for observers, so published while
+  ``publish_intermediate`` is true and it has subscribers;
 - ``/tirefriction/road_estimate`` (diagnostic_msgs/DiagnosticArray, latched),
   per event, stamped with the event's last sample: one DiagnosticStatus named
   ``tirefriction: road estimate``, also sent once to ``/diagnostics``;
@@ -27,6 +28,10 @@ seconds, exact to the nanosecond; ``mu_cut``, ``k``, ``delta``,
 same float; ``surface`` and ``mu_max``, both ``''`` when undecided (null in
 the ``evaluate`` JSON); ``n_samples``, ``end_reason`` and ``reason``. A
 NaN is ``''``.
+
+In the composed pipeline the node takes its points from the slip estimator
+by a direct call (``upstream=False``, no subscription to the slip curve;
+see `on_point`).
 
 A runtime parameter change never leaves an event half changed
 (`EventEstimator.reconfigure`): new ``classifier`` values decide a live event;
@@ -77,7 +82,8 @@ from tirefriction_ros.nodes.names import MU_MAX_CLASSIFIER_NODE
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
 
-    from tirefriction_ros.core.estimator import EventEstimate
+    from tirefriction_ros.core.estimator import EventEstimate, EventEstimator
+    from tirefriction_ros.core.observer import SlipCurvePoint
     from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.core.regression import SlopeFit
 
@@ -121,14 +127,18 @@ class MuMaxClassifierNode(EstimatorNode):
 
     Parameters
     ----------
+    upstream : bool, optional
+        Subscribe to ``/tirefriction/slip_curve``. Default True; the
+        composed pipeline calls `on_point` instead.
     **kwargs
         Passed to `rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
     """
 
     node_name = MU_MAX_CLASSIFIER_NODE
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, upstream: bool = True, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        self._columns: tuple[tuple[str, ...], dict[str, int]] = ((), {})
         self.estimators = WheelEstimators(self.config, keep_samples=False)
         self.last_decision: EventEstimate | None = None
         self.decisions = 0
@@ -141,7 +151,7 @@ class MuMaxClassifierNode(EstimatorNode):
         self.surface_pub = self.create_publisher(String, SURFACE_TOPIC, LATCHED_QOS)
         self.curve_sub = self.create_subscription(
             JointState, SLIP_CURVE_TOPIC, self.on_slip_curve, PIPELINE_QOS
-        )
+        ) if upstream else None
 
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply an accepted parameter change without half-changing a live event."""
@@ -152,18 +162,39 @@ class MuMaxClassifierNode(EstimatorNode):
         """Feed each braked wheel's (mu, s) to its estimator; publish k_cut and decisions."""
         self.sample_rate.tick()
         stamp_ns = stamp_to_ns(msg.header.stamp)
-        column = {name: i for i, name in enumerate(msg.name)}
+        column = self._column(msg.name)
         for wheel, estimator in self.estimators.items():
             i = column.get(wheel)
             if i is None or i >= min(len(msg.position), len(msg.velocity)):
                 self.rejected += 1
                 continue
-            sample = SlipSample(stamp_ns, float(msg.velocity[i]), float(msg.position[i]))
-            estimate = estimator.push(sample)
-            if estimate is not None:
-                self.publish_decision(estimate)
-            if estimator.live:
-                self.publish_k_cut(wheel, stamp_ns, estimator.current_fit())
+            self._push(wheel, estimator, stamp_ns, msg.velocity[i], msg.position[i])
+
+    def on_point(self, point: SlipCurvePoint, names: Sequence[str]) -> None:
+        """Take one point from the slip estimator directly (composed pipeline)."""
+        self.sample_rate.tick()
+        column = self._column(names)
+        for wheel, estimator in self.estimators.items():
+            i = column.get(wheel)
+            if i is None:
+                self.rejected += 1
+                continue
+            self._push(wheel, estimator, point.stamp_ns, point.mu[i], point.slip[i])
+
+    def _column(self, names: Sequence[str]) -> dict[str, int]:
+        """Column of each name; cached for the last list of names."""
+        key = tuple(names)
+        if key != self._columns[0]:
+            self._columns = (key, {name: i for i, name in enumerate(key)})
+        return self._columns[1]
+
+    def _push(self, wheel: str, estimator: EventEstimator, stamp_ns: int, mu: float,
+              s: float) -> None:
+        estimate = estimator.push(SlipSample(stamp_ns, float(mu), float(s)))
+        if estimate is not None:
+            self.publish_decision(estimate)
+        if estimator.live and self.observed(self.k_cut_pub):
+            self.publish_k_cut(wheel, stamp_ns, estimator.current_fit())
 
     def finish(self) -> list[EventEstimate]:
         """End the stream: decide the live events and start afresh, as at the end of a bag."""

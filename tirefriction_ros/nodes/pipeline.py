@@ -3,9 +3,16 @@
 The three nodes share one executor, the one `make_executor` picks (the
 EventsExecutor, measured fastest by ``bench/executors.py``), spun by
 `tirefriction_ros.nodes.common.spin` so that Ctrl-C and SIGTERM stay
-responsive; messages between the nodes cost no extra process hop. Each node
-keeps its own name and parameters; one parameter file with a section per
-node configures them all::
+responsive. rclpy has no intra-process transport, so a topic between nodes
+of one process still costs a serialisation, a DDS write, a wake-up and a
+deserialisation; here the stages hand samples to each other by direct calls
+instead (validator, then observer, then the event estimators), and
+``/vehicle/wheel_speeds`` is the only hop. The intermediate topics
+(``/tirefriction/wheel_speeds``, ``slip_curve``, ``ground_speed``,
+``acceleration``, ``k_cut``) are published for observers while the
+``publish_intermediate`` parameter is true (the default) and they have
+subscribers. Each node keeps its own name and parameters; one parameter file
+with a section per node configures them all::
 
     ros2 run tirefriction_ros tirefriction_pipeline --ros-args --params-file params.yaml
 """
@@ -30,7 +37,9 @@ NODE_CLASSES = (WheelSpeedNode, SlipEstimatorNode, MuMaxClassifierNode)
 
 
 def make_nodes(**kwargs: Any) -> list[Node]:
-    """Create the pipeline's nodes, upstream first; ``kwargs`` go to every node.
+    """Create the pipeline's nodes, upstream first, linked by direct calls.
+
+    ``kwargs`` go to every node.
 
     Raises
     ------
@@ -39,12 +48,19 @@ def make_nodes(**kwargs: Any) -> list[Node]:
     """
     nodes: list[Node] = []
     try:
-        for cls in NODE_CLASSES:
-            nodes.append(cls(**kwargs))
+        wheel = WheelSpeedNode(**kwargs)
+        nodes.append(wheel)
+        slip = SlipEstimatorNode(upstream=False, **kwargs)
+        nodes.append(slip)
+        classifier = MuMaxClassifierNode(upstream=False, **kwargs)
+        nodes.append(classifier)
     except ConfigError:
         for node in nodes:
             node.destroy_node()
         raise
+    # the hand-off: validator -> observer -> event estimators, by direct calls
+    wheel.connect(slip.on_validated)
+    slip.connect(classifier.on_point)
     return nodes
 
 

@@ -19,13 +19,20 @@ wheel sample:
   position = slip, velocity = mu, effort = normal force in N;
 - ``/tirefriction/ground_speed`` (geometry_msgs/TwistStamped): speed in m/s;
 - ``/tirefriction/acceleration`` (geometry_msgs/AccelStamped): m/s^2.
+
+The ground speed and acceleration are for observers: published while
+``publish_intermediate`` is true and they have subscribers. In the composed
+pipeline (`tirefriction_ros.nodes.pipeline`) the node takes its samples from
+the wheel-speed node by a direct call (``upstream=False``, no subscription to
+``/tirefriction/wheel_speeds``) and hands each point to the classifier
+(`connect`); the slip curve is then a topic for observers too.
 """
 
 from __future__ import annotations
 
 import bisect
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from geometry_msgs.msg import AccelStamped, TwistStamped
@@ -61,6 +68,12 @@ if TYPE_CHECKING:
     from tirefriction_ros.core.observer import SlipCurvePoint
     from tirefriction_ros.core.params import EstimatorConfig
 
+
+class SlipCurveSink(Protocol):
+    """Takes one observer point, with the wheel names of its columns."""
+
+    def __call__(self, point: SlipCurvePoint, names: Sequence[str]) -> None:
+        """Take the point."""
 
 
 class AidBuffer:
@@ -115,14 +128,18 @@ class SlipEstimatorNode(EstimatorNode):
 
     Parameters
     ----------
+    upstream : bool, optional
+        Subscribe to ``/tirefriction/wheel_speeds``. Default True; the
+        composed pipeline calls `on_validated` instead.
     **kwargs
         Passed to `rclpy.node.Node` (``context``, ``parameter_overrides``, ...).
     """
 
     node_name = SLIP_ESTIMATOR_NODE
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, upstream: bool = True, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        self.downstream: SlipCurveSink | None = None
         self.observer = SlipCurveObserver(self.config)
         self.imu = AidBuffer()
         self.reference = AidBuffer()
@@ -136,7 +153,7 @@ class SlipEstimatorNode(EstimatorNode):
         self.accel_pub = self.create_publisher(AccelStamped, ACCELERATION_TOPIC, PIPELINE_QOS)
         self.wheel_sub = self.create_subscription(
             JointState, VALIDATED_WHEEL_SPEEDS_TOPIC, self.on_wheel_speeds, PIPELINE_QOS
-        )
+        ) if upstream else None
         self.imu_sub = self.create_subscription(Imu, IMU_TOPIC, self.on_imu, SENSOR_QOS)
         self.reference_sub = self.create_subscription(
             TwistStamped, REFERENCE_SPEED_TOPIC, self.on_reference, SENSOR_QOS
@@ -145,6 +162,10 @@ class SlipEstimatorNode(EstimatorNode):
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply an accepted parameter change; the observer keeps what stays valid."""
         self.observer.reconfigure(config)
+
+    def connect(self, downstream: SlipCurveSink) -> None:
+        """Hand every point to ``downstream`` in this process, not through DDS."""
+        self.downstream = downstream
 
     def reset(self) -> None:
         """Start a new stream: a fresh observer and no aid samples, as for a new bag."""
@@ -161,15 +182,30 @@ class SlipEstimatorNode(EstimatorNode):
         self.reference.add(stamp_to_ns(msg.header.stamp), float(msg.twist.linear.x))
 
     def on_wheel_speeds(self, msg: JointState) -> None:
-        """Push one wheel sample through the observer and publish the point it completes."""
+        """Push one validated wheel-speed message through the observer."""
         omega = wheel_speeds(msg, self.config.wheels.names)
         if omega is None:
             self.rejected += 1
             return
+        self.push_wheel_speeds(stamp_to_ns(msg.header.stamp), omega)
+
+    def on_validated(self, stamp_ns: int, names: Sequence[str],
+                     omega_radps: NDArray[np.float64]) -> None:
+        """Take one accepted sample from the wheel-speed node directly (composed pipeline)."""
+        mine = self.config.wheels.names
+        if tuple(names) != tuple(mine):
+            column = {name: i for i, name in enumerate(names)}
+            if any(name not in column for name in mine):
+                self.rejected += 1
+                return
+            omega_radps = omega_radps[[column[name] for name in mine]]
+        self.push_wheel_speeds(stamp_ns, omega_radps)
+
+    def push_wheel_speeds(self, stamp_ns: int, omega_radps: NDArray[np.float64]) -> None:
+        """Push one wheel sample (``wheels.names`` order, rad/s) and publish its point."""
         self.wheel_rate.tick()
-        stamp_ns = stamp_to_ns(msg.header.stamp)
         sample = WheelSample(
-            stamp_ns, omega, self.imu.latest_before(stamp_ns),
+            stamp_ns, omega_radps, self.imu.latest_before(stamp_ns),
             self.reference.latest_before(stamp_ns),
         )
         self.with_imu += math.isfinite(sample.accel_mps2)
@@ -179,24 +215,32 @@ class SlipEstimatorNode(EstimatorNode):
             self.publish_point(point)
 
     def publish_point(self, point: SlipCurvePoint) -> None:
-        """Publish a point on the slip-curve, ground-speed and acceleration topics."""
+        """Hand the point on; publish the slip-curve, ground-speed and acceleration topics."""
         self.point_rate.tick()
-        curve = JointState(
-            name=list(self.config.wheels.names),
-            position=point.slip.tolist(),
-            velocity=point.mu.tolist(),
-            effort=point.nz_n.tolist(),
-        )
-        ns_to_stamp(point.stamp_ns, curve.header.stamp)
-        speed = TwistStamped()
-        speed.header.stamp = curve.header.stamp
-        speed.twist.linear.x = float(point.speed_mps)
-        accel = AccelStamped()
-        accel.header.stamp = curve.header.stamp
-        accel.accel.linear.x = float(point.accel_mps2)
-        self.curve_pub.publish(curve)
-        self.speed_pub.publish(speed)
-        self.accel_pub.publish(accel)
+        names = self.config.wheels.names
+        downstream = self.downstream
+        if downstream is not None:
+            downstream(point, names)
+        # without a hand-off the slip curve is the link to the classifier: always published
+        if downstream is None or self.observed(self.curve_pub):
+            curve = JointState(
+                name=list(names),
+                position=point.slip.tolist(),
+                velocity=point.mu.tolist(),
+                effort=point.nz_n.tolist(),
+            )
+            ns_to_stamp(point.stamp_ns, curve.header.stamp)
+            self.curve_pub.publish(curve)
+        if self.observed(self.speed_pub):
+            speed = TwistStamped()
+            ns_to_stamp(point.stamp_ns, speed.header.stamp)
+            speed.twist.linear.x = float(point.speed_mps)
+            self.speed_pub.publish(speed)
+        if self.observed(self.accel_pub):
+            accel = AccelStamped()
+            ns_to_stamp(point.stamp_ns, accel.header.stamp)
+            accel.accel.linear.x = float(point.accel_mps2)
+            self.accel_pub.publish(accel)
 
     def health(self) -> tuple[int, str, Mapping[str, Any]]:
         """Rates, counts and aid use for the health status."""

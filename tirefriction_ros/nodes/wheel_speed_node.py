@@ -5,12 +5,17 @@ message through `tirefriction_ros.core.validation.WheelSpeedValidator` and
 publishes the accepted ones on ``/tirefriction/wheel_speeds`` with the wheels
 in ``wheels.names`` order, velocities in rad/s and the source stamp unchanged.
 Health, with drop counts per reason, goes to ``/diagnostics`` once a second.
+
+In the composed pipeline (`tirefriction_ros.nodes.pipeline`) the node hands
+each accepted sample straight to the slip estimator (`connect`), and
+``/tirefriction/wheel_speeds`` becomes a topic for observers: published
+while ``publish_intermediate`` is true and it has subscribers.
 """
 
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from sensor_msgs.msg import JointState
 
@@ -36,7 +41,18 @@ from tirefriction_ros.nodes.names import WHEEL_SPEED_NODE
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
+    import numpy as np
+    from numpy.typing import NDArray
+
     from tirefriction_ros.core.params import EstimatorConfig
+
+
+class WheelSpeedsSink(Protocol):
+    """Takes one accepted sample: stamp in ns, wheel names, speeds in rad/s in that order."""
+
+    def __call__(self, stamp_ns: int, names: Sequence[str],
+                 omega_radps: NDArray[np.float64]) -> None:
+        """Take the sample."""
 
 #: Silence after which a node that had been receiving reports WARN, s.
 STALE_S = 1.0
@@ -57,6 +73,7 @@ class WheelSpeedNode(EstimatorNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.validator = WheelSpeedValidator(self.config.wheels, self.config.ingestion)
+        self.downstream: WheelSpeedsSink | None = None
         self.received = RateMeter()
         self._last_receive_s: float | None = None
         self._dropped_at_report = 0
@@ -71,14 +88,17 @@ class WheelSpeedNode(EstimatorNode):
         """Apply an accepted parameter change; the validator keeps its counters."""
         self.validator.reconfigure(config)
 
+    def connect(self, downstream: WheelSpeedsSink) -> None:
+        """Hand every accepted sample to ``downstream`` in this process, not through DDS."""
+        self.downstream = downstream
+
     def on_wheel_speeds(self, msg: JointState) -> None:
         """Check one message and republish it if accepted."""
         self.received.tick()
         self._last_receive_s = time.monotonic()
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         try:
-            verdict = self.validator.check(
-                stamp_to_ns(msg.header.stamp), msg.name, msg.velocity, msg.position
-            )
+            verdict = self.validator.check(stamp_ns, msg.name, msg.velocity, msg.position)
         except Exception as err:  # a defect in a check must not stop the stream
             self.get_logger().error(
                 f'wheel-speed check failed: {err!r}', throttle_duration_sec=5.0
@@ -88,12 +108,17 @@ class WheelSpeedNode(EstimatorNode):
             reason = verdict.reason.value if verdict.reason is not None else ''
             self.get_logger().debug(f'dropped wheel speeds: {reason}')
             return
-        out = JointState()
-        out.header.stamp = msg.header.stamp
-        out.header.frame_id = msg.header.frame_id
-        out.name = list(self.validator.wheels.names)
-        out.velocity = verdict.omega_radps.tolist()
-        self.publisher.publish(out)
+        downstream = self.downstream
+        if downstream is not None:
+            downstream(stamp_ns, self.validator.wheels.names, verdict.omega_radps)
+        # without a hand-off this topic is the link to the slip estimator: always published
+        if downstream is None or self.observed(self.publisher):
+            out = JointState()
+            out.header.stamp = msg.header.stamp
+            out.header.frame_id = msg.header.frame_id
+            out.name = list(self.validator.wheels.names)
+            out.velocity = verdict.omega_radps.tolist()
+            self.publisher.publish(out)
 
     def health(self) -> tuple[int, str, dict[str, Any]]:
         """Health for `Diagnostics`: level, message and values."""
