@@ -243,3 +243,15 @@ def test_runtime_parameters(harness: Harness) -> None:
     assert h.spin_until(lambda: len(h.outputs) == 2)
     assert list(h.outputs[1].velocity) == pytest.approx([10.0, 20.0, 30.0, 40.0], rel=1e-9)
     assert node.validator.counts == {'too_fast': 1, 'priming': 1}
+
+
+def test_rate_meter_keeps_only_its_window() -> None:
+    from tirefriction_ros.nodes.common import RateMeter
+
+    meter = RateMeter(window_s=0.0)
+    for _ in range(10_000):
+        meter.tick()
+    assert meter.total == 10_000
+    # every tick drops the times that left the window: the meter does not grow
+    assert len(meter._times) <= 10
+    assert RateMeter().rate_hz == 0.0

@@ -170,7 +170,7 @@ def braked_wheel_force(
     """
     free = free_wheel_force(omega_dot_free_radps2, vehicle)
     total = total_traction_force(accel_mps2, speed_mps, vehicle)
-    braked: NDArray[np.float64] = total - np.sum(free, axis=-1)
+    braked: NDArray[np.float64] = total - free.sum(axis=-1)
     return braked
 
 

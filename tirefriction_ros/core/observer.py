@@ -133,6 +133,7 @@ class SlipCurveObserver:
             obs.derivative_window, obs.derivative_polyorder
         )
         self._pending: deque[WheelSample] = deque(maxlen=obs.derivative_window)
+        self._channels = np.zeros(5)
         self._last_stamp_ns: int | None = None
         self._last_point_ns: int | None = None
 
@@ -171,8 +172,10 @@ class SlipCurveObserver:
         if self._last_stamp_ns is not None and sample.stamp_ns - self._last_stamp_ns > gap_ns:
             self.reset()
         self._last_stamp_ns = sample.stamp_ns
-        omega = np.asarray(sample.omega_radps, dtype=np.float64)
-        channels = np.append(omega, sample.ref_speed_mps if self._use_ref(sample) else 0.0)
+        # the wheels and the reference speed, written into one row kept for the purpose
+        channels = self._channels
+        channels[:4] = sample.omega_radps
+        channels[4] = sample.ref_speed_mps if self._use_ref(sample) else 0.0
         self._pending.append(sample)
         rates = self.differentiator.push(sample.stamp_ns / NS_PER_S, channels)
         if rates is None:

@@ -13,6 +13,7 @@ import importlib
 import math
 import sys
 import time
+from collections import deque
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import rclpy
@@ -180,28 +181,36 @@ def groups_named(*prefixes: str) -> tuple[type[ParamGroup], ...]:
 
 
 class RateMeter:
-    """Messages per second over a sliding window of wall time."""
+    """Messages per second over a sliding window of wall time.
+
+    A tick appends one time and drops the ones that left the window from
+    the front, so it costs O(1) amortised at any rate (rebuilding the list
+    at every tick cost O(rate * window)).
+    """
 
     def __init__(self, window_s: float = 2.0) -> None:
         self.window_s = window_s
-        self._times: list[float] = []
+        self._times: deque[float] = deque()
         self.total = 0
 
     def tick(self) -> None:
         """Count one message now."""
         now = time.monotonic()
-        self._times.append(now)
+        times = self._times
+        times.append(now)
         self.total += 1
         cutoff = now - self.window_s
-        if self._times[0] < cutoff:
-            self._times = [t for t in self._times if t >= cutoff]
+        while times[0] < cutoff:
+            times.popleft()
 
     @property
     def rate_hz(self) -> float:
         """Messages per second in the window."""
-        now = time.monotonic()
-        recent = [t for t in self._times if t >= now - self.window_s]
-        return len(recent) / self.window_s
+        cutoff = time.monotonic() - self.window_s
+        times = self._times
+        while times and times[0] < cutoff:
+            times.popleft()
+        return len(times) / self.window_s
 
 
 def key_values(values: Mapping[str, Any]) -> list[KeyValue]:
