@@ -5,7 +5,8 @@ messages, two seeded simulated brakings tiled to length, on the best-effort
 ``/vehicle/wheel_speeds`` at ``--rate-hz`` (default 2000 Hz, twenty times a
 vehicle's 100 Hz; 0 publishes as fast as it can, which mostly measures the
 input queue depth). This process runs WheelSpeedNode -> SlipEstimatorNode ->
-MuMaxClassifierNode on one executor, as ``tirefriction_pipeline`` does, once
+MuMaxClassifierNode on one executor, handing samples on by direct calls as
+``tirefriction_pipeline`` does, once
 per executor type: SingleThreadedExecutor, MultiThreadedExecutor and
 EventsExecutor, side by side in one run. The first two spin with
 ``spin_until_future_complete``; the EventsExecutor spins as
@@ -26,6 +27,10 @@ Each executor runs ``--repeat`` times; the table shows the medians. The
 result backs the choice in `tirefriction_ros.nodes.common.make_executor`.
 
     python bench/executors.py [-n 3000] [--repeat 3] [--rate-hz 2000] [--json OUT|-]
+        [--executors NAME...] [--depths N...]
+
+``--depths 50 500`` compares history depths of the best-effort input side by
+side (the choice of `tirefriction_ros.nodes.common.SENSOR_QOS`).
 """
 
 from __future__ import annotations
@@ -53,6 +58,7 @@ from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
@@ -65,11 +71,13 @@ from tirefriction_ros.nodes.wheel_speed_node import WheelSpeedNode
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Sequence
 
     from numpy.typing import NDArray
     from rclpy.context import Context
     from rclpy.executors import Executor
+
+    from tirefriction_ros.core.observer import SlipCurvePoint
 
 CAMPAIGN = Path(__file__).resolve().parents[1] / 'config' / 'campaign_paper.yaml'
 EXECUTORS: dict[str, Callable[[Context], Executor]] = {
@@ -137,8 +145,8 @@ class TimedClassifier(MuMaxClassifierNode):
 
     last_s = 0.0
 
-    def on_slip_curve(self, msg: JointState) -> None:
-        super().on_slip_curve(msg)
+    def on_point(self, point: SlipCurvePoint, names: Sequence[str]) -> None:
+        super().on_point(point, names)
         self.last_s = time.perf_counter()
 
 
@@ -172,9 +180,12 @@ def run_once(
     source.start()
     context = rclpy.context.Context()
     rclpy.init(context=context)
+    # wired as tirefriction_ros.nodes.pipeline.make_nodes wires them: direct hand-off
     wheel = WheelSpeedNode(context=context)
-    slip = SlipEstimatorNode(context=context)
-    classifier = TimedClassifier(context=context)
+    slip = SlipEstimatorNode(upstream=False, context=context)
+    classifier = TimedClassifier(upstream=False, context=context)
+    wheel.connect(slip.on_validated)
+    slip.connect(classifier.on_point)
     classifier.get_logger().set_level(LoggingSeverity.WARN)
     monitor_node = Node('bench_monitor', context=context)
     monitor = Monitor(monitor_node, classifier, expected)
@@ -184,8 +195,7 @@ def run_once(
         executor.add_node(node)
     try:
         deadline = time.monotonic() + 20.0
-        while wheel.subscription.get_publisher_count() < 1 or (
-                slip.curve_pub.get_subscription_count() < 1):
+        while wheel.subscription.get_publisher_count() < 1:
             if time.monotonic() > deadline:
                 msg = 'discovery timed out'
                 raise RuntimeError(msg)
@@ -223,20 +233,38 @@ def run_once(
         source.join(timeout=10.0)
 
 
-def run(n: int, repeat: int, rate_hz: float) -> dict[str, Any]:
-    """Benchmark every executor; return the document behind the table."""
+def sensor_qos(depth: int) -> QoSProfile:
+    """The wheel-speed node's input QoS with another history depth."""
+    return QoSProfile(depth=depth, history=SENSOR_QOS.history,
+                      reliability=SENSOR_QOS.reliability, durability=SENSOR_QOS.durability)
+
+
+def run(n: int, repeat: int, rate_hz: float, kinds: list[str] | None = None,
+        depths: list[int] | None = None) -> dict[str, Any]:
+    """Benchmark every executor (and input depth); return the document behind the table."""
+    from tirefriction_ros.nodes import wheel_speed_node
+
     stream = make_stream(n)
     expected = expected_points(stream[1], stream[2])
     results: dict[str, Any] = {}
-    for kind in EXECUTORS:
-        runs = [run_once(kind, stream, expected, rate_hz) for _ in range(repeat)]
-        results[kind] = {
-            'msg_per_s': statistics.median(r['msg_per_s'] for r in runs),
-            'lost': statistics.median(r['lost'] for r in runs),
-            'cpu_us_per_msg': statistics.median(r['cpu_us_per_msg'] for r in runs),
-            'runs': runs,
-        }
-    base = results['SingleThreadedExecutor']['msg_per_s']
+    shipped = wheel_speed_node.SENSOR_QOS
+    for depth in depths or [shipped.depth]:
+        # the wheel-speed node reads the module's profile when it subscribes
+        wheel_speed_node.SENSOR_QOS = sensor_qos(depth)
+        try:
+            for kind in kinds or list(EXECUTORS):
+                runs = [run_once(kind, stream, expected, rate_hz) for _ in range(repeat)]
+                label = kind if depths is None else f'{kind}, depth {depth}'
+                results[label] = {
+                    'msg_per_s': statistics.median(r['msg_per_s'] for r in runs),
+                    'lost': statistics.median(r['lost'] for r in runs),
+                    'cpu_us_per_msg': statistics.median(r['cpu_us_per_msg'] for r in runs),
+                    'input_depth': depth,
+                    'runs': runs,
+                }
+        finally:
+            wheel_speed_node.SENSOR_QOS = shipped
+    base = next(iter(results.values()))['msg_per_s']
     for result in results.values():
         result['ratio'] = result['msg_per_s'] / base
     return {
@@ -251,10 +279,10 @@ def format_table(doc: dict[str, Any]) -> str:
     lines = [
         f"{doc['messages']} wheel-speed messages ({rate}), {doc['expected_points']} points "
         f"expected, median of {doc['repeat']}, {doc['cpus']} CPUs, {doc['rmw']}",
-        f"{'executor':<24}{'msg/s':>8}{'lost':>7}{'CPU us/msg':>12}{'ratio':>7}",
+        f"{'executor':<34}{'msg/s':>8}{'lost':>7}{'CPU us/msg':>12}{'ratio':>7}",
     ]
     for kind, r in doc['executors'].items():
-        lines.append(f"{kind:<24}{r['msg_per_s']:>8.0f}{r['lost']:>7.0f}"
+        lines.append(f"{kind:<34}{r['msg_per_s']:>8.0f}{r['lost']:>7.0f}"
                      f"{r['cpu_us_per_msg']:>12.0f}{r['ratio']:>7.2f}")
     return '\n'.join(lines)
 
@@ -266,10 +294,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--rate-hz', type=float, default=2000.0,
                         help='publish rate, Hz; 0 publishes as fast as possible')
     parser.add_argument('--json', metavar='OUT', help="write the results as JSON ('-': stdout)")
+    parser.add_argument('--executors', nargs='+', choices=list(EXECUTORS), metavar='NAME',
+                        help='executors to run (default: all)')
+    parser.add_argument('--depths', nargs='+', type=int, metavar='N',
+                        help='input history depths to compare (default: the shipped one)')
     args = parser.parse_args(argv)
     if args.messages < 100 or args.repeat < 1:
         parser.error('need --messages >= 100 and --repeat >= 1')
-    doc = run(args.messages, args.repeat, args.rate_hz)
+    doc = run(args.messages, args.repeat, args.rate_hz, args.executors, args.depths)
     print(format_table(doc))
     if args.json == '-':
         json.dump(doc, sys.stdout, indent=2)

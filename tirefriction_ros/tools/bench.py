@@ -16,19 +16,23 @@ Live (`run_live`, processes as in `tirefriction_ros.tools.bench_live`):
   shipped thresholds were calibrated on seed 1).
 
 For each, at every offered rate (a fixed count of messages per rate,
-ascending, stopping after the first rate with loss once 1 kHz is done): what
-arrives downstream; the highest lossless rate (the relay: every message
-relayed; a pipeline: as many slip-curve points per input message as at
-100 Hz); the CPU per input message at 100 Hz, from ``/proc/<pid>/stat``
-(utime + stime, summed over the layout's processes); the idle CPU; and the
-latency from the send time of the wheel-speed message that completed a
-slip-curve point (or a decision) to its arrival at the sink, p50, p99 and
-max, at 100 Hz and 1 kHz. The publisher puts its wall-clock send time in
-the stamp, and the pipeline keeps source stamps end to end; a slip-curve
-point stamped with sample i is completed by sample i + (window - 1) / 2 (the
-differentiator's centring, 0.1 s at 100 Hz, is the algorithm's lag, not
-processing), and a decision stamped with an event's last sample is
-completed by the next point.
+ascending, stopping after the first rate with loss once 1 kHz is done), the
+publisher offers the simulated wheel speeds resampled to that rate, so the
+physics holds at any rate: the stamps are the send times, and the
+differentiator and the event timing read them. Figures: what arrives
+downstream; the highest lossless rate (the relay: every message relayed; a
+pipeline: every slip-curve point that the estimator makes offline from
+exactly the messages sent, which is as many per message as at 100 Hz when
+that is lossless); the CPU per input message at 100 Hz, from
+``/proc/<pid>/stat`` (utime + stime over the trial, summed over the layout's
+processes); the idle CPU; and the latency from the send time of the
+wheel-speed message that completed a slip-curve point (or a decision) to its
+arrival at the sink, p50, p99 and max, at 100 Hz and 1 kHz. The publisher
+puts its wall-clock send time in the stamp, and the pipeline keeps source
+stamps end to end; a slip-curve point stamped with sample i is completed by
+sample i + (window - 1) / 2 (the differentiator's centring, 0.1 s at 100 Hz,
+is the algorithm's lag, not processing), and a decision stamped with an
+event's last sample is completed by the next point.
 
 Offline (`run_offline`): the estimator, bag reading and the simulator as
 times real time, and the recursive fit against refitting the batch least
@@ -169,6 +173,39 @@ def held_out_stream(campaign: Campaign, events: int) -> tuple[tuple[str, ...],
     return names, np.concatenate(rows)
 
 
+def rows_at(omega: NDArray[np.float64], source_hz: float, rate_hz: float,
+            n: int) -> NDArray[np.float64]:
+    """``n`` rows of the stream sampled at ``rate_hz``: linear interpolation in data time.
+
+    The stream is cycled, so any count works. Offering the data at its own
+    time base keeps the physics right at every rate (the differentiator and
+    the event timing read the stamps, which are the send times).
+    """
+    grid = np.arange(omega.shape[0]) / source_hz
+    t = (np.arange(n) / rate_hz) % (omega.shape[0] / source_hz)
+    return np.column_stack([np.interp(t, grid, omega[:, j]) for j in range(omega.shape[1])])
+
+
+def expected_points(names: tuple[str, ...], sent_ns: NDArray[np.int64],
+                    rows: NDArray[np.float64]) -> int:
+    """Slip-curve points the estimator makes offline from exactly the messages sent."""
+    import dataclasses
+
+    from tirefriction_ros.core.observer import SlipCurveObserver, WheelSample
+    from tirefriction_ros.core.validation import WheelSpeedValidator
+
+    config = EstimatorConfig()
+    ingestion = dataclasses.replace(config.ingestion, nominal_rate_hz=10000.0)
+    validator = WheelSpeedValidator(config.wheels, ingestion)
+    observer = SlipCurveObserver(config)
+    points = 0
+    for stamp, row in zip(sent_ns.tolist(), rows, strict=True):
+        verdict = validator.check(stamp, names, row, ())
+        if verdict.omega_radps is not None:
+            points += observer.push(WheelSample(stamp, verdict.omega_radps)) is not None
+    return points
+
+
 # -- processes ------------------------------------------------------------------------------
 
 def proc_cpu_s(pid: int) -> float:
@@ -211,14 +248,14 @@ class Layout:
 class Harness:
     """The outside publisher and the sink, as two spawned processes."""
 
-    def __init__(self, names: tuple[str, ...], omega: NDArray[np.float64]) -> None:
+    def __init__(self, names: tuple[str, ...]) -> None:
         from tirefriction_ros.tools import bench_live
 
         spawn = multiprocessing.get_context('spawn')
         self.pub_conn, pub_child = spawn.Pipe()
         self.sink_conn, sink_child = spawn.Pipe()
         self.publisher = spawn.Process(target=bench_live.publisher_main,
-                                       args=(names, omega, pub_child), daemon=True)
+                                       args=(names, pub_child), daemon=True)
         self.sink = spawn.Process(target=bench_live.sink_main, args=(sink_child,), daemon=True)
         self.publisher.start()
         self.sink.start()
@@ -233,9 +270,9 @@ class Harness:
         self.sink_conn.send('publishers')
         return dict(self.sink_conn.recv())
 
-    def send(self, rate_hz: float, n: int) -> NDArray[np.int64]:
-        """Offer ``n`` messages at ``rate_hz``; return their send stamps, ns."""
-        self.pub_conn.send(('run', rate_hz, n))
+    def send(self, rate_hz: float, rows: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Offer one message per row at ``rate_hz``; return their send stamps, ns."""
+        self.pub_conn.send(('run', rate_hz, rows))
         return np.asarray(self.pub_conn.recv(), dtype=np.int64)
 
     def records(self) -> dict[str, NDArray[np.int64]]:
@@ -329,8 +366,9 @@ def _in_trial(rows: NDArray[np.int64], sent: NDArray[np.int64]) -> NDArray[np.in
     return rows[keep]
 
 
-def measure_layout(name: str, harness: Harness, rates_hz: Sequence[float], n: int,
-                   idle_s: float) -> dict[str, Any]:
+def measure_layout(name: str, harness: Harness,
+                   stream: tuple[tuple[str, ...], NDArray[np.float64], float],
+                   rates_hz: Sequence[float], n: int, idle_s: float) -> dict[str, Any]:
     """Start one layout, run the rate search against it, stop it; return its figures."""
     key = 'relay' if name == 'relay' else 'slip_curve'
     lag = 0 if name == 'relay' else (EstimatorConfig().observer.derivative_window - 1) // 2
@@ -343,30 +381,36 @@ def measure_layout(name: str, harness: Harness, rates_hz: Sequence[float], n: in
         _wait(lambda: harness.subscribers() >= 1 and harness.publishers()[topic] >= 1
               and layout.alive(), 60.0, f'discovery of {name}')
         # a warm-up run, until the whole chain delivers
-        _wait(lambda: _warm_up(harness, key), 60.0, f'warm-up of {name}')
-        reference: int | None = None
+        _wait(lambda: _warm_up(harness, key, stream[1]), 60.0, f'warm-up of {name}')
+        per_message_100: float | None = None
         for rate in sorted(rates_hz):
+            rows = rows_at(stream[1], stream[2], rate, n)
             time.sleep(PAUSE_S)
             cpu0, wall0 = layout.cpu_s(), time.monotonic()
-            sent = harness.send(rate, n)
-            expected = n if name == 'relay' or reference is None else reference
+            sent = harness.send(rate, rows)
+            # the estimator's own count from the same messages, made offline
+            expected = n if name == 'relay' else expected_points(stream[0], sent, rows)
             delivered = _settle(harness, key, expected, int(sent[0]))
             cpu_s, wall_s = layout.cpu_s() - cpu0, time.monotonic() - wall0
             all_sent.append(sent)
             sents[f'{rate:g}'] = sent
-            if reference is None:
-                reference = delivered
-            lossless = delivered == (n if name == 'relay' else reference) and delivered > 0
+            per_message = delivered / n
+            if per_message_100 is None:
+                per_message_100 = per_message
             trials[f'{rate:g}'] = {
                 'rate_hz': rate,
                 'achieved_hz': (n - 1) / max((sent[-1] - sent[0]) / NS_PER_S, 1e-9),
                 'sent': n,
+                'expected': expected,
                 'delivered': delivered,
-                'delivered_per_message': delivered / n,
-                'lossless': lossless,
+                'lossless': delivered == expected and delivered > 0,
+                'delivered_per_message': per_message,
+                'per_message_ratio_to_lowest_rate': (
+                    per_message / per_message_100 if per_message_100 else math.nan),
                 'cpu_us_per_message': 1e6 * cpu_s / n,
                 'cpu_share_of_a_core': cpu_s / wall_s,
             }
+            lossless = trials[f'{rate:g}']['lossless']
             if not lossless and rate >= 1000.0:
                 break
         time.sleep(PAUSE_S)
@@ -391,11 +435,12 @@ def measure_layout(name: str, harness: Harness, rates_hz: Sequence[float], n: in
         trial['latency'] = latency
     lossless_rates = [t['rate_hz'] for t in trials.values() if t['lossless']]
     # the highest rate below which every rate was lossless
+    # the rate actually offered counts: a starved publisher offers less than it was asked
     highest = 0.0
     for t in trials.values():
         if not t['lossless']:
             break
-        highest = t['rate_hz']
+        highest = min(t['rate_hz'], t['achieved_hz'])
     at_100 = trials.get('100', {})
     return {
         'processes': len(LAYOUTS[name]),
@@ -407,8 +452,8 @@ def measure_layout(name: str, harness: Harness, rates_hz: Sequence[float], n: in
     }
 
 
-def _warm_up(harness: Harness, key: str) -> bool:
-    sent = harness.send(100.0, 40)
+def _warm_up(harness: Harness, key: str, omega: NDArray[np.float64]) -> bool:
+    sent = harness.send(100.0, omega[:40])
     time.sleep(0.5)
     rows = harness.records()[key]
     return bool(rows.size and np.any(rows[:, 0] >= sent[0]))
@@ -428,11 +473,13 @@ def run_live(campaign: Campaign, *, messages: int, rates_hz: Sequence[float],
     os.environ.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     names, omega = held_out_stream(campaign, events)
-    harness = Harness(names, omega)
+    harness = Harness(names)
     results: dict[str, Any] = {}
     try:
         for name in layouts:
-            results[name] = measure_layout(name, harness, rates_hz, messages, idle_s)
+            results[name] = measure_layout(
+                name, harness, (names, omega, campaign.sensors.sample_rate_hz), rates_hz,
+                messages, idle_s)
     finally:
         harness.close()
     relay = results.get('relay')
@@ -521,12 +568,14 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
     campaign_path : Path, optional
         Campaign of the simulated data. Default: the paper campaign.
     quick : bool, optional
-        A short run for tests: one braking, 100 Hz and 1 kHz only, 300
-        messages, no DDS-composed comparison, one offline repeat.
+        A short run for tests: one braking, 100 Hz and 1 kHz only, 200
+        messages (too few for a whole braking, so no decision), no
+        DDS-composed comparison, one offline repeat.
     live : bool, optional
         Measure the live layouts. Default True.
     messages : int, optional
-        Messages per rate. Default 1000 (300 with ``quick``).
+        Messages per rate. Default 4000, a whole braking at 1 kHz (200 with
+        ``quick``).
     rates_hz : sequence of float, optional
         Offered rates. Default `RATES_HZ` (100 and 1000 with ``quick``).
     layouts : sequence of str, optional
@@ -542,7 +591,7 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
     if live:
         document['live'] = run_live(
             campaign,
-            messages=messages or (300 if quick else 1000),
+            messages=messages or (200 if quick else 4000),
             rates_hz=tuple(rates_hz or ((100.0, 1000.0) if quick else RATES_HZ)),
             layouts=tuple(layouts or (('relay', 'composed', 'separate') if quick
                                       else tuple(LAYOUTS))),

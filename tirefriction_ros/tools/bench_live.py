@@ -25,12 +25,10 @@ from __future__ import annotations
 import struct
 import sys
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from multiprocessing.connection import Connection
-
-    from numpy.typing import NDArray
 
 #: The relay's output topic.
 RELAY_TOPIC = '/bench/relay'
@@ -45,13 +43,14 @@ def _init() -> None:
     rclpy.init()
 
 
-def publisher_main(names: tuple[str, ...], omega: NDArray[Any], conn: Connection) -> None:
-    """The outside publisher: on ``('run', rate_hz, n)`` send ``n`` messages, reply the stamps.
+def publisher_main(names: tuple[str, ...], conn: Connection) -> None:
+    """The outside publisher: on ``('run', rate_hz, rows)`` send one message per row.
 
-    The messages are serialised once; sending patches the wall-clock stamp
-    into the bytes, so the publisher itself costs little and can offer
-    several kHz. A message that is due is sent at once; one that is late is
-    sent without waiting (the schedule is ``start + i / rate``).
+    The rows (wheel speeds, rad/s) are serialised before the clock starts;
+    sending patches the wall-clock stamp into the bytes, so the publisher
+    itself costs little and can offer several kHz. The schedule is
+    ``start + i / rate``: a message that is due is sent at once, a late one
+    without waiting. The reply is the list of send stamps, ns.
     """
     import rclpy
     from rclpy.serialization import serialize_message
@@ -63,8 +62,6 @@ def publisher_main(names: tuple[str, ...], omega: NDArray[Any], conn: Connection
     _init()
     node = rclpy.create_node('bench_publisher')
     pub = node.create_publisher(JointState, WHEEL_SPEEDS_TOPIC, SENSOR_QOS)
-    frames = [bytearray(serialize_message(JointState(name=list(names), velocity=w.tolist())))
-              for w in omega]
     try:
         while True:
             command = conn.recv()
@@ -73,16 +70,17 @@ def publisher_main(names: tuple[str, ...], omega: NDArray[Any], conn: Connection
             if command[0] == 'subscribers':
                 conn.send(pub.get_subscription_count())
                 continue
-            _, rate_hz, n = command
-            sent = [0] * n
+            _, rate_hz, rows = command
+            frames = [bytearray(serialize_message(JointState(name=list(names),
+                                                             velocity=row.tolist())))
+                      for row in rows]
+            sent = [0] * len(frames)
             period_ns = int(1e9 / rate_hz)
             start = time.monotonic_ns()
-            for i in range(n):
-                due = start + i * period_ns
-                wait_ns = due - time.monotonic_ns()
+            for i, frame in enumerate(frames):
+                wait_ns = start + i * period_ns - time.monotonic_ns()
                 if wait_ns > 0:
                     time.sleep(wait_ns / 1e9)
-                frame = frames[i % len(frames)]
                 now = time.time_ns()
                 _STAMP.pack_into(frame, _STAMP_OFFSET, *divmod(now, 1_000_000_000))
                 pub.publish(bytes(frame))
