@@ -45,10 +45,13 @@ if TYPE_CHECKING:
     from tirefriction_ros.core.schema import ParamGroup
 
 
-#: Vehicle inputs: best effort, shallow, as sensor drivers publish.
+#: Vehicle inputs: best effort, as sensor drivers publish. The depth absorbs the times the
+#: process is not scheduled: 1000 is 10 s at 100 Hz and 0.5 s at 2 kHz. Measured side by
+#: side (``bench/executors.py --depths 50 1000``, 2 kHz, a loaded 2-core machine): depth 50
+#: lost 45 to 907 of 2820 points per run, depth 1000 none, at the same CPU per message.
 SENSOR_QOS = QoSProfile(
     history=QoSHistoryPolicy.KEEP_LAST,
-    depth=50,
+    depth=1000,
     reliability=QoSReliabilityPolicy.BEST_EFFORT,
     durability=QoSDurabilityPolicy.VOLATILE,
 )
