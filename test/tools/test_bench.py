@@ -38,6 +38,9 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
     for key in ('estimator_real_time_factor', 'bag_read_real_time_factor',
                 'simulator_real_time_factor', 'rls_vs_batch_refit_speedup'):
         positive(doc['offline'][key], key)
+    for key in ('bags', 'messages', 'evaluate_s', 'decode_mcap_ros2_s', 'decode_rosbags_s',
+                'evaluate_vs_mcap_ros2', 'evaluate_vs_rosbags'):
+        positive(doc['offline_processes'][key], key)
     live = doc['live']
     assert set(live['layouts']) == {'relay', 'composed', 'separate'}
     for name, layout in live['layouts'].items():

@@ -36,7 +36,9 @@ event's last sample is completed by the next point.
 
 Offline (`run_offline`): the estimator, bag reading and the simulator as
 times real time, and the recursive fit against refitting the batch least
-squares at every sample.
+squares at every sample. `run_offline_processes`: ``tirefriction evaluate``
+on a folder of simulated bags against processes that only decode the same
+bags, with mcap_ros2 and with rosbags, each a whole process.
 """
 
 from __future__ import annotations
@@ -553,6 +555,70 @@ def run_offline(campaign: Campaign, repeats: int) -> dict[str, Any]:
     }
 
 
+#: A whole process that only decodes every message of a folder of bags with mcap_ros2.
+DECODE_MCAP_ROS2 = """
+import sys
+from pathlib import Path
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+n = 0
+for path in sorted(Path(sys.argv[1]).rglob('*.mcap')):
+    with path.open('rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _ in reader.iter_decoded_messages():
+            n += 1
+print(n)
+"""
+#: The same with rosbags.
+DECODE_ROSBAGS = """
+import sys
+from pathlib import Path
+from rosbags.highlevel import AnyReader
+n = 0
+for bag in sorted({p.parent for p in Path(sys.argv[1]).rglob('metadata.yaml')}):
+    with AnyReader([bag]) as reader:
+        for connection, _, raw in reader.messages():
+            reader.deserialize(raw, connection.msgtype)
+            n += 1
+print(n)
+"""
+
+
+def run_offline_processes(campaign: Campaign, bags: int, repeats: int) -> dict[str, Any]:
+    """``tirefriction evaluate`` on a folder of bags against bare decoding, as whole processes.
+
+    Each command is a fresh process (start-up and imports included), the
+    fastest of ``repeats`` runs counts. A ratio above 1 means evaluate is
+    the faster.
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / 'bags'
+        folder.mkdir()
+        messages = 0
+        for spec in campaign.events()[:bags]:
+            rec = simulate_event(campaign, spec).recording
+            write_recording(folder / spec.name, rec)
+            messages += rec.wheel_stamps_ns.size + rec.imu_stamps_ns.size
+        commands = {
+            'evaluate': [sys.executable, '-m', 'tirefriction_ros.cli', 'evaluate', str(folder),
+                         '--quiet', '--json', str(Path(tmp) / 'evaluate.json')],
+            'decode_mcap_ros2': [sys.executable, '-c', DECODE_MCAP_ROS2, str(folder)],
+            'decode_rosbags': [sys.executable, '-c', DECODE_ROSBAGS, str(folder)],
+        }
+        seconds = {}
+        for name, command in commands.items():
+            def work(command: list[str] = command) -> None:
+                subprocess.run(command, check=True, capture_output=True, timeout=600)
+            seconds[name] = _best_of(repeats, work)
+    return {
+        'bags': bags,
+        'messages': messages,
+        **{f'{name}_s': value for name, value in seconds.items()},
+        'evaluate_vs_mcap_ros2': seconds['decode_mcap_ros2'] / seconds['evaluate'],
+        'evaluate_vs_rosbags': seconds['decode_rosbags'] / seconds['evaluate'],
+    }
+
+
 # -- the whole bench ------------------------------------------------------------------------
 
 def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: bool = False,
@@ -588,6 +654,8 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
         repeats = 1
     document: dict[str, Any] = {'machine': machine(), 'quick': quick}
     document['offline'] = run_offline(campaign, repeats)
+    document['offline_processes'] = run_offline_processes(
+        campaign, 2 if quick else 8, 1 if quick else 3)
     if live:
         document['live'] = run_live(
             campaign,
@@ -621,6 +689,14 @@ def format_bench(document: dict[str, Any]) -> str:
         f"{off['simulator_real_time_factor']:.1f}x, RLS vs batch refit "
         f"{off['rls_vs_batch_refit_speedup']:.1f}x",
     ]
+    proc = document.get('offline_processes')
+    if proc:
+        lines.append(
+            f"offline, whole processes, {proc['bags']} bags ({proc['messages']} messages): "
+            f"evaluate {proc['evaluate_s']:.2f} s, decode only with mcap_ros2 "
+            f"{proc['decode_mcap_ros2_s']:.2f} s ({proc['evaluate_vs_mcap_ros2']:.2f}x), "
+            f"with rosbags {proc['decode_rosbags_s']:.2f} s "
+            f"({proc['evaluate_vs_rosbags']:.2f}x)")
     live = document.get('live')
     if live:
         lines.append(f"live: {live['messages_per_rate']} messages per rate")
