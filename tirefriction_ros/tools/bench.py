@@ -621,6 +621,18 @@ def run_offline_processes(campaign: Campaign, bags: int, repeats: int) -> dict[s
 
 # -- the whole bench ------------------------------------------------------------------------
 
+def _paper_campaign() -> Path:
+    """The shipped paper campaign, from the source tree or the installed share directory."""
+    from tirefriction_ros.core.errors import ConfigError
+    from tirefriction_ros.resources import find_share
+
+    found = find_share('config/campaign_paper.yaml')
+    if found is None:
+        msg = 'the paper campaign config/campaign_paper.yaml is not installed'
+        raise ConfigError(msg)
+    return found
+
+
 def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: bool = False,
               live: bool = True, messages: int | None = None,
               rates_hz: Sequence[float] | None = None,
@@ -647,9 +659,7 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
     layouts : sequence of str, optional
         Keys of `LAYOUTS`. Default all (no ``composed_dds`` with ``quick``).
     """
-    from tirefriction_ros.cli import default_campaign_path
-
-    campaign = load_campaign(campaign_path or default_campaign_path())
+    campaign = load_campaign(campaign_path or _paper_campaign())
     if quick:
         repeats = 1
     document: dict[str, Any] = {'machine': machine(), 'quick': quick}
