@@ -32,6 +32,9 @@ if TYPE_CHECKING:
 
 #: The relay's output topic.
 RELAY_TOPIC = '/bench/relay'
+#: Closest spacing of two sent messages, ns: above the 50 us under which the validator,
+#: at ``ingestion.nominal_rate_hz`` 10000, thins bursts.
+MIN_SPACING_NS = 80_000
 #: ``header.stamp`` of a serialised stamped message: after the 4-byte CDR encapsulation header.
 _STAMP = struct.Struct('<iI')
 _STAMP_OFFSET = 4
@@ -50,7 +53,8 @@ def publisher_main(names: tuple[str, ...], conn: Connection) -> None:
     sending patches the wall-clock stamp into the bytes, so the publisher
     itself costs little and can offer several kHz. The schedule is
     ``start + i / rate``: a message that is due is sent at once, a late one
-    without waiting. The reply is the list of send stamps, ns.
+    without waiting, but never closer than `MIN_SPACING_NS` to the one
+    before. The reply is the list of send stamps, ns.
     """
     import rclpy
     from rclpy.serialization import serialize_message
@@ -77,10 +81,16 @@ def publisher_main(names: tuple[str, ...], conn: Connection) -> None:
             sent = [0] * len(frames)
             period_ns = int(1e9 / rate_hz)
             start = time.monotonic_ns()
+            last = start - MIN_SPACING_NS
             for i, frame in enumerate(frames):
-                wait_ns = start + i * period_ns - time.monotonic_ns()
+                # on schedule, but a late message never follows the last one closer than
+                # MIN_SPACING_NS: the validator would thin such a burst (a lost point that
+                # the publisher, not the pipeline, caused)
+                due = max(start + i * period_ns, last + MIN_SPACING_NS)
+                wait_ns = due - time.monotonic_ns()
                 if wait_ns > 0:
                     time.sleep(wait_ns / 1e9)
+                last = time.monotonic_ns()
                 now = time.time_ns()
                 _STAMP.pack_into(frame, _STAMP_OFFSET, *divmod(now, 1_000_000_000))
                 pub.publish(bytes(frame))
