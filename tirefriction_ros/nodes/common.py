@@ -15,6 +15,7 @@ import signal
 import sys
 import threading
 import time
+from collections import deque
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import rclpy
@@ -43,16 +44,20 @@ if TYPE_CHECKING:
 
     from builtin_interfaces.msg import Time
     from rclpy.parameter import Parameter
+    from rclpy.publisher import Publisher
 
     from tirefriction_ros.core.schema import ParamGroup
 
 
 G = TypeVar('G', bound='ParamGroup')
 
-#: Vehicle inputs: best effort, shallow, as sensor drivers publish.
+#: Vehicle inputs: best effort, as sensor drivers publish. The depth absorbs the times the
+#: process is not scheduled: 1000 is 10 s at 100 Hz and 0.5 s at 2 kHz. Measured side by
+#: side (``bench/executors.py --depths 50 1000``, 2 kHz, a loaded 2-core machine): depth 50
+#: lost 45 to 907 of 2820 points per run, depth 1000 none, at the same CPU per message.
 SENSOR_QOS = QoSProfile(
     history=QoSHistoryPolicy.KEEP_LAST,
-    depth=50,
+    depth=1000,
     reliability=QoSReliabilityPolicy.BEST_EFFORT,
     durability=QoSDurabilityPolicy.VOLATILE,
 )
@@ -207,6 +212,9 @@ class SchemaParameters:
 
     def _on_set(self, params: Iterable[Parameter]) -> SetParametersResult:
         values = self.values()
+        params = list(params)
+        if not any(p.name in values for p in params):
+            return SetParametersResult(successful=True)  # none of the schema's
         for p in params:
             if p.name in values:
                 values[p.name] = p.value
@@ -227,28 +235,36 @@ def groups_named(*prefixes: str) -> tuple[type[ParamGroup], ...]:
 
 
 class RateMeter:
-    """Messages per second over a sliding window of wall time."""
+    """Messages per second over a sliding window of wall time.
+
+    A tick appends one time and drops the ones that left the window from
+    the front, so it costs O(1) amortised at any rate (rebuilding the list
+    at every tick cost O(rate * window)).
+    """
 
     def __init__(self, window_s: float = 2.0) -> None:
         self.window_s = window_s
-        self._times: list[float] = []
+        self._times: deque[float] = deque()
         self.total = 0
 
     def tick(self) -> None:
         """Count one message now."""
         now = time.monotonic()
-        self._times.append(now)
+        times = self._times
+        times.append(now)
         self.total += 1
         cutoff = now - self.window_s
-        if self._times[0] < cutoff:
-            self._times = [t for t in self._times if t >= cutoff]
+        while times[0] < cutoff:
+            times.popleft()
 
     @property
     def rate_hz(self) -> float:
         """Messages per second in the window."""
-        now = time.monotonic()
-        recent = [t for t in self._times if t >= now - self.window_s]
-        return len(recent) / self.window_s
+        cutoff = time.monotonic() - self.window_s
+        times = self._times
+        while times and times[0] < cutoff:
+            times.popleft()
+        return len(times) / self.window_s
 
 
 def key_values(values: Mapping[str, Any]) -> list[KeyValue]:
@@ -316,6 +332,9 @@ class Diagnostics:
 # DiagnosticStatus levels are bytes constants in rclpy; these are their integer values
 OK, WARN, ERROR = 0, 1, 2
 
+#: The node parameter that turns the intermediate topics for observers on or off.
+PUBLISH_INTERMEDIATE = 'publish_intermediate'
+
 
 class EstimatorNode(Node):
     """Base of the estimator's nodes: schema parameters, `reconfigure`, health.
@@ -338,17 +357,41 @@ class EstimatorNode(Node):
         The declared parameters.
     diagnostics : Diagnostics
         The health publisher, once a second on ``/diagnostics``.
+    publish_intermediate : bool
+        The ``publish_intermediate`` parameter: publish the intermediate
+        topics that only observers read (see `observed`).
     """
 
     node_name: ClassVar[str]
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.node_name, **kwargs)
+        # declared before the schema's on-set callback exists, which would run for it
+        self.publish_intermediate = bool(self.declare_parameter(
+            PUBLISH_INTERMEDIATE, True, ParameterDescriptor(
+                name=PUBLISH_INTERMEDIATE, description=(
+                    'Publish the intermediate topics for observers. In the composed pipeline '
+                    'the stages hand samples to each other directly, and an intermediate '
+                    'topic is published only while it has subscribers.'))).value)
+        self.add_post_set_parameters_callback(self._on_transport)
         self.parameters = SchemaParameters(
             self, NODE_GROUPS[self.node_name], on_change=self._on_config
         )
         self.config = self.parameters.config
         self.diagnostics = Diagnostics(self, self.health)
+
+    def _on_transport(self, params: Sequence[Parameter]) -> None:
+        for p in params:
+            if p.name == PUBLISH_INTERMEDIATE:
+                self.publish_intermediate = bool(p.value)
+
+    def observed(self, publisher: Publisher) -> bool:
+        """Whether to publish an intermediate topic now: asked for, and someone listens.
+
+        A subscription count is one cheap call into rcl; it saves the
+        message, its serialisation and the DDS write when nobody reads.
+        """
+        return self.publish_intermediate and publisher.get_subscription_count() > 0
 
     def _on_config(self, config: EstimatorConfig) -> None:
         self.config = config
