@@ -298,3 +298,18 @@ def test_estimate_message_is_built_from_the_event_record(tmp_path: Path) -> None
     assert (got[0].surface, got[0].k, got[0].t_start) == ('dry', 31.5, decided.t_start)
     assert got[1].surface == '' and math.isnan(got[1].k) and math.isnan(got[1].mu_max)
     assert math.isnan(got[1].truth_mu_max)
+
+
+def test_brake_torque_round_trips_by_wheel_name(tmp_path: Path) -> None:
+    rng = np.random.default_rng(3)
+    n = 50
+    stamps = np.arange(1, n + 1, dtype=np.int64) * 10_000_000
+    names = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
+    rec = VehicleRecording(
+        wheel_names=names, wheel_stamps_ns=stamps, omega_radps=rng.uniform(60, 70, (n, 4)),
+        brake_stamps_ns=stamps, brake_nm=rng.uniform(0, 900, (n, 4)),
+    )
+    write_recording(tmp_path / 'bag', rec)
+    back = read_recording(tmp_path / 'bag', ('wheel_rr', 'wheel_rl', 'wheel_fr', 'wheel_fl'))
+    np.testing.assert_array_equal(back.brake_stamps_ns, stamps)
+    np.testing.assert_array_equal(back.brake_nm, rec.brake_nm[:, ::-1])

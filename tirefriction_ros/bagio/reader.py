@@ -16,6 +16,7 @@ from tirefriction_ros.bagio.typestore import make_typestore
 from tirefriction_ros.bagio.writer import RoadEstimateRecord
 from tirefriction_ros.core.recording import VehicleRecording
 from tirefriction_ros.interfaces import (
+    BRAKE_TORQUE_TOPIC,
     ESTIMATE_RECORD_TOPIC,
     IMU_TOPIC,
     JOINT_STATE,
@@ -32,7 +33,8 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
-_RECORDING_TOPICS = (WHEEL_SPEEDS_TOPIC, IMU_TOPIC, REFERENCE_SPEED_TOPIC, TRUTH_MU_MAX_TOPIC)
+_RECORDING_TOPICS = (WHEEL_SPEEDS_TOPIC, IMU_TOPIC, REFERENCE_SPEED_TOPIC, TRUTH_MU_MAX_TOPIC,
+                     BRAKE_TORQUE_TOPIC)
 
 
 def resolve_bag(path: Path) -> Path:
@@ -222,6 +224,16 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
                                 [m.linear_acceleration.x for m in imu])
     ref = by_topic[REFERENCE_SPEED_TOPIC]
     ref_stamps, speed = _series([_stamp_ns(m) for m in ref], [m.twist.linear.x for m in ref])
+    brake_stamps: list[int] = []
+    brake_rows: list[list[float]] = []
+    for message in by_topic[BRAKE_TORQUE_TOPIC]:
+        # effort = brake torque per wheel, N m, by name; a message without every wheel is skipped
+        effort = list(message.effort)
+        column = {name: i for i, name in enumerate(message.name) if i < len(effort)}
+        if all(name in column for name in names):
+            brake_stamps.append(_stamp_ns(message))
+            brake_rows.append([effort[column[name]] for name in names])
+    brake_stamp_array, brake_nm = _series(brake_stamps, brake_rows)
     truth = by_topic[TRUTH_MU_MAX_TOPIC]
     # Float64 has no header: the truth is stamped with its log time
     truth_stamps, truth_values = _series(truth_log_ns, [m.data for m in truth])
@@ -233,6 +245,8 @@ def read_recording(path: Path, wheel_names: Sequence[str] | None = None) -> Vehi
         imu_accel_mps2=accel,
         ref_stamps_ns=ref_stamps,
         ref_speed_mps=speed,
+        brake_stamps_ns=brake_stamp_array,
+        brake_nm=brake_nm.reshape(-1, len(names)),
         truth_mu_max=float(truth[-1].data) if truth else None,
         truth_stamps_ns=truth_stamps,
         truth_series=truth_values,

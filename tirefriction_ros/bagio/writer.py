@@ -20,6 +20,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from tirefriction_ros.bagio.errors import BagFormatError
 from tirefriction_ros.bagio.typestore import make_typestore
 from tirefriction_ros.interfaces import (
+    BRAKE_TORQUE_TOPIC,
     ESTIMATE_RECORD_TOPIC,
     FLOAT64,
     FRAME_ID,
@@ -131,6 +132,17 @@ def _joint_state(store: Typestore, rec: VehicleRecording, i: int) -> Any:
     )
 
 
+def _brake_torque(store: Typestore, rec: VehicleRecording, i: int) -> Any:
+    empty = np.zeros(0, dtype=np.float64)
+    return store.types[JOINT_STATE](
+        header=_header(store, rec.brake_stamps_ns[i]),
+        name=list(rec.wheel_names),
+        position=empty,
+        velocity=empty,
+        effort=np.ascontiguousarray(rec.brake_nm[i], dtype=np.float64),
+    )
+
+
 def _imu(store: Typestore, rec: VehicleRecording, i: int) -> Any:
     vector3 = store.types['geometry_msgs/msg/Vector3']
     # covariance[0] = -1 marks a quantity as not measured (sensor_msgs/Imu)
@@ -167,6 +179,8 @@ def _series(rec: VehicleRecording) -> list[_Series]:
         series.append((IMU_TOPIC, IMU, rec.imu_stamps_ns, _imu))
     if rec.ref_stamps_ns.size:
         series.append((REFERENCE_SPEED_TOPIC, TWIST_STAMPED, rec.ref_stamps_ns, _twist))
+    if rec.brake_stamps_ns.size:
+        series.append((BRAKE_TORQUE_TOPIC, JOINT_STATE, rec.brake_stamps_ns, _brake_torque))
     if rec.truth_mu_max is not None:
         t0, t1 = int(rec.wheel_stamps_ns[0]), int(rec.wheel_stamps_ns[-1])
         stamps = np.arange(t0, max(t0, t1) + 1, TRUTH_PERIOD_NS, dtype=np.int64)
@@ -224,8 +238,9 @@ def write_recording(
         (sensor_msgs/JointState, velocity in rad/s), IMU samples to
         ``/vehicle/imu`` (sensor_msgs/Imu, linear_acceleration.x in m/s^2),
         the reference speed to ``/vehicle/reference_speed``
-        (geometry_msgs/TwistStamped, twist.linear.x in m/s); each topic only
-        if it has samples.
+        (geometry_msgs/TwistStamped, twist.linear.x in m/s) and
+        ``/vehicle/brake_torque`` (sensor_msgs/JointState, effort in N m per
+        wheel); each topic only if it has samples.
     labels : mapping of str to object, optional
         Scenario facts stored in the bag metadata's ``custom_data``, each value
         as its JSON text. None by default: no labels.
@@ -247,7 +262,7 @@ def write_recording(
     if rec.wheel_stamps_ns.size == 0:
         msg = f'rec has no wheel-speed samples: wheel_stamps_ns={rec.wheel_stamps_ns!r}'
         raise ValueError(msg)
-    stamps = (rec.wheel_stamps_ns, rec.imu_stamps_ns, rec.ref_stamps_ns)
+    stamps = (rec.wheel_stamps_ns, rec.imu_stamps_ns, rec.ref_stamps_ns, rec.brake_stamps_ns)
     first = min(int(s.min()) for s in stamps if s.size)
     if first < 0:
         msg = f'rec has a negative stamp: {first} ns'

@@ -13,6 +13,7 @@ References
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
@@ -21,11 +22,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tirefriction_ros.core.errors import EstimationError
-from tirefriction_ros.core.params import ClassifierParams
 
 if TYPE_CHECKING:
-
     from numpy.typing import ArrayLike, NDArray
+
+    from tirefriction_ros.core.params import ClassifierParams
 
 
 @dataclass(frozen=True)
@@ -89,8 +90,12 @@ class SurfaceClassifier:
         weights = np.exp(log_like - np.max(log_like))
         return np.asarray(weights / np.sum(weights), dtype=np.float64)
 
-    def classify(self, k: float, demand: float) -> Decision:
-        """Classify a slope ``k`` fitted up to friction demand ``demand``."""
+    def classify(self, k: float, demand: float, k_std: float = 0.0) -> Decision:
+        """Classify a slope ``k`` fitted up to friction demand ``demand``.
+
+        ``k_std`` is not used by the paper's rule; `LikelihoodClassifier` uses it.
+        """
+        del k_std
         p = self.params
         if not demand >= p.mu_cut:
             return undecided('demand below mu_cut')
@@ -99,6 +104,77 @@ class SurfaceClassifier:
         index = int(np.searchsorted(np.asarray(p.k_threshold), k, side='right'))
         confidence = float(self.posterior(k)[index])
         return Decision(p.surfaces[index], p.mu_max[index], confidence)
+
+
+class LikelihoodClassifier(SurfaceClassifier):
+    r"""Explicit class likelihoods of k_cut, with the event's own slope uncertainty.
+
+    Each class c has slopes :math:`k \sim N(m_c, s_c^2)` across events, where
+    :math:`s_c` (``classifier.k_std``) is the calibrated spread. An event's
+    slope is also measured with its own standard deviation ``k_std``
+    (`tirefriction_ros.core.regression.slip_slope_std`); an event whose fit
+    is poorer than the calibration's typical one (``k_std`` above
+    ``k_noise_std``) gets wider likelihoods:
+
+    .. math::
+        p(k \mid c) = N\big(k;\, m_c,\, s_c^2 + \max(0, \sigma_k^2 - \bar\sigma_k^2)\big),
+        \qquad P(c \mid k) = \frac{p(k \mid c)}{\sum_j p(k \mid j)}
+
+    with equal priors. The decision is the most probable class, and the
+    event is undecided when that probability is below
+    ``classifier.min_probability``: the confidence is the probability.
+
+    Parameters
+    ----------
+    params : ClassifierParams
+        Classes, their slope statistics and ``min_probability``.
+    k_noise_std : float, optional
+        The typical ``k_std`` of the calibration events, already inside
+        ``k_std`` (``classifier.k_noise_std``). Default 0.
+
+    Examples
+    --------
+    >>> from tirefriction_ros.core.params import ClassifierParams
+    >>> c = LikelihoodClassifier(ClassifierParams(method='likelihood'))
+    >>> c.classify(36.0, 0.5).surface, c.classify(27.0, 0.5).reason[:6]
+    ('dry', 'unsure')
+    """
+
+    def __init__(self, params: ClassifierParams, k_noise_std: float = 0.0) -> None:
+        super().__init__(params)
+        self.k_noise_std = k_noise_std
+
+    def posterior(self, k: float, k_std: float = 0.0) -> NDArray[np.float64]:
+        """Posterior probability of each class given ``k`` and its std, equal priors."""
+        mean = np.asarray(self.params.k_mean)
+        extra = max(k_std**2 - self.k_noise_std**2, 0.0) if math.isfinite(k_std) else 0.0
+        std = np.sqrt(np.square(self.params.k_std) + extra)
+        log_like = -0.5 * ((k - mean) / std) ** 2 - np.log(std)
+        weights = np.exp(log_like - np.max(log_like))
+        return np.asarray(weights / np.sum(weights), dtype=np.float64)
+
+    def classify(self, k: float, demand: float, k_std: float = 0.0) -> Decision:
+        """The most probable class, or undecided when it is not probable enough."""
+        p = self.params
+        if not demand >= p.mu_cut:
+            return undecided('demand below mu_cut')
+        if not (math.isfinite(k) and k > 0):
+            return undecided('no valid slope')
+        post = self.posterior(k, k_std)
+        index = int(np.argmax(post))
+        if post[index] < p.min_probability:
+            return undecided(
+                f'unsure: P({p.surfaces[index]}) = {post[index]:.2f} below '
+                f'classifier.min_probability {p.min_probability:g}'
+            )
+        return Decision(p.surfaces[index], p.mu_max[index], float(post[index]))
+
+
+def make_classifier(params: ClassifierParams) -> SurfaceClassifier:
+    """The classifier of ``params.method``."""
+    if params.method == 'likelihood':
+        return LikelihoodClassifier(params, params.k_noise_std)
+    return SurfaceClassifier(params)
 
 
 @dataclass(frozen=True)
@@ -169,6 +245,7 @@ def calibrate_classifier(
     k: ArrayLike,
     mu_max_truth: ArrayLike,
     template: ClassifierParams,
+    k_std: ArrayLike | None = None,
 ) -> ClassifierParams:
     """Fit the class statistics and thresholds from labelled events.
 
@@ -182,6 +259,9 @@ def calibrate_classifier(
     template : ClassifierParams
         Gives the classes and their nominal mu_max; each event joins the
         class whose nominal mu_max is nearest its truth.
+    k_std : array_like, shape (n,), optional
+        Each event's slope standard deviation; their RMS becomes
+        ``k_noise_std``. Default: keep the template's.
 
     Returns
     -------
@@ -223,12 +303,17 @@ def calibrate_classifier(
         )
         raise EstimationError(msg)
     thresholds = [best_threshold(lo, hi).threshold for lo, hi in itertools.pairwise(groups)]
-    return ClassifierParams(
-        mu_cut=template.mu_cut,
-        surfaces=template.surfaces,
+    noise = template.k_noise_std
+    if k_std is not None:
+        spread = np.asarray(k_std, dtype=np.float64)[ok]
+        spread = spread[np.isfinite(spread)]
+        noise = float(np.sqrt(np.mean(np.square(spread)))) if spread.size else noise
+    return dataclasses.replace(
+        template,
         mu_max=tuple(mu_max),
         k_mean=tuple(float(np.mean(g)) for g in groups),
         k_std=tuple(max(float(np.std(g, ddof=1)), 1e-3) for g in groups),
         k_threshold=tuple(sorted(thresholds)),
+        k_noise_std=noise,
     )
 

@@ -18,13 +18,18 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from tirefriction_ros.core.classifier import Decision, SurfaceClassifier, undecided
+from tirefriction_ros.core.classifier import Decision, make_classifier, undecided
 from tirefriction_ros.core.events import BrakingEventDetector, EndReason, SlipSample
-from tirefriction_ros.core.regression import KCutCurve, RecursiveSlipSlope, SlopeFit
+from tirefriction_ros.core.regression import (
+    KCutCurve,
+    RecursiveSlipSlope,
+    SlopeFit,
+    slip_slope_std,
+)
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator
+    from collections.abc import Iterator, Sequence
 
     from tirefriction_ros.core.events import EventUpdate
     from tirefriction_ros.core.params import EstimatorConfig
@@ -58,6 +63,12 @@ class EventEstimate:
         k_cut and delta_cut versus mu_cut over the whole event.
     samples : tuple of SlipSample
         The event's (mu, s) pairs, for plots.
+    speed_std_mps : float
+        Largest standard deviation of the ground speed behind the samples of
+        the fit, m/s; 0 with free-rolling reference wheels.
+    k_std : float
+        Standard deviation of ``k``, with the noise of the measured mu and the
+        correlation of neighbouring samples (`slip_slope_std`); NaN if no fit.
     """
 
     wheel: str
@@ -72,6 +83,8 @@ class EventEstimate:
     decision: Decision
     curve: KCutCurve
     samples: tuple[SlipSample, ...] = field(repr=False, default=())
+    speed_std_mps: float = 0.0
+    k_std: float = math.nan
 
     @property
     def t_start(self) -> float:
@@ -95,7 +108,9 @@ class EventEstimate:
             ``wheel``; ``t_start`` and ``t_end`` in s; ``mu_cut``, ``k`` and
             ``delta`` of the fit (None where not finite); ``surface`` and
             ``mu_max`` (None when undecided); ``confidence``; ``demand``,
-            the largest abs(mu); ``n_samples``; ``end_reason`` and ``reason``.
+            the largest abs(mu); ``n_samples``; ``end_reason`` and ``reason``;
+            ``speed_std_mps``, how well the ground speed was known; ``k_std``,
+            the standard deviation of ``k`` (None where not finite).
 
         Examples
         --------
@@ -123,7 +138,17 @@ class EventEstimate:
             'n_samples': int(self.n_samples),
             'end_reason': self.end_reason.value,
             'reason': d.reason,
+            'speed_std_mps': float(self.speed_std_mps),
+            'k_std': _finite(self.k_std),
         }
+
+
+def fit_samples(samples: Sequence[SlipSample], mu_cut: float) -> list[SlipSample]:
+    """The samples behind k_cut: those before abs(mu) first exceeded ``mu_cut``."""
+    for i, x in enumerate(samples):
+        if abs(x.mu) > mu_cut:
+            return list(samples[:i])
+    return list(samples)
 
 
 def _finite(value: float) -> float | None:
@@ -157,7 +182,7 @@ class EventEstimator:
         self.wheel = wheel
         self.keep_samples = keep_samples
         self.detector = BrakingEventDetector(config.events)
-        self.classifier = SurfaceClassifier(config.classifier)
+        self.classifier = make_classifier(config.classifier)
         self.rls = RecursiveSlipSlope(
             config.regression.forgetting, config.regression.initial_covariance
         )
@@ -175,7 +200,7 @@ class EventEstimator:
         fit, so while an event is live they wait until it ends; every event
         is segmented and fitted with one set of values.
         """
-        self.classifier = SurfaceClassifier(config.classifier)
+        self.classifier = make_classifier(config.classifier)
         if self.live:
             self._deferred = config
             self.config = dataclasses.replace(self.config, classifier=config.classifier)
@@ -258,10 +283,22 @@ class EventEstimator:
         curve = KCutCurve.from_fits([*self._records, final])
         target = self.config.classifier.mu_cut
         chosen = final if final.mu_cut <= target else curve.fit_at(target)
+        behind = fit_samples(samples, chosen.mu_cut)
+        speed_std = max((x.speed_std_mps for x in behind), default=0.0)
+        k_std = slip_slope_std(
+            [x.mu for x in behind], [x.s for x in behind],
+            self.config.observer.derivative_window,
+        )
+        limit = self.config.observer.max_speed_std_mps
         if chosen.n < self.config.regression.min_points:
             decision = undecided('too few samples')
+        elif speed_std > limit:
+            decision = undecided(
+                f'ground speed too uncertain: std {speed_std:.3f} m/s above '
+                f'observer.max_speed_std_mps {limit:g}'
+            )
         else:
-            decision = self.classifier.classify(chosen.k, final.mu_cut)
+            decision = self.classifier.classify(chosen.k, final.mu_cut, k_std)
         return EventEstimate(
             wheel=self.wheel,
             t_start_ns=self._start_ns,
@@ -275,6 +312,8 @@ class EventEstimator:
             decision=decision,
             curve=curve,
             samples=tuple(samples) if self.keep_samples else (),
+            speed_std_mps=speed_std,
+            k_std=k_std,
         )
 
 

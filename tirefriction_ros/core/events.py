@@ -29,11 +29,16 @@ if TYPE_CHECKING:
 
 
 class SlipSample(NamedTuple):
-    """One (mu, s) pair of one wheel with its source stamp in ns."""
+    """One (mu, s) pair of one wheel with its source stamp in ns.
+
+    ``speed_std_mps`` is the standard deviation of the ground speed behind
+    the slip, m/s (0 from free-rolling reference wheels).
+    """
 
     stamp_ns: int
     mu: float
     s: float
+    speed_std_mps: float = 0.0
 
 
 class EndReason(enum.Enum):

@@ -18,6 +18,8 @@ from scipy.linalg import expm
 from tirefriction_ros.core.params import GRAVITY_MPS2
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from numpy.typing import ArrayLike, NDArray
 
     from tirefriction_ros.core.params import VehicleParams
@@ -264,3 +266,135 @@ class SuspensionModel:
         x = np.linalg.solve(self._a, -self._b * total_force_n)
         loads: NDArray[np.float64] = self.static_n + self.output @ x
         return loads
+
+
+def brake_torque_force(
+    omega_dot_radps2: ArrayLike, brake_nm: ArrayLike, vehicle: VehicleParams
+) -> NDArray[np.float64]:
+    r"""Tire force of a braked wheel whose brake torque is known, N.
+
+    The wheel's own dynamics, :math:`J\dot\omega = -T_b - rF_x`, solved for
+    the force; it needs neither the vehicle's mass nor its acceleration.
+
+    Parameters
+    ----------
+    omega_dot_radps2 : array_like
+        Angular acceleration of each wheel, rad/s^2.
+    brake_nm : array_like
+        Brake torque of each wheel, N m, positive when braking.
+    vehicle : VehicleParams
+        Wheel inertia and radius.
+
+    Returns
+    -------
+    force : ndarray
+        :math:`F_x = -(J\dot\omega + T_b)/r`, negative when braking.
+
+    Notes
+    -----
+    .. math:: F_x = -\frac{J\dot\omega + T_b}{r}
+
+    Examples
+    --------
+    A wheel that keeps its speed under 310 N m of brake passes it all to the road:
+
+    >>> from tirefriction_ros.core.params import VehicleParams
+    >>> p = VehicleParams(wheel_radius_m=0.31)
+    >>> round(float(brake_torque_force(0.0, 310.0, p)), 6)
+    -1000.0
+    """
+    omega_dot = np.asarray(omega_dot_radps2, dtype=np.float64)
+    torque = np.asarray(brake_nm, dtype=np.float64)
+    force: NDArray[np.float64] = -(vehicle.wheel_inertia_kgm2 * omega_dot + torque) / (
+        vehicle.wheel_radius_m
+    )
+    return force
+
+
+def brake_shares(braked_index: Sequence[int], front_share: float) -> NDArray[np.float64]:
+    r"""How the brake force divides between the braked wheels, from the axle distribution.
+
+    Parameters
+    ----------
+    braked_index : sequence of int
+        Columns (0, 1 front; 2, 3 rear) of the braked wheels.
+    front_share : float
+        Front axle share of the brake force at steady deceleration.
+
+    Returns
+    -------
+    shares : ndarray, shape (len(braked_index),)
+        Each braked wheel's share, summing to 1: the axle's share split
+        equally between its braked wheels, renormalised over the axles that
+        brake (one braked wheel takes it all, as in the paper).
+
+    Examples
+    --------
+    >>> brake_shares([0, 1, 2, 3], 0.7).round(12).tolist()
+    [0.35, 0.35, 0.15, 0.15]
+    >>> brake_shares([0], 0.7).tolist()
+    [1.0]
+    """
+    index = np.asarray(braked_index, dtype=np.int64)
+    front = index < 2
+    axle = np.where(front, front_share, 1.0 - front_share)
+    per_axle = np.where(front, max(int(front.sum()), 1), max(int((~front).sum()), 1))
+    weights = axle / per_axle
+    total = float(weights.sum())
+    if total <= 0:
+        # the only braked axle has no share configured: split equally
+        return np.full(index.size, 1.0 / index.size)
+    return np.asarray(weights / total, dtype=np.float64)
+
+
+def distributed_brake_force(
+    braked_total_n: float,
+    omega_dot_braked_radps2: ArrayLike,
+    shares: ArrayLike,
+    vehicle: VehicleParams,
+) -> NDArray[np.float64]:
+    r"""Split the braked wheels' total force (Eq. 10-11) by the brake distribution, N.
+
+    The distribution divides the brake *torque*; each wheel's own spin
+    inertia then adds its term of :math:`J\dot\omega = -T_b - rF_x`.
+
+    Parameters
+    ----------
+    braked_total_n : float
+        Summed force of the braked wheels, `braked_wheel_force`, N.
+    omega_dot_braked_radps2 : array_like, shape (n,)
+        Angular acceleration of each braked wheel, rad/s^2.
+    shares : array_like, shape (n,)
+        Share of the brake torque of each braked wheel, summing to 1.
+    vehicle : VehicleParams
+        Wheel inertia and radius.
+
+    Returns
+    -------
+    force : ndarray, shape (n,)
+        Force of each braked wheel, N; they sum to ``braked_total_n``.
+
+    Notes
+    -----
+    With :math:`T_i = w_i T` and :math:`\sum_i F_i = F`,
+
+    .. math::
+        \frac{T}{r} = -F - \sum_i \frac{J\dot\omega_i}{r}, \qquad
+        F_i = -\frac{J\dot\omega_i}{r} - w_i\frac{T}{r}
+
+    Examples
+    --------
+    >>> from tirefriction_ros.core.params import VehicleParams
+    >>> p = VehicleParams()
+    >>> f = distributed_brake_force(-6000.0, [-30.0, -30.0, -30.0, -30.0],
+    ...                             brake_shares([0, 1, 2, 3], 0.7), p)
+    >>> round(float(f.sum()), 6)
+    -6000.0
+    """
+    omega_dot = np.asarray(omega_dot_braked_radps2, dtype=np.float64)
+    w = np.asarray(shares, dtype=np.float64)
+    spin = vehicle.wheel_inertia_kgm2 * omega_dot / vehicle.wheel_radius_m
+    # T/r = -F - sum J w'/r ;  F_i = -J w_i'/r - w_i T/r
+    torque_over_r = -braked_total_n - float(np.sum(spin))
+    force: NDArray[np.float64] = -spin - w * torque_over_r
+    return force

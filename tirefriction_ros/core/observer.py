@@ -22,13 +22,17 @@ import numpy as np
 from tirefriction_ros.core.acceleration import StreamingDifferentiator
 from tirefriction_ros.core.forces import (
     SuspensionModel,
+    brake_shares,
+    brake_torque_force,
     braked_wheel_force,
+    distributed_brake_force,
     free_wheel_force,
     friction_coefficient,
     total_traction_force,
 )
 from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.core.slip import reference_speed, slip
+from tirefriction_ros.core.state import GroundSpeedFilter, SpeedEstimate
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
@@ -70,12 +74,20 @@ class WheelSample(NamedTuple):
         Latest IMU forward acceleration, m/s^2; NaN if none.
     ref_speed_mps : float
         Latest external ground speed, m/s; NaN if none.
+    ref_stamp_ns : int or None
+        Stamp of that ground speed, ns; a new stamp is a new measurement for
+        the state estimator. None: a changed value is a new measurement.
+    brake_nm : ndarray, shape (4,), or None
+        Latest brake torque per wheel (``/vehicle/brake_torque``), N m;
+        None if none.
     """
 
     stamp_ns: int
     omega_radps: NDArray[np.float64]
     accel_mps2: float = math.nan
     ref_speed_mps: float = math.nan
+    ref_stamp_ns: int | None = None
+    brake_nm: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True)
@@ -98,6 +110,9 @@ class SlipCurvePoint:
         Normal force of each wheel, N.
     mu : ndarray, shape (4,)
         Friction coefficient of each wheel, Eq. (2).
+    speed_std_mps : float
+        Standard deviation of the ground speed, m/s: the state estimator's
+        (`tirefriction_ros.core.state`); 0 from free-rolling reference wheels.
     """
 
     stamp_ns: int
@@ -107,6 +122,7 @@ class SlipCurvePoint:
     fx_n: NDArray[np.float64]
     nz_n: NDArray[np.float64]
     mu: NDArray[np.float64]
+    speed_std_mps: float = 0.0
 
 
 class SlipCurveObserver:
@@ -133,13 +149,20 @@ class SlipCurveObserver:
             obs.derivative_window, obs.derivative_polyorder
         )
         self._pending: deque[WheelSample] = deque(maxlen=obs.derivative_window)
+        self._speeds: deque[SpeedEstimate | None] = deque(maxlen=obs.derivative_window)
         self._last_stamp_ns: int | None = None
         self._last_point_ns: int | None = None
+        self.speed_filter = GroundSpeedFilter(
+            obs.reference_noise_mps, obs.reference_latency_s, obs.imu_noise_mps2,
+            obs.reference_timeout_s,
+        )
+        self._last_ref: tuple[int | None, float] | None = None
 
     def _wheel_columns(self, config: EstimatorConfig) -> None:
         self._braked = list(config.wheels.braked_index)
         self._free = list(config.wheels.free_index)
         self._reference = list(config.wheels.reference_index)
+        self._shares = brake_shares(self._braked, config.vehicle.brake_front_share)
 
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply new parameters from the next sample on, keeping what stays valid.
@@ -154,6 +177,12 @@ class SlipCurveObserver:
         old_filters = (old.observer.derivative_window, old.observer.derivative_polyorder)
         if filters != old_filters or config.wheels.names != old.wheels.names:
             self._new_filters(config)
+        else:
+            obs = config.observer
+            self.speed_filter.reference_noise_mps = obs.reference_noise_mps
+            self.speed_filter.reference_latency_s = obs.reference_latency_s
+            self.speed_filter.imu_noise_mps2 = obs.imu_noise_mps2
+            self.speed_filter.reference_timeout_s = obs.reference_timeout_s
         if config.vehicle != old.vehicle:
             self.suspension = SuspensionModel(config.vehicle)
         self._wheel_columns(config)
@@ -162,6 +191,9 @@ class SlipCurveObserver:
         """Forget the sample history (the load model keeps its state)."""
         self.differentiator.reset()
         self._pending.clear()
+        self._speeds.clear()
+        self.speed_filter.reset()
+        self._last_ref = None
         self._last_stamp_ns = None
         self._last_point_ns = None
 
@@ -172,24 +204,54 @@ class SlipCurveObserver:
             self.reset()
         self._last_stamp_ns = sample.stamp_ns
         omega = np.asarray(sample.omega_radps, dtype=np.float64)
-        channels = np.append(omega, sample.ref_speed_mps if self._use_ref(sample) else 0.0)
         self._pending.append(sample)
-        rates = self.differentiator.push(sample.stamp_ns / NS_PER_S, channels)
+        self._speeds.append(self._filter_speed(sample, omega))
+        rates = self.differentiator.push(sample.stamp_ns / NS_PER_S, omega)
         if rates is None:
             return None
         middle = self._pending[self.differentiator.half]
-        return self._point(middle, rates)
+        return self._point(middle, rates, self._speeds[self.differentiator.half])
 
-    def _use_ref(self, sample: WheelSample) -> bool:
-        return self.config.observer.use_reference_speed and math.isfinite(sample.ref_speed_mps)
+    def _filter_speed(
+        self, sample: WheelSample, omega: NDArray[np.float64]
+    ) -> SpeedEstimate | None:
+        """Run the ground-speed state estimator on this sample (causal, at its stamp)."""
+        if not self.config.observer.use_reference_speed:
+            return None
+        r = self.config.vehicle.wheel_radius_m
+        ref: float | None = None
+        age_s = 0.0
+        if math.isfinite(sample.ref_speed_mps):
+            key = (sample.ref_stamp_ns, sample.ref_speed_mps)
+            new = (self._last_ref is None or (
+                key[0] != self._last_ref[0] if key[0] is not None else key != self._last_ref))
+            if new:
+                ref = sample.ref_speed_mps
+                if sample.ref_stamp_ns is not None:
+                    age_s = max(sample.stamp_ns - sample.ref_stamp_ns, 0) / NS_PER_S
+            self._last_ref = key
+        imu: float | None = None
+        if math.isfinite(sample.accel_mps2):
+            # the pitch of the load model, as for use_imu
+            imu = imu_to_acceleration(sample.accel_mps2, float(self.suspension.state[2]))
+        free = bool(self._reference)
+        wheels = omega[self._reference] if free else omega
+        return self.speed_filter.step(
+            sample.stamp_ns, ref_mps=ref, ref_age_s=age_s, imu_mps2=imu,
+            wheel_speeds_mps=r * np.maximum(wheels, 0.0), free_rolling=free,
+        )
 
-    def _point(self, sample: WheelSample, rates: NDArray[np.float64]) -> SlipCurvePoint | None:
+    def _point(
+        self, sample: WheelSample, rates: NDArray[np.float64], speed: SpeedEstimate | None
+    ) -> SlipCurvePoint | None:
         p = self.config.vehicle
         omega = np.asarray(sample.omega_radps, dtype=np.float64)
         omega_dot = rates[:4]
-        if self._use_ref(sample):
-            v = sample.ref_speed_mps
-            accel = rates[4]
+        speed_std = 0.0
+        if speed is not None:
+            v = speed.speed_mps
+            accel = speed.accel_mps2
+            speed_std = speed.speed_std_mps
         else:
             v = float(reference_speed(omega, p.wheel_radius_m, self._reference))
             accel = p.wheel_radius_m * float(np.mean(omega_dot[self._reference]))
@@ -200,9 +262,20 @@ class SlipCurveObserver:
             dt_s = (sample.stamp_ns - self._last_point_ns) / NS_PER_S
         self._last_point_ns = sample.stamp_ns
         fx = free_wheel_force(omega_dot, p)
-        braked_total = float(braked_wheel_force(accel, v, omega_dot[self._free], p))
-        # brake force proportioning: equal shares among the braked wheels
-        fx[self._braked] = braked_total / len(self._braked)
+        if sample.brake_nm is not None and np.all(np.isfinite(sample.brake_nm[self._braked])):
+            # known brake torque: each wheel's own dynamics, J w' = -T_b - r F_x
+            fx[self._braked] = brake_torque_force(
+                omega_dot[self._braked], sample.brake_nm[self._braked], p
+            )
+        else:
+            braked_total = float(braked_wheel_force(accel, v, omega_dot[self._free], p))
+            if len(self._braked) == 1:
+                fx[self._braked] = braked_total
+            else:
+                # the total of Eq. 10 split by the brake force distribution
+                fx[self._braked] = distributed_brake_force(
+                    braked_total, omega_dot[self._braked], self._shares, p
+                )
         nz = self.suspension.step(float(total_traction_force(accel, v, p)), dt_s)
         if v < self.config.observer.min_speed_mps:
             return None
@@ -215,4 +288,5 @@ class SlipCurveObserver:
             fx_n=fx,
             nz_n=nz,
             mu=friction_coefficient(fx, nz),
+            speed_std_mps=speed_std,
         )

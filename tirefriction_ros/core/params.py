@@ -18,6 +18,8 @@ if TYPE_CHECKING:
 
 GRAVITY_MPS2 = 9.80665
 DEFAULT_WHEEL_NAMES = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
+#: The decision rules of ``classifier.method``.
+CLASSIFIER_METHODS = ('paper', 'likelihood')
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,11 @@ class VehicleParams(ParamGroup):
     rolling_resistance: float = param(
         0.012, 'Rolling resistance coefficient f_r in F_r = f_r m g.', low=0.0, high=0.1
     )
+    brake_front_share: float = param(
+        0.7, 'Front axle share of the brake force at steady deceleration; splits the total '
+        'force of Eq. 10 between the braked wheels when no brake torque is published.',
+        low=0.0, high=1.0,
+    )
 
     def validate(self) -> None:
         """Require a sprung mass, that is, wheels lighter than the vehicle."""
@@ -88,18 +95,23 @@ class WheelParams(ParamGroup):
         ('wheel_fl',), 'Wheels whose slip curve is estimated (the braked wheels).'
     )
     reference: tuple[str, ...] = param(
-        ('wheel_rl', 'wheel_rr'), 'Free-rolling wheels that give the velocity reference.'
+        ('wheel_rl', 'wheel_rr'), 'Free-rolling wheels that give the velocity reference; '
+        'may be empty when every wheel brakes and observer.use_reference_speed is true.'
     )
 
     def validate(self) -> None:
-        """Require four distinct names and braked/reference wheels among them."""
+        """Require four distinct names and braked/reference wheels among them.
+
+        ``reference`` may be empty (every wheel brakes); `EstimatorConfig`
+        then requires ``observer.use_reference_speed``.
+        """
         if len(self.names) != 4 or len(set(self.names)) != 4:
             msg = f'wheels.names must hold 4 distinct names, got {list(self.names)!r}'
             raise ConfigError(msg)
         for key in ('braked', 'reference'):
             chosen = getattr(self, key)
             unknown = [n for n in chosen if n not in self.names]
-            if not chosen or unknown:
+            if (not chosen and key == 'braked') or unknown:
                 msg = f'wheels.{key} must name wheels of wheels.names, got {list(chosen)!r}'
                 raise ConfigError(msg)
         if set(self.braked) & set(self.reference):
@@ -171,7 +183,26 @@ class ObserverParams(ParamGroup):
     )
     use_imu: bool = param(False, 'Take the acceleration from /vehicle/imu instead of wheels.')
     use_reference_speed: bool = param(
-        False, 'Take the ground speed from /vehicle/reference_speed instead of wheels.'
+        False, 'Take the ground speed from the state estimator, which fuses '
+        '/vehicle/reference_speed, the IMU and the wheels, instead of the reference wheels.'
+    )
+    reference_noise_mps: float = param(
+        0.03, 'Standard deviation of /vehicle/reference_speed, m/s.', low=1e-4, high=10.0
+    )
+    reference_latency_s: float = param(
+        0.0, 'A reference speed stamped t describes the ground speed at t minus this, s.',
+        low=0.0, high=2.0,
+    )
+    reference_timeout_s: float = param(
+        0.5, 'Without a reference speed for this long, the least-slipping wheel corrects '
+        'the ground speed, s.', low=0.01, high=60.0,
+    )
+    imu_noise_mps2: float = param(
+        0.05, 'Standard deviation of the IMU forward acceleration, m/s^2.', low=1e-4, high=10.0
+    )
+    max_speed_std_mps: float = param(
+        0.15, 'A braking whose ground-speed standard deviation exceeds this is undecided, m/s.',
+        low=1e-4, high=100.0,
     )
     min_speed_mps: float = param(
         2.0, 'Below this ground speed no slip is computed, m/s.', low=0.1, high=50.0
@@ -269,9 +300,28 @@ class ClassifierParams(ParamGroup):
     k_threshold: tuple[float, ...] = param(
         (27.3,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
     )
+    method: str = param(
+        'paper', "Decision rule: 'paper' (k_cut against the thresholds, the paper's method) "
+        "or 'likelihood' (class likelihoods of k_cut with its own k_std; abstains when "
+        'unsure).'
+    )
+    k_noise_std: float = param(
+        0.0, 'Typical slope standard deviation k_std of the calibration events (inside '
+        'classifier.k_std); a poorer fit widens the likelihoods.', low=0.0, high=1e4,
+    )
+    min_probability: float = param(
+        0.75, "With method 'likelihood', a class less probable than this is undecided.",
+        low=0.5, high=1.0,
+    )
 
     def validate(self) -> None:
-        """Require one value per class and rising boundaries."""
+        """Require a known method, one value per class and rising boundaries."""
+        if self.method not in CLASSIFIER_METHODS:
+            msg = (
+                f'classifier.method must be one of {list(CLASSIFIER_METHODS)!r}, '
+                f'got {self.method!r}'
+            )
+            raise ConfigError(msg)
         n = len(self.surfaces)
         if n < 2:
             msg = f'classifier.surfaces must hold at least 2 classes, got {list(self.surfaces)!r}'
@@ -313,6 +363,14 @@ class EstimatorConfig:
     events: EventParams = field(default_factory=EventParams)
     regression: RegressionParams = field(default_factory=RegressionParams)
     classifier: ClassifierParams = field(default_factory=ClassifierParams)
+
+    def __post_init__(self) -> None:
+        if not self.wheels.reference and not self.observer.use_reference_speed:
+            msg = (
+                'wheels.reference is empty: set observer.use_reference_speed to true to take '
+                'the ground speed from the state estimator'
+            )
+            raise ConfigError(msg)
 
     @classmethod
     def from_flat(cls, values: Mapping[str, Any]) -> EstimatorConfig:

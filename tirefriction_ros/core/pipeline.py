@@ -62,7 +62,8 @@ class FrictionPipeline:
         done = []
         for name, estimator in self.estimators.items():
             column = self.config.wheels.index(name)
-            sample = SlipSample(point.stamp_ns, float(point.mu[column]), float(point.slip[column]))
+            sample = SlipSample(point.stamp_ns, float(point.mu[column]),
+                                float(point.slip[column]), point.speed_std_mps)
             result = estimator.push(sample)
             if result is not None:
                 done.append(result)
@@ -107,11 +108,22 @@ def wheel_samples(recording: VehicleRecording, config: EstimatorConfig) -> Itera
     stamps = recording.wheel_stamps_ns
     accel = latest_before(recording.imu_stamps_ns, recording.imu_accel_mps2, stamps)
     speed = latest_before(recording.ref_stamps_ns, recording.ref_speed_mps, stamps)
+    ref_index = np.searchsorted(recording.ref_stamps_ns, stamps, side='right') - 1
+    brake_index = np.searchsorted(recording.brake_stamps_ns, stamps, side='right') - 1
+    brake = (recording.brake_nm[:, [names.index(n) for n in config.wheels.names]]
+             if recording.brake_stamps_ns.size else None)
     for i in range(stamps.size):
         stamp_ns = int(stamps[i])
         verdict = validator.check(stamp_ns, names, recording.omega_radps[i], ())
         if verdict.omega_radps is not None:
-            yield WheelSample(stamp_ns, verdict.omega_radps, float(accel[i]), float(speed[i]))
+            torque = None
+            if brake is not None and brake_index[i] >= 0:
+                torque = brake[brake_index[i]]
+            yield WheelSample(
+                stamp_ns, verdict.omega_radps, float(accel[i]), float(speed[i]),
+                int(recording.ref_stamps_ns[ref_index[i]]) if ref_index[i] >= 0 else None,
+                torque,
+            )
 
 
 def estimate_recording(

@@ -41,6 +41,10 @@ class VehicleRecording:
         Ground-speed reference stamps, ns; empty without one.
     ref_speed_mps : ndarray, shape (q,)
         Ground speed, m/s.
+    brake_stamps_ns : ndarray of int64, shape (b,)
+        Brake-torque stamps, ns; empty when no brake torque is published.
+    brake_nm : ndarray, shape (b, n_wheels)
+        Brake torque per wheel, N m, columns as `omega_radps`.
     truth_mu_max : float or None
         True mu_max under the braked wheel (simulator only); the last value
         when it changes during the recording.
@@ -57,6 +61,8 @@ class VehicleRecording:
     ref_stamps_ns: NDArray[np.int64] = field(default_factory=_empty_stamps)
     ref_speed_mps: NDArray[np.float64] = field(default_factory=_empty_values)
     truth_mu_max: float | None = None
+    brake_stamps_ns: NDArray[np.int64] = field(default_factory=_empty_stamps)
+    brake_nm: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)))
     truth_stamps_ns: NDArray[np.int64] = field(default_factory=_empty_stamps)
     truth_series: NDArray[np.float64] = field(default_factory=_empty_values)
 
@@ -73,6 +79,14 @@ class VehicleRecording:
             raise ValueError(msg)
         if self.truth_stamps_ns.shape != self.truth_series.shape:
             msg = 'truth_stamps_ns and truth_series differ in length'
+            raise ValueError(msg)
+        if self.brake_nm.shape != (self.brake_stamps_ns.shape[0], len(self.wheel_names)) and (
+            self.brake_stamps_ns.size
+        ):
+            msg = (
+                f'brake_nm must have shape ({self.brake_stamps_ns.shape[0]}, '
+                f'{len(self.wheel_names)}), got {self.brake_nm.shape}'
+            )
             raise ValueError(msg)
         if self.ref_stamps_ns.shape != self.ref_speed_mps.shape:
             msg = 'ref_stamps_ns and ref_speed_mps differ in length'

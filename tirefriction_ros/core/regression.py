@@ -117,6 +117,76 @@ def fit_slip_slope(mu: ArrayLike, s: ArrayLike, mu_cut: float | None = None) -> 
     return SlopeFit(_slope_from_theta(float(theta[0])), float(theta[1]), int(m.size), demand)
 
 
+def slip_slope_std(mu: ArrayLike, s: ArrayLike, lag: int) -> float:
+    r"""Standard deviation of the slope k of Eq. (6), with noisy and correlated samples.
+
+    The residual of :math:`s = \mu/k + \delta` holds the slip noise and,
+    because mu is measured rather than known, :math:`1/k` times the noise of
+    the regressor mu. Both are smoothed by the differentiator behind the
+    force, so neighbouring residuals are correlated; the sandwich
+    (Newey-West) covariance with Bartlett weights over ``lag`` samples counts
+    that, where the textbook :math:`\sigma^2 (\Phi^T\Phi)^{-1}` would treat
+    every sample as new information.
+
+    Parameters
+    ----------
+    mu, s : array_like, shape (n,)
+        The samples of the fit (the ones before abs(mu) first exceeded mu_cut).
+    lag : int
+        Correlation length of the residuals, samples (the differentiator window).
+
+    Returns
+    -------
+    k_std : float
+        Standard deviation of k, from that of :math:`\theta_1 = 1/k` by the
+        delta method, :math:`\sigma_k = \sigma_{\theta_1}/\theta_1^2`; NaN
+        when there is no slope.
+
+    Notes
+    -----
+    .. math::
+        \operatorname{cov}\theta = (\Phi^T\Phi)^{-1}
+            \Big(\sum_{|j| \le L} w_j \sum_i \varphi_i e_i e_{i+j} \varphi_{i+j}^T\Big)
+            (\Phi^T\Phi)^{-1}, \qquad w_j = 1 - \frac{|j|}{L + 1}
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> mu = -np.linspace(0.05, 0.4, 300)
+    >>> s = mu / 30.0 + rng.normal(0.0, 1e-4, 300)
+    >>> 0.0 < slip_slope_std(mu, s, 1) < 0.5
+    True
+    """
+    m = np.asarray(mu, dtype=np.float64)
+    y = np.asarray(s, dtype=np.float64)
+    if m.shape != y.shape or m.ndim != 1:
+        msg = f'mu and s must be 1-D of one length, got shapes {m.shape} and {y.shape}'
+        raise ValueError(msg)
+    if lag < 0:
+        msg = f'lag must be >= 0, got {lag!r}'
+        raise ValueError(msg)
+    if m.size < 3 or np.ptp(m) == 0.0:
+        return math.nan
+    phi = np.column_stack([m, np.ones_like(m)])
+    theta = np.linalg.lstsq(phi, y, rcond=None)[0]
+    if not theta[0] > 0:
+        return math.nan
+    e = y - phi @ theta
+    scores = phi * e[:, None]
+    # meat = sum_j w_j sum_i g_i g_{i+j}'   (Bartlett weights, symmetric in j)
+    meat = scores.T @ scores
+    for j in range(1, min(lag, m.size - 1) + 1):
+        w = 1.0 - j / (lag + 1.0)
+        cross = scores[:-j].T @ scores[j:]
+        meat += w * (cross + cross.T)
+    bread = phi.T @ phi
+    # cov = B^-1 M B^-1, by two solves rather than an inverse
+    cov = np.linalg.solve(bread, np.linalg.solve(bread, meat).T)
+    var_theta1 = max(float(cov[0, 0]), 0.0)
+    return math.sqrt(var_theta1) / float(theta[0]) ** 2
+
+
 class RecursiveSlipSlope:
     r"""Recursive least squares of s = mu/k + delta, Eq. (7) of [1]_ with forgetting.
 

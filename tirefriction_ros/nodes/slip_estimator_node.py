@@ -10,8 +10,10 @@ that arrives after its wheel sample is not used for it.
 Topics
 ------
 Subscribes ``/tirefriction/wheel_speeds`` (sensor_msgs/JointState),
-``/vehicle/imu`` (sensor_msgs/Imu, ``linear_acceleration.x``) and
-``/vehicle/reference_speed`` (geometry_msgs/TwistStamped, ``twist.linear.x``).
+``/vehicle/imu`` (sensor_msgs/Imu, ``linear_acceleration.x``),
+``/vehicle/reference_speed`` (geometry_msgs/TwistStamped, ``twist.linear.x``)
+and ``/vehicle/brake_torque`` (sensor_msgs/JointState, ``effort`` in N m per
+wheel; the latest message with every wheel).
 Publishes, per observer point and stamped with the source stamp of its
 wheel sample:
 
@@ -34,6 +36,7 @@ from sensor_msgs.msg import Imu, JointState
 from tirefriction_ros.core.observer import SlipCurveObserver, WheelSample
 from tirefriction_ros.interfaces import (
     ACCELERATION_TOPIC,
+    BRAKE_TORQUE_TOPIC,
     GROUND_SPEED_TOPIC,
     IMU_TOPIC,
     REFERENCE_SPEED_TOPIC,
@@ -92,6 +95,11 @@ class AidBuffer:
         index = bisect.bisect_right(self._stamps, at_ns) - 1
         return self._values[index] if index >= 0 else math.nan
 
+    def latest_stamp_before(self, at_ns: int) -> int | None:
+        """The stamp of the value `latest_before` gives, ns; None if none."""
+        index = bisect.bisect_right(self._stamps, at_ns) - 1
+        return self._stamps[index] if index >= 0 else None
+
     def clear(self) -> None:
         """Forget every sample."""
         self._stamps.clear()
@@ -141,6 +149,10 @@ class SlipEstimatorNode(EstimatorNode):
         self.reference_sub = self.create_subscription(
             TwistStamped, REFERENCE_SPEED_TOPIC, self.on_reference, SENSOR_QOS
         )
+        self.brake_nm: np.ndarray | None = None
+        self.brake_sub = self.create_subscription(
+            JointState, BRAKE_TORQUE_TOPIC, self.on_brake_torque, SENSOR_QOS
+        )
 
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply an accepted parameter change; the observer keeps what stays valid."""
@@ -151,6 +163,7 @@ class SlipEstimatorNode(EstimatorNode):
         self.observer = SlipCurveObserver(self.config)
         self.imu.clear()
         self.reference.clear()
+        self.brake_nm = None
 
     def on_imu(self, msg: Imu) -> None:
         """Keep the forward acceleration, m/s^2."""
@@ -159,6 +172,14 @@ class SlipEstimatorNode(EstimatorNode):
     def on_reference(self, msg: TwistStamped) -> None:
         """Keep the external ground speed, m/s."""
         self.reference.add(stamp_to_ns(msg.header.stamp), float(msg.twist.linear.x))
+
+    def on_brake_torque(self, msg: JointState) -> None:
+        """Keep the latest brake torque of every wheel, N m (``effort``, by name)."""
+        column = {name: i for i, name in enumerate(msg.name) if i < len(msg.effort)}
+        if all(name in column for name in self.config.wheels.names):
+            self.brake_nm = np.array(
+                [msg.effort[column[n]] for n in self.config.wheels.names], dtype=np.float64
+            )
 
     def on_wheel_speeds(self, msg: JointState) -> None:
         """Push one wheel sample through the observer and publish the point it completes."""
@@ -171,6 +192,7 @@ class SlipEstimatorNode(EstimatorNode):
         sample = WheelSample(
             stamp_ns, omega, self.imu.latest_before(stamp_ns),
             self.reference.latest_before(stamp_ns),
+            self.reference.latest_stamp_before(stamp_ns), self.brake_nm,
         )
         self.with_imu += math.isfinite(sample.accel_mps2)
         self.with_reference += math.isfinite(sample.ref_speed_mps)

@@ -59,6 +59,7 @@ class SurfaceSpec:
     count: int
     mu_max: tuple[float, float]
     stiffness: tuple[float, float]
+    right: str | None = None
 
     def __post_init__(self) -> None:
         if self.count < 0:
@@ -93,6 +94,19 @@ class SensorSpec:
         Whether an IMU is fitted.
     imu_noise_mps2, imu_bias_mps2 : float
         IMU white-noise std and constant-bias std, m/s^2.
+    reference_rate_hz : float
+        Rate of the GNSS/radar ground speed on ``/vehicle/reference_speed``,
+        Hz; 0 for none.
+    reference_noise_mps : float
+        Its white-noise std, m/s.
+    reference_latency_s : float
+        Its latency: the value stamped t is the speed at t minus this, s.
+    brake_torque : bool
+        Whether the brake torque per wheel is published on
+        ``/vehicle/brake_torque`` (as an ESC unit estimates it).
+    brake_torque_error : float
+        Std of each wheel's relative gain error of that estimate (pad
+        friction), drawn per event.
     """
 
     sample_rate_hz: float = 100.0
@@ -105,6 +119,11 @@ class SensorSpec:
     imu: bool = True
     imu_noise_mps2: float = 0.05
     imu_bias_mps2: float = 0.02
+    reference_rate_hz: float = 0.0
+    reference_noise_mps: float = 0.03
+    reference_latency_s: float = 0.0
+    brake_torque: bool = False
+    brake_torque_error: float = 0.03
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -121,7 +140,8 @@ class SensorSpec:
             msg = f'sensors.sample_rate_hz must lie in [10, 2000], got {self.sample_rate_hz!r}'
             raise ScenarioError(msg)
         for name in ('spacing_error', 'timer_resolution_s', 'radius_mismatch', 'load_ripple',
-                     'imu_noise_mps2', 'imu_bias_mps2'):
+                     'imu_noise_mps2', 'imu_bias_mps2', 'reference_rate_hz',
+                     'reference_noise_mps', 'reference_latency_s', 'brake_torque_error'):
             if getattr(self, name) < 0:
                 msg = f'sensors.{name} must be >= 0, got {getattr(self, name)!r}'
                 raise ScenarioError(msg)
@@ -129,7 +149,11 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class EventSpec:
-    """The drawn parameters of one braking event."""
+    """The drawn parameters of one braking event.
+
+    ``right_mu_max`` and ``right_stiffness`` are the road under the right
+    wheels on a split-mu surface; equal to the left's otherwise.
+    """
 
     index: int
     surface: str
@@ -138,6 +162,8 @@ class EventSpec:
     speed_mps: float
     ramp_s: float
     seed: int
+    right_mu_max: float | None = None
+    right_stiffness: float | None = None
 
     @property
     def name(self) -> str:
@@ -180,10 +206,14 @@ class Campaign:
         seeds = np.random.SeedSequence(self.seed).generate_state(
             sum(s.count for s in self.surfaces)
         )
+        # the right side of split-mu roads draws from its own stream, so that adding
+        # one leaves every other draw of the campaign as it was
+        right_rng = np.random.default_rng([self.seed, 71])
+        by_name = {s.name: s for s in self.surfaces}
         out: list[EventSpec] = []
         for surface in self.surfaces:
             for _ in range(surface.count):
-                out.append(EventSpec(
+                spec = EventSpec(
                     index=len(out),
                     surface=surface.name,
                     mu_max=float(rng.uniform(*surface.mu_max)),
@@ -191,7 +221,15 @@ class Campaign:
                     speed_mps=float(rng.uniform(*self.speed_mps)),
                     ramp_s=float(rng.uniform(*self.ramp_s)),
                     seed=int(seeds[len(out)]),
-                ))
+                )
+                if surface.right is not None:
+                    right = by_name[surface.right]
+                    spec = dataclasses.replace(
+                        spec,
+                        right_mu_max=float(right_rng.uniform(*right.mu_max)),
+                        right_stiffness=float(right_rng.uniform(*right.stiffness)),
+                    )
+                out.append(spec)
         return out
 
     def tone_rings(self) -> list[ToothWheel]:
@@ -227,9 +265,16 @@ def campaign_from_dict(tree: Mapping[str, Any], *, source: str = 'campaign') -> 
                 count=int(s['count']),
                 mu_max=_range(f"surfaces.{s['name']}.mu_max", s['mu_max']),
                 stiffness=_range(f"surfaces.{s['name']}.stiffness", s['stiffness']),
+                right=None if s.get('right') is None else str(s['right']),
             )
             for s in tree['surfaces']
         )
+        names = {s.name for s in surfaces}
+        for s in surfaces:
+            if s.right is not None and s.right not in names:
+                msg = (f'{source}: surfaces.{s.name}.right must name a surface of the '
+                       f'campaign, got {s.right!r}')
+                raise ScenarioError(msg)
         vehicle = VehicleParams.from_flat(
             {f'vehicle.{k}': v for k, v in (tree.get('vehicle') or {}).items()}
         )
@@ -288,9 +333,17 @@ def simulate_event(campaign: Campaign, spec: EventSpec) -> SimulatedEvent:
     rng = np.random.default_rng(spec.seed)
     p, sensors, wheels = campaign.vehicle, campaign.sensors, campaign.wheels
     tire = make_tire(campaign.tire_model, spec.mu_max, spec.stiffness)
+    tires = [tire] * 4
+    if spec.right_mu_max is not None and spec.right_stiffness is not None:
+        right = make_tire(campaign.tire_model, spec.right_mu_max, spec.right_stiffness)
+        tires = [tire, right, tire, right]
     radii = p.wheel_radius_m * (1.0 + rng.normal(0.0, sensors.radius_mismatch, 4))
     braked = np.zeros(4)
     braked[list(wheels.braked_index)] = 1.0
+    if braked[:2].any() and braked[2:].any():
+        # brake proportioning: the rear wheels get (1 - share)/share of a front wheel's torque
+        rear = (1.0 - p.brake_front_share) / max(p.brake_front_share, 1e-6)
+        braked[2:] *= rear
     static_front_n = p.mass_kg * 9.80665 * p.cg_to_rear_m / (2 * p.wheelbase_m)
     full_nm = campaign.lock_torque_factor * static_front_n * p.wheel_radius_m
 
@@ -306,7 +359,7 @@ def simulate_event(campaign: Campaign, spec: EventSpec) -> SimulatedEvent:
         for _ in range(4)
     ])
     truth = simulate_braking(
-        p, [tire] * 4, radii, brake_torque, spec.speed_mps, duration_s,
+        p, tires, radii, brake_torque, spec.speed_mps, duration_s,
         load_ripple=ripple, dt_s=dt_s,
     )
     period = 1.0 / sensors.sample_rate_hz
@@ -330,7 +383,19 @@ def simulate_event(campaign: Campaign, spec: EventSpec) -> SimulatedEvent:
         bias = rng.normal(0.0, sensors.imu_bias_mps2)
         imu_accel = specific + bias + rng.normal(0.0, sensors.imu_noise_mps2, sample_t.size)
         imu_stamps = stamps.copy()
+    ref_stamps, ref_speed = _reference_stream(truth.t_s, truth.speed_mps, sample_t[0],
+                                              sensors, spec.seed)
+    brake_stamps = np.zeros(0, dtype=np.int64)
+    brake_nm = np.zeros((0, 4))
+    if sensors.brake_torque:
+        side = np.random.default_rng([spec.seed, 5])
+        gain = 1.0 + side.normal(0.0, sensors.brake_torque_error, 4)
+        brake_nm = np.column_stack([
+            np.interp(sample_t, truth.t_s, truth.brake_nm[:, i]) for i in range(4)
+        ]) * gain
+        brake_stamps = stamps.copy()
     braked_col = wheels.braked_index[0]
+    tire_by_wheel = dict(zip(wheels.names, tires, strict=True))
     label = {
         'bag': spec.name,
         'surface': spec.surface,
@@ -341,6 +406,7 @@ def simulate_event(campaign: Campaign, spec: EventSpec) -> SimulatedEvent:
         'seed': spec.seed,
         'wheel': wheels.names[braked_col],
         'peak_demand': float(np.max(np.abs(truth.mu[:, braked_col]))),
+        'mu_max_by_wheel': {n: float(t.mu_max) for n, t in tire_by_wheel.items()},
     }
     recording = VehicleRecording(
         wheel_names=wheels.names,
@@ -348,6 +414,30 @@ def simulate_event(campaign: Campaign, spec: EventSpec) -> SimulatedEvent:
         omega_radps=omega,
         imu_stamps_ns=imu_stamps,
         imu_accel_mps2=imu_accel,
+        ref_stamps_ns=ref_stamps,
+        ref_speed_mps=ref_speed,
+        brake_stamps_ns=brake_stamps,
+        brake_nm=brake_nm,
         truth_mu_max=float(tire.mu_max) if campaign.truth_topic else None,
     )
     return SimulatedEvent(spec, recording, label)
+
+
+def _reference_stream(
+    t_s: NDArray[np.float64], speed_mps: NDArray[np.float64], start_s: float,
+    sensors: SensorSpec, seed: int,
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """The GNSS/radar ground speed: stamps, ns, and speeds, m/s; empty when not fitted.
+
+    The value stamped t is the true speed at t - latency plus white noise;
+    its noise comes from its own random stream, so the other sensors are
+    drawn as without it.
+    """
+    if sensors.reference_rate_hz <= 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    rng = np.random.default_rng([seed, 3])
+    period = 1.0 / sensors.reference_rate_hz
+    times = np.arange(start_s, t_s[-1], period)
+    truth = np.interp(times - sensors.reference_latency_s, t_s, speed_mps)
+    values = truth + rng.normal(0.0, sensors.reference_noise_mps, times.size)
+    return np.round(times * NS_PER_S).astype(np.int64), values
