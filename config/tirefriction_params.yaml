@@ -27,6 +27,7 @@ slip_estimator_node:
     vehicle.rear_damper_nspm: 3000.0
     vehicle.drag_coefficient_kgpm: 0.4
     vehicle.rolling_resistance: 0.012
+    vehicle.brake_front_share: 0.7
     wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]
     wheels.braked: [wheel_fl]
     wheels.reference: [wheel_rl, wheel_rr]
@@ -34,6 +35,11 @@ slip_estimator_node:
     observer.derivative_polyorder: 2
     observer.use_imu: false
     observer.use_reference_speed: false
+    observer.reference_noise_mps: 0.03
+    observer.reference_latency_s: 0.0
+    observer.reference_timeout_s: 0.5
+    observer.imu_noise_mps2: 0.05
+    observer.max_speed_std_mps: 0.15
     observer.min_speed_mps: 2.0
     observer.max_gap_s: 0.1
 mu_max_classifier_node:
@@ -58,3 +64,6 @@ mu_max_classifier_node:
     classifier.k_mean: [22.2, 32.4]
     classifier.k_std: [2.9, 4.5]
     classifier.k_threshold: [27.3]
+    classifier.method: paper
+    classifier.k_noise_std: 0.0
+    classifier.min_probability: 0.75

@@ -1,4 +1,4 @@
-"""The `tirefriction` command: simulate, evaluate, calibrate, reproduce, replay, demo, bench."""
+"""The `tirefriction` command and its subcommands (simulate, evaluate, accuracy, ...)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from tirefriction_ros.core.errors import ConfigError, TireFrictionError
+from tirefriction_ros.core.params import CLASSIFIER_METHODS
+
+#: The scenarios of `tirefriction accuracy` (tools/accuracy.py), without importing it.
+ACCURACY_SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only')
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -50,6 +54,15 @@ def _config(params: Path | None) -> EstimatorConfig:
     from tirefriction_ros.core.paramfile import load_config
 
     return load_config(params)
+
+
+def _with_method(config: EstimatorConfig, method: str | None) -> EstimatorConfig:
+    """The config with ``--method`` as its ``classifier.method``, when given."""
+    if method is None:
+        return config
+    import dataclasses
+
+    return config.replace(classifier=dataclasses.replace(config.classifier, method=method))
 
 
 def _labels(path: Path | None) -> dict[str, dict[str, Any]] | None:
@@ -108,7 +121,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     """Run the estimator on bags and print the decisions."""
     from tirefriction_ros.tools.evaluate import evaluation_document, format_summary, format_table
 
-    config = _config(args.params)
+    config = _with_method(_config(args.params), args.method)
     results = _evaluate(args, config)
     document = _clean(evaluation_document(results, config))
     print(format_table(document['events']))
@@ -128,7 +141,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     """Fit thresholds from bags with truth and write a parameter file."""
     from tirefriction_ros.tools.calibrate import calibrate, write_calibration
 
-    config = _config(args.params)
+    config = _with_method(_config(args.params), args.method)
     calibrated, report = calibrate(_evaluate(args, config), config)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_calibration(args.out, calibrated, report)
@@ -153,6 +166,33 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.report is not None:
         for path in write_reproduce_report(document, run, args.report):
             print(f'plot: {path}')
+    return 0
+
+
+def cmd_accuracy(args: argparse.Namespace) -> int:
+    """Every method side by side on the same seeded scenarios."""
+    from tirefriction_ros.sim.scenario import load_campaign
+    from tirefriction_ros.tools.accuracy import (
+        METHODS,
+        SCENARIOS,
+        accuracy,
+        format_table,
+        write_accuracy_report,
+    )
+
+    campaign = load_campaign(args.campaign or default_campaign_path())
+    seeds = [campaign.seed + i for i in range(args.seeds)]
+    document = _clean(accuracy(
+        campaign, _config(args.params), seeds=seeds, scenarios=args.scenario or SCENARIOS,
+        methods=args.method or METHODS, jobs=args.jobs, quiet=args.quiet,
+    ))
+    print(format_table(document['table']))
+    if args.json is not None:
+        _write_json(args.json, document)
+        print(f'JSON: {args.json}')
+    if args.report is not None:
+        for path in write_accuracy_report(document, args.report):
+            print(f'report: {path}')
     return 0
 
 
@@ -233,6 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--params', type=Path, metavar='P.yaml', help='ROS 2 parameter file')
         p.add_argument('--labels', type=Path, metavar='labels.json',
                        help='truth for bags without /vehicle/truth/mu_max')
+        p.add_argument('--method', choices=CLASSIFIER_METHODS,
+                       help="classifier.method: 'paper' is the paper's threshold on k_cut")
         common(p)
         if name == 'evaluate':
             p.add_argument('--json', type=Path, metavar='OUT')
@@ -252,6 +294,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--jobs', type=int)
     common(p)
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser('accuracy', help='every method side by side on the same seeded data')
+    p.add_argument('--json', type=Path, metavar='OUT')
+    p.add_argument('--report', type=Path, metavar='DIR', help='write the plot and table here')
+    p.add_argument('--campaign', type=Path, help='campaign (default: the paper campaign)')
+    p.add_argument('--seeds', type=int, default=5, metavar='N',
+                   help="test campaigns: the campaign's seed and the N-1 after it (default 5)")
+    p.add_argument('--scenario', action='append', choices=ACCURACY_SCENARIOS,
+                   help='run only this scenario (repeatable; default all)')
+    p.add_argument('--method', action='append', choices=CLASSIFIER_METHODS,
+                   help='run only this method (repeatable; default all)')
+    p.add_argument('--params', type=Path, metavar='P.yaml')
+    p.add_argument('--jobs', type=int)
+    common(p)
+    p.set_defaults(func=cmd_accuracy)
 
     p = sub.add_parser('replay', help="publish a bag's topics with their original timing")
     p.add_argument('bag', type=Path, metavar='BAG', help='rosbag2 directory or .mcap file')

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -85,3 +87,44 @@ def test_calibration_needs_events_of_every_class() -> None:
 def test_calibration_refuses_slopes_that_fall_with_mu_max() -> None:
     with pytest.raises(EstimationError, match='do not rise'):
         calibrate_classifier([40.0, 41.0, 20.0, 21.0], [0.6, 0.6, 1.0, 1.0], PARAMS)
+
+
+def test_likelihood_classifier_abstains_near_the_boundary_and_widens_with_k_std() -> None:
+    from tirefriction_ros.core.classifier import LikelihoodClassifier, make_classifier
+    from tirefriction_ros.core.params import ClassifierParams
+
+    params = ClassifierParams(method='likelihood', k_mean=(22.0, 32.0), k_std=(3.0, 3.0),
+                              k_noise_std=1.0, min_probability=0.8)
+    c = make_classifier(params)
+    assert isinstance(c, LikelihoodClassifier)
+    p = c.posterior(27.0)
+    np.testing.assert_allclose(p, [0.5, 0.5], rtol=1e-12, err_msg='equal classes, midpoint')
+    assert c.classify(27.0, 0.5).surface is None
+    assert c.classify(27.0, 0.5).reason.startswith('unsure')
+    sure = c.classify(35.0, 0.5)
+    assert sure.surface == 'dry' and sure.confidence > 0.95
+    # a poor fit of the same slope is less sure
+    assert c.posterior(31.0, k_std=8.0)[1] < c.posterior(31.0, k_std=1.0)[1]
+    # a fit no poorer than the calibration's changes nothing
+    np.testing.assert_allclose(c.posterior(31.0, k_std=0.5), c.posterior(31.0), rtol=1e-12)
+    assert c.classify(35.0, 0.2).reason == 'demand below mu_cut'
+
+
+def test_calibration_keeps_the_method_and_learns_the_typical_k_std() -> None:
+    from tirefriction_ros.core.classifier import calibrate_classifier
+    from tirefriction_ros.core.params import ClassifierParams
+
+    template = ClassifierParams(method='likelihood', min_probability=0.9)
+    k = [20.0, 21.0, 23.0, 30.0, 33.0, 35.0]
+    truth = [0.5, 0.6, 0.55, 1.0, 0.9, 1.1]
+    fitted = calibrate_classifier(k, truth, template, k_std=[1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
+    assert fitted.method == 'likelihood' and fitted.min_probability == 0.9
+    np.testing.assert_allclose(fitted.k_noise_std, math.sqrt(2.5), rtol=1e-12)
+
+
+def test_unknown_method_is_a_config_error() -> None:
+    from tirefriction_ros.core.errors import ConfigError
+    from tirefriction_ros.core.params import ClassifierParams
+
+    with pytest.raises(ConfigError, match=r'classifier\.method'):
+        ClassifierParams(method='neural')

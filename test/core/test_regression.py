@@ -138,3 +138,27 @@ def test_kiencke_dai_checks_its_input() -> None:
         fit_kiencke_dai([0.1, 0.2], [0.01, 0.02], 30.0)
     with pytest.raises(ValueError, match='k0'):
         fit_kiencke_dai([0.1, 0.2, 0.3], [0.01, 0.02, 0.03], 0.0)
+
+
+def test_slope_std_counts_correlated_regressor_noise() -> None:
+    from scipy.signal import lfilter
+
+    from tirefriction_ros.core.regression import slip_slope_std
+
+    rng = np.random.default_rng(2024)
+    lag = 21
+    n = 300
+    true_mu = -np.linspace(0.02, 0.4, n)
+    slopes, stated, naive = [], [], []
+    for _ in range(300):
+        # mu is measured: its noise is smoothed over the differentiator window
+        noise = lfilter(np.ones(lag) / lag, [1.0], rng.normal(0.0, 0.05, n + lag))[lag:]
+        mu = true_mu + noise
+        s = true_mu / 30.0 + rng.normal(0.0, 2e-4, n)
+        slopes.append(fit_slip_slope(mu, s).k)
+        stated.append(slip_slope_std(mu, s, lag))
+        naive.append(slip_slope_std(mu, s, 0))
+    spread = float(np.std(slopes))
+    np.testing.assert_allclose(np.mean(stated), spread, rtol=0.3,
+                               err_msg='k_std with the correlation matches the spread of k')
+    assert np.mean(naive) < 0.6 * spread, 'white-noise formula is overconfident'

@@ -50,12 +50,14 @@ def test_distributed_force_sums_to_the_total_and_splits_the_torque() -> None:
     np.testing.assert_allclose(torque / torque.sum(), shares, rtol=1e-12)
 
 
-def test_empty_reference_needs_the_state_estimator() -> None:
+def test_empty_reference_takes_the_state_estimator() -> None:
     wheels = WheelParams(names=NAMES, braked=NAMES, reference=())
-    with pytest.raises(ConfigError, match='use_reference_speed'):
-        EstimatorConfig(wheels=wheels)
+    assert EstimatorConfig(wheels=wheels).uses_state_estimator
     config = EstimatorConfig(wheels=wheels, observer=ObserverParams(use_reference_speed=True))
-    assert config.wheels.reference == ()
+    assert config.wheels.reference == () and config.uses_state_estimator
+    assert not EstimatorConfig().uses_state_estimator
+    with pytest.raises(ConfigError, match=r'wheels\.reference'):
+        WheelParams(names=NAMES, braked=NAMES, reference=('wheel_xx',))
     with pytest.raises(ConfigError, match=r'wheels\.braked'):
         WheelParams(names=NAMES, braked=(), reference=())
 

@@ -216,7 +216,7 @@ class SlipCurveObserver:
         self, sample: WheelSample, omega: NDArray[np.float64]
     ) -> SpeedEstimate | None:
         """Run the ground-speed state estimator on this sample (causal, at its stamp)."""
-        if not self.config.observer.use_reference_speed:
+        if not self.config.uses_state_estimator:
             return None
         r = self.config.vehicle.wheel_radius_m
         ref: float | None = None

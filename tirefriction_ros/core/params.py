@@ -96,14 +96,15 @@ class WheelParams(ParamGroup):
     )
     reference: tuple[str, ...] = param(
         ('wheel_rl', 'wheel_rr'), 'Free-rolling wheels that give the velocity reference; '
-        'may be empty when every wheel brakes and observer.use_reference_speed is true.'
+        'empty when every wheel brakes: the ground speed then comes from the state estimator, '
+        'as with observer.use_reference_speed.'
     )
 
     def validate(self) -> None:
         """Require four distinct names and braked/reference wheels among them.
 
-        ``reference`` may be empty (every wheel brakes); `EstimatorConfig`
-        then requires ``observer.use_reference_speed``.
+        ``reference`` may be empty (every wheel brakes): the ground speed then
+        comes from the state estimator (`EstimatorConfig.uses_state_estimator`).
         """
         if len(self.names) != 4 or len(set(self.names)) != 4:
             msg = f'wheels.names must hold 4 distinct names, got {list(self.names)!r}'
@@ -364,13 +365,16 @@ class EstimatorConfig:
     regression: RegressionParams = field(default_factory=RegressionParams)
     classifier: ClassifierParams = field(default_factory=ClassifierParams)
 
-    def __post_init__(self) -> None:
-        if not self.wheels.reference and not self.observer.use_reference_speed:
-            msg = (
-                'wheels.reference is empty: set observer.use_reference_speed to true to take '
-                'the ground speed from the state estimator'
-            )
-            raise ConfigError(msg)
+    @property
+    def uses_state_estimator(self) -> bool:
+        """Whether the ground speed comes from the state estimator of `core.state`.
+
+        It does with ``observer.use_reference_speed``, and whenever
+        ``wheels.reference`` is empty (every wheel brakes): no wheel rolls
+        freely then. The two groups live in different nodes, so an empty
+        reference is not refused for want of the observer's flag.
+        """
+        return self.observer.use_reference_speed or not self.wheels.reference
 
     @classmethod
     def from_flat(cls, values: Mapping[str, Any]) -> EstimatorConfig:

@@ -1,0 +1,426 @@
+"""`tirefriction accuracy`: every method side by side on the same seeded data.
+
+Each scenario is the paper's vehicle under another protocol; all of them
+draw their brakings from the same seeds:
+
+* ``paper``: the paper's test, the front-left wheel braked, the rear
+  wheels rolling freely as the velocity reference;
+* ``all_wheel_reference``: every wheel brakes with the brake distribution
+  ``vehicle.brake_front_share``, and a GNSS/radar ground speed comes at
+  20 Hz with 0.03 m/s noise;
+* ``all_wheel_torque``: the same, and the brake torque of every wheel is
+  published, so each wheel's force comes from its own dynamics;
+* ``observer_only``: every wheel brakes, and there is no reference speed: the
+  ground speed is the observer's, from the IMU and the least-slipping wheel.
+
+Every method is calibrated on one labelled campaign (its own seed) and
+scored on the others, per braked wheel, at each mu_cut: the error among the
+decided events, the share left undecided, and the Brier score of the
+probability of the high-friction class.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from tirefriction_ros.core.classifier import (
+    LikelihoodClassifier,
+    SurfaceClassifier,
+    calibrate_classifier,
+)
+from tirefriction_ros.core.errors import EstimationError
+from tirefriction_ros.core.estimator import fit_samples
+from tirefriction_ros.core.params import WheelParams
+from tirefriction_ros.core.pipeline import estimate_recording
+from tirefriction_ros.core.regression import slip_slope_std
+from tirefriction_ros.sim.scenario import Campaign, EventSpec, simulate_event
+from tirefriction_ros.tools.progress import Progress
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from pathlib import Path
+
+    from tirefriction_ros.core.estimator import EventEstimate
+    from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
+    from tirefriction_ros.core.recording import VehicleRecording
+
+#: The mu_cut values of the summary table.
+TABLE_MU_CUTS = (0.2, 0.3, 0.4)
+#: The friction demands of the error-versus-demand plot.
+DEMANDS = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
+#: The methods, by ``classifier.method``.
+METHODS = ('paper', 'likelihood')
+#: The scenarios, in the order of the report.
+SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only')
+#: Seed of the labelled campaign every method is calibrated on.
+CALIBRATION_SEED = 1
+#: The reference stream of the all-wheel scenarios: rate, Hz, and noise, m/s.
+REFERENCE_RATE_HZ = 20.0
+REFERENCE_NOISE_MPS = 0.03
+#: With every wheel braking, the front wheels need more torque to lock (load transfer).
+ALL_WHEEL_LOCK_FACTOR = 1.6
+
+
+def scenario_setup(
+    name: str, campaign: Campaign, config: EstimatorConfig
+) -> tuple[Campaign, EstimatorConfig]:
+    """The campaign and the estimator configuration of scenario ``name``.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a scenario.
+    """
+    if name not in SCENARIOS:
+        msg = f'scenario must be one of {list(SCENARIOS)!r}, got {name!r}'
+        raise ValueError(msg)
+    if name == 'paper':
+        return campaign, config
+    names = campaign.wheels.names
+    wheels = WheelParams(names=names, braked=names, reference=())
+    sensors = dataclasses.replace(
+        campaign.sensors,
+        reference_rate_hz=0.0 if name == 'observer_only' else REFERENCE_RATE_HZ,
+        reference_noise_mps=REFERENCE_NOISE_MPS,
+        brake_torque=name == 'all_wheel_torque',
+    )
+    all_wheel = dataclasses.replace(
+        campaign, wheels=wheels, sensors=sensors, lock_torque_factor=ALL_WHEEL_LOCK_FACTOR
+    )
+    observer = dataclasses.replace(
+        config.observer, use_reference_speed=True, reference_noise_mps=REFERENCE_NOISE_MPS
+    )
+    return all_wheel, dataclasses.replace(
+        config, wheels=wheels, observer=observer, vehicle=campaign.vehicle
+    )
+
+
+@dataclass(frozen=True)
+class WheelEvent:
+    """The main (highest-demand) event of one wheel in one braking, with its truth."""
+
+    seed: int
+    bag: str
+    wheel: str
+    truth_mu_max: float
+    estimate: EventEstimate
+
+    def slope_at(self, mu_cut: float, lag: int) -> tuple[float, float]:
+        """k_cut and its k_std at ``mu_cut``; NaN where the demand never got there."""
+        e = self.estimate
+        if not e.demand >= mu_cut:
+            return math.nan, math.nan
+        fit = e.curve.fit_at(mu_cut)
+        behind = fit_samples(e.samples, fit.mu_cut)
+        k_std = slip_slope_std([x.mu for x in behind], [x.s for x in behind], lag)
+        return fit.k, k_std
+
+    def usable(self, max_speed_std_mps: float) -> bool:
+        """Whether the ground speed behind the event was good enough."""
+        return self.estimate.speed_std_mps <= max_speed_std_mps
+
+
+def strip_recording(recording: VehicleRecording, name: str) -> VehicleRecording:
+    """The recording as scenario ``name`` sees it: without the aids it does not have.
+
+    The all-wheel scenarios share their simulated brakings, which carry
+    every aid; the reference speed and the brake torque come from random
+    streams of their own, so leaving them out leaves the rest as it was.
+    """
+    changes: dict[str, Any] = {}
+    if name != 'all_wheel_torque':
+        changes.update(brake_stamps_ns=np.zeros(0, np.int64), brake_nm=np.zeros((0, 4)))
+    if name == 'observer_only':
+        changes.update(ref_stamps_ns=np.zeros(0, np.int64), ref_speed_mps=np.zeros(0))
+    return dataclasses.replace(recording, **changes)
+
+
+def _run_one(
+    args: tuple[Campaign, EventSpec, dict[str, EstimatorConfig]],
+) -> dict[str, list[WheelEvent]]:
+    campaign, spec, configs = args
+    simulated = simulate_event(campaign, spec)
+    truth = simulated.label['mu_max_by_wheel']
+    out: dict[str, list[WheelEvent]] = {}
+    for name, config in configs.items():
+        estimates, _ = estimate_recording(strip_recording(simulated.recording, name), config)
+        best: dict[str, EventEstimate] = {}
+        for e in estimates:
+            if e.wheel not in best or e.demand > best[e.wheel].demand:
+                best[e.wheel] = e
+        out[name] = [WheelEvent(campaign.seed, spec.name, w, float(truth[w]), e)
+                     for w, e in best.items()]
+    return out
+
+
+def run_events(
+    campaign: Campaign, configs: dict[str, EstimatorConfig], seeds: Sequence[int], *,
+    jobs: int | None = None, label: str = 'accuracy', quiet: bool = False,
+) -> dict[str, dict[int, list[WheelEvent]]]:
+    """Simulate the campaign at each seed once, and estimate it with each scenario's config.
+
+    Returns ``{scenario: {seed: events}}``, every braked wheel's main event.
+    """
+    tasks = []
+    for seed in seeds:
+        seeded = dataclasses.replace(campaign, seed=seed)
+        tasks.extend((seeded, spec, configs) for spec in seeded.events())
+    bar = None if quiet else Progress(label, len(tasks))
+    out: dict[str, dict[int, list[WheelEvent]]] = {
+        name: {seed: [] for seed in seeds} for name in configs
+    }
+    workers = min(jobs or os.cpu_count() or 1, len(tasks))
+
+    def collect(events: dict[str, list[WheelEvent]], name: str) -> None:
+        for scenario, wheel_events in events.items():
+            for event in wheel_events:
+                out[scenario][event.seed].append(event)
+        if bar is not None:
+            bar.advance(name)
+
+    if workers <= 1:
+        for task in tasks:
+            collect(_run_one(task), task[1].name)
+    else:
+        with ProcessPoolExecutor(workers) as pool:
+            for task, events in zip(tasks, pool.map(_run_one, tasks), strict=True):
+                collect(events, task[1].name)
+    return out
+
+
+def _truth_index(mu_max: float, params: ClassifierParams) -> int:
+    return int(np.argmin(np.abs(np.asarray(params.mu_max) - mu_max)))
+
+
+def calibrated(
+    method: str, events: Sequence[WheelEvent], config: EstimatorConfig, mu_cut: float
+) -> SurfaceClassifier:
+    """The classifier of ``method``, calibrated on labelled ``events`` at ``mu_cut``.
+
+    Raises
+    ------
+    EstimationError
+        If a class has too few calibration events.
+    """
+    lag = config.observer.derivative_window
+    limit = config.observer.max_speed_std_mps
+    pairs = [e.slope_at(mu_cut, lag) if e.usable(limit) else (math.nan, math.nan)
+             for e in events]
+    k = np.array([p[0] for p in pairs])
+    k_std = np.array([p[1] for p in pairs])
+    truth = np.array([e.truth_mu_max for e in events])
+    template = dataclasses.replace(config.classifier, mu_cut=mu_cut, method=method)
+    params = calibrate_classifier(k, truth, template, k_std=k_std)
+    if method == 'likelihood':
+        return LikelihoodClassifier(params, params.k_noise_std)
+    return SurfaceClassifier(params)
+
+
+def score(
+    classifier: SurfaceClassifier, events: Sequence[WheelEvent], config: EstimatorConfig,
+) -> dict[str, Any]:
+    """Error among the decided events, abstention and Brier score of ``events``.
+
+    Every event counts: one whose demand never reached mu_cut, or whose
+    ground speed was too uncertain, is undecided. The Brier score is over
+    the events with a slope, of the probability of the highest class (the
+    paper's rule gives 0 or 1).
+    """
+    params = classifier.params
+    lag = config.observer.derivative_window
+    limit = config.observer.max_speed_std_mps
+    n = len(events)
+    decided = wrong = 0
+    brier: list[float] = []
+    for event in events:
+        k, k_std = event.slope_at(params.mu_cut, lag)
+        if not event.usable(limit):
+            continue
+        truth = _truth_index(event.truth_mu_max, params)
+        decision = classifier.classify(k, event.estimate.demand, k_std)
+        if isinstance(classifier, LikelihoodClassifier):
+            if math.isfinite(k) and k > 0:
+                brier.append(float((classifier.posterior(k, k_std)[-1]
+                                    - (truth == len(params.surfaces) - 1)) ** 2))
+        elif decision.surface is not None:
+            brier.append(float(decision.surface != params.surfaces[truth]))
+        if decision.surface is None:
+            continue
+        decided += 1
+        wrong += decision.surface != params.surfaces[truth]
+    return {
+        'events': n,
+        'decided': decided,
+        'wrong': int(wrong),
+        'error': wrong / decided if decided else math.nan,
+        'undecided': 1.0 - decided / n if n else math.nan,
+        'brier': float(np.mean(brier)) if brier else math.nan,
+    }
+
+
+def _mean(values: Sequence[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return float(np.mean(finite)) if finite else math.nan
+
+
+def evaluate_scenario(
+    calibration: Sequence[WheelEvent], tests: dict[int, list[WheelEvent]],
+    config: EstimatorConfig, methods: Sequence[str],
+) -> dict[str, Any]:
+    """Every method at every demand: pooled over the test seeds, and their per-seed mean."""
+    out: dict[str, Any] = {}
+    pooled_events = [e for seed in tests for e in tests[seed]]
+    for method in methods:
+        by_demand: dict[str, Any] = {}
+        for mu_cut in sorted({*TABLE_MU_CUTS, *DEMANDS}):
+            key = f'{mu_cut:g}'
+            try:
+                classifier = calibrated(method, calibration, config, mu_cut)
+            except EstimationError as err:
+                by_demand[key] = {'calibration': str(err)}
+                continue
+            pooled = score(classifier, pooled_events, config)
+            per_seed = [score(classifier, tests[s], config) for s in tests]
+            pooled['error_mean_over_seeds'] = _mean([p['error'] for p in per_seed])
+            pooled['error_by_seed'] = {str(s): p['error'] for s, p in zip(tests, per_seed,
+                                                                         strict=True)}
+            by_demand[key] = pooled
+        out[method] = by_demand
+    return out
+
+
+def accuracy(
+    campaign: Campaign, config: EstimatorConfig, *, seeds: Sequence[int] | None = None,
+    scenarios: Sequence[str] = SCENARIOS, methods: Sequence[str] = METHODS,
+    calibration_seed: int = CALIBRATION_SEED, jobs: int | None = None, quiet: bool = False,
+) -> dict[str, Any]:
+    """Run every scenario and method; return the JSON document.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The paper campaign: its vehicle, surfaces and seed.
+    config : EstimatorConfig
+        The estimator configuration of the paper protocol.
+    seeds : sequence of int, optional
+        Test seeds; default the campaign's seed and the four after it.
+    scenarios, methods : sequence of str, optional
+        Default all of them.
+    calibration_seed : int, optional
+        Seed of the labelled calibration campaign. Default 1.
+    jobs : int, optional
+        Processes; default one per core.
+    quiet : bool, optional
+        Draw no progress bar.
+    """
+    test_seeds = list(seeds) if seeds is not None else [campaign.seed + i for i in range(5)]
+    if calibration_seed in test_seeds:
+        msg = f'the calibration seed {calibration_seed} must not be a test seed {test_seeds!r}'
+        raise ValueError(msg)
+    document: dict[str, Any] = {
+        'seeds': test_seeds, 'calibration_seed': calibration_seed,
+        'methods': list(methods), 'mu_cuts': list(TABLE_MU_CUTS), 'scenarios': {},
+    }
+    # the paper's protocol is one simulation; the all-wheel scenarios share another
+    groups = [[n for n in scenarios if n == 'paper'], [n for n in scenarios if n != 'paper']]
+    for group in [g for g in groups if g]:
+        setups = {name: scenario_setup(name, campaign, config) for name in group}
+        shared = setups[group[0]][0]
+        if group[0] != 'paper':
+            # one simulation with every aid; each scenario takes what it has
+            shared = dataclasses.replace(shared, sensors=dataclasses.replace(
+                shared.sensors, reference_rate_hz=REFERENCE_RATE_HZ, brake_torque=True))
+        events = run_events(shared, {n: setups[n][1] for n in group},
+                            [calibration_seed, *test_seeds], jobs=jobs,
+                            label=f"accuracy {', '.join(group)}", quiet=quiet)
+        for name in group:
+            scenario_campaign, scenario_config = setups[name]
+            by_seed = events[name]
+            calibration = by_seed.pop(calibration_seed)
+            document['scenarios'][name] = {
+                'braked': list(scenario_config.wheels.braked),
+                'reference': 'wheels' if scenario_config.wheels.reference else (
+                    'none' if scenario_campaign.sensors.reference_rate_hz == 0 else
+                    f'{scenario_campaign.sensors.reference_rate_hz:g} Hz, '
+                    f'{scenario_campaign.sensors.reference_noise_mps:g} m/s'),
+                'brake_torque': scenario_campaign.sensors.brake_torque,
+                'results': evaluate_scenario(calibration, by_seed, scenario_config, methods),
+            }
+    document['scenarios'] = {n: document['scenarios'][n] for n in scenarios}
+    document['table'] = table_rows(document)
+    return document
+
+
+def table_rows(document: dict[str, Any]) -> list[dict[str, str]]:
+    """One row per scenario and method: error, undecided and Brier at each table mu_cut."""
+    rows = []
+    for name, scenario in document['scenarios'].items():
+        for method, by_demand in scenario['results'].items():
+            row = {'scenario': name, 'method': method}
+            for mu_cut in TABLE_MU_CUTS:
+                r = by_demand.get(f'{mu_cut:g}', {})
+                if 'error' not in r:
+                    row[f'{mu_cut:g}'] = 'not calibrated'
+                    continue
+                brier = r['brier']
+                row[f'{mu_cut:g}'] = (
+                    f"{_pct(r['error'])} wrong, {_pct(r['undecided'])} undecided, Brier "
+                    + (f'{brier:.3f}' if brier is not None and math.isfinite(brier) else '-')
+                )
+            rows.append(row)
+    return rows
+
+
+def _pct(value: float | None) -> str:
+    return f'{100 * value:.1f}%' if value is not None and math.isfinite(value) else '-'
+
+
+def format_table(rows: Sequence[dict[str, str]]) -> str:
+    """Render the rows as a fixed-width text table."""
+    if not rows:
+        return ''
+    keys = list(rows[0])
+    widths = [max(len(k), *(len(r[k]) for r in rows)) for k in keys]
+    lines = ['  '.join(k.ljust(w) for k, w in zip(keys, widths, strict=True)),
+             '  '.join('-' * w for w in widths)]
+    lines += ['  '.join(r[k].ljust(w) for k, w in zip(keys, widths, strict=True)) for r in rows]
+    return '\n'.join(lines)
+
+
+def write_accuracy_report(document: dict[str, Any], out: Path) -> list[Path]:
+    """Plot the error against friction demand, per scenario and method."""
+    import matplotlib as mpl
+
+    mpl.use('Agg')
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    styles = {'paper': '--', 'likelihood': '-'}
+    for name, scenario in document['scenarios'].items():
+        colour = None
+        for method, by_demand in scenario['results'].items():
+            demands = [d for d in DEMANDS
+                       if by_demand.get(f'{d:g}', {}).get('error') is not None]
+            errors = [100 * by_demand[f'{d:g}']['error'] for d in demands]
+            (line,) = ax.plot(demands, errors, styles.get(method, ':'), marker='o', ms=3,
+                              color=colour, label=f'{name}, {method}')
+            colour = line.get_color()
+    ax.set_xlabel('friction demand mu_cut')
+    ax.set_ylabel('misclassified among decided, %')
+    ax.set_title('Error against friction demand')
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = out / 'error_vs_demand.png'
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    table = out / 'accuracy.txt'
+    table.write_text(format_table(document['table']) + '\n')
+    return [path, table]
