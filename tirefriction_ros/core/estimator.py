@@ -18,7 +18,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from tirefriction_ros.core.classifier import Decision, make_classifier, undecided
+from tirefriction_ros.core.belief import RoadBelief
+from tirefriction_ros.core.classifier import (
+    Decision,
+    LikelihoodClassifier,
+    make_classifier,
+    undecided,
+)
 from tirefriction_ros.core.events import BrakingEventDetector, EndReason, SlipSample
 from tirefriction_ros.core.regression import (
     KCutCurve,
@@ -69,6 +75,12 @@ class EventEstimate:
     k_std : float
         Standard deviation of ``k``, with the noise of the measured mu and the
         correlation of neighbouring samples (`slip_slope_std`); NaN if no fit.
+    fused_surface : str or None
+        The road belief after this event, from it and the earlier events of
+        the stream (`tirefriction_ros.core.belief`): its most probable class;
+        None before any usable event.
+    fused_probability : float
+        The probability of ``fused_surface``; 0 when None.
     """
 
     wheel: str
@@ -85,6 +97,8 @@ class EventEstimate:
     samples: tuple[SlipSample, ...] = field(repr=False, default=())
     speed_std_mps: float = 0.0
     k_std: float = math.nan
+    fused_surface: str | None = None
+    fused_probability: float = 0.0
 
     @property
     def t_start(self) -> float:
@@ -110,7 +124,9 @@ class EventEstimate:
             ``mu_max`` (None when undecided); ``confidence``; ``demand``,
             the largest abs(mu); ``n_samples``; ``end_reason`` and ``reason``;
             ``speed_std_mps``, how well the ground speed was known; ``k_std``,
-            the standard deviation of ``k`` (None where not finite).
+            the standard deviation of ``k`` (None where not finite);
+            ``fused_surface`` and ``fused_probability``, the road belief after
+            this event.
 
         Examples
         --------
@@ -140,6 +156,8 @@ class EventEstimate:
             'reason': d.reason,
             'speed_std_mps': float(self.speed_std_mps),
             'k_std': _finite(self.k_std),
+            'fused_surface': self.fused_surface,
+            'fused_probability': float(self.fused_probability),
         }
 
 
@@ -190,6 +208,7 @@ class EventEstimator:
         self._records: list[SlopeFit] = []
         self._start_ns = 0
         self._deferred: EstimatorConfig | None = None
+        self.belief = RoadBelief(config.classifier.surfaces, config.classifier.change_hazard)
 
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply new parameters without a half-changed event.
@@ -201,6 +220,9 @@ class EventEstimator:
         is segmented and fitted with one set of values.
         """
         self.classifier = make_classifier(config.classifier)
+        if config.classifier.surfaces != self.belief.surfaces:
+            self.belief = RoadBelief(config.classifier.surfaces, config.classifier.change_hazard)
+        self.belief.hazard = config.classifier.change_hazard
         if self.live:
             self._deferred = config
             self.config = dataclasses.replace(self.config, classifier=config.classifier)
@@ -299,6 +321,16 @@ class EventEstimator:
             )
         else:
             decision = self.classifier.classify(chosen.k, final.mu_cut, k_std)
+        usable = (
+            chosen.n >= self.config.regression.min_points and speed_std <= limit
+            and final.mu_cut >= target and math.isfinite(chosen.k) and chosen.k > 0
+        )
+        params = self.config.classifier
+        likelihood = (
+            LikelihoodClassifier(params, params.k_noise_std).posterior(chosen.k, k_std)
+            if usable else None
+        )
+        fused_surface, fused_probability = self.belief.update(likelihood)
         return EventEstimate(
             wheel=self.wheel,
             t_start_ns=self._start_ns,
@@ -314,6 +346,8 @@ class EventEstimator:
             samples=tuple(samples) if self.keep_samples else (),
             speed_std_mps=speed_std,
             k_std=k_std,
+            fused_surface=fused_surface,
+            fused_probability=fused_probability,
         )
 
 

@@ -310,6 +310,10 @@ class ClassifierParams(ParamGroup):
         0.0, 'Typical slope standard deviation k_std of the calibration events (inside '
         'classifier.k_std); a poorer fit widens the likelihoods.', low=0.0, high=1e4,
     )
+    change_hazard: float = param(
+        0.1, 'Probability that the road changes between two brakings, for the fused road '
+        'belief of a drive.', low=1e-4, high=0.99,
+    )
     min_probability: float = param(
         0.75, "With method 'likelihood', a class less probable than this is undecided.",
         low=0.5, high=1.0,

@@ -1,0 +1,96 @@
+"""The fused road belief over the brakings of one drive."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tirefriction_ros.core.belief import RoadBelief
+from tirefriction_ros.core.estimator import EventEstimator
+from tirefriction_ros.core.events import SlipSample
+from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
+
+CONFIG = EstimatorConfig()
+# the road of each braking: changes after 8, 16, 24, ... brakings
+ROADS = (['dry'] * 8 + ['lubricated'] * 8) * 4
+
+
+def drive(seed: int) -> list[SlipSample]:
+    """Successive crescendo brakings on one stream, each with its class's slope."""
+    rng = np.random.default_rng(seed)
+    p = CONFIG.classifier
+    samples: list[SlipSample] = []
+    t = 0
+    for road in ROADS:
+        index = p.surfaces.index(road)
+        k = rng.normal(p.k_mean[index], p.k_std[index])
+        mu = np.concatenate([np.zeros(50), -np.linspace(0.0, 0.5, 250), np.zeros(60)])
+        mu = mu + rng.normal(0.0, 0.003, mu.size)
+        s = mu / k + rng.normal(0.0, 3e-4, mu.size)
+        for m, x in zip(mu, s, strict=True):
+            samples.append(SlipSample(t, float(m), float(x)))
+            t += 10_000_000
+        t += 5 * 1_000_000_000  # seconds between brakings: only the brakings were kept
+    return samples
+
+
+def run(config: EstimatorConfig, samples: list[SlipSample]) -> list:
+    estimator = EventEstimator(config, 'wheel_fl', keep_samples=False)
+    out = [r for x in samples if (r := estimator.push(x)) is not None]
+    if (last := estimator.finish()) is not None:
+        out.append(last)
+    return out
+
+
+def test_fused_belief_is_right_after_the_first_two_brakings_of_a_change() -> None:
+    fused, alone, second = [], [], []
+    true_prob = np.zeros((8, 8))  # seed, position after a change: P(true road)
+    for seed in range(1, 9):
+        events = run(CONFIG, drive(seed))
+        assert len(events) == len(ROADS)
+        for i, e in enumerate(events):
+            if i % 8 >= 2:
+                fused.append(e.fused_surface == ROADS[i])
+                alone.append(e.decision.surface == ROADS[i])
+            if i % 8 == 1 and i > 1:
+                second.append(e.fused_surface == ROADS[i])
+            p = e.fused_probability if e.fused_surface == ROADS[i] else 1 - e.fused_probability
+            true_prob[seed - 1, i % 8] += p / (len(ROADS) // 8)
+    # measured: 97.4% fused against 90.1% for each braking alone (hazard 0.1)
+    assert np.mean(fused) >= 0.95, (np.mean(fused), np.mean(alone))
+    assert np.mean(fused) > np.mean(alone) + 0.04
+    # it follows a change by the second braking after it (measured 94%)
+    assert np.mean(second) >= 0.85
+    # and sharpens while the road stays the same
+    by_position = true_prob.mean(axis=0)
+    # (measured 0.72, 0.89, then 0.93-0.97: saturated, with an outlier now and then)
+    assert by_position[0] < by_position[1] < by_position[2:].mean(), by_position
+    record = run(CONFIG, drive(1))[-1].to_record()
+    assert record['fused_surface'] in CONFIG.classifier.surfaces
+    assert 0.5 < record['fused_probability'] <= 1.0
+
+
+def test_belief_follows_a_change_within_two_brakings() -> None:
+    b = RoadBelief(('lubricated', 'dry'), 0.1)
+    for _ in range(10):
+        b.update([0.1, 0.9])
+    assert b.current()[0] == 'dry'
+    b.update([0.9, 0.1])
+    surface, _ = b.update([0.9, 0.1])
+    assert surface == 'lubricated'
+
+
+def test_no_usable_slope_only_lets_the_road_change() -> None:
+    b = RoadBelief(('lubricated', 'dry'), 0.2)
+    assert b.update(None) == (None, 0.0)
+    b.update([0.1, 0.9])
+    before = b.current()[1]
+    surface, after = b.update(None)
+    assert surface == 'dry' and after < before
+    np.testing.assert_allclose(after, 0.8 * before + 0.2 * (1 - before), rtol=1e-12)
+
+
+def test_hazard_is_checked() -> None:
+    with pytest.raises(ValueError, match='hazard'):
+        RoadBelief(('a', 'b'), 1.0)
+    assert ClassifierParams().change_hazard == 0.1
