@@ -139,10 +139,21 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Fit thresholds from bags with truth and write a parameter file."""
-    from tirefriction_ros.tools.calibrate import calibrate, write_calibration
+    from tirefriction_ros.tools.calibrate import (
+        calibrate,
+        calibrate_without_labels,
+        write_calibration,
+    )
 
     config = _with_method(_config(args.params), args.method)
-    calibrated, report = calibrate(_evaluate(args, config), config)
+    if args.unlabelled:
+        from tirefriction_ros.tools.evaluate import evaluate_bags
+
+        # no --labels, and the truth topic is never read
+        results = evaluate_bags(expand_bags(args.bags), config, quiet=args.quiet)
+        calibrated, report = calibrate_without_labels(results, config)
+    else:
+        calibrated, report = calibrate(_evaluate(args, config), config)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_calibration(args.out, calibrated, report)
     print(report)
@@ -282,6 +293,9 @@ def build_parser() -> argparse.ArgumentParser:
             p.set_defaults(func=cmd_evaluate)
         else:
             p.add_argument('--out', type=Path, required=True, metavar='P.yaml')
+            p.add_argument('--unlabelled', action='store_true',
+                           help='learn the classes from ordinary brakings on unknown surfaces; '
+                           'ignores /vehicle/truth/mu_max')
             p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser('reproduce', help="regenerate the paper's figures from the simulator")

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -128,3 +129,39 @@ def test_unknown_method_is_a_config_error() -> None:
 
     with pytest.raises(ConfigError, match=r'classifier\.method'):
         ClassifierParams(method='neural')
+
+
+def test_unlabelled_calibration_is_within_1_5x_of_the_labelled_one() -> None:
+    from tirefriction_ros.core.classifier import calibrate_unlabelled
+
+    rng = np.random.default_rng(77)
+    template = ClassifierParams()
+
+    def draw(n_low: int, n_high: int) -> tuple[np.ndarray, np.ndarray]:
+        k = np.concatenate([rng.normal(22.0, 2.9, n_low), rng.normal(32.0, 4.5, n_high)])
+        truth = np.concatenate([np.full(n_low, 0.6), np.full(n_high, 1.0)])
+        return k, truth
+
+    k_train, truth_train = draw(30, 50)
+    k_test, truth_test = draw(300, 500)
+    labelled = calibrate_classifier(k_train, truth_train, template)
+    unlabelled = calibrate_unlabelled(k_train, template)
+
+    def error(params: ClassifierParams) -> float:
+        high = k_test > params.k_threshold[0]
+        return float(np.mean(high != (truth_test > 0.8)))
+
+    assert error(unlabelled) <= 1.5 * error(labelled), (error(unlabelled), error(labelled))
+    np.testing.assert_allclose(unlabelled.k_mean, [22.0, 32.0], rtol=0.1)
+    # a stiff tyre: every slope doubled; the fixed default threshold calls everything dry
+    stiff = calibrate_unlabelled(2.0 * k_train, template)
+    assert error(dataclasses.replace(stiff, k_threshold=(stiff.k_threshold[0] / 2,))) <= (
+        1.5 * error(labelled))
+    assert float(np.mean((2.0 * k_test > template.k_threshold[0]) != (truth_test > 0.8))) > 0.3
+
+
+def test_unlabelled_calibration_needs_enough_slopes() -> None:
+    from tirefriction_ros.core.classifier import calibrate_unlabelled
+
+    with pytest.raises(EstimationError, match='at least 8'):
+        calibrate_unlabelled([20.0, 30.0, math.nan], ClassifierParams())

@@ -317,3 +317,110 @@ def calibrate_classifier(
         k_noise_std=noise,
     )
 
+
+
+def calibrate_unlabelled(
+    k: ArrayLike,
+    template: ClassifierParams,
+    k_std: ArrayLike | None = None,
+    *,
+    iterations: int = 200,
+) -> ClassifierParams:
+    r"""Learn the classes from unlabelled slopes: a Gaussian mixture fitted by EM.
+
+    A vehicle's ordinary brakings on mixed, unknown surfaces give slopes
+    from several classes at once. A mixture of ``len(template.surfaces)``
+    Gaussians, fitted by expectation-maximisation, finds them; the class of
+    the lowest mean is the first surface (slopes rise with mu_max).
+
+    Parameters
+    ----------
+    k : array_like, shape (n,)
+        k_cut of each braking at ``template.mu_cut``; NaN ones are left out.
+    template : ClassifierParams
+        Gives the classes and their nominal mu_max, which the mixture cannot
+        learn and keeps.
+    k_std : array_like, shape (n,), optional
+        Each slope's standard deviation; their RMS becomes ``k_noise_std``.
+    iterations : int, optional
+        EM iterations. Default 200.
+
+    Returns
+    -------
+    params : ClassifierParams
+        ``k_mean`` and ``k_std`` of the components, and each threshold where
+        neighbouring weighted components are equally likely.
+
+    Raises
+    ------
+    EstimationError
+        If there are fewer than 4 slopes per class, or the components merge.
+
+    Notes
+    -----
+    E step, responsibilities; M step, weighted moments:
+
+    .. math::
+        r_{ic} = \frac{w_c N(k_i; m_c, s_c^2)}{\sum_j w_j N(k_i; m_j, s_j^2)}, \qquad
+        m_c = \frac{\sum_i r_{ic} k_i}{\sum_i r_{ic}}, \quad
+        s_c^2 = \frac{\sum_i r_{ic} (k_i - m_c)^2}{\sum_i r_{ic}}
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from tirefriction_ros.core.params import ClassifierParams
+    >>> rng = np.random.default_rng(0)
+    >>> k = np.concatenate([rng.normal(22, 2, 40), rng.normal(33, 3, 60)])
+    >>> p = calibrate_unlabelled(k, ClassifierParams())
+    >>> [round(m) for m in p.k_mean], 25 < p.k_threshold[0] < 28
+    ([22, 33], True)
+    """
+    slopes = np.asarray(k, dtype=np.float64)
+    ok = np.isfinite(slopes)
+    x = slopes[ok]
+    n_class = len(template.surfaces)
+    if x.size < 4 * n_class:
+        msg = f'unlabelled calibration needs at least {4 * n_class} slopes, got {x.size}'
+        raise EstimationError(msg)
+    # start from the quantiles: one component per equal share of the sorted slopes
+    mean = np.quantile(x, (np.arange(n_class) + 0.5) / n_class)
+    std = np.full(n_class, float(np.std(x)) / n_class)
+    weight = np.full(n_class, 1.0 / n_class)
+    floor = 1e-3 * float(np.std(x)) + 1e-9
+    for _ in range(iterations):
+        # E step, in logs so that far tails cannot underflow to 0/0
+        log_p = (np.log(weight) - np.log(std) - 0.5 * ((x[:, None] - mean) / std) ** 2)
+        log_p -= log_p.max(axis=1, keepdims=True)
+        r = np.exp(log_p)
+        r /= r.sum(axis=1, keepdims=True)
+        # M step
+        total = r.sum(axis=0)
+        if np.any(total < 2.0):
+            msg = 'unlabelled calibration: a class lost its slopes; the surfaces do not separate'
+            raise EstimationError(msg)
+        weight = total / x.size
+        mean = (r * x[:, None]).sum(axis=0) / total
+        std = np.maximum(np.sqrt((r * (x[:, None] - mean) ** 2).sum(axis=0) / total), floor)
+    order = np.argsort(mean)
+    mean, std, weight = mean[order], std[order], weight[order]
+    thresholds = []
+    for a, b in itertools.pairwise(range(n_class)):
+        grid = np.linspace(mean[a], mean[b], 2001)
+        # log w_a N_a - log w_b N_b changes sign at the boundary
+        diff = (np.log(weight[a] / std[a]) - 0.5 * ((grid - mean[a]) / std[a]) ** 2
+                - np.log(weight[b] / std[b]) + 0.5 * ((grid - mean[b]) / std[b]) ** 2)
+        crossing = np.flatnonzero(np.diff(np.sign(diff)) != 0)
+        thresholds.append(float(grid[crossing[0]]) if crossing.size else
+                          float((mean[a] + mean[b]) / 2))
+    noise = template.k_noise_std
+    if k_std is not None:
+        spread = np.asarray(k_std, dtype=np.float64)[ok]
+        spread = spread[np.isfinite(spread)]
+        noise = float(np.sqrt(np.mean(np.square(spread)))) if spread.size else noise
+    return dataclasses.replace(
+        template,
+        k_mean=tuple(float(m) for m in mean),
+        k_std=tuple(float(s) for s in std),
+        k_threshold=tuple(thresholds),
+        k_noise_std=noise,
+    )

@@ -8,7 +8,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tirefriction_ros.core.classifier import best_threshold, calibrate_classifier
+from tirefriction_ros.core.classifier import (
+    best_threshold,
+    calibrate_classifier,
+    calibrate_unlabelled,
+)
 from tirefriction_ros.core.errors import EstimationError
 from tirefriction_ros.core.paramfile import write_parameter_file
 from tirefriction_ros.nodes.names import node_parameters
@@ -17,6 +21,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
     from pathlib import Path
 
+    from tirefriction_ros.core.estimator import EventEstimate
     from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.tools.evaluate import BagResult
 
@@ -79,6 +84,50 @@ def calibrate(
             f'  threshold k = {fitted.k_threshold[0]:.2f}: '
             f'{fit.errors}/{fit.n} training events misclassified ({100 * fit.error_rate:.1f}%)'
         )
+    return dataclasses.replace(config, classifier=fitted), '\n'.join(lines)
+
+
+def unlabelled_slopes(
+    results: Sequence[BagResult], mu_cut: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """k_cut and k_std of every braked wheel's event of highest demand, per bag; no truth.
+
+    Truth is never read, even when the bags carry it. An event that never
+    reached ``mu_cut`` gives NaN.
+    """
+    slopes: list[float] = []
+    spread: list[float] = []
+    for result in results:
+        best: dict[str, EventEstimate] = {}
+        for e in result.estimates:
+            if e.wheel not in best or e.demand > best[e.wheel].demand:
+                best[e.wheel] = e
+        for event in best.values():
+            reached = event.demand >= mu_cut and math.isfinite(event.k)
+            slopes.append(event.k if reached else math.nan)
+            spread.append(event.k_std if reached else math.nan)
+    return np.asarray(slopes, dtype=np.float64), np.asarray(spread, dtype=np.float64)
+
+
+def calibrate_without_labels(
+    results: Sequence[BagResult], config: EstimatorConfig
+) -> tuple[EstimatorConfig, str]:
+    """Learn the classes from unlabelled brakings (a Gaussian mixture); config and report.
+
+    Raises
+    ------
+    EstimationError
+        If there are too few slopes, or the classes do not separate.
+    """
+    target = config.classifier.mu_cut
+    k, k_std = unlabelled_slopes(results, target)
+    fitted = calibrate_unlabelled(k, config.classifier, k_std)
+    lines = [f'calibrated without labels on {int(np.isfinite(k).sum())} of {k.size} events '
+             f'at mu_cut {target:g} (truth ignored):']
+    for i, name in enumerate(fitted.surfaces):
+        lines.append(f'  {name:<12} k {fitted.k_mean[i]:.2f} +- {fitted.k_std[i]:.2f}  '
+                     f'(mu_max {fitted.mu_max[i]:g}, nominal)')
+    lines.append('  thresholds k = ' + ', '.join(f'{t:.2f}' for t in fitted.k_threshold))
     return dataclasses.replace(config, classifier=fitted), '\n'.join(lines)
 
 

@@ -1,0 +1,59 @@
+"""`tirefriction calibrate --unlabelled`: classes from brakings on unknown surfaces."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tirefriction_ros.cli import main
+from tirefriction_ros.core.paramfile import load_config
+
+ROOT = Path(__file__).resolve().parents[2]
+PAPER = ROOT / 'config' / 'campaign_paper.yaml'
+
+
+def simulate(tmp: Path, truth: bool) -> Path:
+    tree = yaml.safe_load(PAPER.read_text())
+    tree['seed'] = 9
+    tree['surfaces'][0]['count'] = 5
+    tree['surfaces'][1]['count'] = 4
+    campaign = tmp / f'mixed_{truth}.yaml'
+    campaign.write_text(yaml.safe_dump(tree))
+    out = tmp / f'bags_{truth}'
+    args = ['simulate', str(campaign), '--out', str(out), '--quiet', '--jobs', '1']
+    assert main([*args] if truth else [*args, '--no-truth']) == 0
+    (out / 'labels.json').unlink()  # no labels either
+    return out
+
+
+@pytest.fixture(scope='module')
+def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[bool, Path]:
+    tmp = tmp_path_factory.mktemp('unlabelled')
+    return {truth: simulate(tmp, truth) for truth in (False, True)}
+
+
+def test_unlabelled_calibration_learns_the_classes_and_ignores_truth(
+    bags: dict[bool, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    learnt = {}
+    for truth, path in bags.items():
+        out = tmp_path / f'p_{truth}.yaml'
+        assert main(['calibrate', str(path), '--unlabelled', '--out', str(out), '--quiet']) == 0
+        assert 'truth ignored' in capsys.readouterr().out
+        learnt[truth] = load_config(out).classifier
+    params = learnt[False]
+    low, high = params.k_mean
+    # the two surfaces of the campaign: soapy slopes about 20% below dry ones
+    assert 15.0 < low < high < 45.0 and high > 1.15 * low, params.k_mean
+    assert low < params.k_threshold[0] < high
+    # the same brakings with the truth topic give the same classes
+    assert learnt[True] == params
+
+
+def test_labelled_calibration_still_refuses_bags_without_truth(
+    bags: dict[bool, Path], tmp_path: Path
+) -> None:
+    assert main(['calibrate', str(bags[False]), '--out', str(tmp_path / 'p.yaml'),
+                 '--quiet']) == 1
