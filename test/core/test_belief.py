@@ -94,3 +94,17 @@ def test_hazard_is_checked() -> None:
     with pytest.raises(ValueError, match='hazard'):
         RoadBelief(('a', 'b'), 1.0)
     assert ClassifierParams().change_hazard == 0.1
+
+
+def test_every_record_carries_k_std_and_the_fused_belief() -> None:
+    events = run(CONFIG, drive(4)[:3 * 360])
+    assert len(events) == 3
+    for e in events:
+        record = e.to_record()
+        assert {'k_std', 'fused_surface', 'fused_probability', 'speed_std_mps'} <= set(record)
+        # k of about 22-32 from 250 samples with slip noise 3e-4: a fraction of a unit
+        assert 0.0 < record['k_std'] < 0.1 * record['k'], record
+    # the first braking's belief is its own posterior (widened by its k_std)
+    first = events[0]
+    assert first.fused_surface == first.decision.surface
+    assert first.fused_probability == pytest.approx(first.decision.confidence, abs=0.01)
