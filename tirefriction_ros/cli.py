@@ -317,7 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="test campaigns: the campaign's seed and the N-1 after it (default 5)")
     p.add_argument('--scenario', action='append', choices=ACCURACY_SCENARIOS,
                    help='run only this scenario (repeatable; default all)')
-    p.add_argument('--method', action='append', choices=CLASSIFIER_METHODS,
+    p.add_argument('--method', action='append', choices=(*CLASSIFIER_METHODS, 'unlabelled'),
                    help='run only this method (repeatable; default all)')
     p.add_argument('--params', type=Path, metavar='P.yaml')
     p.add_argument('--jobs', type=int)

@@ -38,14 +38,19 @@ def test_every_method_at_every_table_demand(document: dict) -> None:
     assert document['calibration_seed'] == 1
     for name in ('paper', 'all_wheel_reference'):
         results = document['scenarios'][name]['results']
-        assert set(results) == {'paper', 'likelihood'}
-        for method in results.values():
+        assert set(results) == {'paper', 'likelihood', 'unlabelled'}
+        for method, by_cut in results.items():
             for cut in ('0.2', '0.3', '0.4'):
-                r = method[cut]
+                r = by_cut[cut]
+                if name == 'paper' and method == 'unlabelled':
+                    # 4 brakings are too few to learn two classes without labels
+                    assert 'at least 8 slopes' in r['calibration']
+                    continue
                 assert {'error', 'undecided', 'brier', 'events', 'decided'} <= set(r), r
                 assert 0.0 <= r['undecided'] <= 1.0
-    rows = {(r['scenario'], r['method']) for r in document['table']}
+    rows = {(r['scenario'], r['method']): r for r in document['table']}
     assert ('all_wheel_reference', 'paper') in rows
+    assert rows['paper', 'unlabelled']['0.4'] == 'not calibrated'
 
 
 def test_every_braked_wheel_is_scored(document: dict) -> None:

@@ -34,6 +34,7 @@ from tirefriction_ros.core.classifier import (
     LikelihoodClassifier,
     SurfaceClassifier,
     calibrate_classifier,
+    calibrate_unlabelled,
 )
 from tirefriction_ros.core.errors import EstimationError
 from tirefriction_ros.core.estimator import fit_samples
@@ -55,8 +56,9 @@ if TYPE_CHECKING:
 TABLE_MU_CUTS = (0.2, 0.3, 0.4)
 #: The friction demands of the error-versus-demand plot.
 DEMANDS = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
-#: The methods, by ``classifier.method``.
-METHODS = ('paper', 'likelihood')
+#: The methods: ``classifier.method`` calibrated on labels, and ``unlabelled``, the
+#: likelihood classifier from `calibrate_unlabelled` (the calibration's truth unseen).
+METHODS = ('paper', 'likelihood', 'unlabelled')
 #: The scenarios, in the order of the report.
 SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only')
 #: Seed of the labelled campaign every method is calibrated on.
@@ -215,10 +217,16 @@ def calibrated(
              for e in events]
     k = np.array([p[0] for p in pairs])
     k_std = np.array([p[1] for p in pairs])
-    truth = np.array([e.truth_mu_max for e in events])
-    template = dataclasses.replace(config.classifier, mu_cut=mu_cut, method=method)
-    params = calibrate_classifier(k, truth, template, k_std=k_std)
-    if method == 'likelihood':
+    template = dataclasses.replace(
+        config.classifier, mu_cut=mu_cut,
+        method='likelihood' if method == 'unlabelled' else method,
+    )
+    if method == 'unlabelled':
+        params = calibrate_unlabelled(k, template, k_std)
+    else:
+        truth = np.array([e.truth_mu_max for e in events])
+        params = calibrate_classifier(k, truth, template, k_std=k_std)
+    if params.method == 'likelihood':
         return LikelihoodClassifier(params, params.k_noise_std)
     return SurfaceClassifier(params)
 
@@ -403,7 +411,7 @@ def write_accuracy_report(document: dict[str, Any], out: Path) -> list[Path]:
 
     out.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    styles = {'paper': '--', 'likelihood': '-'}
+    styles = {'paper': '--', 'likelihood': '-', 'unlabelled': ':'}
     for name, scenario in document['scenarios'].items():
         colour = None
         for method, by_demand in scenario['results'].items():
