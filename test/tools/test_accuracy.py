@@ -68,3 +68,23 @@ def test_the_papers_rule_never_abstains_once_the_demand_is_reached(document: dic
     assert r['undecided'] == 0.0
     # a hard rule: its Brier score is its error rate
     assert math.isclose(r['brier'], r['error'])
+
+
+def test_every_wheel_braking_with_a_reference_is_within_1_5x_of_the_papers_protocol() -> None:
+    """Issue claim on the paper campaign's own seed: calibrated on seed 1, scored on 2003."""
+    from tirefriction_ros.core.paramfile import load_config
+    from tirefriction_ros.sim.scenario import load_campaign
+    from tirefriction_ros.tools.accuracy import accuracy
+
+    document = accuracy(
+        load_campaign(PAPER), load_config(None), seeds=[2003],
+        scenarios=('paper', 'all_wheel_reference', 'observer_only'), methods=('paper',),
+        jobs=2, quiet=True,
+    )
+    error = {name: s['results']['paper']['0.4']['error']
+             for name, s in document['scenarios'].items()}
+    # measured: 21.4% with the front-left wheel alone, 24.1% with every wheel and a reference
+    assert error['all_wheel_reference'] <= 1.5 * error['paper'], error
+    # the observer alone is reported, and decides (its IMU keeps the speed known): 18.8%
+    observer = document['scenarios']['observer_only']['results']['paper']['0.4']
+    assert observer['undecided'] == 0.0 and observer['error'] < 0.3, observer
