@@ -18,6 +18,7 @@ from tirefriction_ros.bagio.writer import RoadEstimateRecord
 from tirefriction_ros.core.errors import TireFrictionError
 from tirefriction_ros.core.recording import VehicleRecording
 from tirefriction_ros.interfaces import (
+    BRAKE_TORQUE_TOPIC,
     ESTIMATE_RECORD_TOPIC,
     REFERENCE_SPEED_TOPIC,
     ROAD_ESTIMATE_STATUS,
@@ -219,7 +220,7 @@ def read_recording(
                                     imu_topic=imu_topic))
         inputs = found[0]
         return [inputs.wheel, *([inputs.imu] if inputs.imu else []),
-                REFERENCE_SPEED_TOPIC, TRUTH_MU_MAX_TOPIC]
+                REFERENCE_SPEED_TOPIC, TRUTH_MU_MAX_TOPIC, BRAKE_TORQUE_TOPIC]
 
     types, messages = _load(bag, select)
     inputs = found[0]
@@ -228,6 +229,7 @@ def read_recording(
     ref: list[Any] = []
     truth: list[Any] = []
     truth_log_ns: list[int] = []
+    brake: list[Any] = []
     for topic, log_ns, message in messages:
         if topic == inputs.wheel:
             wheel_messages.append(message)
@@ -238,6 +240,8 @@ def read_recording(
         elif topic == TRUTH_MU_MAX_TOPIC:
             truth.append(message)
             truth_log_ns.append(int(log_ns))
+        elif topic == BRAKE_TORQUE_TOPIC:
+            brake.append(message)
     if inputs.mapping is not None:
         # a foreign wheel report: JointStates in rad/s by config/wheel_speed_mappings.yaml
         wheel_messages = to_joint_states(mappings, inputs.wheel_type, wheel_messages)
@@ -261,6 +265,16 @@ def read_recording(
     imu_stamps, accel = _series([_stamp_ns(m) for m in imu],
                                 [m.linear_acceleration.x for m in imu])
     ref_stamps, speed = _series([_stamp_ns(m) for m in ref], [m.twist.linear.x for m in ref])
+    brake_stamps: list[int] = []
+    brake_rows: list[list[float]] = []
+    for message in brake:
+        # effort = brake torque per wheel, N m, by name; a message without every wheel is skipped
+        effort = list(message.effort)
+        column = {name: i for i, name in enumerate(message.name) if i < len(effort)}
+        if all(name in column for name in names):
+            brake_stamps.append(_stamp_ns(message))
+            brake_rows.append([effort[column[name]] for name in names])
+    brake_stamp_array, brake_nm = _series(brake_stamps, brake_rows)
     # Float64 has no header: the truth is stamped with its log time
     truth_stamps, truth_values = _series(truth_log_ns, [m.data for m in truth])
     return VehicleRecording(
@@ -271,6 +285,8 @@ def read_recording(
         imu_accel_mps2=accel,
         ref_stamps_ns=ref_stamps,
         ref_speed_mps=speed,
+        brake_stamps_ns=brake_stamp_array,
+        brake_nm=brake_nm.reshape(-1, len(names)),
         truth_mu_max=float(truth[-1].data) if truth else None,
         truth_stamps_ns=truth_stamps,
         truth_series=truth_values,

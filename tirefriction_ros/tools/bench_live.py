@@ -27,6 +27,8 @@ import sys
 import time
 from typing import TYPE_CHECKING
 
+from tirefriction_ros.interfaces import NS_PER_S
+
 if TYPE_CHECKING:
     from multiprocessing.connection import Connection
 
@@ -92,7 +94,7 @@ def publisher_main(names: tuple[str, ...], conn: Connection) -> None:
                     time.sleep(wait_ns / 1e9)
                 last = time.monotonic_ns()
                 now = time.time_ns()
-                _STAMP.pack_into(frame, _STAMP_OFFSET, *divmod(now, 1_000_000_000))
+                _STAMP.pack_into(frame, _STAMP_OFFSET, *divmod(now, NS_PER_S))
                 pub.publish(bytes(frame))
                 sent[i] = now
             conn.send(sent)
@@ -126,7 +128,7 @@ class _Sink:
     def _note(self, key: str, data: bytes) -> None:
         now = time.time_ns()
         sec, nanosec = _STAMP.unpack_from(data, _STAMP_OFFSET)
-        self.records[key].append((sec * 1_000_000_000 + nanosec, now))
+        self.records[key].append((sec * NS_PER_S + nanosec, now))
 
     def _relay(self, data: bytes) -> None:
         self._note('relay', data)
