@@ -36,6 +36,12 @@ if TYPE_CHECKING:
 
     from tirefriction_ros.core.params import EstimatorConfig
 
+#: An aid sample (IMU, reference speed) older than this is not used, s: a sensor
+#: that stops mid-drive must not leave its last value in force.
+AID_MAX_AGE_S = 0.5
+#: A larger IMU acceleration is a saturated or broken sensor, not the vehicle,
+#: m/s^2 (2 g; tyres give at most about 1.5 g).
+MAX_IMU_ACCEL_MPS2 = 2.0 * GRAVITY_MPS2
 
 
 def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:
@@ -55,6 +61,19 @@ def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:
     -2.0
     """
     return (specific_force_mps2 + GRAVITY_MPS2 * math.sin(pitch_rad)) / math.cos(pitch_rad)
+
+
+def plausible_imu(accel_mps2: float) -> bool:
+    """Whether an IMU acceleration can be used: finite, at most `MAX_IMU_ACCEL_MPS2`.
+
+    Otherwise the observer falls back to the wheel-speed acceleration.
+
+    Examples
+    --------
+    >>> plausible_imu(-7.5), plausible_imu(156.9), plausible_imu(float('nan'))
+    (True, False, False)
+    """
+    return math.isfinite(accel_mps2) and abs(accel_mps2) <= MAX_IMU_ACCEL_MPS2
 
 
 class WheelSample(NamedTuple):
@@ -193,7 +212,7 @@ class SlipCurveObserver:
         else:
             v = float(reference_speed(omega, p.wheel_radius_m, self._reference))
             accel = p.wheel_radius_m * float(np.mean(omega_dot[self._reference]))
-        if self.config.observer.use_imu and math.isfinite(sample.accel_mps2):
+        if self.config.observer.use_imu and plausible_imu(sample.accel_mps2):
             accel = imu_to_acceleration(sample.accel_mps2, float(self.suspension.state[2]))
         dt_s = 0.0
         if self._last_point_ns is not None:

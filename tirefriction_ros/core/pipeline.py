@@ -15,8 +15,14 @@ import numpy as np
 
 from tirefriction_ros.core.estimator import EventEstimate, WheelEstimators
 from tirefriction_ros.core.events import SlipSample
-from tirefriction_ros.core.observer import SlipCurveObserver, SlipCurvePoint, WheelSample
+from tirefriction_ros.core.observer import (
+    AID_MAX_AGE_S,
+    SlipCurveObserver,
+    SlipCurvePoint,
+    WheelSample,
+)
 from tirefriction_ros.core.validation import WheelSpeedValidator
+from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
@@ -74,14 +80,21 @@ class FrictionPipeline:
 
 
 def latest_before(
-    stamps_ns: NDArray[np.int64], values: NDArray[np.float64], at_ns: NDArray[np.int64]
+    stamps_ns: NDArray[np.int64], values: NDArray[np.float64], at_ns: NDArray[np.int64],
+    max_age_s: float = AID_MAX_AGE_S,
 ) -> NDArray[np.float64]:
-    """For each stamp in ``at_ns``, the last value stamped at or before it; NaN if none."""
+    """For each stamp in ``at_ns``, the last value stamped at or before it; NaN if none.
+
+    A value older than ``max_age_s`` (default `AID_MAX_AGE_S`) counts as none,
+    so an aid that stops mid-drive is not held.
+    """
     if stamps_ns.size == 0:
         return np.full(at_ns.shape, math.nan)
     index = np.searchsorted(stamps_ns, at_ns, side='right') - 1
-    out = values[np.clip(index, 0, None)].astype(np.float64)
+    clipped = np.clip(index, 0, None)
+    out = values[clipped].astype(np.float64)
     out[index < 0] = math.nan
+    out[at_ns - stamps_ns[clipped] > max_age_s * NS_PER_S] = math.nan
     return out
 
 

@@ -27,6 +27,12 @@ if TYPE_CHECKING:
     from tirefriction_ros.core.params import EstimatorConfig, IngestionParams, WheelParams
 
 
+#: Distinct unknown names counted by name; the rest are counted together.
+MAX_UNKNOWN_NAMES = 32
+#: The key under which the names beyond `MAX_UNKNOWN_NAMES` are counted.
+OTHER_NAMES = '...'
+
+
 class DropReason(enum.Enum):
     """Why a wheel-speed message was not accepted."""
 
@@ -36,7 +42,7 @@ class DropReason(enum.Enum):
     MISSING_WHEEL = 'missing_wheel'
     #: A configured wheel's value is NaN or infinite.
     NON_FINITE = 'non_finite'
-    #: The stamp is before the last accepted one.
+    #: The stamp is before the last accepted one, by up to ``ingestion.max_gap_s``.
     STAMP_BACKWARDS = 'stamp_backwards'
     #: The stamp equals the last accepted one.
     STAMP_REPEATED = 'stamp_repeated'
@@ -66,12 +72,17 @@ class Verdict:
         ``ingestion.max_gap_s``.
     ignored_names : tuple of str
         Names in the message that are not configured wheels.
+    restarted : bool
+        The stamp went back by more than ``ingestion.max_gap_s``: the stream
+        restarted (a looping replay, a reset clock) and this message is
+        checked as the first of a new stream.
     """
 
     omega_radps: NDArray[np.float64] | None
     reason: DropReason | None
     gap_before: bool = False
     ignored_names: tuple[str, ...] = ()
+    restarted: bool = False
 
     def __post_init__(self) -> None:
         if (self.omega_radps is None) == (self.reason is None):
@@ -107,7 +118,11 @@ class WheelSpeedValidator:
         Accepted messages that followed a gap longer than
         ``ingestion.max_gap_s``.
     unknown_names : collections.Counter
-        Ignored names that are not configured wheels, by name.
+        Ignored names that are not configured wheels, by name; at most
+        `MAX_UNKNOWN_NAMES` distinct ones, the rest counted under ``'...'``.
+    restarts : int
+        Messages whose stamp went back by more than ``ingestion.max_gap_s``
+        (see `Verdict.restarted`).
 
     Notes
     -----
@@ -118,7 +133,11 @@ class WheelSpeedValidator:
 
     .. math:: t_k - t_{k-1} < \frac{0.5}{f_\mathrm{nom}},
 
-    is rate limited. With ``ingestion.source == 'position'`` the field holds
+    is rate limited. A stamp before :math:`t_{k-1}` by up to
+    ``ingestion.max_gap_s`` is reordering (reason ``stamp_backwards``); by
+    more, the stream restarted, as a looping replay does: the stamp and
+    angle references are forgotten, and the message is checked as the first
+    of a new stream. With ``ingestion.source == 'position'`` the field holds
     cumulative (never wrapped) wheel angles :math:`\theta`, and the speed is
     the backward difference
 
@@ -144,6 +163,7 @@ class WheelSpeedValidator:
         self.accepted = 0
         self.gaps = 0
         self.unknown_names: Counter[str] = Counter()
+        self.restarts = 0
         self._last_stamp_ns: int | None = None
         self._last_angle_rad: NDArray[np.float64] | None = None
         self._apply(wheels, ingestion)
@@ -212,7 +232,7 @@ class WheelSpeedValidator:
         stamp_ns = int(stamp_ns)
         source = position if self.ingestion.source == 'position' else velocity
         columns, ignored = self._columns(names)
-        self.unknown_names.update(ignored)
+        self._count_unknown(ignored)
         if isinstance(columns, DropReason):
             return self._drop(columns, ignored)
         if len(source) != len(names):
@@ -223,6 +243,11 @@ class WheelSpeedValidator:
 
         last = self._last_stamp_ns
         dt_ns = math.inf if last is None else stamp_ns - last
+        angle = self._last_angle_rad
+        restarted = dt_ns < -self._max_gap_ns
+        if restarted:
+            # a new stream (a looping replay): check as the first message, without references
+            last, dt_ns, angle = None, math.inf, None
         if dt_ns < 0:
             return self._drop(DropReason.STAMP_BACKWARDS, ignored)
         if dt_ns == 0:
@@ -231,31 +256,47 @@ class WheelSpeedValidator:
             return self._drop(DropReason.RATE_LIMITED, ignored)
 
         if self.ingestion.source == 'position':
-            if self._last_angle_rad is None:
+            if angle is None:
                 self._last_angle_rad = values
                 self._last_stamp_ns = stamp_ns
-                return self._drop(DropReason.PRIMING, ignored)
+                self.restarts += restarted
+                return self._drop(DropReason.PRIMING, ignored, restarted)
             # omega = (theta_k - theta_{k-1}) / (t_k - t_{k-1}); dt_ns > 0 was checked above
-            omega = (values - self._last_angle_rad) * (NS_PER_S / dt_ns)
+            omega = (values - angle) * (NS_PER_S / dt_ns)
         else:
             omega = values
         if np.any(omega < 0.0):
-            return self._drop(DropReason.NEGATIVE, ignored)
+            return self._drop(DropReason.NEGATIVE, ignored, restarted)
         if np.any(omega > self.ingestion.max_speed_radps):
-            return self._drop(DropReason.TOO_FAST, ignored)
+            return self._drop(DropReason.TOO_FAST, ignored, restarted)
 
         gap = dt_ns > self._max_gap_ns and last is not None
         if gap:
             self.gaps += 1
         self.accepted += 1
+        self.restarts += restarted
         self._last_stamp_ns = stamp_ns
         if self.ingestion.source == 'position':
             self._last_angle_rad = values
-        return Verdict(omega, None, gap_before=gap, ignored_names=ignored)
+        return Verdict(omega, None, gap_before=gap, ignored_names=ignored, restarted=restarted)
 
-    def _drop(self, reason: DropReason, ignored: tuple[str, ...]) -> Verdict:
+    def reset(self) -> None:
+        """Forget the last stamp and angle, as for a new stream; the counters stay."""
+        self._last_stamp_ns = None
+        self._last_angle_rad = None
+
+    def _drop(self, reason: DropReason, ignored: tuple[str, ...],
+              restarted: bool = False) -> Verdict:
         self.counts[reason.value] += 1
-        return Verdict(None, reason, ignored_names=ignored)
+        return Verdict(None, reason, ignored_names=ignored, restarted=restarted)
+
+    def _count_unknown(self, ignored: tuple[str, ...]) -> None:
+        # bounded: a stream of ever new names must not grow the counter without end
+        for name in ignored:
+            if name in self.unknown_names or len(self.unknown_names) < MAX_UNKNOWN_NAMES:
+                self.unknown_names[name] += 1
+            else:
+                self.unknown_names[OTHER_NAMES] += 1
 
     def _columns(
         self, names: Sequence[str]

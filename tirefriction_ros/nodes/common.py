@@ -9,6 +9,7 @@ schema's message as the reason.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import math
 import sys
@@ -23,7 +24,8 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
@@ -38,6 +40,7 @@ if TYPE_CHECKING:
     from collections.abc import Callable, Iterable, Mapping, Sequence
 
     from builtin_interfaces.msg import Time
+    from rclpy.clock import TimeJump
     from rclpy.parameter import Parameter
 
     from tirefriction_ros.core.schema import ParamGroup
@@ -266,13 +269,29 @@ class Diagnostics:
 OK, WARN, ERROR = 0, 1, 2
 
 
+#: A backward step of input stamps or ROS time longer than this restarts a stage, s.
+#: Shorter ones are reordering or jitter: the wheel-speed checks drop such samples.
+RESTART_BACK_S = 0.1
+
+
 class EstimatorNode(Node):
-    """Base of the estimator's nodes: schema parameters, `reconfigure`, health.
+    """Base of the estimator's nodes: schema parameters, `reconfigure`, health, restarts.
 
     A subclass names itself in ``node_name`` (a key of
     `tirefriction_ros.nodes.names.NODE_GROUPS`), builds its stage from
     ``self.config`` after calling this constructor, and implements `health`
-    and, where its stage holds state, `reconfigure`.
+    and, where its stage holds state, `reconfigure` and `restart_stage`.
+
+    Two kinds of trouble are handled here for every node:
+
+    - a defect: a callback wrapped with `guard` that raises is counted in
+      ``defects`` and logged, and the node goes on with the next message;
+    - time going backwards, as when a replay loops: ROS time (``/clock``
+      with ``use_sim_time``) stepping back by more than `RESTART_BACK_S`, or
+      a subclass that sees its input stamps do so, calls `restart`, which
+      resets the stage as for a new bag, counts it in ``restarts`` and says
+      so on ``/diagnostics`` at once (WARN, the reason as the message) and in
+      the next health status.
 
     Parameters
     ----------
@@ -287,17 +306,69 @@ class EstimatorNode(Node):
         The declared parameters.
     diagnostics : Diagnostics
         The health publisher, once a second on ``/diagnostics``.
+    defects, restarts : int
+        Callbacks that raised; stage restarts.
+    last_defect, last_restart : str
+        The latest of each, '' before any.
     """
 
     node_name: ClassVar[str]
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.node_name, **kwargs)
+        self.defects = 0
+        self.last_defect = ''
+        self.restarts = 0
+        self.last_restart = ''
+        self._reported = (0, 0)
         self.parameters = SchemaParameters(
             self, NODE_GROUPS[self.node_name], on_change=self._on_config
         )
         self.config = self.parameters.config
-        self.diagnostics = Diagnostics(self, self.health)
+        self.diagnostics = Diagnostics(self, self._health)
+        back = Duration(nanoseconds=-int(RESTART_BACK_S * 1e9))
+        self._jump_handle = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=None, min_backward=back, on_clock_change=False),
+            post_callback=self.guard(self._on_time_jump, 'time jump'),
+        )
+
+    def guard(self, callback: Callable[..., None], what: str) -> Callable[..., None]:
+        """``callback`` wrapped so that an exception is counted and logged, not raised."""
+
+        @functools.wraps(callback)
+        def guarded(*args: Any) -> None:
+            try:
+                callback(*args)
+            except Exception as err:  # a defect must not stop the node
+                self.defects += 1
+                self.last_defect = f'{what}: {type(err).__name__}: {err}'
+                self.get_logger().error(
+                    f'{self.last_defect} (defect {self.defects})', throttle_duration_sec=5.0
+                )
+
+        return guarded
+
+    def _on_time_jump(self, jump: TimeJump) -> None:
+        delta_s = jump.delta.nanoseconds / 1e9
+        self.restart(f'ROS time jumped back {-delta_s:.3f} s')
+
+    def restart(self, reason: str, *, stage: bool = True) -> None:
+        """Reset the stage as for a new stream, count it and report ``reason``.
+
+        ``stage=False`` when the stage has restarted itself already.
+        """
+        if stage:
+            self.restart_stage()
+        self.restarts += 1
+        self.last_restart = reason
+        self.get_logger().warning(f'restarted: {reason}')
+        values = {**self.health()[2], **self._counters()}
+        self.diagnostics.publish(
+            [Diagnostics.status(self.diagnostics.name, WARN, f'restarted: {reason}', values)]
+        )
+
+    def restart_stage(self) -> None:
+        """Forget the stage's stream state (a subclass with state overrides this)."""
 
     def _on_config(self, config: EstimatorConfig) -> None:
         self.config = config
@@ -309,6 +380,24 @@ class EstimatorNode(Node):
     def health(self) -> tuple[int, str, Mapping[str, Any]]:
         """The node's health status: level, message and values."""
         raise NotImplementedError
+
+    def _counters(self) -> dict[str, Any]:
+        return {'restarts': self.restarts, 'last_restart': self.last_restart,
+                'defects': self.defects, 'last_defect': self.last_defect}
+
+    def _health(self) -> tuple[int, str, Mapping[str, Any]]:
+        """`health` with the restart and defect counts; WARN for those since the last."""
+        level, message, node_values = self.health()
+        values = {**node_values, **self._counters()}
+        restarts, defects = self._reported
+        if self.defects > defects:
+            level = max(level, ERROR)
+            message = f'{self.defects - defects} defects: {self.last_defect}; {message}'
+        if self.restarts > restarts:
+            level = max(level, WARN)
+            message = f'restarted: {self.last_restart}; {message}'
+        self._reported = (self.restarts, self.defects)
+        return level, message, values
 
 
 def make_executor() -> rclpy.executors.Executor:

@@ -134,13 +134,16 @@ class MuMaxClassifierNode(EstimatorNode):
         self.decisions = 0
         self.undecided = 0
         self.rejected = 0
+        self.malformed = 0
+        self._last_stamp_ns: int | None = None
         self.sample_rate = RateMeter()
         self.k_cut_pub = self.create_publisher(Vector3Stamped, K_CUT_TOPIC, PIPELINE_QOS)
         self.road_pub = self.create_publisher(DiagnosticArray, ROAD_ESTIMATE_TOPIC, LATCHED_QOS)
         self.mu_max_pub = self.create_publisher(Vector3Stamped, MU_MAX_TOPIC, LATCHED_QOS)
         self.surface_pub = self.create_publisher(String, SURFACE_TOPIC, LATCHED_QOS)
         self.curve_sub = self.create_subscription(
-            JointState, SLIP_CURVE_TOPIC, self.on_slip_curve, PIPELINE_QOS
+            JointState, SLIP_CURVE_TOPIC, self.guard(self.on_slip_curve, 'slip curve'),
+            PIPELINE_QOS,
         )
 
     def reconfigure(self, config: EstimatorConfig) -> None:
@@ -148,16 +151,34 @@ class MuMaxClassifierNode(EstimatorNode):
         for estimate in self.estimators.reconfigure(config):
             self.publish_decision(estimate)
 
+    def restart_stage(self) -> None:
+        """On time going back: decide the live events (`finish`) and start afresh."""
+        self.finish()
+        self._last_stamp_ns = None
+
     def on_slip_curve(self, msg: JointState) -> None:
-        """Feed each braked wheel's (mu, s) to its estimator; publish k_cut and decisions."""
+        """Feed each braked wheel's (mu, s) to its estimator; publish k_cut and decisions.
+
+        A message stamped before the last one means that upstream restarted
+        (a looping replay): the live events are decided and a new stream
+        begins. A message stamped like the last one, or lacking a braked
+        wheel, is counted in ``malformed``.
+        """
         self.sample_rate.tick()
         stamp_ns = stamp_to_ns(msg.header.stamp)
+        last_ns = self._last_stamp_ns
         column = {name: i for i, name in enumerate(msg.name)}
+        usable = min(len(msg.position), len(msg.velocity))
+        missing = [w for w in self.estimators if column.get(w, usable) >= usable]
+        if stamp_ns == last_ns or missing:
+            self.malformed += 1
+            self.rejected += len(missing)
+            return
+        if last_ns is not None and stamp_ns < last_ns:
+            self.restart(f'slip-curve stamps went back {(last_ns - stamp_ns) / 1e9:.3f} s')
+        self._last_stamp_ns = stamp_ns
         for wheel, estimator in self.estimators.items():
-            i = column.get(wheel)
-            if i is None or i >= min(len(msg.position), len(msg.velocity)):
-                self.rejected += 1
-                continue
+            i = column[wheel]
             sample = SlipSample(stamp_ns, float(msg.velocity[i]), float(msg.position[i]))
             estimate = estimator.push(sample)
             if estimate is not None:
@@ -208,6 +229,7 @@ class MuMaxClassifierNode(EstimatorNode):
             'sample_rate_hz': self.sample_rate.rate_hz,
             'samples': self.sample_rate.total,
             'rejected': self.rejected,
+            'malformed': self.malformed,
             'live_events': ' '.join(w for w, e in self.estimators.items() if e.live),
             'decisions': self.decisions,
             'undecided': self.undecided,
@@ -216,8 +238,9 @@ class MuMaxClassifierNode(EstimatorNode):
             last = road_estimate_values(self.last_decision)
             values.update({f'last_{key}': last[key] for key in (
                 'wheel', 't_end', 'surface', 'mu_max', 'k', 'confidence', 'reason')})
-        if self.rejected:
-            return WARN, 'slip-curve messages without a braked wheel', values
+        if self.malformed:
+            return WARN, (f'{self.malformed} slip-curve messages dropped: a braked wheel '
+                          'missing or a repeated stamp'), values
         if self.last_decision is None:
             return OK, 'no decision yet', values
         return OK, road_estimate_status(self.last_decision).message, values

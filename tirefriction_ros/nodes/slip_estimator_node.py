@@ -31,11 +31,12 @@ import numpy as np
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from sensor_msgs.msg import Imu, JointState
 
-from tirefriction_ros.core.observer import SlipCurveObserver, WheelSample
+from tirefriction_ros.core.observer import AID_MAX_AGE_S, SlipCurveObserver, WheelSample
 from tirefriction_ros.interfaces import (
     ACCELERATION_TOPIC,
     GROUND_SPEED_TOPIC,
     IMU_TOPIC,
+    NS_PER_S,
     REFERENCE_SPEED_TOPIC,
     SLIP_CURVE_TOPIC,
     VALIDATED_WHEEL_SPEEDS_TOPIC,
@@ -43,6 +44,7 @@ from tirefriction_ros.interfaces import (
 from tirefriction_ros.nodes.common import (
     OK,
     PIPELINE_QOS,
+    RESTART_BACK_S,
     SENSOR_QOS,
     WARN,
     EstimatorNode,
@@ -66,10 +68,20 @@ if TYPE_CHECKING:
 class AidBuffer:
     """Recent samples of an optional aid, looked up by the last one at or before a stamp.
 
+    A sample stamped more than `RESTART_BACK_S` before the newest one starts
+    a new stream (a looping replay): the buffer is cleared first. A lookup
+    finds nothing (NaN) when the last sample is older than `AID_MAX_AGE_S`,
+    as `tirefriction_ros.core.pipeline.latest_before` does offline.
+
     Parameters
     ----------
     maxlen : int, optional
         Samples kept; the oldest go first. Default 1000 (10 s at 100 Hz).
+
+    Attributes
+    ----------
+    received, restarts, non_finite : int
+        Samples added; clears by a backward stamp; non-finite values among them.
     """
 
     def __init__(self, maxlen: int = 1000) -> None:
@@ -77,20 +89,34 @@ class AidBuffer:
         self._stamps: list[int] = []
         self._values: list[float] = []
         self.received = 0
+        self.restarts = 0
+        self.non_finite = 0
 
     def add(self, stamp_ns: int, value: float) -> None:
         """Insert a sample in stamp order; equal stamps keep their arrival order."""
+        self.received += 1
+        # kept: a lookup then finds NaN and the observer falls back, as offline
+        self.non_finite += not math.isfinite(value)
+        if self._stamps and stamp_ns < self._stamps[-1] - RESTART_BACK_S * NS_PER_S:
+            self.restarts += 1
+            self.clear()
         index = bisect.bisect_right(self._stamps, stamp_ns)
         self._stamps.insert(index, stamp_ns)
         self._values.insert(index, value)
         if len(self._stamps) > self.maxlen:
             del self._stamps[0], self._values[0]
-        self.received += 1
 
     def latest_before(self, at_ns: int) -> float:
-        """The last value stamped at or before ``at_ns``; NaN if none."""
+        """The last value stamped at or before ``at_ns`` and not older than the limit; NaN."""
         index = bisect.bisect_right(self._stamps, at_ns) - 1
-        return self._values[index] if index >= 0 else math.nan
+        if index < 0 or at_ns - self._stamps[index] > AID_MAX_AGE_S * NS_PER_S:
+            return math.nan
+        return self._values[index]
+
+    def drop_after(self, stamp_ns: int) -> None:
+        """Forget the samples stamped after ``stamp_ns`` (those of a stream that ended)."""
+        index = bisect.bisect_right(self._stamps, stamp_ns)
+        del self._stamps[index:], self._values[index:]
 
     def clear(self) -> None:
         """Forget every sample."""
@@ -99,15 +125,23 @@ class AidBuffer:
 
 
 def wheel_speeds(msg: JointState, names: Sequence[str]) -> NDArray[np.float64] | None:
-    """The velocities of ``names`` in that order, rad/s; None if one is missing."""
+    """The velocities of ``names`` in that order, rad/s; None if one is missing or not finite.
+
+    The wheel-speed node publishes only checked speeds; this guards against
+    another publisher on the topic.
+    """
     if len(msg.velocity) != len(msg.name):
         return None
     if list(msg.name) == list(names):
-        return np.asarray(msg.velocity, dtype=np.float64)
-    column = {name: i for i, name in enumerate(msg.name)}
-    if any(name not in column for name in names):
+        omega = np.asarray(msg.velocity, dtype=np.float64)
+    else:
+        column = {name: i for i, name in enumerate(msg.name)}
+        if any(name not in column for name in names):
+            return None
+        omega = np.asarray([msg.velocity[column[name]] for name in names], dtype=np.float64)
+    if not np.all(np.isfinite(omega) & (omega >= 0.0)):
         return None
-    return np.asarray([msg.velocity[column[name]] for name in names], dtype=np.float64)
+    return omega
 
 
 class SlipEstimatorNode(EstimatorNode):
@@ -131,15 +165,19 @@ class SlipEstimatorNode(EstimatorNode):
         self.rejected = 0
         self.with_imu = 0
         self.with_reference = 0
+        self._last_stamp_ns: int | None = None
         self.curve_pub = self.create_publisher(JointState, SLIP_CURVE_TOPIC, PIPELINE_QOS)
         self.speed_pub = self.create_publisher(TwistStamped, GROUND_SPEED_TOPIC, PIPELINE_QOS)
         self.accel_pub = self.create_publisher(AccelStamped, ACCELERATION_TOPIC, PIPELINE_QOS)
         self.wheel_sub = self.create_subscription(
-            JointState, VALIDATED_WHEEL_SPEEDS_TOPIC, self.on_wheel_speeds, PIPELINE_QOS
+            JointState, VALIDATED_WHEEL_SPEEDS_TOPIC,
+            self.guard(self.on_wheel_speeds, 'wheel speeds'), PIPELINE_QOS,
         )
-        self.imu_sub = self.create_subscription(Imu, IMU_TOPIC, self.on_imu, SENSOR_QOS)
+        self.imu_sub = self.create_subscription(
+            Imu, IMU_TOPIC, self.guard(self.on_imu, 'IMU'), SENSOR_QOS)
         self.reference_sub = self.create_subscription(
-            TwistStamped, REFERENCE_SPEED_TOPIC, self.on_reference, SENSOR_QOS
+            TwistStamped, REFERENCE_SPEED_TOPIC, self.guard(self.on_reference, 'reference'),
+            SENSOR_QOS,
         )
 
     def reconfigure(self, config: EstimatorConfig) -> None:
@@ -151,6 +189,11 @@ class SlipEstimatorNode(EstimatorNode):
         self.observer = SlipCurveObserver(self.config)
         self.imu.clear()
         self.reference.clear()
+        self._last_stamp_ns = None
+
+    def restart_stage(self) -> None:
+        """On ROS time going back: start a new stream (`reset`)."""
+        self.reset()
 
     def on_imu(self, msg: Imu) -> None:
         """Keep the forward acceleration, m/s^2."""
@@ -163,11 +206,20 @@ class SlipEstimatorNode(EstimatorNode):
     def on_wheel_speeds(self, msg: JointState) -> None:
         """Push one wheel sample through the observer and publish the point it completes."""
         omega = wheel_speeds(msg, self.config.wheels.names)
-        if omega is None:
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        last_ns = self._last_stamp_ns
+        if omega is None or stamp_ns == last_ns:
             self.rejected += 1
             return
+        if last_ns is not None and stamp_ns < last_ns:
+            # upstream restarted (a looping replay): a new stream from this sample on
+            self.observer = SlipCurveObserver(self.config)
+            self.imu.drop_after(stamp_ns)
+            self.reference.drop_after(stamp_ns)
+            self.restart(f'wheel-speed stamps went back {(last_ns - stamp_ns) / 1e9:.3f} s',
+                         stage=False)
+        self._last_stamp_ns = stamp_ns
         self.wheel_rate.tick()
-        stamp_ns = stamp_to_ns(msg.header.stamp)
         sample = WheelSample(
             stamp_ns, omega, self.imu.latest_before(stamp_ns),
             self.reference.latest_before(stamp_ns),
@@ -209,6 +261,7 @@ class SlipEstimatorNode(EstimatorNode):
             'rejected': self.rejected,
             'use_imu': obs.use_imu,
             'imu_messages': self.imu.received,
+            'imu_non_finite': self.imu.non_finite,
             'samples_with_imu': self.with_imu,
             'use_reference_speed': obs.use_reference_speed,
             'reference_messages': self.reference.received,

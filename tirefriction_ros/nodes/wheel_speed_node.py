@@ -38,6 +38,8 @@ if TYPE_CHECKING:
 
     from tirefriction_ros.core.params import EstimatorConfig
 
+#: Drop reason of a message whose check raised (a defect, counted in ``defects`` too).
+DEFECT = 'defect'
 #: Silence after which a node that had been receiving reports WARN, s.
 STALE_S = 1.0
 
@@ -64,26 +66,34 @@ class WheelSpeedNode(EstimatorNode):
             JointState, VALIDATED_WHEEL_SPEEDS_TOPIC, PIPELINE_QOS
         )
         self.subscription = self.create_subscription(
-            JointState, WHEEL_SPEEDS_TOPIC, self.on_wheel_speeds, SENSOR_QOS
+            JointState, WHEEL_SPEEDS_TOPIC, self.guard(self.on_wheel_speeds, 'wheel speeds'),
+            SENSOR_QOS,
         )
 
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply an accepted parameter change; the validator keeps its counters."""
         self.validator.reconfigure(config)
 
+    def restart_stage(self) -> None:
+        """Forget the stamp and angle references; the counters stay."""
+        self.validator.reset()
+
     def on_wheel_speeds(self, msg: JointState) -> None:
-        """Check one message and republish it if accepted."""
+        """Check one message and republish it if accepted (a defect counts as a drop)."""
         self.received.tick()
         self._last_receive_s = time.monotonic()
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        last_ns = self.validator.last_stamp_ns
         try:
-            verdict = self.validator.check(
-                stamp_to_ns(msg.header.stamp), msg.name, msg.velocity, msg.position
-            )
-        except Exception as err:  # a defect in a check must not stop the stream
-            self.get_logger().error(
-                f'wheel-speed check failed: {err!r}', throttle_duration_sec=5.0
-            )
-            return
+            verdict = self.validator.check(stamp_ns, msg.name, msg.velocity, msg.position)
+        except Exception:
+            # keep received = accepted + dropped, then let the guard count the defect
+            self.validator.counts[DEFECT] += 1
+            raise
+        if verdict.restarted and last_ns is not None:
+            # the validator has already started the new stream
+            self.restart(f'wheel-speed stamps went back {(last_ns - stamp_ns) / 1e9:.3f} s',
+                         stage=False)
         if verdict.omega_radps is None:
             reason = verdict.reason.value if verdict.reason is not None else ''
             self.get_logger().debug(f'dropped wheel speeds: {reason}')
@@ -122,6 +132,7 @@ class WheelSpeedNode(EstimatorNode):
             'dropped': v.dropped,
         }
         values.update({f'dropped.{r.value}': v.counts[r.value] for r in DropReason})
+        values[f'dropped.{DEFECT}'] = v.counts[DEFECT]
         values['gaps'] = v.gaps
         values['ignored_names'] = sum(v.unknown_names.values())
         last = v.last_stamp_ns
