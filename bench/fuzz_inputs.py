@@ -4,7 +4,8 @@ Each target takes hypothesis-generated input and states what must hold:
 
 - ``validator``: `WheelSpeedValidator.check` with arbitrary names, values and
   stamps never raises; an accepted sample has one finite speed per wheel in
-  ``[0, max_speed_radps]`` and a stamp after the last accepted one; every
+  ``[0, max_speed_radps]`` and a stamp after the last accepted one (or a
+  restart, more than ``ingestion.max_gap_s`` before it); every
   message is counted once (accepted + dropped = checked);
 - ``converter``: `WheelConverter.convert` on messages with any value of the
   fields' types never raises, and tick speeds are finite;
@@ -55,7 +56,7 @@ from tirefriction_ros.bagio.writer import write_recording
 from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.core.params import EstimatorConfig, IngestionParams, WheelParams
 from tirefriction_ros.core.recording import VehicleRecording
-from tirefriction_ros.core.validation import WheelSpeedValidator
+from tirefriction_ros.core.validation import DropReason, WheelSpeedValidator
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -160,8 +161,14 @@ def check_validator(source: str, max_speed: float,
             assert omega.shape == (4,), omega.shape
             assert np.all(np.isfinite(omega)), omega
             assert np.all((omega >= 0.0) & (omega <= max_speed)), omega
-            assert last is None or stamp_ns > last, (stamp_ns, last)
+            # stamps rise, unless a step back by more than max_gap_s restarted the stream
+            if verdict.restarted:
+                assert last is not None and stamp_ns < last - v.ingestion.max_gap_s * 1e9
+            else:
+                assert last is None or stamp_ns > last, (stamp_ns, last)
             last = stamp_ns
+        elif verdict.restarted and verdict.reason is DropReason.PRIMING:
+            last = None  # the new stream's reference angle, not an accepted sample
         else:
             assert verdict.reason is not None
     assert v.accepted + v.dropped == len(messages)

@@ -84,9 +84,10 @@ class SurfaceClassifier:
         """Posterior probability of each class given ``k``, equal priors."""
         mean = np.asarray(self.params.k_mean)
         std = np.asarray(self.params.k_std)
-        # log N(k; mean, std), shifted by its maximum so exp cannot underflow to 0/0
+        # log N(k; mean, std), shifted by its maximum so exp cannot underflow to 0/0;
+        # floored at -700, where exp is 1e-304 (a zero weight) but not yet subnormal
         log_like = -0.5 * ((k - mean) / std) ** 2 - np.log(std)
-        weights = np.exp(log_like - np.max(log_like))
+        weights = np.exp(np.maximum(log_like - np.max(log_like), -700.0))
         return np.asarray(weights / np.sum(weights), dtype=np.float64)
 
     def classify(self, k: float, demand: float) -> Decision:

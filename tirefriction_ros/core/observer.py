@@ -42,6 +42,11 @@ AID_MAX_AGE_S = 0.5
 #: A larger IMU acceleration is a saturated or broken sensor, not the vehicle,
 #: m/s^2 (2 g; tyres give at most about 1.5 g).
 MAX_IMU_ACCEL_MPS2 = 2.0 * GRAVITY_MPS2
+#: A wheel speed above 0 that repeats exactly for this long is a stuck sensor, s: a
+#: tone-ring speed jitters from sample to sample (at most 2 repeats in the simulator).
+STUCK_SENSOR_S = 0.1
+#: Jumps in a row after which a new wheel-speed level is taken as real.
+GLITCH_RUN = 3
 
 
 def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:
@@ -148,6 +153,12 @@ class SlipCurveObserver:
 
     def _new_filters(self, config: EstimatorConfig) -> None:
         obs = config.observer
+        self._held_omega: NDArray[np.float64] | None = None
+        self._held_since_ns = np.zeros(0, dtype=np.int64)
+        self._last_omega: NDArray[np.float64] | None = None
+        self._jumps = 0
+        self.stuck_samples = 0
+        self.glitches = 0
         self.differentiator = StreamingDifferentiator(
             obs.derivative_window, obs.derivative_polyorder
         )
@@ -187,10 +198,22 @@ class SlipCurveObserver:
     def push(self, sample: WheelSample) -> SlipCurvePoint | None:
         """Add one sample; return the point of the window's middle sample, or None."""
         gap_ns = self.config.observer.max_gap_s * NS_PER_S
-        if self._last_stamp_ns is not None and sample.stamp_ns - self._last_stamp_ns > gap_ns:
+        last_ns = self._last_stamp_ns
+        dt_ns = math.inf if last_ns is None else sample.stamp_ns - last_ns
+        if dt_ns > gap_ns:
             self.reset()
+            self._last_omega = None
         self._last_stamp_ns = sample.stamp_ns
         omega = np.asarray(sample.omega_radps, dtype=np.float64)
+        if self._glitch(omega, dt_ns):
+            self.glitches += 1
+            return None
+        if self._stuck(sample.stamp_ns, omega):
+            # no point while a sensor is stuck; the filters restart once it moves again
+            self.stuck_samples += 1
+            self.reset()
+            self._last_stamp_ns = sample.stamp_ns
+            return None
         channels = np.append(omega, sample.ref_speed_mps if self._use_ref(sample) else 0.0)
         self._pending.append(sample)
         rates = self.differentiator.push(sample.stamp_ns / NS_PER_S, channels)
@@ -198,6 +221,37 @@ class SlipCurveObserver:
             return None
         middle = self._pending[self.differentiator.half]
         return self._point(middle, rates)
+
+    def _glitch(self, omega: NDArray[np.float64], dt_ns: float) -> bool:
+        """Whether ``omega`` jumped from the last used speeds: a one-sample glitch.
+
+        A wheel speed cannot change by more than
+        ``observer.max_wheel_accel_radps2`` times the time since the last
+        sample; such a sample (a spike, a dropout to 0) is skipped. The
+        third jump in a row is taken as real: the speed stays at its new
+        level. After a gap there is nothing to compare with.
+        """
+        last = self._last_omega
+        limit = self.config.observer.max_wheel_accel_radps2 * dt_ns / NS_PER_S
+        if (last is not None and last.shape == omega.shape and self._jumps < GLITCH_RUN - 1
+                and bool(np.any(np.abs(omega - last) > limit))):
+            self._jumps += 1
+            return True
+        self._jumps = 0
+        self._last_omega = omega
+        return False
+
+    def _stuck(self, stamp_ns: int, omega: NDArray[np.float64]) -> bool:
+        """Whether a wheel speed above 0 has repeated exactly for `STUCK_SENSOR_S`."""
+        held = self._held_omega
+        if held is None or held.shape != omega.shape:
+            self._held_since_ns = np.full(omega.shape, stamp_ns, dtype=np.int64)
+        else:
+            moved = (omega != held) | (omega <= 0.0)
+            self._held_since_ns[moved] = stamp_ns
+        self._held_omega = omega.copy()
+        held_ns = stamp_ns - self._held_since_ns
+        return bool(np.any(held_ns >= STUCK_SENSOR_S * NS_PER_S))
 
     def _use_ref(self, sample: WheelSample) -> bool:
         return self.config.observer.use_reference_speed and math.isfinite(sample.ref_speed_mps)

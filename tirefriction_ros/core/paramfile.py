@@ -47,9 +47,29 @@ def read_yaml(path: Path | str, what: str, error: type[ConfigError] = ConfigErro
     except FileNotFoundError:
         msg = f'{what} {str(path)!r} does not exist'
         raise error(msg) from None
-    except (OSError, yaml.YAMLError) as err:
+    except yaml.YAMLError as err:
+        msg = f'{what} {str(path)!r} cannot be read: invalid YAML, {yaml_problem(err)}'
+        raise error(msg) from None
+    except (OSError, UnicodeDecodeError) as err:
         msg = f'{what} {str(path)!r} cannot be read: {err}'
         raise error(msg) from None
+
+
+def yaml_problem(err: yaml.YAMLError) -> str:
+    """A YAML error in one line: the problem and where it is.
+
+    Examples
+    --------
+    >>> try:
+    ...     yaml.safe_load('a: [unclosed')
+    ... except yaml.YAMLError as err:
+    ...     print(yaml_problem(err))
+    expected ',' or ']', but got '<stream end>' at line 1, column 13
+    """
+    problem = getattr(err, 'problem', None) or str(err).splitlines()[0]
+    mark = getattr(err, 'problem_mark', None)
+    where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
+    return f'{problem}{where}'.replace('\n', ' ')
 
 
 def read_parameter_file(path: Path | str) -> dict[str, Any]:

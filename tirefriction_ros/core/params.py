@@ -7,6 +7,7 @@ its dotted names (``classifier.mu_cut``) are the ROS parameter names.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -180,6 +181,11 @@ class ObserverParams(ParamGroup):
         0.1, 'A gap in the wheel speeds longer than this restarts the filters, s.',
         low=0.001, high=10.0,
     )
+    max_wheel_accel_radps2: float = param(
+        2000.0, 'A wheel speed that changes faster than this since the last sample is a '
+        'glitch and skipped (three in a row are taken as real), rad/s^2.',
+        low=10.0, high=1e6,
+    )
 
     def validate(self) -> None:
         """Require an odd window longer than the polynomial order."""
@@ -289,6 +295,18 @@ class ClassifierParams(ParamGroup):
                 f'got {list(self.k_threshold)!r}'
             )
             raise ConfigError(msg)
+        if len(set(self.surfaces)) != n:
+            msg = f'classifier.surfaces must be distinct, got {list(self.surfaces)!r}'
+            raise ConfigError(msg)
+        # classes are ordered by rising k: a higher slope means a grippier road
+        for key in ('k_mean', 'mu_max'):
+            values = list(getattr(self, key))
+            if any(b <= a for a, b in itertools.pairwise(values)):
+                msg = (
+                    f'classifier.{key} must rise with the classes {list(self.surfaces)!r} '
+                    f'(ordered by rising k), got {values!r}'
+                )
+                raise ConfigError(msg)
 
 
 GROUPS: tuple[type[ParamGroup], ...] = (
