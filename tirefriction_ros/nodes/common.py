@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import importlib
 import math
+import re
 import sys
 import time
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -80,8 +81,18 @@ def ns_to_stamp(stamp_ns: int, stamp: Time) -> Time:
     return stamp
 
 
+#: A ROS message type name; anything else (from a bag's metadata) is never imported.
+_MSGTYPE = re.compile(r'[A-Za-z][A-Za-z0-9_]*/msg/[A-Za-z][A-Za-z0-9_]*')
+
+
 def message_class(msgtype: str) -> type | None:
-    """The rclpy message class of ``'pkg/msg/Name'``, or None without a Python interface."""
+    """The rclpy message class of ``'pkg/msg/Name'``, or None without a Python interface.
+
+    Only a well-formed type name is looked up, as the ``pkg.msg`` module of an
+    installed interface package; the name may come from a bag file.
+    """
+    if not _MSGTYPE.fullmatch(msgtype):
+        return None
     package, _, name = msgtype.rpartition('/')
     try:
         return getattr(importlib.import_module(package.replace('/', '.')), name, None)
