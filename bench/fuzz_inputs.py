@@ -13,7 +13,7 @@ Each target takes hypothesis-generated input and states what must hold:
   `load_wheel_mappings` on them written as a file, give mappings or a
   `ConfigError`, nothing else;
 - ``bag``: `read_recording` on a small valid bag with random byte flips or a
-  truncation gives a recording or a `BagFormatError`, nothing else;
+  truncation gives a recording or a one-line `BagFormatError`, nothing else;
 - ``params``: `EstimatorConfig.from_flat` with arbitrary values gives a
   config or a `ConfigError`.
 
@@ -265,8 +265,10 @@ def check_bag(target: str, flips: list[tuple[float, int]], truncate: float | Non
         if truncate is not None:
             del data[int(truncate * len(data)):]
         victim.write_bytes(bytes(data))
-        with contextlib.suppress(BagFormatError):
+        try:
             read_recording(opened)
+        except BagFormatError as err:
+            assert '\n' not in str(err), str(err)  # one line for the user
 
 
 # --- hypothesis wrappers (the suite applies its own small settings) -------------------------

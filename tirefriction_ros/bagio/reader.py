@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -101,11 +103,15 @@ def _load(bag: Path, topics: Collection[str]) -> tuple[dict[str, str], list[Any]
     ``mcap`` (rosbags 0.11 opens only directories); both check the chunk CRCs.
     """
     bag = resolve_bag(bag)
+    # the mcap decoder prints what it cannot parse in a damaged schema: keep stderr to one line
+    chatter = io.StringIO()
     try:
-        return _load_rosbag2(bag, topics) if bag.is_dir() else _load_mcap(bag, topics)
+        with contextlib.redirect_stderr(chatter):
+            return _load_rosbag2(bag, topics) if bag.is_dir() else _load_mcap(bag, topics)
     except Exception as err:
         # damage surfaces as any exception of the container or CDR decoders
-        msg = f'bag {str(bag)!r} is corrupt or truncated: {type(err).__name__}: {err}'
+        detail = ' '.join(f'{type(err).__name__}: {err}'.split())
+        msg = f'bag {str(bag)!r} is corrupt or truncated: {detail}'
         raise BagFormatError(msg) from err
 
 
