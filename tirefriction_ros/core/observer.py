@@ -139,6 +139,13 @@ class SlipCurveObserver:
     Output lags input by half the differentiator window: each pushed sample
     may complete the point of the sample ``(window - 1) / 2`` earlier.
 
+    Two kinds of bad wheel speeds give no point: a glitch, a sample that
+    jumps from the last one faster than ``observer.max_wheel_accel_radps2``
+    allows (skipped; counted in ``glitches``), and a stuck sensor, a speed
+    above 0 repeated exactly for `STUCK_SENSOR_S` (the filters restart once
+    it moves again; counted in ``stuck_samples``). A live event then ends at
+    the gap this leaves, and no event is made of such data.
+
     Parameters
     ----------
     config : EstimatorConfig
@@ -147,6 +154,8 @@ class SlipCurveObserver:
 
     def __init__(self, config: EstimatorConfig) -> None:
         self.config = config
+        self.glitches = 0
+        self.stuck_samples = 0
         self._new_filters(config)
         self.suspension = SuspensionModel(config.vehicle)
         self._wheel_columns(config)
@@ -157,8 +166,6 @@ class SlipCurveObserver:
         self._held_since_ns = np.zeros(0, dtype=np.int64)
         self._last_omega: NDArray[np.float64] | None = None
         self._jumps = 0
-        self.stuck_samples = 0
-        self.glitches = 0
         self.differentiator = StreamingDifferentiator(
             obs.derivative_window, obs.derivative_polyorder
         )

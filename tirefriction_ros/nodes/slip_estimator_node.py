@@ -259,6 +259,8 @@ class SlipEstimatorNode(EstimatorNode):
             'wheel_samples': self.wheel_rate.total,
             'points': self.point_rate.total,
             'rejected': self.rejected,
+            'glitches': self.observer.glitches,
+            'stuck_samples': self.observer.stuck_samples,
             'use_imu': obs.use_imu,
             'imu_messages': self.imu.received,
             'imu_non_finite': self.imu.non_finite,
