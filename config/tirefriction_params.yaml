@@ -42,6 +42,7 @@ slip_estimator_node:
     observer.max_speed_std_mps: 0.15
     observer.min_speed_mps: 2.0
     observer.max_gap_s: 0.1
+    observer.max_wheel_accel_radps2: 2000.0
 mu_max_classifier_node:
   ros__parameters:
     wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]

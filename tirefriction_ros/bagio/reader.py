@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -111,13 +113,17 @@ def _load(
     """
     bag = resolve_bag(bag)
     select: _Select = topics if callable(topics) else (lambda _types: topics)
+    # the mcap decoder prints what it cannot parse in a damaged schema: keep stderr to one line
+    chatter = io.StringIO()
     try:
-        return _load_rosbag2(bag, select) if bag.is_dir() else _load_mcap(bag, select)
+        with contextlib.redirect_stderr(chatter):
+            return _load_rosbag2(bag, select) if bag.is_dir() else _load_mcap(bag, select)
     except TireFrictionError:
         raise
     except Exception as err:
         # damage surfaces as any exception of the container or CDR decoders
-        msg = f'bag {str(bag)!r} is corrupt or truncated: {type(err).__name__}: {err}'
+        detail = ' '.join(f'{type(err).__name__}: {err}'.split())
+        msg = f'bag {str(bag)!r} is corrupt or truncated: {detail}'
         raise BagFormatError(msg) from err
 
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tirefriction_ros.core.params import GRAVITY_MPS2
+from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -249,7 +250,7 @@ class SuspensionModel:
         ``expm`` (equal to ``scipy.linalg.expm`` of the augmented matrix to
         1e-9, tested). The last few steps are cached, for regular stamps.
         """
-        key = round(dt_s * 1e9)
+        key = round(dt_s * NS_PER_S)
         found = self._cache.get(key)
         if found is not None:
             return found

@@ -40,6 +40,17 @@ if TYPE_CHECKING:
 
     from tirefriction_ros.core.params import EstimatorConfig
 
+#: An aid sample (IMU, reference speed) older than this is not used, s: a sensor
+#: that stops mid-drive must not leave its last value in force.
+AID_MAX_AGE_S = 0.5
+#: A larger IMU acceleration is a saturated or broken sensor, not the vehicle,
+#: m/s^2 (2 g; tyres give at most about 1.5 g).
+MAX_IMU_ACCEL_MPS2 = 2.0 * GRAVITY_MPS2
+#: A wheel speed above 0 that repeats exactly for this long is a stuck sensor, s: a
+#: tone-ring speed jitters from sample to sample (at most 2 repeats in the simulator).
+STUCK_SENSOR_S = 0.1
+#: Jumps in a row after which a new wheel-speed level is taken as real.
+GLITCH_RUN = 3
 
 
 def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:
@@ -59,6 +70,19 @@ def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:
     -2.0
     """
     return (specific_force_mps2 + GRAVITY_MPS2 * math.sin(pitch_rad)) / math.cos(pitch_rad)
+
+
+def plausible_imu(accel_mps2: float) -> bool:
+    """Whether an IMU acceleration can be used: finite, at most `MAX_IMU_ACCEL_MPS2`.
+
+    Otherwise the observer falls back to the wheel-speed acceleration.
+
+    Examples
+    --------
+    >>> plausible_imu(-7.5), plausible_imu(156.9), plausible_imu(float('nan'))
+    (True, False, False)
+    """
+    return math.isfinite(accel_mps2) and abs(accel_mps2) <= MAX_IMU_ACCEL_MPS2
 
 
 class WheelSample(NamedTuple):
@@ -131,6 +155,13 @@ class SlipCurveObserver:
     Output lags input by half the differentiator window: each pushed sample
     may complete the point of the sample ``(window - 1) / 2`` earlier.
 
+    Two kinds of bad wheel speeds give no point: a glitch, a sample that
+    jumps from the last one faster than ``observer.max_wheel_accel_radps2``
+    allows (skipped; counted in ``glitches``), and a stuck sensor, a speed
+    above 0 repeated exactly for `STUCK_SENSOR_S` (the filters restart once
+    it moves again; counted in ``stuck_samples``). A live event then ends at
+    the gap this leaves, and no event is made of such data.
+
     Parameters
     ----------
     config : EstimatorConfig
@@ -139,12 +170,18 @@ class SlipCurveObserver:
 
     def __init__(self, config: EstimatorConfig) -> None:
         self.config = config
+        self.glitches = 0
+        self.stuck_samples = 0
         self._new_filters(config)
         self.suspension = SuspensionModel(config.vehicle)
         self._wheel_columns(config)
 
     def _new_filters(self, config: EstimatorConfig) -> None:
         obs = config.observer
+        self._held_omega: NDArray[np.float64] | None = None
+        self._held_since_ns = np.zeros(0, dtype=np.int64)
+        self._last_omega: NDArray[np.float64] | None = None
+        self._jumps = 0
         self.differentiator = StreamingDifferentiator(
             obs.derivative_window, obs.derivative_polyorder
         )
@@ -200,10 +237,22 @@ class SlipCurveObserver:
     def push(self, sample: WheelSample) -> SlipCurvePoint | None:
         """Add one sample; return the point of the window's middle sample, or None."""
         gap_ns = self.config.observer.max_gap_s * NS_PER_S
-        if self._last_stamp_ns is not None and sample.stamp_ns - self._last_stamp_ns > gap_ns:
+        last_ns = self._last_stamp_ns
+        dt_ns = math.inf if last_ns is None else sample.stamp_ns - last_ns
+        if dt_ns > gap_ns:
             self.reset()
+            self._last_omega = None
         self._last_stamp_ns = sample.stamp_ns
         omega = np.asarray(sample.omega_radps, dtype=np.float64)
+        if self._glitch(omega, dt_ns):
+            self.glitches += 1
+            return None
+        if self._stuck(sample.stamp_ns, omega):
+            # no point while a sensor is stuck; the filters restart once it moves again
+            self.stuck_samples += 1
+            self.reset()
+            self._last_stamp_ns = sample.stamp_ns
+            return None
         self._pending.append(sample)
         self._speeds.append(self._filter_speed(sample, omega))
         rates = self.differentiator.push(sample.stamp_ns / NS_PER_S, omega)
@@ -241,6 +290,37 @@ class SlipCurveObserver:
             wheel_speeds_mps=r * np.maximum(wheels, 0.0), free_rolling=free,
         )
 
+    def _glitch(self, omega: NDArray[np.float64], dt_ns: float) -> bool:
+        """Whether ``omega`` jumped from the last used speeds: a one-sample glitch.
+
+        A wheel speed cannot change by more than
+        ``observer.max_wheel_accel_radps2`` times the time since the last
+        sample; such a sample (a spike, a dropout to 0) is skipped. The
+        third jump in a row is taken as real: the speed stays at its new
+        level. After a gap there is nothing to compare with.
+        """
+        last = self._last_omega
+        limit = self.config.observer.max_wheel_accel_radps2 * dt_ns / NS_PER_S
+        if (last is not None and last.shape == omega.shape and self._jumps < GLITCH_RUN - 1
+                and bool(np.any(np.abs(omega - last) > limit))):
+            self._jumps += 1
+            return True
+        self._jumps = 0
+        self._last_omega = omega
+        return False
+
+    def _stuck(self, stamp_ns: int, omega: NDArray[np.float64]) -> bool:
+        """Whether a wheel speed above 0 has repeated exactly for `STUCK_SENSOR_S`."""
+        held = self._held_omega
+        if held is None or held.shape != omega.shape:
+            self._held_since_ns = np.full(omega.shape, stamp_ns, dtype=np.int64)
+        else:
+            moved = (omega != held) | (omega <= 0.0)
+            self._held_since_ns[moved] = stamp_ns
+        self._held_omega = omega.copy()
+        held_ns = stamp_ns - self._held_since_ns
+        return bool(np.any(held_ns >= STUCK_SENSOR_S * NS_PER_S))
+
     def _point(
         self, sample: WheelSample, rates: NDArray[np.float64], speed: SpeedEstimate | None
     ) -> SlipCurvePoint | None:
@@ -255,7 +335,7 @@ class SlipCurveObserver:
         else:
             v = float(reference_speed(omega, p.wheel_radius_m, self._reference))
             accel = p.wheel_radius_m * float(np.mean(omega_dot[self._reference]))
-        if self.config.observer.use_imu and math.isfinite(sample.accel_mps2):
+        if self.config.observer.use_imu and plausible_imu(sample.accel_mps2):
             accel = imu_to_acceleration(sample.accel_mps2, float(self.suspension.state[2]))
         dt_s = 0.0
         if self._last_point_ns is not None:

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tirefriction_ros.core.params import GRAVITY_MPS2
+from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -219,7 +220,7 @@ class GroundSpeedFilter:
             self._initialised = True
             self._stamp_ns = stamp_ns
         elif self._stamp_ns is not None and stamp_ns > self._stamp_ns:
-            self._predict((stamp_ns - self._stamp_ns) / 1e9)
+            self._predict((stamp_ns - self._stamp_ns) / NS_PER_S)
             self._stamp_ns = stamp_ns
         if imu_mps2 is not None and math.isfinite(imu_mps2):
             self._update(np.array([0.0, 1.0, 1.0]), imu_mps2, self.imu_noise_mps2**2)
@@ -229,7 +230,7 @@ class GroundSpeedFilter:
             self._last_ref_ns = stamp_ns
             self.source = 'reference'
         recent = (self._last_ref_ns is not None
-                  and (stamp_ns - self._last_ref_ns) / 1e9 <= self.reference_timeout_s)
+                  and (stamp_ns - self._last_ref_ns) / NS_PER_S <= self.reference_timeout_s)
         slipping = abs(float(self.x[1])) / GRAVITY_MPS2 > WHEEL_TRUST_DEMAND
         usable = free_rolling or not (recent or slipping)
         if wheel_speeds_mps is not None and wheel_speeds_mps.size and usable:

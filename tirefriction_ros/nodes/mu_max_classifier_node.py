@@ -64,6 +64,7 @@ from tirefriction_ros.interfaces import (
     SLIP_CURVE_TOPIC,
     SURFACE_TOPIC,
     UNDECIDED,
+    ns_to_seconds,
     ns_to_seconds_text,
 )
 from tirefriction_ros.nodes.common import (
@@ -144,13 +145,16 @@ class MuMaxClassifierNode(EstimatorNode):
         self.decisions = 0
         self.undecided = 0
         self.rejected = 0
+        self.malformed = 0
+        self._last_stamp_ns: int | None = None
         self.sample_rate = RateMeter()
         self.k_cut_pub = self.create_publisher(Vector3Stamped, K_CUT_TOPIC, PIPELINE_QOS)
         self.road_pub = self.create_publisher(DiagnosticArray, ROAD_ESTIMATE_TOPIC, LATCHED_QOS)
         self.mu_max_pub = self.create_publisher(Vector3Stamped, MU_MAX_TOPIC, LATCHED_QOS)
         self.surface_pub = self.create_publisher(String, SURFACE_TOPIC, LATCHED_QOS)
         self.curve_sub = self.create_subscription(
-            JointState, SLIP_CURVE_TOPIC, self.on_slip_curve, PIPELINE_QOS
+            JointState, SLIP_CURVE_TOPIC, self.guard(self.on_slip_curve, 'slip curve'),
+            PIPELINE_QOS,
         ) if upstream else None
 
     def reconfigure(self, config: EstimatorConfig) -> None:
@@ -158,28 +162,58 @@ class MuMaxClassifierNode(EstimatorNode):
         for estimate in self.estimators.reconfigure(config):
             self.publish_decision(estimate)
 
+    def restart_stage(self) -> None:
+        """On time going back: decide the live events (`finish`) and start afresh."""
+        self.finish()
+        self._last_stamp_ns = None
+
     def on_slip_curve(self, msg: JointState) -> None:
-        """Feed each braked wheel's (mu, s) to its estimator; publish k_cut and decisions."""
+        """Feed each braked wheel's (mu, s) to its estimator; publish k_cut and decisions.
+
+        A message stamped before the last one means that upstream restarted
+        (a looping replay): the live events are decided and a new stream
+        begins. A message stamped like the last one, or lacking a braked
+        wheel, is counted in ``malformed``.
+        """
         self.sample_rate.tick()
         stamp_ns = stamp_to_ns(msg.header.stamp)
         column = self._column(msg.name)
-        for wheel, estimator in self.estimators.items():
-            i = column.get(wheel)
-            if i is None or i >= min(len(msg.position), len(msg.velocity)):
-                self.rejected += 1
-                continue
-            self._push(wheel, estimator, stamp_ns, msg.velocity[i], msg.position[i])
+        usable = min(len(msg.position), len(msg.velocity))
+        missing = [w for w in self.estimators if column.get(w, usable) >= usable]
+        if missing:
+            self.malformed += 1
+            self.rejected += len(missing)
+            return
+        if self._new_stamp(stamp_ns):
+            for wheel, estimator in self.estimators.items():
+                i = column[wheel]
+                self._push(wheel, estimator, stamp_ns, msg.velocity[i], msg.position[i])
 
     def on_point(self, point: SlipCurvePoint, names: Sequence[str]) -> None:
         """Take one point from the slip estimator directly (composed pipeline)."""
         self.sample_rate.tick()
         column = self._column(names)
-        for wheel, estimator in self.estimators.items():
-            i = column.get(wheel)
-            if i is None:
-                self.rejected += 1
-                continue
-            self._push(wheel, estimator, point.stamp_ns, point.mu[i], point.slip[i])
+        missing = [w for w in self.estimators if w not in column]
+        if missing:
+            self.malformed += 1
+            self.rejected += len(missing)
+            return
+        if self._new_stamp(point.stamp_ns):
+            for wheel, estimator in self.estimators.items():
+                i = column[wheel]
+                self._push(wheel, estimator, point.stamp_ns, point.mu[i], point.slip[i])
+
+    def _new_stamp(self, stamp_ns: int) -> bool:
+        """Check the stamp order; restart when it went back. False for a repeated stamp."""
+        last_ns = self._last_stamp_ns
+        if stamp_ns == last_ns:
+            self.malformed += 1
+            return False
+        if last_ns is not None and stamp_ns < last_ns:
+            back_s = ns_to_seconds(last_ns - stamp_ns)
+            self.restart(f'slip-curve stamps went back {back_s:.3f} s')
+        self._last_stamp_ns = stamp_ns
+        return True
 
     def _column(self, names: Sequence[str]) -> dict[str, int]:
         """Column of each name; cached for the last list of names."""
@@ -239,6 +273,7 @@ class MuMaxClassifierNode(EstimatorNode):
             'sample_rate_hz': self.sample_rate.rate_hz,
             'samples': self.sample_rate.total,
             'rejected': self.rejected,
+            'malformed': self.malformed,
             'live_events': ' '.join(w for w, e in self.estimators.items() if e.live),
             'decisions': self.decisions,
             'undecided': self.undecided,
@@ -247,8 +282,9 @@ class MuMaxClassifierNode(EstimatorNode):
             last = road_estimate_values(self.last_decision)
             values.update({f'last_{key}': last[key] for key in (
                 'wheel', 't_end', 'surface', 'mu_max', 'k', 'confidence', 'reason')})
-        if self.rejected:
-            return WARN, 'slip-curve messages without a braked wheel', values
+        if self.malformed:
+            return WARN, (f'{self.malformed} slip-curve messages dropped: a braked wheel '
+                          'missing or a repeated stamp'), values
         if self.last_decision is None:
             return OK, 'no decision yet', values
         return OK, road_estimate_status(self.last_decision).message, values

@@ -23,6 +23,7 @@ from tirefriction_ros.core.validation import DropReason, WheelSpeedValidator
 from tirefriction_ros.interfaces import (
     VALIDATED_WHEEL_SPEEDS_TOPIC,
     WHEEL_SPEEDS_TOPIC,
+    ns_to_seconds,
     ns_to_seconds_text,
 )
 from tirefriction_ros.nodes.common import (
@@ -55,6 +56,8 @@ class WheelSpeedsSink(Protocol):
                  omega_radps: NDArray[np.float64]) -> None:
         """Take the sample."""
 
+#: Drop reason of a message whose check raised (a defect, counted in ``defects`` too).
+DEFECT = 'defect'
 #: Silence after which a node that had been receiving reports WARN, s.
 STALE_S = 1.0
 
@@ -82,8 +85,8 @@ class WheelSpeedNode(EstimatorNode):
             JointState, VALIDATED_WHEEL_SPEEDS_TOPIC, PIPELINE_QOS
         )
         self.subscription = self.create_subscription(
-            JointState, WHEEL_SPEEDS_TOPIC, self.on_wheel_speeds, sensor_qos(),
-            qos_overriding_options=SENSOR_QOS_OVERRIDES,
+            JointState, WHEEL_SPEEDS_TOPIC, self.guard(self.on_wheel_speeds, 'wheel speeds'),
+            sensor_qos(), qos_overriding_options=SENSOR_QOS_OVERRIDES,
         )
 
     def reconfigure(self, config: EstimatorConfig) -> None:
@@ -94,18 +97,26 @@ class WheelSpeedNode(EstimatorNode):
         """Hand every accepted sample to ``downstream`` in this process, not through DDS."""
         self.downstream = downstream
 
+    def restart_stage(self) -> None:
+        """Forget the stamp and angle references; the counters stay."""
+        self.validator.reset()
+
     def on_wheel_speeds(self, msg: JointState) -> None:
-        """Check one message and republish it if accepted."""
+        """Check one message and republish it if accepted (a defect counts as a drop)."""
         self.received.tick()
         self._last_receive_s = time.monotonic()
         stamp_ns = stamp_to_ns(msg.header.stamp)
+        last_ns = self.validator.last_stamp_ns
         try:
             verdict = self.validator.check(stamp_ns, msg.name, msg.velocity, msg.position)
-        except Exception as err:  # a defect in a check must not stop the stream
-            self.get_logger().error(
-                f'wheel-speed check failed: {err!r}', throttle_duration_sec=5.0
-            )
-            return
+        except Exception:
+            # keep received = accepted + dropped, then let the guard count the defect
+            self.validator.counts[DEFECT] += 1
+            raise
+        if verdict.restarted and last_ns is not None:
+            # the validator has already started the new stream
+            back_s = ns_to_seconds(last_ns - stamp_ns)
+            self.restart(f'wheel-speed stamps went back {back_s:.3f} s', stage=False)
         if verdict.omega_radps is None:
             reason = verdict.reason.value if verdict.reason is not None else ''
             self.get_logger().debug(f'dropped wheel speeds: {reason}')
@@ -149,6 +160,7 @@ class WheelSpeedNode(EstimatorNode):
             'dropped': v.dropped,
         }
         values.update({f'dropped.{r.value}': v.counts[r.value] for r in DropReason})
+        values[f'dropped.{DEFECT}'] = v.counts[DEFECT]
         values['gaps'] = v.gaps
         values['ignored_names'] = sum(v.unknown_names.values())
         last = v.last_stamp_ns

@@ -81,7 +81,7 @@ def publisher_main(names: tuple[str, ...], conn: Connection) -> None:
                                                              velocity=row.tolist())))
                       for row in rows]
             sent = [0] * len(frames)
-            period_ns = int(1e9 / rate_hz)
+            period_ns = int(NS_PER_S / rate_hz)
             start = time.monotonic_ns()
             last = start - MIN_SPACING_NS
             for i, frame in enumerate(frames):
@@ -91,7 +91,7 @@ def publisher_main(names: tuple[str, ...], conn: Connection) -> None:
                 due = max(start + i * period_ns, last + MIN_SPACING_NS)
                 wait_ns = due - time.monotonic_ns()
                 if wait_ns > 0:
-                    time.sleep(wait_ns / 1e9)
+                    time.sleep(wait_ns / NS_PER_S)
                 last = time.monotonic_ns()
                 now = time.time_ns()
                 _STAMP.pack_into(frame, _STAMP_OFFSET, *divmod(now, NS_PER_S))
