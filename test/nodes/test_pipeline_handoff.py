@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from conftest import spin_until
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_fixtures import spin_until
 from sensor_msgs.msg import JointState
 from test_pipeline_equivalence import recordings, wheel_message
 

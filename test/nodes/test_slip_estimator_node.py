@@ -10,11 +10,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
-from conftest import spin_until
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_fixtures import spin_until
 from sensor_msgs.msg import Imu, JointState
 
 from tirefriction_ros.core.params import EstimatorConfig, ObserverParams

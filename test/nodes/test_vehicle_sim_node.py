@@ -10,12 +10,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 import yaml
-from conftest import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_fixtures import spin_until
 from ros_process import STARTED, RosProcess
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState

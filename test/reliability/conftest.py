@@ -14,13 +14,11 @@ from collections import Counter
 from typing import TYPE_CHECKING
 
 import pytest
-import rclpy
 
 if TYPE_CHECKING:
-    from collections.abc import Generator, Iterator
+    from collections.abc import Generator
 
     from _pytest.terminal import TerminalReporter
-    from rclpy.context import Context
 
 #: Answer kinds a catalogue test may record.
 ANSWERS = ('correct', 'undecided', 'invalid')
@@ -99,14 +97,3 @@ def pytest_terminal_summary(terminalreporter: TerminalReporter) -> None:
         f"correct {o['correct']}, undecided or invalid with a reason "
         f"{o['undecided or invalid']}, wrong {o['wrong']}, crashes {o['crashes']}"
     )
-
-
-@pytest.fixture
-def ros_context() -> Iterator[Context]:
-    """An initialised rclpy context, shut down after the test."""
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    try:
-        yield context
-    finally:
-        rclpy.try_shutdown(context=context)

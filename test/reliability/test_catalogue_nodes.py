@@ -13,11 +13,11 @@
 from __future__ import annotations
 
 import math
-import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pytest
+import ros_fixtures
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
@@ -49,17 +49,12 @@ if TYPE_CHECKING:
     from tirefriction_ros.core.recording import VehicleRecording
     from tirefriction_ros.nodes.common import EstimatorNode
 
+
+def spin_until(executor: Executor, condition: Callable[[], bool]) -> bool:
+    return ros_fixtures.spin_until(executor, condition, timeout_s=20.0)
+
+
 NAMES = ['wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr']
-
-
-def spin_until(executor: Executor, condition: Callable[[], bool],
-               timeout_s: float = 20.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        executor.spin_once(timeout_sec=0.02)
-    return condition()
 
 
 class Probe:

@@ -11,7 +11,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -36,16 +35,6 @@ TIREFRICTION = Path(sys.executable).with_name('tirefriction')
 WHEELS = '/vehicle/wheel_speeds'
 RATE = 5.0
 SPEED = 'dbw_ford_msgs/msg/WheelSpeedReport'
-
-
-@pytest.fixture
-def ros_context() -> Iterator[Context]:
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    try:
-        yield context
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 @pytest.fixture(scope='module')

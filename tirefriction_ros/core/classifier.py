@@ -242,6 +242,15 @@ def best_threshold(k_low: ArrayLike, k_high: ArrayLike) -> ThresholdFit:
                         low.size + high.size + invalid)
 
 
+def _pooled_noise(default: float, k_std: ArrayLike | None, ok: NDArray[np.bool_]) -> float:
+    """The root mean square of the events' own slope deviations, or ``default``."""
+    if k_std is None:
+        return default
+    spread = np.asarray(k_std, dtype=np.float64)[ok]
+    spread = spread[np.isfinite(spread)]
+    return float(np.sqrt(np.mean(np.square(spread)))) if spread.size else default
+
+
 def calibrate_classifier(
     k: ArrayLike,
     mu_max_truth: ArrayLike,
@@ -304,11 +313,7 @@ def calibrate_classifier(
         )
         raise EstimationError(msg)
     thresholds = [best_threshold(lo, hi).threshold for lo, hi in itertools.pairwise(groups)]
-    noise = template.k_noise_std
-    if k_std is not None:
-        spread = np.asarray(k_std, dtype=np.float64)[ok]
-        spread = spread[np.isfinite(spread)]
-        noise = float(np.sqrt(np.mean(np.square(spread)))) if spread.size else noise
+    noise = _pooled_noise(template.k_noise_std, k_std, ok)
     return dataclasses.replace(
         template,
         mu_max=tuple(mu_max),
@@ -413,11 +418,7 @@ def calibrate_unlabelled(
         crossing = np.flatnonzero(np.diff(np.sign(diff)) != 0)
         thresholds.append(float(grid[crossing[0]]) if crossing.size else
                           float((mean[a] + mean[b]) / 2))
-    noise = template.k_noise_std
-    if k_std is not None:
-        spread = np.asarray(k_std, dtype=np.float64)[ok]
-        spread = spread[np.isfinite(spread)]
-        noise = float(np.sqrt(np.mean(np.square(spread)))) if spread.size else noise
+    noise = _pooled_noise(template.k_noise_std, k_std, ok)
     return dataclasses.replace(
         template,
         k_mean=tuple(float(m) for m in mean),

@@ -1,4 +1,8 @@
-"""Fixtures for tests that spin rclpy nodes in this process."""
+"""What every test that spins rclpy nodes in its own process shares.
+
+`test/conftest.py` registers `ros_context` for the whole suite; tests import
+`spin_until` from here.
+"""
 
 from __future__ import annotations
 
