@@ -153,6 +153,24 @@ def _stamp_ns(message: Any) -> int:
     return stamp_to_ns(stamp.sec, stamp.nanosec)
 
 
+def _by_name(
+    messages: Sequence[Any], names: Sequence[str], field: str
+) -> tuple[list[int], list[list[float]]]:
+    """Stamps and the ``field`` values of ``names``, in that order, of JointState messages.
+
+    A message that lacks one of the names (or its value) is skipped.
+    """
+    stamps: list[int] = []
+    rows: list[list[float]] = []
+    for message in messages:
+        values = list(getattr(message, field))
+        column = {name: i for i, name in enumerate(message.name) if i < len(values)}
+        if all(name in column for name in names):
+            stamps.append(_stamp_ns(message))
+            rows.append([values[column[name]] for name in names])
+    return stamps, rows
+
+
 def _series(stamps: list[int], values: list[Any]) -> tuple[NDArray[np.int64], Any]:
     """Return stamps and values as arrays, sorted by stamp (stable)."""
     stamp_array = np.array(stamps, dtype=np.int64)
@@ -255,14 +273,7 @@ def read_recording(
         raise _missing_topic(bag, inputs.wheel, types, 'has no messages on')
 
     names = tuple(wheel_names or wheel_messages[0].name)
-    stamps: list[int] = []
-    rows: list[list[float]] = []
-    for message in wheel_messages:
-        velocity = list(message.velocity)
-        column = {name: i for i, name in enumerate(message.name) if i < len(velocity)}
-        if all(name in column for name in names):
-            stamps.append(_stamp_ns(message))
-            rows.append([velocity[column[name]] for name in names])
+    stamps, rows = _by_name(wheel_messages, names, 'velocity')
     if not stamps:
         msg = f'bag {str(bag)!r} has no {inputs.wheel} message with all of {names!r}'
         raise BagFormatError(msg)
@@ -271,16 +282,8 @@ def read_recording(
     imu_stamps, accel = _series([_stamp_ns(m) for m in imu],
                                 [m.linear_acceleration.x for m in imu])
     ref_stamps, speed = _series([_stamp_ns(m) for m in ref], [m.twist.linear.x for m in ref])
-    brake_stamps: list[int] = []
-    brake_rows: list[list[float]] = []
-    for message in brake:
-        # effort = brake torque per wheel, N m, by name; a message without every wheel is skipped
-        effort = list(message.effort)
-        column = {name: i for i, name in enumerate(message.name) if i < len(effort)}
-        if all(name in column for name in names):
-            brake_stamps.append(_stamp_ns(message))
-            brake_rows.append([effort[column[name]] for name in names])
-    brake_stamp_array, brake_nm = _series(brake_stamps, brake_rows)
+    # effort = brake torque per wheel, N m
+    brake_stamp_array, brake_nm = _series(*_by_name(brake, names, 'effort'))
     # Float64 has no header: the truth is stamped with its log time
     truth_stamps, truth_values = _series(truth_log_ns, [m.data for m in truth])
     return VehicleRecording(
