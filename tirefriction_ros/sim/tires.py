@@ -13,8 +13,9 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -35,6 +36,20 @@ class TireModel(Protocol):
 
     def mu(self, s: ArrayLike) -> NDArray[np.float64]:
         """Friction coefficient at slip ``s``."""
+        ...
+
+
+@runtime_checkable
+class SlopedTireModel(TireModel, Protocol):
+    """A tire that also gives mu and its slope at one slip in scalar arithmetic.
+
+    The simulator's integrator uses `mu_slope` when a tire has it: one call
+    with plain floats instead of two array evaluations of `mu` for a
+    finite-difference slope.
+    """
+
+    def mu_slope(self, s: float) -> tuple[float, float]:
+        r"""Friction coefficient and :math:`d\mu/ds` at slip ``s``."""
         ...
 
 
@@ -103,6 +118,30 @@ class BrushTire:
         """Friction coefficient at slip ``s``."""
         return brush_mu(brush_slip(s), self.stiffness / 3.0, self.mu_max)
 
+    def mu_slope(self, s: float) -> tuple[float, float]:
+        r"""Friction coefficient and its slope :math:`d\mu/ds` at one slip.
+
+        Notes
+        -----
+        With :math:`s_1 = s/(1+s)` when braking, :math:`ds_1/ds = 1/(1+s)^2`,
+        and inside the adhesion range Eq. (8) differentiates to
+        :math:`d\mu/ds_1 = 3\theta(1 - \theta|s_1|/\mu_0)^2`; beyond it the
+        slope is 0. Equal to `mu` to rounding (tested).
+        """
+        theta, mu0 = self.stiffness / 3.0, self.mu_max
+        if s < 0:
+            one = max(1.0 + s, 1e-12)
+            s1, ds1 = s / one, 1.0 / (one * one)
+        else:
+            s1, ds1 = s, 1.0
+        a = abs(s1)
+        if a >= mu0 / theta:
+            return math.copysign(mu0, s1), 0.0
+        inner = 3 * theta * s1 - 3 * theta**2 * s1 * a / mu0 + theta**3 * s1**3 / mu0**2
+        # d mu / d s1 = 3 theta (1 - theta |s1| / mu0)^2
+        rest = 1.0 - theta * a / mu0
+        return inner, 3 * theta * rest * rest * ds1
+
 
 @dataclass(frozen=True)
 class MagicFormulaTire:
@@ -130,6 +169,24 @@ class MagicFormulaTire:
         return self.mu_max * np.sin(
             self.shape * np.arctan(bx - self.curvature * (bx - np.arctan(bx)))
         )
+
+    def mu_slope(self, s: float) -> tuple[float, float]:
+        r"""Friction coefficient and its slope :math:`d\mu/ds` at one slip.
+
+        Notes
+        -----
+        With :math:`\phi = Bs - E(Bs - \arctan Bs)`,
+        :math:`d\mu/ds = DC\cos(C\arctan\phi)\,\phi'/(1+\phi^2)` and
+        :math:`\phi' = B - EB(1 - 1/(1 + B^2s^2))`.
+        """
+        b = self.stiffness / (self.shape * self.mu_max)
+        bx = b * s
+        e = self.curvature
+        phi = bx - e * (bx - math.atan(bx))
+        dphi = b - e * b * (1.0 - 1.0 / (1.0 + bx * bx))
+        angle = self.shape * math.atan(phi)
+        return (self.mu_max * math.sin(angle),
+                self.mu_max * self.shape * math.cos(angle) * dphi / (1.0 + phi * phi))
 
 
 @dataclass(frozen=True)
@@ -164,6 +221,14 @@ class BurckhardtTire:
         x = np.asarray(s, dtype=np.float64)
         a = np.abs(x)
         return np.sign(x) * (self.c1 * (1 - np.exp(-self.c2 * a)) - self.c3 * a)
+
+    def mu_slope(self, s: float) -> tuple[float, float]:
+        r"""Friction coefficient and its slope :math:`c_1c_2e^{-c_2|s|} - c_3` at one slip."""
+        a = abs(s)
+        decay = math.exp(-self.c2 * a)
+        mu = self.c1 * (1 - decay) - self.c3 * a
+        sign = 0.0 if s == 0 else math.copysign(1.0, s)
+        return sign * mu, self.c1 * self.c2 * decay - self.c3
 
 
 def _positive(**values: float) -> None:

@@ -15,10 +15,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tirefriction_ros.core.forces import SuspensionModel, resistance_force
+from tirefriction_ros.core.forces import SuspensionModel
 from tirefriction_ros.core.params import GRAVITY_MPS2
-from tirefriction_ros.core.slip import slip
 from tirefriction_ros.sim.errors import SimulationCancelledError
+from tirefriction_ros.sim.tires import SlopedTireModel
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -123,78 +123,128 @@ def simulate_braking(
         )
         raise ValueError(msg)
     n = round(duration_s / dt_s) + 1
-    suspension = SuspensionModel(vehicle)
-    inertia = vehicle.wheel_inertia_kgm2
-    ripple = np.zeros((n, 4)) if load_ripple is None else load_ripple
-    v = speed_mps
-    omega = v / radii_m
-    angle = np.zeros(4)
-    out = {k: np.zeros((n, 4)) for k in ('omega', 'angle', 'slip', 'mu', 'nz', 'brake')}
-    speed = np.zeros(n)
-    accel = np.zeros(n)
-    pitch = np.zeros(n)
-    t = np.arange(n) * dt_s
+    p = vehicle
+    inertia = float(p.wheel_inertia_kgm2)
+    radii = [float(r) for r in radii_m]
+    ripple = [[0.0] * 4] * n if load_ripple is None else np.asarray(load_ripple).tolist()
+    wheel_mu = [_scalar_tire(tire) for tire in tires]
+    ad, bd, static_n, c_front, c_rear = _suspension_step(p, dt_s)
+    drag, rolling = p.drag_coefficient_kgpm, p.rolling_resistance * p.mass_kg * GRAVITY_MPS2
+    mass = p.mass_kg
+    v = float(speed_mps)
+    omega = [v / r for r in radii]
+    angle = [0.0] * 4
+    x = [0.0] * 4
+    rows: list[list[float]] = []
+    body: list[tuple[float, float, float]] = []
     stop_at = math.inf
-
-    shared = tires[0] if len(set(tires)) == 1 else None
-
-    def wheel_rate(w: NDArray[np.float64], nz: NDArray[np.float64],
-                   torque: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-        s = slip(np.maximum(w, 0.0) * radii_m, v)
-        if shared is not None:
-            mu = shared.mu(s)
-        else:
-            mu = np.array([tire.mu(si) for tire, si in zip(tires, s, strict=True)]).reshape(4)
-        fx = mu * nz
-        # J w' = -r Fx - T
-        return (-radii_m * fx - torque) / inertia, s, mu, fx
-
-    last = n - 1
+    wheels = range(4)
     for i in range(n):
+        t_i = i * dt_s
         if cancelled is not None and i % CANCEL_CHECK_STEPS == 0 and cancelled():
-            msg = f'braking simulation cancelled at t = {t[i]:.3f} s'
+            msg = f'braking simulation cancelled at t = {t_i:.3f} s'
             raise SimulationCancelledError(msg)
-        nz = suspension.normal_forces() * (1.0 + ripple[i])
-        torque = brake_torque(t[i])
-        rate, s, _, fx = wheel_rate(omega, nz, torque)
-        # linearly implicit Euler: w+ = w + dt f / (1 - dt df/dw)
-        h = 1e-6 * np.maximum(omega, 1.0)
-        rate_h = wheel_rate(omega + h, nz, torque)[0]
-        jac = np.minimum((rate_h - rate) / h, 0.0)
-        new_omega = np.maximum(omega + dt_s * rate / (1.0 - dt_s * jac), 0.0)
-        # a stopped wheel stays locked while the brake holds more than the road's torque
-        locked = (new_omega <= 0.0) & (torque >= -radii_m * fx)
-        new_omega[locked] = 0.0
-        # the body feels the force the wheel step applied: J dw/dt = -r F - T
-        spin = -(inertia * (new_omega - omega) / dt_s + torque) / radii_m
-        applied = np.where(locked, fx, spin)
-        total = float(np.sum(applied))
-        a = (total - float(resistance_force(v, vehicle))) / vehicle.mass_kg
-        out['omega'][i], out['angle'][i], out['slip'][i] = omega, angle, s
-        out['mu'][i], out['nz'][i], out['brake'][i] = applied / nz, nz, torque
-        speed[i], accel[i], pitch[i] = v, a, suspension.state[2]
-        if i == n - 1 or t[i] >= stop_at or v <= 0.5:
-            last = i
+        torque = [float(q) for q in brake_torque(t_i)]
+        # N = N0 + C x per axle, times the road's ripple per wheel
+        front = static_n[0] + sum(c * xi for c, xi in zip(c_front, x, strict=True))
+        rear = static_n[2] + sum(c * xi for c, xi in zip(c_rear, x, strict=True))
+        row = ripple[i]
+        row_out = [0.0] * 24
+        total = 0.0
+        min_slip = math.inf
+        new_omega = [0.0] * 4
+        for w in wheels:
+            r, om, tq = radii[w], omega[w], torque[w]
+            nz = (front if w < 2 else rear) * (1.0 + row[w])
+            # Eq. (4): s = (r w - v) / max(r w, v), and its derivative in w
+            rw = max(om, 0.0) * r
+            big = max(rw, v)
+            if big > 0:
+                s = (rw - v) / big
+                ds = r / v if rw <= v else v * r / (rw * rw)
+            else:
+                s, ds = 0.0, 0.0
+            mu, dmu = wheel_mu[w](s)
+            fx = mu * nz
+            # J w' = -r Fx - T
+            rate = (-r * fx - tq) / inertia
+            jac = min(-r * nz * dmu * ds / inertia, 0.0)
+            # linearly implicit Euler: w+ = w + dt f / (1 - dt df/dw)
+            new = max(om + dt_s * rate / (1.0 - dt_s * jac), 0.0)
+            # a stopped wheel stays locked while the brake holds more than the road's torque
+            if new <= 0.0 and tq >= -r * fx:
+                applied = fx
+            else:
+                # the body feels the force the wheel step applied: J dw/dt = -r F - T
+                applied = -(inertia * (new - om) / dt_s + tq) / r
+            total += applied
+            new_omega[w] = new
+            min_slip = min(min_slip, s)
+            row_out[w], row_out[4 + w], row_out[8 + w] = om, angle[w], s
+            row_out[12 + w], row_out[16 + w], row_out[20 + w] = applied / nz, nz, tq
+        a = (total - (drag * v * v + rolling)) / mass
+        rows.append(row_out)
+        body.append((v, a, x[2]))
+        if i == n - 1 or t_i >= stop_at or v <= 0.5:
             break
-        if np.min(s) < stop_slip and math.isinf(stop_at):
-            stop_at = t[i] + tail_s
-        angle = angle + 0.5 * (omega + new_omega) * dt_s
+        if min_slip < stop_slip and math.isinf(stop_at):
+            stop_at = t_i + tail_s
+        angle = [an + 0.5 * (om + nw) * dt_s
+                 for an, om, nw in zip(angle, omega, new_omega, strict=True)]
         omega = new_omega
         v = max(v + a * dt_s, 0.0)
-        suspension.step(total, dt_s)
-    sl = slice(0, last + 1)
+        # x+ = Ad x + Bd F, the exact zero-order-hold step of the body
+        x = [sum(aij * xj for aij, xj in zip(ad_i, x, strict=True)) + b_i * total
+             for ad_i, b_i in zip(ad, bd, strict=True)]
+    out = np.array(rows).reshape(len(rows), 6, 4)
+    states = np.array(body)
     return Trajectory(
-        t_s=t[sl],
-        speed_mps=speed[sl],
-        accel_mps2=accel[sl],
-        pitch_rad=pitch[sl],
-        omega_radps=out['omega'][sl],
-        angle_rad=out['angle'][sl],
-        slip=out['slip'][sl],
-        mu=out['mu'][sl],
-        nz_n=out['nz'][sl],
-        brake_nm=out['brake'][sl],
+        t_s=np.arange(len(rows)) * dt_s,
+        speed_mps=states[:, 0],
+        accel_mps2=states[:, 1],
+        pitch_rad=states[:, 2],
+        omega_radps=out[:, 0],
+        angle_rad=out[:, 1],
+        slip=out[:, 2],
+        mu=out[:, 3],
+        nz_n=out[:, 4],
+        brake_nm=out[:, 5],
     )
+
+
+def _scalar_tire(tire: TireModel) -> Callable[[float], tuple[float, float]]:
+    """Mu and d mu / d s at one slip: the tire's own `mu_slope`, else a difference of `mu`."""
+    if isinstance(tire, SlopedTireModel):
+        return tire.mu_slope
+
+    def mu_slope(s: float) -> tuple[float, float]:
+        # a one-sided difference, as far from the kink at s = 0 as from its side
+        h = 1e-7 if s >= 0 else -1e-7
+        mu, mu_h = (float(m) for m in np.asarray(tire.mu(np.array([s, s + h]))).reshape(2))
+        return mu, (mu_h - mu) / h
+
+    return mu_slope
+
+
+def _suspension_step(
+    vehicle: VehicleParams, dt_s: float
+) -> tuple[list[list[float]], list[float], list[float], list[float], list[float]]:
+    """The body's step ``x+ = Ad x + Bd F`` and load rows ``N = N0 + C x`` as plain floats.
+
+    Read off `SuspensionModel` by stepping it from the unit states and a unit
+    force, so that both share one discretisation.
+    """
+    model = SuspensionModel(vehicle)
+    columns = []
+    for j in range(4):
+        model.state = np.eye(4)[j]
+        model.step(0.0, dt_s)
+        columns.append(model.state)
+    model.reset()
+    model.step(1.0, dt_s)
+    ad = np.column_stack(columns)
+    return (ad.tolist(), model.state.tolist(), model.static_n.tolist(),
+            model.output[0].tolist(), model.output[2].tolist())
 
 
 def imu_acceleration(trajectory: Trajectory) -> NDArray[np.float64]:
