@@ -28,6 +28,7 @@ from tirefriction_ros.sim.sensors import (
     abs_wheel_speed,
     band_limited_noise,
     edge_times,
+    hermite_angle,
 )
 from tirefriction_ros.sim.tires import make_tire
 from tirefriction_ros.sim.vehicle import imu_acceleration, simulate_braking
@@ -37,6 +38,12 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
+#: Step of the load ripple's noise, and the fine reference integration step, s.
+RIPPLE_STEP_S = 5e-4
+#: Integration step of the campaigns, s. At 2 ms the truth trajectory and each
+#: event's estimated slope k stay within the tolerances of `simulate_event`
+#: of the 0.5 ms reference, at a quarter of the steps.
+INTEGRATION_STEP_S = 2e-3
 
 
 def _range(name: str, value: Any) -> tuple[float, float]:
@@ -354,6 +361,7 @@ def simulate_event(
     spec: EventSpec,
     *,
     cancelled: Callable[[], bool] | None = None,
+    step_s: float = INTEGRATION_STEP_S,
 ) -> SimulatedEvent:
     """Simulate one crescendo braking and sample its sensors.
 
@@ -366,6 +374,10 @@ def simulate_event(
     cancelled : callable, optional
         Asked regularly during the integration; True stops it (see
         `tirefriction_ros.sim.vehicle.simulate_braking`). Default: never stop.
+    step_s : float, optional
+        Integration step, s, a whole multiple of `RIPPLE_STEP_S`; default
+        `INTEGRATION_STEP_S`. ``RIPPLE_STEP_S`` gives the reference results of
+        the fine step.
 
     Raises
     ------
@@ -393,26 +405,29 @@ def simulate_event(
         ramp = min(max(t_s - campaign.coast_s, 0.0) / spec.ramp_s, 1.0)
         return braked * (ramp * full_nm)
 
-    dt_s = 5e-4
+    # the load ripple is drawn on the fine grid, as it always was, so that every later
+    # draw of the event's stream is the same at any integration step
+    factor = max(round(step_s / RIPPLE_STEP_S), 1)
     duration_s = campaign.coast_s + spec.ramp_s + 0.5
-    n_steps = round(duration_s / dt_s) + 1
+    n_steps = round(duration_s / RIPPLE_STEP_S) + 1
     ripple = np.column_stack([
-        band_limited_noise(n_steps, dt_s, sensors.load_ripple, sensors.ripple_corner_hz, rng)
+        band_limited_noise(n_steps, RIPPLE_STEP_S, sensors.load_ripple,
+                           sensors.ripple_corner_hz, rng)
         for _ in range(4)
     ])
     truth = simulate_braking(
         p, tires, radii, brake_torque, spec.speed_mps, duration_s,
-        load_ripple=ripple, dt_s=dt_s, cancelled=cancelled,
+        load_ripple=ripple[::factor], dt_s=factor * RIPPLE_STEP_S, cancelled=cancelled,
     )
     period = 1.0 / sensors.sample_rate_hz
     sample_t = np.arange(period, truth.t_s[-1], period)
-    omega = np.column_stack([
-        abs_wheel_speed(
-            edge_times(truth.t_s, truth.angle_rad[:, i], ring, sensors.timer_resolution_s),
-            sample_t, ring.pitch_rad,
-        )
-        for i, ring in enumerate(campaign.tone_rings())
-    ])
+    omega = np.zeros((sample_t.size, 4))
+    for i, ring in enumerate(campaign.tone_rings()):
+        # the tone ring's edges from the angle between the steps
+        t_fine, angle = hermite_angle(truth.t_s, truth.angle_rad[:, i],
+                                      truth.omega_radps[:, i], factor)
+        edges = edge_times(t_fine, angle, ring, sensors.timer_resolution_s)
+        omega[:, i] = abs_wheel_speed(edges, sample_t, ring.pitch_rad)
     # start once every wheel has given a speed
     valid = np.all(omega > 0, axis=1)
     first = int(np.argmax(valid))

@@ -110,18 +110,71 @@ def abs_wheel_speed(
         Speed, rad/s; 0 before two edges have been seen.
     """
     out = np.zeros(sample_times_s.shape)
+    if edges_s.size < 2:
+        return out
     upto = np.searchsorted(edges_s, sample_times_s, side='right')
     first_period = np.median(np.diff(sample_times_s))
     period = np.diff(sample_times_s, prepend=sample_times_s[0] - first_period)
     start = np.searchsorted(edges_s, sample_times_s - period, side='right')
-    for k, (lo, hi) in enumerate(zip(start, upto, strict=True)):
-        if hi - lo >= 2:
-            out[k] = (hi - 1 - lo) * pitch_rad / (edges_s[hi - 1] - edges_s[lo])
-        elif hi >= 2:
-            span = edges_s[hi - 1] - edges_s[hi - 2]
-            since = sample_times_s[k] - edges_s[hi - 1]
-            out[k] = pitch_rad / max(span, since)
+    many = upto - start >= 2
+    lo, hi = start[many], upto[many] - 1
+    # N pitches from the first to the last edge of the period over the time between them
+    out[many] = (hi - lo) * pitch_rad / (edges_s[hi] - edges_s[lo])
+    few = ~many & (upto >= 2)
+    last = upto[few] - 1
+    span = edges_s[last] - edges_s[last - 1]
+    since = sample_times_s[few] - edges_s[last]
+    out[few] = pitch_rad / np.maximum(span, since)
     return out
+
+
+def hermite_angle(
+    t_s: NDArray[np.float64], angle_rad: NDArray[np.float64],
+    omega_radps: NDArray[np.float64], factor: int,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    r"""A wheel's angle on a grid ``factor`` times finer, from its angle and speed.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (n,)
+        Times of the coarse grid, s, rising.
+    angle_rad, omega_radps : ndarray, shape (n,)
+        Angle, rad, and its rate, rad/s, at those times.
+    factor : int
+        Fine points per coarse interval, at least 1.
+
+    Returns
+    -------
+    t_fine, angle_fine : ndarray, shape (factor (n - 1) + 1,)
+        The fine grid, s, and the angle on it, rad; equal to the input at the
+        coarse points.
+
+    Notes
+    -----
+    The cubic Hermite interpolant on :math:`u = (t - t_k)/h \in [0, 1)`,
+
+    .. math::
+        	heta(u) = (2u^3 - 3u^2 + 1)	heta_k + (u^3 - 2u^2 + u)h\omega_k
+                    + (-2u^3 + 3u^2)	heta_{k+1} + (u^3 - u^2)h\omega_{k+1},
+
+    matches the angle and the speed at both ends. With the trapezoidal angle
+    step of the integrator, the secant is the mean of the end slopes, so the
+    interpolant is monotone for non-negative speeds (Fritsch-Carlson).
+    """
+    if factor < 1:
+        msg = f'factor must be at least 1, got {factor!r}'
+        raise ValueError(msg)
+    if factor == 1 or t_s.size < 2:
+        return t_s, angle_rad
+    u = np.arange(factor) / factor
+    h = np.diff(t_s)[:, None]
+    u2, u3 = u * u, u * u * u
+    fine = ((2 * u3 - 3 * u2 + 1) * angle_rad[:-1, None]
+            + (u3 - 2 * u2 + u) * h * omega_radps[:-1, None]
+            + (-2 * u3 + 3 * u2) * angle_rad[1:, None]
+            + (u3 - u2) * h * omega_radps[1:, None])
+    t_fine = t_s[:-1, None] + u * h
+    return (np.append(t_fine.ravel(), t_s[-1]), np.append(fine.ravel(), angle_rad[-1]))
 
 
 def band_limited_noise(

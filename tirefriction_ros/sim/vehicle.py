@@ -128,17 +128,17 @@ def simulate_braking(
     radii = [float(r) for r in radii_m]
     ripple = [[0.0] * 4] * n if load_ripple is None else np.asarray(load_ripple).tolist()
     wheel_mu = [_scalar_tire(tire) for tire in tires]
-    ad, bd, static_n, c_front, c_rear = _suspension_step(p, dt_s)
+    (a0, a1, a2, a3), bd, static_n, c_front, c_rear = _suspension_step(p, dt_s)
+    front0, rear0 = static_n[0], static_n[2]
     drag, rolling = p.drag_coefficient_kgpm, p.rolling_resistance * p.mass_kg * GRAVITY_MPS2
     mass = p.mass_kg
     v = float(speed_mps)
     omega = [v / r for r in radii]
     angle = [0.0] * 4
-    x = [0.0] * 4
+    x0 = x1 = x2 = x3 = 0.0
     rows: list[list[float]] = []
-    body: list[tuple[float, float, float]] = []
     stop_at = math.inf
-    wheels = range(4)
+    wheels = tuple(zip(range(4), radii, wheel_mu, strict=True))
     for i in range(n):
         t_i = i * dt_s
         if cancelled is not None and i % CANCEL_CHECK_STEPS == 0 and cancelled():
@@ -146,25 +146,25 @@ def simulate_braking(
             raise SimulationCancelledError(msg)
         torque = [float(q) for q in brake_torque(t_i)]
         # N = N0 + C x per axle, times the road's ripple per wheel
-        front = static_n[0] + sum(c * xi for c, xi in zip(c_front, x, strict=True))
-        rear = static_n[2] + sum(c * xi for c, xi in zip(c_rear, x, strict=True))
-        row = ripple[i]
-        row_out = [0.0] * 24
+        front = front0 + c_front[0] * x0 + c_front[1] * x1 + c_front[2] * x2 + c_front[3] * x3
+        rear = rear0 + c_rear[0] * x0 + c_rear[1] * x1 + c_rear[2] * x2 + c_rear[3] * x3
+        ripple_i = ripple[i]
+        row = [0.0] * 27
         total = 0.0
         min_slip = math.inf
         new_omega = [0.0] * 4
-        for w in wheels:
-            r, om, tq = radii[w], omega[w], torque[w]
-            nz = (front if w < 2 else rear) * (1.0 + row[w])
+        for w, r, tire_mu in wheels:
+            om, tq = omega[w], torque[w]
+            nz = (front if w < 2 else rear) * (1.0 + ripple_i[w])
             # Eq. (4): s = (r w - v) / max(r w, v), and its derivative in w
-            rw = max(om, 0.0) * r
-            big = max(rw, v)
-            if big > 0:
-                s = (rw - v) / big
-                ds = r / v if rw <= v else v * r / (rw * rw)
+            rw = om * r
+            if rw > v:
+                s, ds = (rw - v) / rw, v * r / (rw * rw)
+            elif v > 0:
+                s, ds = (rw - v) / v, r / v
             else:
                 s, ds = 0.0, 0.0
-            mu, dmu = wheel_mu[w](s)
+            mu, dmu = tire_mu(s)
             fx = mu * nz
             # J w' = -r Fx - T
             rate = (-r * fx - tq) / inertia
@@ -179,30 +179,38 @@ def simulate_braking(
                 applied = -(inertia * (new - om) / dt_s + tq) / r
             total += applied
             new_omega[w] = new
-            min_slip = min(min_slip, s)
-            row_out[w], row_out[4 + w], row_out[8 + w] = om, angle[w], s
-            row_out[12 + w], row_out[16 + w], row_out[20 + w] = applied / nz, nz, tq
+            if s < min_slip:
+                min_slip = s
+            row[w], row[4 + w], row[8 + w] = om, angle[w], s
+            row[12 + w], row[16 + w], row[20 + w] = applied / nz, nz, tq
         a = (total - (drag * v * v + rolling)) / mass
-        rows.append(row_out)
-        body.append((v, a, x[2]))
+        row[24], row[25], row[26] = v, a, x2
+        rows.append(row)
         if i == n - 1 or t_i >= stop_at or v <= 0.5:
             break
         if min_slip < stop_slip and math.isinf(stop_at):
             stop_at = t_i + tail_s
-        angle = [an + 0.5 * (om + nw) * dt_s
-                 for an, om, nw in zip(angle, omega, new_omega, strict=True)]
+        half = 0.5 * dt_s
+        angle = [angle[0] + half * (omega[0] + new_omega[0]),
+                 angle[1] + half * (omega[1] + new_omega[1]),
+                 angle[2] + half * (omega[2] + new_omega[2]),
+                 angle[3] + half * (omega[3] + new_omega[3])]
         omega = new_omega
         v = max(v + a * dt_s, 0.0)
         # x+ = Ad x + Bd F, the exact zero-order-hold step of the body
-        x = [sum(aij * xj for aij, xj in zip(ad_i, x, strict=True)) + b_i * total
-             for ad_i, b_i in zip(ad, bd, strict=True)]
-    out = np.array(rows).reshape(len(rows), 6, 4)
-    states = np.array(body)
+        x0, x1, x2, x3 = (
+            a0[0] * x0 + a0[1] * x1 + a0[2] * x2 + a0[3] * x3 + bd[0] * total,
+            a1[0] * x0 + a1[1] * x1 + a1[2] * x2 + a1[3] * x3 + bd[1] * total,
+            a2[0] * x0 + a2[1] * x1 + a2[2] * x2 + a2[3] * x3 + bd[2] * total,
+            a3[0] * x0 + a3[1] * x1 + a3[2] * x2 + a3[3] * x3 + bd[3] * total,
+        )
+    table = np.array(rows)
+    out = table[:, :24].reshape(len(rows), 6, 4)
     return Trajectory(
         t_s=np.arange(len(rows)) * dt_s,
-        speed_mps=states[:, 0],
-        accel_mps2=states[:, 1],
-        pitch_rad=states[:, 2],
+        speed_mps=table[:, 24],
+        accel_mps2=table[:, 25],
+        pitch_rad=table[:, 26],
         omega_radps=out[:, 0],
         angle_rad=out[:, 1],
         slip=out[:, 2],
