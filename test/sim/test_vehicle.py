@@ -107,7 +107,7 @@ def test_crescendo_locks_during_the_ramp(braking: Trajectory) -> None:
     t_lock = braking.t_s[np.argmax(braking.slip[:, 0] < -0.6)]
     # the torque tops out at 1.3 static loads, above the peak even with the load transfer
     assert COAST_S + 0.5 * RAMP_S < t_lock < COAST_S + RAMP_S + 0.3, f'locked at {t_lock}'
-    # mu is the force the implicit wheel step applied, within 1e-5 of the static curve
+    # mu is the tire curve's at the step's slip: it reaches the peak
     assert_allclose(np.abs(braking.mu[:, 0]).max(), TIRE.mu_max, rtol=1e-5,
                     err_msg='the braked wheel reaches the peak of the curve')
     assert braking.t_s[-1] < 5.0 - 1.0, 'the run did not stop after the tail'
@@ -119,9 +119,11 @@ def test_force_balance_eq10(braking: Trajectory) -> None:
     assert_allclose(P.mass_kg * braking.accel_mps2,
                     total - resistance_force(braking.speed_mps, P),
                     rtol=1e-12, atol=1e-8, err_msg='Eq. 10 at each step')
-    # and the speed integrates that acceleration (explicit Euler)
-    assert_allclose(np.diff(braking.speed_mps) / DT, braking.accel_mps2[:-1], rtol=1e-9,
-                    atol=1e-8, err_msg='speed is the integral of the acceleration')
+    # and the speed integrates that acceleration, to the second order of the step: the
+    # trapezoid of the two ends, within 1e-3 m/s^2 (explicit Euler would be 1e-3 off)
+    assert_allclose(np.diff(braking.speed_mps) / DT,
+                    0.5 * (braking.accel_mps2[:-1] + braking.accel_mps2[1:]), rtol=0,
+                    atol=5e-4, err_msg='speed is the integral of the acceleration')
     # one wheel at mu_max carries about a third of the weight: close to -g / 3
     assert braking.accel_mps2.min() < -2.5, 'the braked wheel barely decelerates the car'
 

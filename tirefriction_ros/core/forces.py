@@ -238,6 +238,11 @@ class SuspensionModel:
         self._cache: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
         self.state = np.zeros(4)
 
+    @property
+    def continuous(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        r"""The continuous model :math:`\dot x = Ax + bF`: copies of ``(A, b)``."""
+        return self._a.copy(), self._b.copy()
+
     def reset(self) -> None:
         """Return to the static equilibrium."""
         self.state = np.zeros(4)

@@ -43,7 +43,7 @@ RIPPLE_STEP_S = 5e-4
 #: Integration step of the campaigns, s. At 2 ms the truth trajectory and each
 #: event's estimated slope k stay within the tolerances of `simulate_event`
 #: of the 0.5 ms reference, at a quarter of the steps.
-INTEGRATION_STEP_S = 2e-3
+INTEGRATION_STEP_S = 2.5e-3
 
 
 def _range(name: str, value: Any) -> tuple[float, float]:
@@ -383,6 +383,8 @@ def simulate_event(
     ------
     SimulationCancelledError
         If ``cancelled()`` returned True.
+    ScenarioError
+        If ``step_s`` is not a whole multiple of `RIPPLE_STEP_S`.
     """
     rng = np.random.default_rng(spec.seed)
     p, sensors, wheels = campaign.vehicle, campaign.sensors, campaign.wheels
@@ -407,7 +409,10 @@ def simulate_event(
 
     # the load ripple is drawn on the fine grid, as it always was, so that every later
     # draw of the event's stream is the same at any integration step
-    factor = max(round(step_s / RIPPLE_STEP_S), 1)
+    factor = round(step_s / RIPPLE_STEP_S)
+    if factor < 1 or not math.isclose(factor * RIPPLE_STEP_S, step_s, rel_tol=1e-9):
+        msg = f'step_s must be a whole multiple of {RIPPLE_STEP_S} s, got {step_s!r}'
+        raise ScenarioError(msg)
     duration_s = campaign.coast_s + spec.ramp_s + 0.5
     n_steps = round(duration_s / RIPPLE_STEP_S) + 1
     ripple = np.column_stack([
@@ -415,9 +420,14 @@ def simulate_event(
                            sensors.ripple_corner_hz, rng)
         for _ in range(4)
     ])
+    dt_s = factor * RIPPLE_STEP_S
+    coarse = ripple_at_steps(ripple, factor)
+    # the coarse grid may reach one step past the fine one: hold the last value there
+    missing = round(duration_s / dt_s) + 1 - coarse.shape[0]
+    coarse = np.concatenate([coarse, np.repeat(coarse[-1:], max(missing, 0), axis=0)])
     truth = simulate_braking(
         p, tires, radii, brake_torque, spec.speed_mps, duration_s,
-        load_ripple=ripple[::factor], dt_s=factor * RIPPLE_STEP_S, cancelled=cancelled,
+        load_ripple=coarse, dt_s=dt_s, cancelled=cancelled,
     )
     period = 1.0 / sensors.sample_rate_hz
     sample_t = np.arange(period, truth.t_s[-1], period)
@@ -478,6 +488,38 @@ def simulate_event(
         truth_mu_max=float(tire.mu_max) if campaign.truth_topic else None,
     )
     return SimulatedEvent(spec, recording, label)
+
+
+def ripple_at_steps(ripple: NDArray[np.float64], factor: int) -> NDArray[np.float64]:
+    """The fine load ripple as the coarse step sees it: its mean about each step's time.
+
+    Parameters
+    ----------
+    ripple : ndarray, shape (n, 4)
+        Ripple on the fine grid of `RIPPLE_STEP_S`.
+    factor : int
+        Fine steps per integration step, at least 1.
+
+    Returns
+    -------
+    ripple : ndarray, shape (ceil(n / factor), 4)
+        At fine index ``0, factor, 2 factor, ...``: the trapezoidal mean of the
+        ``factor + 1`` fine samples centred there (the ends repeated), so that
+        the coarse step integrates the load the fine one did. ``factor == 1``
+        returns the input.
+    """
+    if factor <= 1:
+        return ripple
+    half = factor // 2
+    padded = np.concatenate([np.repeat(ripple[:1], half, axis=0), ripple,
+                             np.repeat(ripple[-1:], factor - half, axis=0)])
+    weights = np.ones(factor + 1)
+    weights[[0, -1]] = 0.5
+    weights /= weights.sum()
+    means = np.column_stack([
+        np.convolve(padded[:, j], weights, mode='valid') for j in range(ripple.shape[1])
+    ])
+    return means[:ripple.shape[0]:factor]
 
 
 def _reference_stream(

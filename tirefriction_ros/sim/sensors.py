@@ -154,8 +154,8 @@ def hermite_angle(
     The cubic Hermite interpolant on :math:`u = (t - t_k)/h \in [0, 1)`,
 
     .. math::
-        	heta(u) = (2u^3 - 3u^2 + 1)	heta_k + (u^3 - 2u^2 + u)h\omega_k
-                    + (-2u^3 + 3u^2)	heta_{k+1} + (u^3 - u^2)h\omega_{k+1},
+        \theta(u) = (2u^3 - 3u^2 + 1)\theta_k + (u^3 - 2u^2 + u)h\omega_k
+                    + (-2u^3 + 3u^2)\theta_{k+1} + (u^3 - u^2)h\omega_{k+1},
 
     matches the angle and the speed at both ends. With the trapezoidal angle
     step of the integrator, the secant is the mean of the end slopes, so the

@@ -127,83 +127,141 @@ def simulate_braking(
     inertia = float(p.wheel_inertia_kgm2)
     radii = [float(r) for r in radii_m]
     ripple = [[0.0] * 4] * n if load_ripple is None else np.asarray(load_ripple).tolist()
+    ripple.append(ripple[-1])
     wheel_mu = [_scalar_tire(tire) for tire in tires]
-    (a0, a1, a2, a3), bd, static_n, c_front, c_rear = _suspension_step(p, dt_s)
+    wheels = tuple(zip(range(4), radii, wheel_mu, strict=True))
+    a_body, b_body, static_n, c_front, c_rear = _body_model(p)
+    (_, _, _, _), (a10, a11, a12, a13), _, (a30, a31, a32, a33) = a_body
+    b3 = b_body[3]
+    f0, f1, f2, f3 = c_front
+    r0, r1, r2, r3 = c_rear
     front0, rear0 = static_n[0], static_n[2]
     drag, rolling = p.drag_coefficient_kgpm, p.rolling_resistance * p.mass_kg * GRAVITY_MPS2
     mass = p.mass_kg
-    v = float(speed_mps)
-    omega = [v / r for r in radii]
-    angle = [0.0] * 4
-    x0 = x1 = x2 = x3 = 0.0
-    rows: list[list[float]] = []
-    stop_at = math.inf
-    wheels = tuple(zip(range(4), radii, wheel_mu, strict=True))
-    for i in range(n):
-        t_i = i * dt_s
-        if cancelled is not None and i % CANCEL_CHECK_STEPS == 0 and cancelled():
-            msg = f'braking simulation cancelled at t = {t_i:.3f} s'
-            raise SimulationCancelledError(msg)
-        torque = [float(q) for q in brake_torque(t_i)]
-        # N = N0 + C x per axle, times the road's ripple per wheel
-        front = front0 + c_front[0] * x0 + c_front[1] * x1 + c_front[2] * x2 + c_front[3] * x3
-        rear = rear0 + c_rear[0] * x0 + c_rear[1] * x1 + c_rear[2] * x2 + c_rear[3] * x3
-        ripple_i = ripple[i]
-        row = [0.0] * 27
+    h = float(dt_s)
+    gamma = 1.0 + 1.0 / math.sqrt(2.0)
+
+    def derivative(
+        omega: list[float], v: float, x: tuple[float, float, float, float],
+        torque: list[float], ripple_i: list[float], stiff: list[float] | None,
+    ) -> tuple[list[float], list[float], list[float], list[float], float, float]:
+        """Wheel rates, slips, tire forces and loads; the total force and dv/dt.
+
+        With ``stiff`` given, also fills it with the Jacobian entries of W:
+        per wheel dw'/dw, dw'/dv and dv'/dw, then dv'/dv.
+        """
+        x0, x1, x2, x3 = x
+        # Eq. (9): N = N0 + C x per axle, times the road's ripple per wheel
+        front = front0 + f0 * x0 + f1 * x1 + f2 * x2 + f3 * x3
+        rear = rear0 + r0 * x0 + r1 * x1 + r2 * x2 + r3 * x3
+        rates, slips, forces, loads = [0.0] * 4, [0.0] * 4, [0.0] * 4, [0.0] * 4
         total = 0.0
-        min_slip = math.inf
-        new_omega = [0.0] * 4
+        dv_dv = -2.0 * drag * v
         for w, r, tire_mu in wheels:
             om, tq = omega[w], torque[w]
             nz = (front if w < 2 else rear) * (1.0 + ripple_i[w])
-            # Eq. (4): s = (r w - v) / max(r w, v), and its derivative in w
-            rw = om * r
+            # Eq. (4): s = (r w - v) / max(r w, v), and its derivatives in w and v
+            rw = om * r if om > 0 else 0.0
             if rw > v:
-                s, ds = (rw - v) / rw, v * r / (rw * rw)
+                sl, ds_dw, ds_dv = (rw - v) / rw, v * r / (rw * rw), -1.0 / rw
             elif v > 0:
-                s, ds = (rw - v) / v, r / v
+                sl, ds_dw, ds_dv = (rw - v) / v, r / v, -rw / (v * v)
             else:
-                s, ds = 0.0, 0.0
-            mu, dmu = tire_mu(s)
+                sl, ds_dw, ds_dv = 0.0, 0.0, 0.0
+            mu, dmu = tire_mu(sl)
             fx = mu * nz
+            total += fx
+            slips[w], forces[w], loads[w] = sl, fx, nz
+            if om <= 0 and tq >= -r * fx:
+                # a stopped wheel stays locked while the brake holds more than the road's torque
+                if stiff is not None:
+                    stiff[w] = stiff[4 + w] = stiff[8 + w] = 0.0
+                continue
             # J w' = -r Fx - T
-            rate = (-r * fx - tq) / inertia
-            jac = min(-r * nz * dmu * ds / inertia, 0.0)
-            # linearly implicit Euler: w+ = w + dt f / (1 - dt df/dw)
-            new = max(om + dt_s * rate / (1.0 - dt_s * jac), 0.0)
-            # a stopped wheel stays locked while the brake holds more than the road's torque
-            if new <= 0.0 and tq >= -r * fx:
-                applied = fx
+            rates[w] = (-r * fx - tq) / inertia
+            if stiff is None:
+                continue
+            if dmu > 0:
+                # implicit where the tire is stable: dw'/dw, dw'/dv and dv'/dw
+                grip = -r * nz * dmu / inertia
+                stiff[w], stiff[4 + w], stiff[8 + w] = (
+                    grip * ds_dw, grip * ds_dv, nz * dmu * ds_dw / mass)
+                dv_dv += nz * dmu * ds_dv
             else:
-                # the body feels the force the wheel step applied: J dw/dt = -r F - T
-                applied = -(inertia * (new - om) / dt_s + tq) / r
-            total += applied
-            new_omega[w] = new
-            if s < min_slip:
-                min_slip = s
-            row[w], row[4 + w], row[8 + w] = om, angle[w], s
-            row[12 + w], row[16 + w], row[20 + w] = applied / nz, nz, tq
-        a = (total - (drag * v * v + rolling)) / mass
-        row[24], row[25], row[26] = v, a, x2
+                stiff[w] = stiff[4 + w] = stiff[8 + w] = 0.0
+        if stiff is not None:
+            stiff[12] = dv_dv / mass
+        return rates, slips, forces, loads, total, (total - (drag * v * v + rolling)) / mass
+
+    g = gamma * h
+    stiff = [0.0] * 13
+    v = float(speed_mps)
+    omega = [v / r for r in radii]
+    angle = [0.0] * 4
+    x = (0.0, 0.0, 0.0, 0.0)
+    rows: list[list[float]] = []
+    stop_at = math.inf
+    torque = _floats(brake_torque(0.0))
+    for i in range(n):
+        t_i = i * h
+        if cancelled is not None and i % CANCEL_CHECK_STEPS == 0 and cancelled():
+            msg = f'braking simulation cancelled at t = {t_i:.3f} s'
+            raise SimulationCancelledError(msg)
+        rates, slips, forces, loads, total, a = derivative(
+            omega, v, x, torque, ripple[i], stiff)
+        row = [*omega, *angle, *slips, forces[0] / loads[0], forces[1] / loads[1],
+               forces[2] / loads[2], forces[3] / loads[3], *loads, *torque, v, a, x[2]]
         rows.append(row)
         if i == n - 1 or t_i >= stop_at or v <= 0.5:
             break
-        if min_slip < stop_slip and math.isinf(stop_at):
+        if min(slips) < stop_slip and math.isinf(stop_at):
             stop_at = t_i + tail_s
-        half = 0.5 * dt_s
-        angle = [angle[0] + half * (omega[0] + new_omega[0]),
-                 angle[1] + half * (omega[1] + new_omega[1]),
-                 angle[2] + half * (omega[2] + new_omega[2]),
-                 angle[3] + half * (omega[3] + new_omega[3])]
+        # W = I - gamma h J, J the arrow of the wheels' own slopes and their coupling to v:
+        # (1 - g j_w) k_w - g c_w k_v = f_w;  -g sum e_w k_w + (1 - g d) k_v = f_v
+        inv = [1.0 / (1.0 - g * stiff[0]), 1.0 / (1.0 - g * stiff[1]),
+               1.0 / (1.0 - g * stiff[2]), 1.0 / (1.0 - g * stiff[3])]
+        gc = [g * stiff[4] * inv[0], g * stiff[5] * inv[1],
+              g * stiff[6] * inv[2], g * stiff[7] * inv[3]]
+        ge = [g * stiff[8] * inv[0], g * stiff[9] * inv[1],
+              g * stiff[10] * inv[2], g * stiff[11] * inv[3]]
+        lhs = (1.0 - g * stiff[12] - ge[0] * g * stiff[4] - ge[1] * g * stiff[5]
+               - ge[2] * g * stiff[6] - ge[3] * g * stiff[7])
+        # stage 1 of ROS2: W k1 = F(t, y)
+        kv1 = (a + ge[0] * rates[0] + ge[1] * rates[1] + ge[2] * rates[2]
+               + ge[3] * rates[3]) / lhs
+        k1 = [rates[0] * inv[0] + gc[0] * kv1, rates[1] * inv[1] + gc[1] * kv1,
+              rates[2] * inv[2] + gc[2] * kv1, rates[3] * inv[3] + gc[3] * kv1]
+        x0, x1, x2, x3 = x
+        # the body is slow: x' = A x + b F, explicit there (W = I)
+        kx1 = (x1, a10 * x0 + a11 * x1 + a12 * x2 + a13 * x3, x3,
+               a30 * x0 + a31 * x1 + a32 * x2 + a33 * x3 + b3 * total)
+        # stage 2: W k2 = F(t + h, y + h k1) - 2 k1
+        next_torque = _floats(brake_torque(t_i + h))
+        omega_s = [omega[0] + h * k1[0], omega[1] + h * k1[1],
+                   omega[2] + h * k1[2], omega[3] + h * k1[3]]
+        x_s = (x0 + h * x1, x1 + h * kx1[1], x2 + h * x3, x3 + h * kx1[3])
+        v_s = v + h * kv1
+        rates2, _, _, _, total2, a2 = derivative(
+            omega_s, v_s, x_s, next_torque, ripple[i + 1], None)
+        e2 = [rates2[0] - 2.0 * k1[0], rates2[1] - 2.0 * k1[1],
+              rates2[2] - 2.0 * k1[2], rates2[3] - 2.0 * k1[3]]
+        kv2 = (a2 - 2.0 * kv1 + ge[0] * e2[0] + ge[1] * e2[1] + ge[2] * e2[2]
+               + ge[3] * e2[3]) / lhs
+        xs0, xs1, xs2, xs3 = x_s
+        kx2 = (xs1, a10 * xs0 + a11 * xs1 + a12 * xs2 + a13 * xs3, xs3,
+               a30 * xs0 + a31 * xs1 + a32 * xs2 + a33 * xs3 + b3 * total2)
+        # y+ = y + 3/2 h k1 + 1/2 h k2, with k2 = W^-1 (F2 - 2 k1); no wheel turns backwards
+        new_omega = [max(om + 1.5 * h * p1 + 0.5 * h * (fw * iw + gw * kv2), 0.0)
+                     for om, p1, fw, iw, gw in zip(omega, k1, e2, inv, gc, strict=True)]
+        angle = [angle[0] + 0.5 * h * (omega[0] + new_omega[0]),
+                 angle[1] + 0.5 * h * (omega[1] + new_omega[1]),
+                 angle[2] + 0.5 * h * (omega[2] + new_omega[2]),
+                 angle[3] + 0.5 * h * (omega[3] + new_omega[3])]
         omega = new_omega
-        v = max(v + a * dt_s, 0.0)
-        # x+ = Ad x + Bd F, the exact zero-order-hold step of the body
-        x0, x1, x2, x3 = (
-            a0[0] * x0 + a0[1] * x1 + a0[2] * x2 + a0[3] * x3 + bd[0] * total,
-            a1[0] * x0 + a1[1] * x1 + a1[2] * x2 + a1[3] * x3 + bd[1] * total,
-            a2[0] * x0 + a2[1] * x1 + a2[2] * x2 + a2[3] * x3 + bd[2] * total,
-            a3[0] * x0 + a3[1] * x1 + a3[2] * x2 + a3[3] * x3 + bd[3] * total,
-        )
+        v = max(v + 1.5 * h * kv1 + 0.5 * h * kv2, 0.0)
+        x = (x0 + 0.5 * h * (kx1[0] + kx2[0]), x1 + 0.5 * h * (kx1[1] + kx2[1]),
+             x2 + 0.5 * h * (kx1[2] + kx2[2]), x3 + 0.5 * h * (kx1[3] + kx2[3]))
+        torque = next_torque
     table = np.array(rows)
     out = table[:, :24].reshape(len(rows), 6, 4)
     return Trajectory(
@@ -220,6 +278,12 @@ def simulate_braking(
     )
 
 
+def _floats(values: NDArray[np.float64]) -> list[float]:
+    """Four torques as plain floats."""
+    out: list[float] = np.asarray(values, dtype=np.float64).reshape(4).tolist()
+    return out
+
+
 def _scalar_tire(tire: TireModel) -> Callable[[float], tuple[float, float]]:
     """Mu and d mu / d s at one slip: the tire's own `mu_slope`, else a difference of `mu`."""
     if isinstance(tire, SlopedTireModel):
@@ -234,24 +298,16 @@ def _scalar_tire(tire: TireModel) -> Callable[[float], tuple[float, float]]:
     return mu_slope
 
 
-def _suspension_step(
-    vehicle: VehicleParams, dt_s: float
+def _body_model(
+    vehicle: VehicleParams,
 ) -> tuple[list[list[float]], list[float], list[float], list[float], list[float]]:
-    """The body's step ``x+ = Ad x + Bd F`` and load rows ``N = N0 + C x`` as plain floats.
+    """The body's model ``x' = A x + b F`` and load rows ``N = N0 + C x`` as plain floats.
 
-    Read off `SuspensionModel` by stepping it from the unit states and a unit
-    force, so that both share one discretisation.
+    Taken from `SuspensionModel`, so that both share one model of Eq. (9).
     """
     model = SuspensionModel(vehicle)
-    columns = []
-    for j in range(4):
-        model.state = np.eye(4)[j]
-        model.step(0.0, dt_s)
-        columns.append(model.state)
-    model.reset()
-    model.step(1.0, dt_s)
-    ad = np.column_stack(columns)
-    return (ad.tolist(), model.state.tolist(), model.static_n.tolist(),
+    a, b = model.continuous
+    return (a.tolist(), b.tolist(), model.static_n.tolist(),
             model.output[0].tolist(), model.output[2].tolist())
 
 
