@@ -40,9 +40,8 @@ if TYPE_CHECKING:
 
 #: Step of the load ripple's noise, and the fine reference integration step, s.
 RIPPLE_STEP_S = 5e-4
-#: Integration step of the campaigns, s. At 2 ms the truth trajectory and each
-#: event's estimated slope k stay within the tolerances of `simulate_event`
-#: of the 0.5 ms reference, at a quarter of the steps.
+#: Integration step of the campaigns, s: a fifth of the steps of the 0.5 ms
+#: reference, within the tolerances stated in `simulate_event`.
 INTEGRATION_STEP_S = 2.5e-3
 
 
@@ -385,6 +384,27 @@ def simulate_event(
         If ``cancelled()`` returned True.
     ScenarioError
         If ``step_s`` is not a whole multiple of `RIPPLE_STEP_S`.
+
+    Notes
+    -----
+    Every random draw is made as with the 0.5 ms step of earlier versions:
+    the load ripple is drawn on the grid of `RIPPLE_STEP_S` and averaged to
+    the integration step (`ripple_at_steps`), and the tone-ring edges come
+    from the wheel angle interpolated between the steps (`hermite_angle`).
+    So the IMU, reference-speed and brake-torque noise are the same draws.
+
+    Tolerance against the results of the old 0.5 ms step: the truth within
+    the tolerance stated in `simulate_braking`; the peak demand label within
+    1e-4 relative; wheel speeds within 1e-2 relative (5e-4 on average) while
+    the wheel rolls; and the estimated slope k of each event within one of
+    its own ``k_std`` (``test/sim/test_integrator.py``). The edges move by
+    microseconds with any change of the truth, so each 10 ms period sees
+    other teeth and k is redrawn within its noise: on the 28 events of the
+    paper campaign, k moved by 0.7% (median) and 5.9% at most, 0.25 k_std
+    rms and 0.81 k_std at most, and no decision changed. An exact
+    integration at the old step (this step at 0.5 ms) moves k as much
+    (0.9% median, 0.22 k_std rms): that spread is the old step's own error,
+    not the new one's.
     """
     rng = np.random.default_rng(spec.seed)
     p, sensors, wheels = campaign.vehicle, campaign.sensors, campaign.wheels

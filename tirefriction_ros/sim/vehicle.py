@@ -2,9 +2,20 @@ r"""Longitudinal vehicle with four spinning wheels, brakes and pitch load transf
 
 The state is ground speed, the four wheel speeds and angles, and the body's
 heave and pitch. Slip dynamics have time constants of milliseconds
-(:math:`\tau = Jv/(r^2 N k)`), so the wheel speeds are advanced by a
-linearly implicit Euler step, stable at any step size; the slow states use
-explicit Euler and the exact discretisation of the load model.
+(:math:`\tau = Jv/(r^2 N k)`), so the state is advanced by the two-stage
+Rosenbrock step ROS2 of [1]_, second order and L-stable: its matrix
+:math:`W = I - \gamma h J` carries the stiff part of the Jacobian, each
+wheel's slope :math:`\partial\dot\omega/\partial\omega` and the slip's
+coupling of wheel and ground speed, so a step of milliseconds stays stable
+and accurate down to low speed; the slow body is explicit in it. The step
+is plain float arithmetic over the four wheels, with analytic tire slopes
+(`~tirefriction_ros.sim.tires.SlopedTireModel`).
+
+References
+----------
+.. [1] J. G. Verwer, E. J. Spee, J. G. Blom, W. Hundsdorfer, "A second-order
+   Rosenbrock method applied to photochemical dispersion problems", SIAM J.
+   Sci. Comput. 20 (1999) 1456-1480.
 """
 
 from __future__ import annotations
@@ -78,18 +89,21 @@ def simulate_braking(
     tail_s: float = 0.2,
     cancelled: Callable[[], bool] | None = None,
 ) -> Trajectory:
-    """Integrate a straight-line braking manoeuvre in neutral.
+    r"""Integrate a straight-line braking manoeuvre in neutral.
 
     Parameters
     ----------
     vehicle : VehicleParams
         True vehicle parameters.
     tires : sequence of TireModel, length 4
-        Tire of each wheel (FL, FR, RL, RR) on the road of the run.
+        Tire of each wheel (FL, FR, RL, RR) on the road of the run; tires
+        with a `mu_slope` method are evaluated in scalar arithmetic, others
+        through `mu` with a difference slope.
     radii_m : ndarray, shape (4,)
         True effective rolling radius of each wheel, m.
     brake_torque : callable
-        ``brake_torque(t_s)`` gives the brake torque on each wheel, N m.
+        ``brake_torque(t_s)`` gives the brake torque on each wheel, N m; a
+        negative value is a drive torque.
     speed_mps : float
         Initial speed; all wheels start rolling freely, m/s.
     duration_s : float
@@ -109,12 +123,47 @@ def simulate_braking(
     Returns
     -------
     trajectory : Trajectory
-        Truth at every step.
+        Truth at every step: ``mu`` is the tire curve's at the step's slip
+        (for a locked wheel, the sliding friction), ``accel_mps2`` the speed's
+        rate there.
 
     Raises
     ------
     SimulationCancelledError
         If ``cancelled()`` returned True.
+
+    Notes
+    -----
+    One step of ROS2 [1]_ for :math:`\dot y = F(t, y)`, with
+    :math:`\gamma = 1 + 1/\sqrt 2`:
+
+    .. math::
+        W k_1 = F(t_n, y_n), \quad
+        W k_2 = F(t_n + h, y_n + h k_1) - 2k_1, \quad
+        y_{n+1} = y_n + \tfrac32 h k_1 + \tfrac12 h k_2.
+
+    The wheels obey :math:`J\dot\omega = -rF_x - T` with
+    :math:`F_x = \mu(s)N`, the speed :math:`m\dot v = \sum F_x - F_d - F_r`
+    (Eq. 10) and the body Eq. (9). :math:`W` holds each wheel's
+    :math:`\partial\dot\omega/\partial\omega` and
+    :math:`\partial\dot\omega/\partial v` and the speed's
+    :math:`\partial\dot v/\partial\omega`, :math:`\partial\dot v/\partial v`
+    (an arrow matrix, solved in closed form), where the tire is stable; past
+    the peak of the curve, and for a locked wheel, the wheel is explicit. A
+    wheel cannot turn backwards; one at rest stays locked while the brake
+    holds more than the road's torque. The angle is the trapezoid of the
+    speeds.
+
+    Accuracy, against the step at 125 us (its fine-step limit) on a crescendo
+    braking from 20 m/s, up to 0.9 of the peak demand: at a 2.5 ms step the
+    ground speed is within 1e-5 m/s, the braked wheel's slip 8e-5, the free
+    wheels' 3e-6 and the wheel speeds 8e-5 relative; halving the step
+    quarters the error (tested). The linearly implicit Euler step of 0.5 ms
+    that this replaced was 6e-4 m/s, 1.2e-4, 8e-5 and 1.6e-4 off that limit.
+    With the campaigns' load ripple, the step at 2.5 ms stays within
+    1e-3 m/s, 1e-3 in slip (1e-4 on the free wheels), 1.5e-2 in mu and 1e-3
+    relative in wheel speed of the old step's results, and locks the wheel
+    within 5 ms of it (``test/sim/test_integrator.py``).
     """
     if not (speed_mps > 0 and duration_s > 0 and dt_s > 0):
         msg = (
