@@ -14,6 +14,7 @@ from tirefriction_ros.sim.sensors import (
     abs_wheel_speed,
     band_limited_noise,
     edge_times,
+    hermite_angle,
 )
 
 TEETH = 50
@@ -231,3 +232,55 @@ def test_band_limited_noise_starts_in_steady_state() -> None:
     first = np.array([band_limited_noise(2, 5e-4, 1.0, 8.0, rng)[0] for _ in range(4000)])
     # the variance estimate of 4000 normal draws has a relative std of sqrt(2/4000) = 2.2 %
     assert_allclose(first.var(), 1.0, rtol=0.1, err_msg='variance of the first sample')
+
+
+def abs_wheel_speed_by_sample(
+    edges_s: np.ndarray, sample_times_s: np.ndarray, pitch_rad: float
+) -> np.ndarray:
+    """The sample-by-sample loop that `abs_wheel_speed` vectorises."""
+    out = np.zeros(sample_times_s.shape)
+    upto = np.searchsorted(edges_s, sample_times_s, side='right')
+    first_period = np.median(np.diff(sample_times_s))
+    period = np.diff(sample_times_s, prepend=sample_times_s[0] - first_period)
+    start = np.searchsorted(edges_s, sample_times_s - period, side='right')
+    for k, (lo, hi) in enumerate(zip(start, upto, strict=True)):
+        if hi - lo >= 2:
+            out[k] = (hi - 1 - lo) * pitch_rad / (edges_s[hi - 1] - edges_s[lo])
+        elif hi >= 2:
+            span = edges_s[hi - 1] - edges_s[hi - 2]
+            since = sample_times_s[k] - edges_s[hi - 1]
+            out[k] = pitch_rad / max(span, since)
+    return out
+
+
+@pytest.mark.parametrize('n_edges', [0, 1, 2, 30, 3000])
+def test_abs_speed_equals_the_sample_by_sample_loop(n_edges: int) -> None:
+    # edges dense and sparse by turns, so that every branch is taken
+    rng = np.random.default_rng(n_edges)
+    edges = np.sort(rng.uniform(0.0, 3.0, n_edges) ** 2 / 3.0)
+    st = samples(3.0)
+    assert_array_equal(abs_wheel_speed(edges, st, PITCH),
+                       abs_wheel_speed_by_sample(edges, st, PITCH))
+
+
+def test_hermite_angle_is_exact_for_a_cubic_and_keeps_the_nodes() -> None:
+    t = np.linspace(0.0, 1.0, 11)
+    angle, omega = 3 * t + t**2 - 0.5 * t**3, 3 + 2 * t - 1.5 * t**2
+    t_fine, fine = hermite_angle(t, angle, omega, 4)
+    assert_allclose(t_fine, np.linspace(0.0, 1.0, 41), rtol=0, atol=1e-15)
+    assert_allclose(fine, 3 * t_fine + t_fine**2 - 0.5 * t_fine**3, rtol=1e-13)
+    assert_array_equal(fine[::4], angle)
+    same_t, same = hermite_angle(t, angle, omega, 1)
+    assert same_t is t and same is angle
+    with pytest.raises(ValueError, match='at least 1'):
+        hermite_angle(t, angle, omega, 0)
+
+
+def test_hermite_angle_is_monotone_over_trapezoidal_steps() -> None:
+    # speeds that jump to and from zero, the angle their trapezoid
+    rng = np.random.default_rng(8)
+    omega = np.where(rng.uniform(size=200) < 0.3, 0.0, rng.uniform(0.0, 80.0, 200))
+    t = np.arange(200) * 2.5e-3
+    angle = np.concatenate([[0.0], np.cumsum(0.5 * 2.5e-3 * (omega[:-1] + omega[1:]))])
+    _, fine = hermite_angle(t, angle, omega, 5)
+    assert np.all(np.diff(fine) >= -1e-12), 'the angle turns back between steps'

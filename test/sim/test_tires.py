@@ -312,3 +312,22 @@ def test_secant_slope_tends_to_the_tangent_at_low_demand() -> None:
 def test_secant_slope_rejects_mu_cut_outside_the_curve(mu_cut: float) -> None:
     with pytest.raises(ValueError, match='mu_cut must lie in'):
         secant_slope(BrushTire(0.6, 30.0), mu_cut)
+
+
+@pytest.mark.parametrize('tire', [*TIRES, make_tire('brush', 0.5, 25.0),
+                                  make_tire('burckhardt', 0.6, 25.0)], ids=repr)
+def test_mu_slope_equals_mu_and_its_derivative(
+    tire: BrushTire | MagicFormulaTire | BurckhardtTire,
+) -> None:
+    # over both branches, up to the locked wheel and past the brush model's sliding limit
+    s = np.concatenate([-np.linspace(0.0, 1.0, 401) ** 2, np.linspace(1e-4, 0.5, 101)])
+    got = np.array([tire.mu_slope(float(x)) for x in s])
+    assert_allclose(got[:, 0], tire.mu(s), rtol=1e-12, atol=1e-15, err_msg='mu')
+    # central difference away from s = 0, where the brush slip has its kink
+    h = 1e-7
+    away = np.abs(s) > 1e-5
+    slope = (tire.mu(s[away] + h) - tire.mu(s[away] - h)) / (2 * h)
+    assert_allclose(got[away, 1], slope, rtol=1e-5, atol=1e-5 * tire.stiffness,
+                    err_msg='d mu / d s')
+    assert_allclose(tire.mu_slope(0.0)[1], tire.stiffness, rtol=1e-12,
+                    err_msg='the initial slope is the stiffness')
