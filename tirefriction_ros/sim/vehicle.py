@@ -314,7 +314,7 @@ def simulate_braking(
     table = np.array(rows)
     out = table[:, :24].reshape(len(rows), 6, 4)
     return Trajectory(
-        t_s=np.arange(len(rows)) * dt_s,
+        t_s=np.arange(len(rows), dtype=np.float64) * h,
         speed_mps=table[:, 24],
         accel_mps2=table[:, 25],
         pitch_rad=table[:, 26],
