@@ -178,7 +178,7 @@ def simulate_braking(
     ripple = [[0.0] * 4] * n if load_ripple is None else np.asarray(load_ripple).tolist()
     ripple.append(ripple[-1])
     wheel_mu = [_scalar_tire(tire) for tire in tires]
-    wheels = tuple(zip(range(4), radii, wheel_mu, strict=True))
+    wheel_index = range(4)
     a_body, b_body, static_n, c_front, c_rear = _body_model(p)
     (_, _, _, _), (a10, a11, a12, a13), _, (a30, a31, a32, a33) = a_body
     b3 = b_body[3]
@@ -203,12 +203,16 @@ def simulate_braking(
         # Eq. (9): N = N0 + C x per axle, times the road's ripple per wheel
         front = front0 + f0 * x0 + f1 * x1 + f2 * x2 + f3 * x3
         rear = rear0 + r0 * x0 + r1 * x1 + r2 * x2 + r3 * x3
-        rates, slips, forces, loads = [0.0] * 4, [0.0] * 4, [0.0] * 4, [0.0] * 4
+        rates: list[float] = []
+        slips: list[float] = []
+        forces: list[float] = []
+        loads: list[float] = []
         total = 0.0
         dv_dv = -2.0 * drag * v
-        for w, r, tire_mu in wheels:
-            om, tq = omega[w], torque[w]
-            nz = (front if w < 2 else rear) * (1.0 + ripple_i[w])
+        for w, r, tire_mu, om, tq, ripple_w in zip(
+            wheel_index, radii, wheel_mu, omega, torque, ripple_i, strict=True,
+        ):
+            nz = (front if w < 2 else rear) * (1.0 + ripple_w)
             # Eq. (4): s = (r w - v) / max(r w, v), and its derivatives in w and v
             rw = om * r if om > 0 else 0.0
             if rw > v:
@@ -220,14 +224,17 @@ def simulate_braking(
             mu, dmu = tire_mu(sl)
             fx = mu * nz
             total += fx
-            slips[w], forces[w], loads[w] = sl, fx, nz
+            slips.append(sl)
+            forces.append(fx)
+            loads.append(nz)
             if om <= 0 and tq >= -r * fx:
                 # a stopped wheel stays locked while the brake holds more than the road's torque
+                rates.append(0.0)
                 if stiff is not None:
                     stiff[w] = stiff[4 + w] = stiff[8 + w] = 0.0
                 continue
             # J w' = -r Fx - T
-            rates[w] = (-r * fx - tq) / inertia
+            rates.append((-r * fx - tq) / inertia)
             if stiff is None:
                 continue
             if dmu > 0:
