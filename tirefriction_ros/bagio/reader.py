@@ -12,6 +12,13 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
+from tirefriction_ros.bagio.bulk import (
+    Irregular,
+    RawTopic,
+    joint_columns,
+    load_raw,
+    scalar_column,
+)
 from tirefriction_ros.bagio.errors import BagFormatError
 from tirefriction_ros.bagio.foreign import load_wheel_mappings, to_joint_states
 from tirefriction_ros.bagio.topics import InputTopics, resolve_topics
@@ -30,9 +37,11 @@ from tirefriction_ros.interfaces import (
 )
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Collection, Sequence
+    from collections.abc import Callable, Collection, Mapping, Sequence
 
     from numpy.typing import NDArray
+
+    from tirefriction_ros.bagio.foreign import WheelMapping
 
     #: Which topics to decode, chosen from the bag's {topic: type} once it is open.
     _Select = Callable[[dict[str, str]], Collection[str]]
@@ -237,7 +246,16 @@ def read_recording(
         raise ValueError(msg)
     bag = Path(path)
     mappings = load_wheel_mappings()
-    found: list[InputTopics] = []
+    with contextlib.suppress(Irregular):
+        return _read_bulk(resolve_bag(bag), wheel_names, mappings, wheel_topic=wheel_topic,
+                          imu_topic=imu_topic)
+    return _read_per_message(bag, wheel_names, mappings, wheel_topic=wheel_topic,
+                             imu_topic=imu_topic)
+
+
+def _inputs(bag: Path, mappings: Mapping[str, WheelMapping], found: list[InputTopics],
+            wheel_topic: str | None, imu_topic: str | None) -> _Select:
+    """The topic selection of `read_recording`; it keeps the resolved topics in ``found``."""
 
     def select(types: dict[str, str]) -> list[str]:
         found.append(resolve_topics(str(bag), types, mappings, wheel_topic=wheel_topic,
@@ -245,6 +263,81 @@ def read_recording(
         inputs = found[0]
         return [inputs.wheel, *([inputs.imu] if inputs.imu else []),
                 REFERENCE_SPEED_TOPIC, TRUTH_MU_MAX_TOPIC, BRAKE_TORQUE_TOPIC]
+
+    return select
+
+
+def _read_bulk(
+    bag: Path, wheel_names: Sequence[str] | None, mappings: Mapping[str, WheelMapping], *,
+    wheel_topic: str | None, imu_topic: str | None,
+) -> VehicleRecording:
+    """`read_recording` from raw CDR columns (`tirefriction_ros.bagio.bulk`).
+
+    Raises `Irregular` wherever the per-message reader must decide: a foreign
+    wheel report, a topic that is missing or empty, any damage or doubt.
+    """
+    found: list[InputTopics] = []
+    try:
+        _, raw = load_raw(bag, _inputs(bag, mappings, found, wheel_topic, imu_topic))
+    except TireFrictionError as err:
+        raise Irregular(str(err)) from err
+    inputs = found[0]
+    wheels = raw.get(inputs.wheel)
+    if inputs.mapping is not None or wheels is None or not wheels.data:
+        raise Irregular(inputs.wheel)
+    names, wheel_stamps, omega = joint_columns(wheels, 'velocity', wheel_names)
+    if not wheel_stamps.size:
+        raise Irregular(inputs.wheel)
+    empty = RawTopic('', np.zeros(0, dtype=np.int64), [])
+
+    def scalar(topic: str | None, field: str, *, stamped: bool = True
+               ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        found = raw.get(topic, empty) if topic is not None else empty
+        if not found.data:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.float64)
+        return scalar_column(found, field, stamped=stamped)
+
+    imu_stamps, accel = _sorted(*scalar(inputs.imu, 'linear_acceleration.x'))
+    ref_stamps, speed = _sorted(*scalar(REFERENCE_SPEED_TOPIC, 'twist.linear.x'))
+    truth_log_ns, truth = scalar(TRUTH_MU_MAX_TOPIC, 'data', stamped=False)
+    brake = raw.get(BRAKE_TORQUE_TOPIC, empty)
+    if brake.data:
+        _, brake_stamps, brake_nm = joint_columns(brake, 'effort', names)
+    else:
+        brake_stamps, brake_nm = np.zeros(0, dtype=np.int64), np.zeros((0, len(names)))
+    brake_stamps, brake_nm = _sorted(brake_stamps, brake_nm)
+    wheel_stamps, omega = _sorted(wheel_stamps, omega)
+    truth_stamps, truth_values = _sorted(truth_log_ns, truth)
+    return VehicleRecording(
+        wheel_names=names,
+        wheel_stamps_ns=wheel_stamps,
+        omega_radps=omega,
+        imu_stamps_ns=imu_stamps,
+        imu_accel_mps2=accel,
+        ref_stamps_ns=ref_stamps,
+        ref_speed_mps=speed,
+        brake_stamps_ns=brake_stamps,
+        brake_nm=brake_nm.reshape(-1, len(names)),
+        truth_mu_max=float(truth[-1]) if truth.size else None,
+        truth_stamps_ns=truth_stamps,
+        truth_series=truth_values,
+    )
+
+
+def _sorted(stamps: NDArray[np.int64], values: NDArray[np.float64]
+            ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Stamps and values sorted by stamp (stable), as `_series` sorts the per-message lists."""
+    order = np.argsort(stamps, kind='stable')
+    return stamps[order], values[order]
+
+
+def _read_per_message(
+    bag: Path, wheel_names: Sequence[str] | None, mappings: Mapping[str, WheelMapping], *,
+    wheel_topic: str | None, imu_topic: str | None,
+) -> VehicleRecording:
+    """`read_recording` with every message decoded into an object: the reference reader."""
+    found: list[InputTopics] = []
+    select = _inputs(bag, mappings, found, wheel_topic, imu_topic)
 
     types, messages = _load(bag, select)
     inputs = found[0]
