@@ -93,3 +93,13 @@ def test_ring_buffer_restarts_after_reset() -> None:
     assert all(o is None for o in outs[:6])
     np.testing.assert_allclose([o[0] for o in outs[6:]], expected[33:57], rtol=1e-9,
                                atol=1e-9)
+
+
+@pytest.mark.parametrize(('window', 'order'), [(5, 1), (11, 2), (21, 2), (7, 3), (9, 4)])
+def test_numpy_taps_equal_scipy_savgol_coeffs(window: int, order: int) -> None:
+    from scipy.signal import savgol_coeffs
+
+    from tirefriction_ros.core.acceleration import derivative_taps
+
+    np.testing.assert_allclose(derivative_taps(window, order),
+                               savgol_coeffs(window, order, deriv=1, use='dot'), atol=1e-12)

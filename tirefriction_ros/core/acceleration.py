@@ -16,7 +16,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.signal import savgol_coeffs, savgol_filter
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
@@ -82,10 +81,35 @@ def differentiate(
     if data.shape[0] < window:
         msg = f'x needs at least window={window} samples, got {data.shape[0]}'
         raise ValueError(msg)
+    # imported here: scipy.signal takes seconds to import, and only the batch form needs it
+    from scipy.signal import savgol_filter
+
     rates: NDArray[np.float64] = savgol_filter(
         data, window, polyorder, deriv=1, delta=dt_s, axis=0, mode='interp'
     )
     return rates
+
+
+def derivative_taps(window: int, polyorder: int) -> NDArray[np.float64]:
+    """Savitzky-Golay first-derivative taps for unit spacing, oldest sample first.
+
+    The minimum-norm least-squares solution of ``sum_j c_j x_j**k = [k == 1]``
+    for ``k = 0..polyorder`` over the window positions ``x_j`` centred on the
+    middle sample, as ``scipy.signal.savgol_coeffs(window, polyorder, deriv=1,
+    use='dot')`` computes it, in numpy (scipy.signal costs seconds of start-up).
+
+    Examples
+    --------
+    >>> derivative_taps(5, 1).round(3).tolist()
+    [-0.2, -0.1, 0.0, 0.1, 0.2]
+    """
+    _check_window(window, polyorder)
+    x = np.arange(window, dtype=np.float64) - window // 2
+    powers = x[np.newaxis, :] ** np.arange(polyorder + 1)[:, np.newaxis]
+    target = np.zeros(polyorder + 1)
+    target[1] = 1.0
+    taps: NDArray[np.float64] = np.linalg.lstsq(powers, target, rcond=None)[0]
+    return taps
 
 
 class StreamingDifferentiator:
@@ -128,8 +152,7 @@ class StreamingDifferentiator:
         _check_window(window, polyorder)
         self.window = window
         self.half = (window - 1) // 2
-        # savgol_coeffs(use='dot') gives taps for samples in time order, oldest first
-        self._taps = savgol_coeffs(window, polyorder, deriv=1, use='dot')
+        self._taps = derivative_taps(window, polyorder)
         self._stamps = np.zeros(2 * window)
         self._values: NDArray[np.float64] | None = None
         self._next = 0

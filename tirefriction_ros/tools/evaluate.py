@@ -12,7 +12,6 @@ from tirefriction_ros.bagio import BagFormatError, read_recording, resolve_bag
 from tirefriction_ros.core.errors import ConfigError, TireFrictionError
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.tools.progress import Progress
-from tirefriction_ros.tools.simulate import label_truth
 
 if TYPE_CHECKING:
     from collections.abc import Iterator, Mapping, Sequence
@@ -131,6 +130,9 @@ def evaluate_bag(
     except Exception as err:  # any damage of one bag is that bag's failure alone
         return BagFailure(name, path, _reason(path, err))
     label = labels.get(name) if labels is not None else None
+    if label is not None:
+        # imported here: the simulator's modules (scipy.signal) cost seconds of start-up
+        from tirefriction_ros.tools.simulate import label_truth
     truths = [
         # the truth in force when the event ended; a label covers a whole bag
         recording.truth_at(e.t_end_ns) if recording.truth_mu_max is not None
