@@ -108,7 +108,8 @@ def derivative_taps(window: int, polyorder: int) -> NDArray[np.float64]:
     powers = x[np.newaxis, :] ** np.arange(polyorder + 1)[:, np.newaxis]
     target = np.zeros(polyorder + 1)
     target[1] = 1.0
-    taps: NDArray[np.float64] = np.linalg.lstsq(powers, target, rcond=None)[0]
+    taps: NDArray[np.float64] = np.asarray(np.linalg.lstsq(powers, target, rcond=None)[0],
+                                           dtype=np.float64)
     return taps
 
 
