@@ -126,11 +126,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def _evaluate(args: argparse.Namespace, config: EstimatorConfig) -> FleetEvaluation:
     """Evaluate the bags; each bad one gets one line on stderr."""
-    from tirefriction_ros.tools.evaluate import evaluate_fleet
+    from tirefriction_ros.tools.evaluate import default_workers, evaluate_fleet
 
     fleet = evaluate_fleet(
         expand_bags(args.bags), config, labels=_labels(args.labels), quiet=args.quiet,
         strict=args.strict, wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
+        workers=args.workers or default_workers(), scheduler=args.scheduler,
     )
     for failure in fleet.failures:
         print(f'tirefriction: {failure.line()}', file=sys.stderr)
@@ -293,6 +294,18 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive(text: str) -> int:
+    """A count of at least 1, for ``--workers``."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        msg = f'expected a whole number of at least 1, got {text!r}'
+        raise argparse.ArgumentTypeError(msg)
+    return value
+
+
 def _indices(text: str) -> list[int]:
     """``'0,1,18'`` -> [0, 1, 18], for ``--events``."""
     try:
@@ -353,6 +366,11 @@ def build_parser() -> argparse.ArgumentParser:
                        'exit status 1)')
         p.add_argument('--method', choices=CLASSIFIER_METHODS,
                        help="classifier.method: 'paper' is the paper's threshold on k_cut")
+        p.add_argument('--workers', type=_positive, metavar='N',
+                       help='processes to evaluate the bags on (default: all cores)')
+        p.add_argument('--scheduler', metavar='ADDRESS',
+                       help='evaluate on the workers of this Dask distributed scheduler, e.g. '
+                       'tcp://host:8786 (bag paths as the workers see them; docs/FLEET.md)')
         common(p)
         if name == 'evaluate':
             p.add_argument('--json', type=Path, metavar='OUT')

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -14,10 +18,14 @@ from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.tools.progress import Progress
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator, Mapping, Sequence
+    from collections.abc import Callable, Iterator, Mapping, Sequence
 
     from tirefriction_ros.core.estimator import EventEstimate
     from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
+
+
+#: Seconds to wait for a Dask scheduler to answer.
+DASK_CONNECT_TIMEOUT_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -142,6 +150,76 @@ def evaluate_bag(
     return BagResult(name, path, estimates, truths)
 
 
+def default_workers() -> int:
+    """Processes of ``evaluate --workers`` by default: every core this process may use."""
+    if hasattr(os, 'sched_getaffinity'):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
+def _outcomes_serial(paths: Sequence[Path], work: Callable[[Path], BagResult | BagFailure]
+                     ) -> Iterator[BagResult | BagFailure]:
+    for path in paths:
+        yield work(path)
+
+
+@contextlib.contextmanager
+def _outcomes_pool(paths: Sequence[Path], work: Callable[[Path], BagResult | BagFailure],
+                   workers: int) -> Iterator[Iterator[BagResult | BagFailure]]:
+    """Outcomes from a pool of worker processes, in the order of ``paths``.
+
+    Forked where the platform can (the workers inherit the imported modules,
+    so none pays the start-up again); spawned elsewhere.
+    """
+    methods = multiprocessing.get_all_start_methods()
+    context = multiprocessing.get_context('fork' if 'fork' in methods else 'spawn')
+    with ProcessPoolExecutor(workers, mp_context=context) as pool:
+        futures = [pool.submit(work, path) for path in paths]
+        try:
+            yield (future.result() for future in futures)
+        finally:
+            for future in futures:
+                future.cancel()
+
+
+@contextlib.contextmanager
+def _outcomes_dask(paths: Sequence[Path], work: Callable[[Path], BagResult | BagFailure],
+                   address: str) -> Iterator[Iterator[BagResult | BagFailure]]:
+    """Outcomes from the workers of a Dask distributed scheduler, in the order of ``paths``."""
+    try:
+        from distributed import Client
+    except ImportError:
+        msg = ('--scheduler needs Dask distributed, which is not installed: '
+               'pip install -r requirements.txt (dask, distributed)')
+        raise ConfigError(msg) from None
+    try:
+        client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as err:
+        msg = f'cannot reach the Dask scheduler {address!r}: {err}'
+        raise ConfigError(msg) from None
+    with client:
+        # pure=False: a bag may change between runs under the same path
+        futures = client.map(work, list(paths), pure=False)
+        try:
+            yield (future.result() for future in futures)
+        finally:
+            client.cancel(futures)
+
+
+@dataclass(frozen=True)
+class _BagWork:
+    """`evaluate_bag` with every argument but the path bound: picklable, for any worker."""
+
+    config: EstimatorConfig
+    labels: Mapping[str, Mapping[str, Any]] | None
+    wheel_topic: str | None
+    imu_topic: str | None
+
+    def __call__(self, path: Path) -> BagResult | BagFailure:
+        return evaluate_bag(Path(path), self.config, labels=self.labels,
+                            wheel_topic=self.wheel_topic, imu_topic=self.imu_topic)
+
+
 def evaluate_fleet(
     paths: Sequence[Path],
     config: EstimatorConfig,
@@ -151,6 +229,8 @@ def evaluate_fleet(
     strict: bool = False,
     wheel_topic: str | None = None,
     imu_topic: str | None = None,
+    workers: int = 1,
+    scheduler: str | None = None,
 ) -> FleetEvaluation:
     """Run the estimator on each bag, skipping the bad ones.
 
@@ -168,26 +248,50 @@ def evaluate_fleet(
         Stop at the first bad bag; False by default: evaluate all the others.
     wheel_topic, imu_topic : str, optional
         The topics of every bag, as in `evaluate_bag`.
+    workers : int, optional
+        Processes to evaluate the bags on; 1 by default: this process alone.
+        More than one bag per worker is needed to use them all.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://host:8786``) whose
+        workers evaluate the bags instead; None by default. The paths must
+        name the bags as the workers see them (see docs/FLEET.md).
 
     Returns
     -------
     FleetEvaluation
         The good bags' results and the bad bags' failures, each in the order
-        of ``paths``.
+        of ``paths``, whatever runs them.
+
+    Raises
+    ------
+    ConfigError
+        If ``workers`` is below 1, the scheduler cannot be reached or Dask is
+        not installed, or the configuration does not suit a bag.
     """
+    if workers < 1:
+        msg = f'workers must be at least 1, got {workers}'
+        raise ConfigError(msg)
+    work = _BagWork(config, labels, wheel_topic, imu_topic)
     bar = None if quiet or len(paths) < 2 else Progress('evaluate', len(paths))
     fleet = FleetEvaluation([], [])
-    for path in paths:
-        outcome = evaluate_bag(Path(path), config, labels=labels, wheel_topic=wheel_topic,
-                               imu_topic=imu_topic)
-        if isinstance(outcome, BagFailure):
-            fleet.failures.append(outcome)
-            if strict:
+    if scheduler is not None:
+        source: contextlib.AbstractContextManager[Iterator[BagResult | BagFailure]] = (
+            _outcomes_dask(paths, work, scheduler))
+    elif min(workers, len(paths)) > 1:
+        source = _outcomes_pool(paths, work, min(workers, len(paths)))
+    else:
+        source = contextlib.nullcontext(_outcomes_serial(paths, work))
+    with source as outcomes:
+        for outcome in outcomes:
+            if isinstance(outcome, BagFailure):
+                fleet.failures.append(outcome)
+            else:
+                fleet.results.append(outcome)
+            if bar is not None:
+                bar.advance(outcome.bag if isinstance(outcome, BagResult)
+                            else f'{outcome.bag} (bad)')
+            if strict and isinstance(outcome, BagFailure):
                 break
-        else:
-            fleet.results.append(outcome)
-        if bar is not None:
-            bar.advance(outcome.bag if isinstance(outcome, BagResult) else f'{outcome.bag} (bad)')
     return fleet
 
 
