@@ -6,6 +6,7 @@ import json
 import shutil
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import pytest
 
@@ -14,6 +15,9 @@ from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.tools import evaluate
 from tirefriction_ros.tools.evaluate import evaluate_fleet, evaluation_document
+
+if TYPE_CHECKING:
+    from collections.abc import Iterator
 
 ROOT = Path(__file__).resolve().parents[2]
 BAD = 'event_001_dry'
@@ -84,20 +88,44 @@ def test_default_workers_are_the_usable_cores() -> None:
 
 # -- Dask -----------------------------------------------------------------------------------
 
-def test_dask_cluster_gives_the_local_results(fleet: Path, tmp_path: Path,
-                                              capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.fixture(scope='module')
+def scheduler() -> Iterator[str]:
+    """The address of a light Dask cluster in this process: one worker, one thread."""
     distributed = pytest.importorskip('distributed')
-    local = document(fleet)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster:
-        address = cluster.scheduler_address
-        assert document(fleet, scheduler=address) == local
-        out = tmp_path / 'eval.json'
-        assert main(['evaluate', str(fleet), '--scheduler', address, '--quiet',
-                     '--json', str(out)]) == 1
+        yield cluster.scheduler_address
+
+
+def test_dask_cluster_gives_the_local_results(fleet: Path, tmp_path: Path, scheduler: str,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    local = document(fleet)
+    assert document(fleet, scheduler=scheduler) == local
+    out = tmp_path / 'eval.json'
+    assert main(['evaluate', str(fleet), '--scheduler', scheduler, '--quiet',
+                 '--json', str(out)]) == 1
     assert json.loads(out.read_text()) == json.loads(local)
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and 'bad bag' in err[0], err
+
+
+def test_a_task_that_fails_on_the_cluster_is_its_bag_failure(
+        fleet: Path, scheduler: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    original = evaluate.evaluate_bag
+
+    def exhausting(path: Path, *args: Any, **kwargs: Any) -> Any:
+        if path.name == 'event_000_dry':
+            msg = 'the worker ran out of memory'
+            raise MemoryError(msg)
+        return original(path, *args, **kwargs)
+
+    monkeypatch.setattr(evaluate, 'evaluate_bag', exhausting)  # the worker runs in this process
+    result = evaluate_fleet(expand_bags([fleet / 'paper']), EstimatorConfig(), quiet=True,
+                            scheduler=scheduler)
+    assert [(f.bag, f.reason) for f in result.failures] == [
+        ('event_000_dry', 'on the cluster: MemoryError: the worker ran out of memory'),
+        (BAD, result.failures[1].reason)]
+    assert [r.bag for r in result.results] == ['event_018_soapy', 'event_019_soapy']
 
 
 def test_unreachable_scheduler_is_one_line(fleet: Path, monkeypatch: pytest.MonkeyPatch,

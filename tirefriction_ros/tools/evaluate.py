@@ -201,9 +201,25 @@ def _outcomes_dask(paths: Sequence[Path], work: Callable[[Path], BagResult | Bag
         # pure=False: a bag may change between runs under the same path
         futures = client.map(work, list(paths), pure=False)
         try:
-            yield (future.result() for future in futures)
+            yield (_dask_result(future, Path(path))
+                   for future, path in zip(futures, paths, strict=True))
         finally:
             client.cancel(futures)
+
+
+def _dask_result(future: Any, path: Path) -> BagResult | BagFailure:
+    """A task's outcome, or its failure.
+
+    A task that lost its workers (say, one bag exhausts their memory) is that
+    bag's failure, as on one machine a damaged bag is.
+    """
+    try:
+        outcome: BagResult | BagFailure = future.result()
+    except ConfigError:
+        raise
+    except Exception as err:  # the workers' trouble with this bag, not the fleet's
+        return BagFailure(bag_name(path), path, f'on the cluster: {type(err).__name__}: {err}')
+    return outcome
 
 
 @dataclass(frozen=True)
