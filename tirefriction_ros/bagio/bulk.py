@@ -27,6 +27,8 @@ makes `load_raw` raise `Irregular`, and the caller reads the bag per message.
 from __future__ import annotations
 
 import io
+import struct
+import zlib
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -128,16 +130,49 @@ def _file_messages(path: Path, wanted: Collection[str] | _Select,
                 continue
             stream.seek(index.chunk_start_offset + 1 + 8, io.SEEK_SET)
             chunk = Chunk.read(ReadDataStream(stream))
-            if chunk.compression:
-                raise Irregular(str(path))
-            for record in breakup_chunk(chunk, validate_crc=True):
-                if isinstance(record, Message) and record.channel_id in channels:
-                    out[channels[record.channel_id]].append((record.log_time, record.data))
+            if chunk.compression:  # mcap's own parser decompresses
+                for record in breakup_chunk(chunk, validate_crc=True):
+                    if isinstance(record, Message) and record.channel_id in channels:
+                        out[channels[record.channel_id]].append((record.log_time, record.data))
+            else:
+                _chunk_messages(chunk, channels, out)
         for cid, topic in channels.items():
             # every message is in a chunk that the index names
             if counts is not None and counts.get(cid, 0) > len(out[topic]):
                 raise Irregular(str(path))
     return types
+
+
+_RECORD = struct.Struct('<BQ')  # opcode, length
+_MESSAGE = struct.Struct('<HIQ')  # channel id, sequence, log time (then publish time, data)
+_MESSAGE_DATA = 2 + 4 + 8 + 8
+_OP_MESSAGE = 0x05
+
+
+def _chunk_messages(chunk: Chunk, channels: dict[int, str],
+                    out: dict[str, list[tuple[int, bytes]]]) -> None:
+    """The wanted messages of an uncompressed chunk, its CRC checked.
+
+    A plain walk over the records (opcode, length, body), reading only the
+    message header: what `mcap.stream_reader.breakup_chunk` does, without a
+    Python object per record.
+    """
+    records = chunk.data
+    if chunk.uncompressed_crc != 0 and zlib.crc32(records) != chunk.uncompressed_crc:
+        raise Irregular('chunk crc validation failed')
+    pos, end = 0, len(records)
+    record, message = _RECORD.unpack_from, _MESSAGE.unpack_from
+    while pos < end:
+        opcode, length = record(records, pos)
+        body = pos + _RECORD.size
+        pos = body + length
+        if opcode == _OP_MESSAGE:
+            channel, _, log_ns = message(records, body)
+            topic = channels.get(channel)
+            if topic is not None:
+                out[topic].append((log_ns, records[body + _MESSAGE_DATA:pos]))
+    if pos != end:
+        raise Irregular('chunk records overrun the chunk')
 
 
 def load_raw(bag: Path, select: _Select) -> tuple[dict[str, str], dict[str, RawTopic]]:

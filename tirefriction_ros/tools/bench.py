@@ -37,8 +37,11 @@ event's last sample is completed by the next point.
 Offline (`run_offline`): the estimator, bag reading and the simulator as
 times real time, and the recursive fit against refitting the batch least
 squares at every sample. `run_offline_processes`: ``tirefriction evaluate``
-on a folder of simulated bags against processes that only decode the same
-bags, with mcap_ros2 and with rosbags, each a whole process.
+(default workers) on a folder of long simulated drives against processes
+that only decode the same bags, with mcap_ros2 and with rosbags, each a
+whole process. `run_scaling`: `estimate_recording` on recordings of 1, 10,
+100 and 1000 brakings (a few simulated ones replayed), and the log-log
+slope of time against events.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ import contextlib
 import math
 import multiprocessing
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -61,6 +65,7 @@ from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.regression import RecursiveSlipSlope, fit_slip_slope
 from tirefriction_ros.interfaces import NS_PER_S
+from tirefriction_ros.sim.drive import join_events
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
 if TYPE_CHECKING:
@@ -69,8 +74,11 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
     from tirefriction_ros.core.recording import VehicleRecording
-    from tirefriction_ros.sim.scenario import Campaign
+    from tirefriction_ros.sim.scenario import Campaign, SimulatedEvent
 
+#: Events per recording of the scaling figure (and of ``--quick``).
+SCALING_EVENTS = (1, 10, 100, 1000)
+SCALING_QUICK = (1, 10)
 #: Offered rates of the search, Hz.
 RATES_HZ = (100.0, 300.0, 1000.0, 2000.0, 3000.0)
 #: The layouts measured, and how each one starts: a list of commands.
@@ -584,21 +592,54 @@ print(n)
 """
 
 
-def run_offline_processes(campaign: Campaign, bags: int, repeats: int) -> dict[str, Any]:
+def distinct_events(campaign: Campaign, count: int) -> list[SimulatedEvent]:
+    """``count`` simulated brakings of the campaign, alternating its first two surfaces."""
+    surfaces = [surface.name for surface in campaign.surfaces[:2]]
+    by_surface = [[s for s in campaign.events() if s.surface == name] for name in surfaces]
+    specs = [by_surface[i % len(by_surface)][i // len(by_surface)] for i in range(count)]
+    return [simulate_event(campaign, spec) for spec in specs]
+
+
+def drive_of(events: Sequence[SimulatedEvent], count: int) -> VehicleRecording:
+    """One recording of ``count`` brakings: ``events`` over and over, 1 s apart."""
+    return join_events([events[i % len(events)] for i in range(count)]).recording
+
+
+def _bag_messages(bag: Path) -> int:
+    from mcap.reader import make_reader
+
+    total = 0
+    for path in bag.glob('*.mcap'):
+        with path.open('rb') as stream:
+            summary = make_reader(stream).get_summary()
+        if summary is not None and summary.statistics is not None:
+            total += summary.statistics.message_count
+    return total
+
+
+def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_per_bag: int,
+                          repeats: int) -> dict[str, Any]:
     """``tirefriction evaluate`` on a folder of bags against bare decoding, as whole processes.
 
-    Each command is a fresh process (start-up and imports included), the
-    fastest of ``repeats`` runs counts. A ratio above 1 means evaluate is
-    the faster.
+    The folder holds ``bags`` copies of one drive of ``events_per_bag``
+    brakings (``events`` replayed in turn), so that reading and estimating,
+    not start-up, take the time. Each command is a fresh process (start-up
+    and imports included), and evaluate runs with its default workers (every
+    core); the fastest of ``repeats`` runs counts. A ratio above 1 means
+    evaluate is the faster.
     """
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / 'bags'
         folder.mkdir()
-        messages = 0
-        for spec in campaign.events()[:bags]:
-            rec = simulate_event(campaign, spec).recording
-            write_recording(folder / spec.name, rec)
-            messages += rec.wheel_stamps_ns.size + rec.imu_stamps_ns.size
+        first = folder / 'drive_000'
+        write_recording(first, drive_of(events, events_per_bag))
+        for i in range(1, bags):
+            shutil.copytree(first, folder / f'drive_{i:03d}')
+            (folder / f'drive_{i:03d}' / 'drive_000.mcap').rename(
+                folder / f'drive_{i:03d}' / f'drive_{i:03d}.mcap')
+            metadata = folder / f'drive_{i:03d}' / 'metadata.yaml'
+            metadata.write_text(metadata.read_text().replace('drive_000', f'drive_{i:03d}'))
+        messages = _bag_messages(first) * bags
         commands = {
             'evaluate': [sys.executable, '-m', 'tirefriction_ros.cli', 'evaluate', str(folder),
                          '--quiet', '--json', str(Path(tmp) / 'evaluate.json')],
@@ -608,14 +649,62 @@ def run_offline_processes(campaign: Campaign, bags: int, repeats: int) -> dict[s
         seconds = {}
         for name, command in commands.items():
             def work(command: list[str] = command) -> None:
-                subprocess.run(command, check=True, capture_output=True, timeout=600)
+                subprocess.run(command, check=True, capture_output=True, timeout=1800)
             seconds[name] = _best_of(repeats, work)
+    from tirefriction_ros.tools.evaluate import default_workers
+
     return {
         'bags': bags,
+        'events_per_bag': events_per_bag,
         'messages': messages,
+        'evaluate_workers': default_workers(),
         **{f'{name}_s': value for name, value in seconds.items()},
         'evaluate_vs_mcap_ros2': seconds['decode_mcap_ros2'] / seconds['evaluate'],
         'evaluate_vs_rosbags': seconds['decode_rosbags'] / seconds['evaluate'],
+    }
+
+
+def loglog_slope(x: Sequence[float], y: Sequence[float]) -> float:
+    """The least-squares slope of log(y) against log(x): the exponent of y ~ x**p.
+
+    Examples
+    --------
+    >>> round(loglog_slope([1, 10, 100], [2.0, 20.0, 200.0]), 9)
+    1.0
+    """
+    slope, _ = np.polyfit(np.log(np.asarray(x, dtype=float)),
+                          np.log(np.asarray(y, dtype=float)), 1)
+    return float(slope)
+
+
+def run_scaling(events: Sequence[SimulatedEvent], counts: Sequence[int],
+                repeats: int) -> dict[str, Any]:
+    """`estimate_recording` time against the number of events in one recording.
+
+    Each recording replays ``events`` in turn, 1 s apart (`drive_of`), so a
+    thousand brakings cost a few simulations. Recordings of up to 10 events
+    take the fastest of ``repeats`` runs, longer ones one run. The exponent is
+    the log-log slope of time against events: 1 is linear.
+    """
+    config = EstimatorConfig()
+    seconds, found, samples = [], [], []
+    for count in counts:
+        recording = drive_of(events, count)
+        estimates: list[Any] = []
+
+        def work(recording: VehicleRecording = recording, out: list[Any] = estimates) -> None:
+            out[:] = estimate_recording(recording, config)[0]
+
+        seconds.append(_best_of(repeats if count <= 10 else 1, work))
+        found.append(len(estimates))
+        samples.append(int(recording.wheel_stamps_ns.size))
+    return {
+        'events': list(counts),
+        'events_found': found,
+        'samples': samples,
+        'seconds': seconds,
+        'seconds_per_event': [t / n for t, n in zip(seconds, counts, strict=True)],
+        'exponent': loglog_slope(counts, seconds) if len(counts) > 1 else math.nan,
     }
 
 
@@ -664,8 +753,12 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
         repeats = 1
     document: dict[str, Any] = {'machine': machine(), 'quick': quick}
     document['offline'] = run_offline(campaign, repeats)
+    events = distinct_events(campaign, 1 if quick else 4)
     document['offline_processes'] = run_offline_processes(
-        campaign, 2 if quick else 8, 1 if quick else 3)
+        events, bags=2 if quick else 8, events_per_bag=2 if quick else 12,
+        repeats=1 if quick else 3)
+    document['scaling'] = run_scaling(events, SCALING_QUICK if quick else SCALING_EVENTS,
+                                      repeats)
     if live:
         document['live'] = run_live(
             campaign,
@@ -702,11 +795,18 @@ def format_bench(document: dict[str, Any]) -> str:
     proc = document.get('offline_processes')
     if proc:
         lines.append(
-            f"offline, whole processes, {proc['bags']} bags ({proc['messages']} messages): "
-            f"evaluate {proc['evaluate_s']:.2f} s, decode only with mcap_ros2 "
+            f"offline, whole processes, {proc['bags']} bags of {proc['events_per_bag']} "
+            f"brakings ({proc['messages']} messages): evaluate ({proc['evaluate_workers']} "
+            f"workers) {proc['evaluate_s']:.2f} s, decode only with mcap_ros2 "
             f"{proc['decode_mcap_ros2_s']:.2f} s ({proc['evaluate_vs_mcap_ros2']:.2f}x), "
             f"with rosbags {proc['decode_rosbags_s']:.2f} s "
             f"({proc['evaluate_vs_rosbags']:.2f}x)")
+    scaling = document.get('scaling')
+    if scaling:
+        pairs = ', '.join(f'{n}: {t:.3g} s' for n, t in zip(
+            scaling['events'], scaling['seconds'], strict=True))
+        lines.append(f"scaling, estimate_recording against events per recording: {pairs}; "
+                     f"exponent {_num(scaling['exponent'], '.2f')}")
     live = document.get('live')
     if live:
         lines.append(f"live: {live['messages_per_rate']} messages per rate")
