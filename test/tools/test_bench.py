@@ -11,9 +11,16 @@ import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pytest
 
 from tirefriction_ros.cli import main
-from tirefriction_ros.tools.bench import completion_latency, decision_latency, rows_at
+from tirefriction_ros.tools.bench import (
+    completion_latency,
+    decision_latency,
+    format_bench,
+    loglog_slope,
+    rows_at,
+)
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -38,9 +45,18 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
     for key in ('estimator_real_time_factor', 'bag_read_real_time_factor',
                 'simulator_real_time_factor', 'rls_vs_batch_refit_speedup'):
         positive(doc['offline'][key], key)
-    for key in ('bags', 'messages', 'evaluate_s', 'decode_mcap_ros2_s', 'decode_rosbags_s',
-                'evaluate_vs_mcap_ros2', 'evaluate_vs_rosbags'):
+    for key in ('bags', 'events_per_bag', 'messages', 'evaluate_workers', 'evaluate_s',
+                'decode_mcap_ros2_s', 'decode_rosbags_s', 'evaluate_vs_mcap_ros2',
+                'evaluate_vs_rosbags'):
         positive(doc['offline_processes'][key], key)
+    scaling = doc['scaling']
+    assert scaling['events'] == [1, 10]
+    # one braking replayed: each copy is found as one event
+    assert scaling['events_found'] == scaling['events']
+    assert scaling['samples'][1] == 10 * scaling['samples'][0]
+    for t in scaling['seconds']:
+        positive(t, 'scaling seconds')
+    assert math.isfinite(scaling['exponent'])
     live = doc['live']
     assert set(live['layouts']) == {'relay', 'composed', 'separate'}
     for name, layout in live['layouts'].items():
@@ -88,3 +104,31 @@ def test_rows_at_resamples_in_data_time() -> None:
     rows = rows_at(omega, 100.0, 1000.0, 25)
     np.testing.assert_allclose(rows[::10], omega[:3], rtol=0, atol=1e-12)
     np.testing.assert_allclose(rows[5], [0.5, 1.0], rtol=0, atol=1e-12)
+
+
+def test_scaling_exponent_is_the_log_log_slope() -> None:
+    events = [1, 10, 100, 1000]
+    assert loglog_slope(events, [0.01 * n for n in events]) == pytest.approx(1.0)
+    assert loglog_slope(events, [0.01 * n**2 for n in events]) == pytest.approx(2.0)
+    # a fixed cost flattens the slope below 1
+    assert loglog_slope(events, [1.0 + 0.001 * n for n in events]) < 0.5
+
+
+def test_format_bench_names_the_scaling_exponent() -> None:
+    document = {
+        'machine': {'cpu_model': 'cpu', 'cpu_count': 2, 'usable_cpus': 2,
+                    'load_average_1min': 1.0, 'python': '3.11', 'python_loops_per_s': 1e7},
+        'offline': {'samples': 396, 'recorded_s': 3.95, 'estimator_real_time_factor': 100.0,
+                    'estimator_samples_per_s': 1e4, 'bag_read_real_time_factor': 600.0,
+                    'simulator_real_time_factor': 5.0, 'rls_vs_batch_refit_speedup': 11.0},
+        'offline_processes': {'bags': 8, 'events_per_bag': 12, 'messages': 68096,
+                              'evaluate_workers': 2, 'evaluate_s': 2.0,
+                              'decode_mcap_ros2_s': 4.0, 'decode_rosbags_s': 3.5,
+                              'evaluate_vs_mcap_ros2': 2.0, 'evaluate_vs_rosbags': 1.75},
+        'scaling': {'events': [1, 10, 100, 1000], 'seconds': [0.05, 0.5, 5.0, 50.0],
+                    'exponent': 1.0},
+    }
+    text = format_bench(document)
+    assert '8 bags of 12 brakings (68096 messages): evaluate (2 workers) 2.00 s' in text
+    assert '(2.00x)' in text
+    assert '1: 0.05 s, 10: 0.5 s, 100: 5 s, 1000: 50 s; exponent 1.00' in text
