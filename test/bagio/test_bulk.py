@@ -47,9 +47,9 @@ def test_shipped_bags_read_alike(bag: Path, names: tuple[str, ...] | None) -> No
     mappings = load_wheel_mappings()
     slow = reader._read_per_message(bag, names, mappings, wheel_topic=None, imu_topic=None)
     assert_identical(read_recording(bag, names), slow)
-    if 'dataspeed' not in str(bag):  # a foreign report is read per message
-        assert_identical(reader._read_bulk(bag, names, mappings, wheel_topic=None,
-                                           imu_topic=None), slow)
+    # a foreign report (the Dataspeed log) is decoded per message, its IMU in bulk
+    assert_identical(reader._read_bulk(bag, names, mappings, wheel_topic=None,
+                                       imu_topic=None), slow)
 
 
 class HostileBag:

@@ -283,9 +283,13 @@ def _read_bulk(
         raise Irregular(str(err)) from err
     inputs = found[0]
     wheels = raw.get(inputs.wheel)
-    if inputs.mapping is not None or wheels is None or not wheels.data:
+    if wheels is None or not wheels.data:
         raise Irregular(inputs.wheel)
-    names, wheel_stamps, omega = joint_columns(wheels, 'velocity', wheel_names)
+    if inputs.mapping is not None:
+        names, wheel_stamps, omega = _foreign_wheels(wheels, wheel_names, mappings,
+                                                     inputs.wheel_type)
+    else:
+        names, wheel_stamps, omega = joint_columns(wheels, 'velocity', wheel_names)
     if not wheel_stamps.size:
         raise Irregular(inputs.wheel)
     empty = RawTopic('', np.zeros(0, dtype=np.int64), [])
@@ -322,6 +326,29 @@ def _read_bulk(
         truth_stamps_ns=truth_stamps,
         truth_series=truth_values,
     )
+
+
+def _foreign_wheels(
+    wheels: RawTopic, wheel_names: Sequence[str] | None, mappings: Mapping[str, WheelMapping],
+    msgtype: str,
+) -> tuple[tuple[str, ...], NDArray[np.int64], NDArray[np.float64]]:
+    """A foreign wheel report's speeds, decoded per message and mapped as the per-message path.
+
+    A type that the project's type store cannot decode (a lone MCAP file's own
+    schema) is `Irregular`: the per-message reader decodes it from the schema.
+    """
+    try:
+        store = make_typestore()
+        decoded = [store.deserialize_cdr(data, msgtype) for data in wheels.data]
+    except Exception as err:
+        raise Irregular(msgtype) from err
+    states = to_joint_states(mappings, msgtype, decoded)
+    if not states:
+        raise Irregular(msgtype)
+    names = tuple(wheel_names or states[0].name)
+    stamps, rows = _by_name(states, names, 'velocity')
+    return names, np.array(stamps, dtype=np.int64), np.array(rows, dtype=np.float64).reshape(
+        -1, len(names))
 
 
 def _sorted(stamps: NDArray[np.int64], values: NDArray[np.float64]
