@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
 import sys
+import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -49,6 +51,18 @@ def test_workers_give_the_serial_results_in_order(fleet: Path) -> None:
     order = [b.name for b in expand_bags([fleet]) if b.name != BAD]
     seen = list(dict.fromkeys(e['bag'] for e in events))
     assert seen == [name for name in order if name in seen]
+
+
+def test_workers_of_a_process_with_threads_give_the_serial_results(fleet: Path) -> None:
+    """A process that runs threads is not forked (their locks would be copied held)."""
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait, daemon=True)
+    thread.start()
+    try:
+        assert document(fleet, workers=2) == document(fleet)
+    finally:
+        stop.set()
+        thread.join()
 
 
 def test_strict_with_workers_stops_at_the_first_bad_bag(fleet: Path) -> None:
@@ -148,3 +162,27 @@ def test_without_dask_scheduler_says_what_is_missing(fleet: Path,
     err = capsys.readouterr().err.splitlines()
     assert err == ['tirefriction: error: --scheduler needs Dask distributed, which is not '
                    'installed: pip install -r requirements.txt (dask, distributed)']
+
+
+def test_calibrate_with_workers_writes_the_serial_file(fleet: Path, tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    files = []
+    for workers in ('1', '2'):
+        out = tmp_path / f'car_{workers}.yaml'
+        assert main(['calibrate', str(fleet), '--out', str(out), '--workers', workers,
+                     '--quiet']) == 1  # the bad bag is skipped
+        files.append(out.read_text())
+    capsys.readouterr()
+    assert files[0] == files[1]
+
+
+def test_evaluate_starts_without_ros_plots_scipy_or_the_simulator(tmp_path: Path) -> None:
+    """What `evaluate` imports (see `python -X importtime`): none of these start-up costs."""
+    code = ('import sys; from tirefriction_ros.cli import main; '
+            f'status = main(["evaluate", {str(ROOT / "bags" / "paper")!r}, "--quiet"]); '
+            'print(sorted({m.split(".")[0] for m in sys.modules} & {"rclpy", "matplotlib", '
+            '"scipy"}), "tirefriction_ros.sim" in sys.modules, status)')
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            timeout=300, check=False, cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines()[-1] == '[] False 0', result.stdout

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -168,11 +169,19 @@ def _outcomes_pool(paths: Sequence[Path], work: Callable[[Path], BagResult | Bag
                    workers: int) -> Iterator[Iterator[BagResult | BagFailure]]:
     """Outcomes from a pool of worker processes, in the order of ``paths``.
 
-    Forked where the platform can (the workers inherit the imported modules,
-    so none pays the start-up again); spawned elsewhere.
+    Forked where the platform can and this process runs no other thread (the
+    workers inherit the imported modules, so none pays the start-up again); a
+    process with threads (whose locks a fork would copy held) uses a fork
+    server that has imported this module once; spawned elsewhere.
     """
     methods = multiprocessing.get_all_start_methods()
-    context = multiprocessing.get_context('fork' if 'fork' in methods else 'spawn')
+    if 'fork' in methods and threading.active_count() == 1:
+        context = multiprocessing.get_context('fork')
+    elif 'forkserver' in methods:
+        context = multiprocessing.get_context('forkserver')
+        context.set_forkserver_preload([__name__])
+    else:
+        context = multiprocessing.get_context('spawn')
     with ProcessPoolExecutor(workers, mp_context=context) as pool:
         futures = [pool.submit(work, path) for path in paths]
         try:
