@@ -81,8 +81,11 @@ class RawTopic:
 
 # -- raw messages ---------------------------------------------------------------------------
 
-def _rosbag2_files(bag: Path) -> list[Path]:
-    """The MCAP files of a plain rosbag2 directory, or `Irregular`."""
+def _rosbag2_files(bag: Path) -> tuple[list[Path], dict[str, str]]:
+    """The MCAP files of a plain rosbag2 directory and its topic types, or `Irregular`.
+
+    The types are as ``metadata.yaml`` lists them, as rosbags reads a directory.
+    """
     import yaml
 
     loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
@@ -92,11 +95,16 @@ def _rosbag2_files(bag: Path) -> list[Path]:
         regular = (info['storage_identifier'] == 'mcap' and not info.get('compression_format')
                    and not info.get('compression_mode') and isinstance(info['version'], int))
         paths = [bag / str(name) for name in info['relative_file_paths']]
+        types = {}
+        for entry in info['topics_with_message_count']:
+            meta = entry['topic_metadata']
+            regular = regular and meta.get('serialization_format', 'cdr') == 'cdr'
+            types[str(meta['name'])] = str(meta['type'])
     except Exception as err:
         raise Irregular(str(err)) from err
     if not regular or not paths or not all(p.suffix == '.mcap' and p.is_file() for p in paths):
         raise Irregular(str(bag))
-    return paths
+    return paths, types
 
 
 def _file_messages(path: Path, wanted: Collection[str] | _Select,
@@ -201,8 +209,7 @@ def load_raw(bag: Path, select: _Select) -> tuple[dict[str, str], dict[str, RawT
     out: dict[str, list[tuple[int, bytes]]] = {}
     try:
         if bag.is_dir():
-            files = _rosbag2_files(bag)
-            types = _metadata_types(bag)
+            files, types = _rosbag2_files(bag)
             wanted = set(select(types))
         else:
             files, types, wanted = [bag], {}, None
@@ -223,21 +230,6 @@ def load_raw(bag: Path, select: _Select) -> tuple[dict[str, str], dict[str, RawT
         data = [items[i][1] for i in order.tolist()]
         topics[topic] = RawTopic(types[topic], log_ns[order], data)
     return types, topics
-
-
-def _metadata_types(bag: Path) -> dict[str, str]:
-    """Topic to type as ``metadata.yaml`` lists them (as rosbags reads a directory)."""
-    import yaml
-
-    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
-    tree = yaml.load((bag / 'metadata.yaml').read_text(encoding='utf-8'), Loader=loader)
-    types = {}
-    for entry in tree['rosbag2_bagfile_information']['topics_with_message_count']:
-        meta = entry['topic_metadata']
-        if meta.get('serialization_format', 'cdr') != 'cdr':
-            raise Irregular(str(bag))
-        types[str(meta['name'])] = str(meta['type'])
-    return types
 
 
 # -- layouts --------------------------------------------------------------------------------

@@ -332,7 +332,22 @@ def load_wheel_mappings(path: Path | None = None) -> dict[str, WheelMapping]:
         If the file is missing, unreadable or invalid (see `mappings_from_dict`).
     """
     path = default_mappings_path() if path is None else Path(path)
-    return mappings_from_dict(read_yaml(path, 'wheel-speed mapping'), source=str(path))
+    try:
+        stat = path.stat()
+        key: tuple[str, int, int] | None = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    except OSError:
+        key = None  # read_yaml words the error
+    cached = _MAPPINGS.get(key) if key is not None else None
+    if cached is None:
+        cached = mappings_from_dict(read_yaml(path, 'wheel-speed mapping'), source=str(path))
+        if key is not None:
+            _MAPPINGS.clear()  # the file changed, or another one: keep only the latest
+            _MAPPINGS[key] = cached
+    return dict(cached)
+
+
+#: The last mapping file read, by (path, mtime, size): every bag of a fleet reads it.
+_MAPPINGS: dict[tuple[str, int, int], dict[str, WheelMapping]] = {}
 
 
 def find_mapping(mappings: Mapping[str, WheelMapping], msgtype: str) -> WheelMapping:
