@@ -26,6 +26,7 @@ makes `load_raw` raise `Irregular`, and the caller reads the bag per message.
 
 from __future__ import annotations
 
+import functools
 import io
 import struct
 import zlib
@@ -36,7 +37,9 @@ import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
+from mcap.records import Schema as McapSchema
 from mcap.stream_reader import breakup_chunk
+from mcap_ros2.decoder import DecoderFactory
 
 from tirefriction_ros.bagio.typestore import make_typestore
 from tirefriction_ros.interfaces import NS_PER_S
@@ -72,11 +75,41 @@ class RawTopic:
         Log times, ns.
     data : list of bytes
         Serialized CDR messages, with their encapsulation header.
+    schema : mcap.records.Schema or None
+        The topic's schema in the file; None: the type store's definition.
     """
 
     msgtype: str
     log_ns: NDArray[np.int64]
     data: list[bytes]
+    schema: McapSchema | None = None
+
+    def decode(self, i: int) -> Any:
+        """Message ``i`` as an object, by the schema in the file (mcap_ros2) when it has one.
+
+        The file's own schema needs no type store: building the rosbags one
+        costs more start-up than a whole bag takes to read.
+        """
+        if self.schema is not None and self.schema.encoding == 'ros2msg':
+            decoder = _decoder(self.schema)
+            if decoder is not None:
+                return decoder(self.data[i])
+        return make_typestore().deserialize_cdr(self.data[i], self.msgtype)
+
+
+@functools.lru_cache(maxsize=64)
+def _decoder_of(name: str, encoding: str, data: bytes) -> Callable[[bytes], Any] | None:
+    schema = McapSchema(id=1, name=name, encoding=encoding, data=data)
+    return DecoderFactory().decoder_for('cdr', schema)
+
+
+def _decoder(schema: McapSchema) -> Callable[[bytes], Any] | None:
+    """mcap_ros2's decoder of a schema, or None.
+
+    Kept by the schema's text: a factory keeps its decoders by schema id, and
+    ids repeat, with other types, from one file to the next.
+    """
+    return _decoder_of(schema.name, schema.encoding, bytes(schema.data))
 
 
 # -- raw messages ---------------------------------------------------------------------------
@@ -108,10 +141,12 @@ def _rosbag2_files(bag: Path) -> tuple[list[Path], dict[str, str]]:
 
 
 def _file_messages(path: Path, wanted: Collection[str] | _Select,
-                   out: dict[str, list[tuple[int, bytes]]]) -> dict[str, str]:
+                   out: dict[str, list[tuple[int, bytes]]],
+                   schemas: dict[str, McapSchema | None]) -> dict[str, str]:
     """Append the (log time, data) of each wanted topic of one MCAP file; return its types.
 
-    ``wanted`` may be a function of the file's {topic: type}.
+    ``wanted`` may be a function of the file's {topic: type}. The first schema
+    found of each wanted topic goes to ``schemas``.
     """
     with path.open('rb') as stream:
         reader = make_reader(stream, validate_crcs=True)
@@ -129,6 +164,8 @@ def _file_messages(path: Path, wanted: Collection[str] | _Select,
         if any(c.topic in wanted and c.message_encoding != 'cdr'
                for c in summary.channels.values()):
             raise Irregular(str(path))
+        for cid, topic in channels.items():
+            schemas.setdefault(topic, summary.schemas.get(summary.channels[cid].schema_id))
         counts = summary.statistics.channel_message_counts if summary.statistics else None
         if channels and (not summary.chunk_indexes or counts is None):
             raise Irregular(str(path))  # messages outside chunks: the ordinary reader
@@ -207,6 +244,7 @@ def load_raw(bag: Path, select: _Select) -> tuple[dict[str, str], dict[str, RawT
         If the bag is not a plain MCAP bag, or any part of it cannot be read.
     """
     out: dict[str, list[tuple[int, bytes]]] = {}
+    schemas: dict[str, McapSchema | None] = {}
     try:
         if bag.is_dir():
             files, types = _rosbag2_files(bag)
@@ -214,7 +252,8 @@ def load_raw(bag: Path, select: _Select) -> tuple[dict[str, str], dict[str, RawT
         else:
             files, types, wanted = [bag], {}, None
         for path in files:
-            found = _file_messages(path, wanted if wanted is not None else select, out)
+            found = _file_messages(path, wanted if wanted is not None else select, out,
+                                   schemas)
             if wanted is None:
                 types = found  # a lone file: its summary holds the types
     except Irregular:
@@ -228,7 +267,7 @@ def load_raw(bag: Path, select: _Select) -> tuple[dict[str, str], dict[str, RawT
         log_ns = np.fromiter((t for t, _ in items), dtype=np.int64, count=len(items))
         order = np.argsort(log_ns, kind='stable')
         data = [items[i][1] for i in order.tolist()]
-        topics[topic] = RawTopic(types[topic], log_ns[order], data)
+        topics[topic] = RawTopic(types[topic], log_ns[order], data, schemas.get(topic))
     return types, topics
 
 
@@ -340,9 +379,10 @@ def _attribute(message: Any, path: str) -> Any:
     return message
 
 
-def _checked(layout: _Layout, data: bytes, msgtype: str) -> bool:
-    """Whether the template's values read at its offsets equal the ordinary decoder's."""
-    message: Any = make_typestore().deserialize_cdr(data, msgtype)
+def _checked(layout: _Layout, topic: RawTopic, i: int) -> bool:
+    """Whether the values of template ``i`` read at its offsets equal the decoder's."""
+    message: Any = topic.decode(i)
+    data = topic.data[i]
     row = np.frombuffer(data, dtype=np.uint8)[None, :]
     if layout.stamp is not None:
         stamp = message.header.stamp
@@ -394,7 +434,7 @@ def _groups(topic: RawTopic) -> tuple[list[tuple[_Layout, NDArray[np.intp], NDAr
             template = topic.data[int(pending[0])]
             try:
                 layout = _layout(template, topic.msgtype)
-                regular = _checked(layout, template, topic.msgtype)
+                regular = _checked(layout, topic, int(pending[0]))
             except Exception:  # any doubt: this message goes one by one
                 regular = False
             if not regular:
@@ -406,10 +446,6 @@ def _groups(topic: RawTopic) -> tuple[list[tuple[_Layout, NDArray[np.intp], NDAr
             pending, rows = pending[~same], rows[~same]
     leftover = np.sort(np.concatenate(rest)) if rest else np.zeros(0, dtype=np.intp)
     return groups, leftover
-
-
-def _decode(topic: RawTopic, i: int) -> Any:
-    return make_typestore().deserialize_cdr(topic.data[i], topic.msgtype)
 
 
 def _header_ns(message: Any) -> int:
@@ -453,7 +489,7 @@ def scalar_column(topic: RawTopic, field: str, *, stamped: bool = True
             stamps[index] = _stamps(rows, layout.stamp)
         values[index] = _doubles(rows, *layout.values[field])[:, 0]
     for i in leftover.tolist():
-        message = _decode(topic, i)
+        message = topic.decode(i)
         if stamped:
             stamps[i] = _header_ns(message)
         values[i] = float(_attribute(message, field))
@@ -494,7 +530,7 @@ def joint_columns(topic: RawTopic, field: str, wanted: Sequence[str] | None
         raise Irregular(topic.msgtype)
     n = len(topic.data)
     groups, leftover = _groups(topic)
-    messages = {i: _decode(topic, i) for i in leftover.tolist()}
+    messages = {i: topic.decode(i) for i in leftover.tolist()}
     if wanted is None:
         if n == 0:
             return (), np.zeros(0, dtype=np.int64), np.zeros((0, 0))

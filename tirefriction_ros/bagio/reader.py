@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import collections.abc
 import contextlib
 import io
 from pathlib import Path
@@ -37,7 +38,7 @@ from tirefriction_ros.interfaces import (
 )
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Collection, Mapping, Sequence
+    from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
 
     from numpy.typing import NDArray
 
@@ -245,12 +246,37 @@ def read_recording(
         msg = f'wheel_names must be distinct names, got {wheel_names!r}'
         raise ValueError(msg)
     bag = Path(path)
-    mappings = load_wheel_mappings()
+    mappings = _LazyMappings()
     with contextlib.suppress(Irregular):
         return _read_bulk(resolve_bag(bag), wheel_names, mappings, wheel_topic=wheel_topic,
                           imu_topic=imu_topic)
     return _read_per_message(bag, wheel_names, mappings, wheel_topic=wheel_topic,
                              imu_topic=imu_topic)
+
+
+class _LazyMappings(collections.abc.Mapping[str, 'WheelMapping']):
+    """`load_wheel_mappings`, read when first asked: a JointState bag never asks.
+
+    Validating the mapping builds the rosbags type store, which costs a
+    worker process more start-up than reading a bag in bulk.
+    """
+
+    def __init__(self) -> None:
+        self._loaded: dict[str, WheelMapping] | None = None
+
+    def _mappings(self) -> dict[str, WheelMapping]:
+        if self._loaded is None:
+            self._loaded = load_wheel_mappings()
+        return self._loaded
+
+    def __getitem__(self, msgtype: str) -> WheelMapping:
+        return self._mappings()[msgtype]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._mappings())
+
+    def __len__(self) -> int:
+        return len(self._mappings())
 
 
 def _inputs(bag: Path, mappings: Mapping[str, WheelMapping], found: list[InputTopics],
