@@ -52,6 +52,7 @@ from tirefriction_ros.interfaces import (
     VALIDATED_WHEEL_SPEEDS_TOPIC,
     ns_to_seconds,
 )
+from tirefriction_ros.nodes.cdr import JointStateWriter
 from tirefriction_ros.nodes.common import (
     OK,
     PIPELINE_QOS,
@@ -194,6 +195,7 @@ class SlipEstimatorNode(EstimatorNode):
         self.with_reference = 0
         self._last_stamp_ns: int | None = None
         self.curve_pub = self.create_publisher(JointState, SLIP_CURVE_TOPIC, PIPELINE_QOS)
+        self._curve_writer = JointStateWriter(self.config.wheels.names)
         self.speed_pub = self.create_publisher(TwistStamped, GROUND_SPEED_TOPIC, PIPELINE_QOS)
         self.accel_pub = self.create_publisher(AccelStamped, ACCELERATION_TOPIC, PIPELINE_QOS)
         self.wheel_sub = self.create_subscription(
@@ -306,14 +308,12 @@ class SlipEstimatorNode(EstimatorNode):
             downstream(point, names)
         # without a hand-off the slip curve is the link to the classifier: always published
         if downstream is None or self.observed(self.curve_pub):
-            curve = JointState(
-                name=list(names),
-                position=point.slip.tolist(),
-                velocity=point.mu.tolist(),
-                effort=point.nz_n.tolist(),
-            )
-            ns_to_stamp(point.stamp_ns, curve.header.stamp)
-            self.curve_pub.publish(curve)
+            writer = self._curve_writer
+            if writer.names != tuple(names):
+                writer = self._curve_writer = JointStateWriter(names)
+            # serialised straight into a buffer: no message object, no per-element checks
+            self.curve_pub.publish(
+                writer.write(point.stamp_ns, point.slip, point.mu, point.nz_n))
         if self.observed(self.speed_pub):
             speed = TwistStamped()
             ns_to_stamp(point.stamp_ns, speed.header.stamp)

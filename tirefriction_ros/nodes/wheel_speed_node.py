@@ -25,7 +25,9 @@ from tirefriction_ros.interfaces import (
     WHEEL_SPEEDS_TOPIC,
     ns_to_seconds,
     ns_to_seconds_text,
+    stamp_to_ns,
 )
+from tirefriction_ros.nodes.cdr import JointStateFields, read_joint_state
 from tirefriction_ros.nodes.common import (
     ERROR,
     OK,
@@ -36,7 +38,6 @@ from tirefriction_ros.nodes.common import (
     RateMeter,
     run,
     sensor_qos,
-    stamp_to_ns,
 )
 from tirefriction_ros.nodes.names import WHEEL_SPEED_NODE
 
@@ -80,13 +81,14 @@ class WheelSpeedNode(EstimatorNode):
         self.downstream: WheelSpeedsSink | None = None
         self.received = RateMeter()
         self._last_receive_s: float | None = None
+        self._received_at_report = 0
         self._dropped_at_report = 0
         self.publisher = self.create_publisher(
             JointState, VALIDATED_WHEEL_SPEEDS_TOPIC, PIPELINE_QOS
         )
         self.subscription = self.create_subscription(
             JointState, WHEEL_SPEEDS_TOPIC, self.guard(self.on_wheel_speeds, 'wheel speeds'),
-            sensor_qos(), qos_overriding_options=SENSOR_QOS_OVERRIDES,
+            sensor_qos(), qos_overriding_options=SENSOR_QOS_OVERRIDES, raw=True,
         )
 
     def reconfigure(self, config: EstimatorConfig) -> None:
@@ -101,14 +103,20 @@ class WheelSpeedNode(EstimatorNode):
         """Forget the stamp and angle references; the counters stay."""
         self.validator.reset()
 
-    def on_wheel_speeds(self, msg: JointState) -> None:
-        """Check one message and republish it if accepted (a defect counts as a drop)."""
+    def on_wheel_speeds(self, msg: bytes | JointState) -> None:
+        """Check one message and republish it if accepted (a defect counts as a drop).
+
+        The subscription hands over the serialised message (`read_joint_state`
+        picks out the fields, without a Python message object); a JointState
+        object is taken too.
+        """
         self.received.tick()
-        self._last_receive_s = time.monotonic()
-        stamp_ns = stamp_to_ns(msg.header.stamp)
         last_ns = self.validator.last_stamp_ns
         try:
-            verdict = self.validator.check(stamp_ns, msg.name, msg.velocity, msg.position)
+            fields = read_joint_state(msg) if isinstance(msg, bytes) else _fields(msg)
+            stamp_ns = stamp_to_ns(fields.sec, fields.nanosec)
+            verdict = self.validator.check(stamp_ns, fields.name, fields.velocity,
+                                           fields.position)
         except Exception:
             # keep received = accepted + dropped, then let the guard count the defect
             self.validator.counts[DEFECT] += 1
@@ -117,20 +125,22 @@ class WheelSpeedNode(EstimatorNode):
             # the validator has already started the new stream
             back_s = ns_to_seconds(last_ns - stamp_ns)
             self.restart(f'wheel-speed stamps went back {back_s:.3f} s', stage=False)
-        if verdict.omega_radps is None:
+        omega = verdict.omega_radps
+        if omega is None:
             reason = verdict.reason.value if verdict.reason is not None else ''
             self.get_logger().debug(f'dropped wheel speeds: {reason}')
             return
         downstream = self.downstream
         if downstream is not None:
-            downstream(stamp_ns, self.validator.wheels.names, verdict.omega_radps)
+            downstream(stamp_ns, self.validator.wheels.names, omega)
         # without a hand-off this topic is the link to the slip estimator: always published
         if downstream is None or self.observed(self.publisher):
             out = JointState()
-            out.header.stamp = msg.header.stamp
-            out.header.frame_id = msg.header.frame_id
+            out.header.stamp.sec = fields.sec
+            out.header.stamp.nanosec = fields.nanosec
+            out.header.frame_id = fields.frame_id
             out.name = list(self.validator.wheels.names)
-            out.velocity = verdict.omega_radps.tolist()
+            out.velocity = omega.tolist()
             self.publisher.publish(out)
 
     def health(self) -> tuple[int, str, dict[str, Any]]:
@@ -141,8 +151,13 @@ class WheelSpeedNode(EstimatorNode):
         dropped = v.dropped - v.counts[DropReason.PRIMING.value]
         recent = dropped - self._dropped_at_report
         self._dropped_at_report = dropped
+        # the time of the first report that saw new messages: no clock read per message
+        now = time.monotonic()
+        if received != self._received_at_report:
+            self._received_at_report = received
+            self._last_receive_s = now
         last = self._last_receive_s
-        silent_s = 0.0 if last is None else time.monotonic() - last
+        silent_s = 0.0 if last is None else now - last
         if received == 0:
             level, message = OK, 'waiting for wheel speeds'
         elif v.accepted == 0:
@@ -166,6 +181,12 @@ class WheelSpeedNode(EstimatorNode):
         last = v.last_stamp_ns
         values['last_stamp'] = '' if last is None else ns_to_seconds_text(last)
         return level, message, values
+
+
+def _fields(msg: JointState) -> JointStateFields:
+    stamp = msg.header.stamp
+    return JointStateFields(stamp.sec, stamp.nanosec, msg.header.frame_id, msg.name,
+                            msg.position, msg.velocity, msg.effort)
 
 
 def main(args: Sequence[str] | None = None) -> None:
