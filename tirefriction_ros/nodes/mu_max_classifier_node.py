@@ -190,7 +190,11 @@ class MuMaxClassifierNode(EstimatorNode):
                 self._push(wheel, estimator, stamp_ns, msg.velocity[i], msg.position[i])
 
     def on_point(self, point: SlipCurvePoint, names: Sequence[str]) -> None:
-        """Take one point from the slip estimator directly (composed pipeline)."""
+        """Take one point from the slip estimator directly (composed pipeline).
+
+        The samples carry the point's ground-speed uncertainty, as offline
+        (`tirefriction_ros.core.pipeline.FrictionPipeline.push_point`).
+        """
         self.sample_rate.tick()
         column = self._column(names)
         missing = [w for w in self.estimators if w not in column]
@@ -198,10 +202,12 @@ class MuMaxClassifierNode(EstimatorNode):
             self.malformed += 1
             self.rejected += len(missing)
             return
-        if self._new_stamp(point.stamp_ns):
+        stamp_ns = point.stamp_ns
+        if self._new_stamp(stamp_ns):
+            mu, slip, std = point.mu, point.slip, point.speed_std_mps
             for wheel, estimator in self.estimators.items():
                 i = column[wheel]
-                self._push(wheel, estimator, point.stamp_ns, point.mu[i], point.slip[i])
+                self._push(wheel, estimator, stamp_ns, mu[i], slip[i], std)
 
     def _new_stamp(self, stamp_ns: int) -> bool:
         """Check the stamp order; restart when it went back. False for a repeated stamp."""
@@ -223,8 +229,8 @@ class MuMaxClassifierNode(EstimatorNode):
         return self._columns[1]
 
     def _push(self, wheel: str, estimator: EventEstimator, stamp_ns: int, mu: float,
-              s: float) -> None:
-        estimate = estimator.push(SlipSample(stamp_ns, float(mu), float(s)))
+              s: float, speed_std_mps: float = 0.0) -> None:
+        estimate = estimator.push(SlipSample(stamp_ns, float(mu), float(s), speed_std_mps))
         if estimate is not None:
             self.publish_decision(estimate)
         if estimator.live and self.observed(self.k_cut_pub):
