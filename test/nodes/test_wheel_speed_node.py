@@ -251,7 +251,14 @@ def test_rate_meter_keeps_only_its_window() -> None:
     meter = RateMeter(window_s=0.0)
     for _ in range(10_000):
         meter.tick()
+        if meter.total % 100 == 0:
+            assert meter.rate_hz > 0.0
     assert meter.total == 10_000
-    # every tick drops the times that left the window: the meter does not grow
-    assert len(meter._times) <= 10
+    # every read drops the notes that left the window: the meter does not grow
+    assert len(meter._notes) <= 2
     assert RateMeter().rate_hz == 0.0
+    # no message since the last read older than the window: no rate
+    stopped = RateMeter(window_s=0.0)
+    stopped.tick()
+    assert stopped.rate_hz > 0.0
+    assert stopped.rate_hz == 0.0

@@ -10,6 +10,7 @@ schema's message as the reason.
 from __future__ import annotations
 
 import functools
+import gc
 import importlib
 import math
 import re
@@ -249,36 +250,35 @@ def groups_named(*prefixes: str) -> tuple[type[ParamGroup], ...]:
 
 
 class RateMeter:
-    """Messages per second over a sliding window of wall time.
+    """Messages per second over a sliding window of wall time, for the health report.
 
-    A tick appends one time and drops the ones that left the window from
-    the front, so it costs O(1) amortised at any rate (rebuilding the list
-    at every tick cost O(rate * window)).
+    A tick only counts (no clock read per message); the rate comes from the
+    counts noted at the reads of `rate_hz`, once a second by the health
+    timer: the messages since the newest note at least ``window_s`` old (or
+    since the meter was made), over the time since then.
     """
 
     def __init__(self, window_s: float = 2.0) -> None:
         self.window_s = window_s
-        self._times: deque[float] = deque()
         self.total = 0
+        self._notes: deque[tuple[float, int]] = deque([(time.monotonic(), 0)])
 
     def tick(self) -> None:
-        """Count one message now."""
-        now = time.monotonic()
-        times = self._times
-        times.append(now)
+        """Count one message."""
         self.total += 1
-        cutoff = now - self.window_s
-        while times[0] < cutoff:
-            times.popleft()
 
     @property
     def rate_hz(self) -> float:
         """Messages per second in the window."""
-        cutoff = time.monotonic() - self.window_s
-        times = self._times
-        while times and times[0] < cutoff:
-            times.popleft()
-        return len(times) / self.window_s
+        now = time.monotonic()
+        notes = self._notes
+        notes.append((now, self.total))
+        cutoff = now - self.window_s
+        while len(notes) > 2 and notes[1][0] <= cutoff:
+            notes.popleft()
+        since, count = notes[0]
+        span = now - since
+        return (self.total - count) / span if span > 0 else 0.0
 
 
 def key_values(values: Mapping[str, Any]) -> list[KeyValue]:
@@ -348,6 +348,8 @@ OK, WARN, ERROR = 0, 1, 2
 
 #: The node parameter that turns the intermediate topics for observers on or off.
 PUBLISH_INTERMEDIATE = 'publish_intermediate'
+#: How long a publisher's "has subscribers" answer is kept, s (see `EstimatorNode.observed`).
+OBSERVED_CHECK_S = 0.2
 
 
 #: A backward step of input stamps or ROS time longer than this restarts a stage, s.
@@ -408,6 +410,7 @@ class EstimatorNode(Node):
                     'the stages hand samples to each other directly, and an intermediate '
                     'topic is published only while it has subscribers.'))).value)
         self.add_post_set_parameters_callback(self._on_transport)
+        self._observed: dict[Publisher, tuple[float, bool]] = {}
         self.defects = 0
         self.last_defect = ''
         self.restarts = 0
@@ -470,10 +473,19 @@ class EstimatorNode(Node):
     def observed(self, publisher: Publisher) -> bool:
         """Whether to publish an intermediate topic now: asked for, and someone listens.
 
-        A subscription count is one cheap call into rcl; it saves the
-        message, its serialisation and the DDS write when nobody reads.
+        It saves the message, its serialisation and the DDS write when nobody
+        reads. The subscription count is asked of rcl at most every
+        `OBSERVED_CHECK_S` per publisher, not per message, so a new
+        subscriber is served from its first `OBSERVED_CHECK_S`.
         """
-        return self.publish_intermediate and publisher.get_subscription_count() > 0
+        if not self.publish_intermediate:
+            return False
+        now = time.monotonic()
+        found = self._observed.get(publisher)
+        if found is None or now - found[0] >= OBSERVED_CHECK_S:
+            found = (now, publisher.get_subscription_count() > 0)
+            self._observed[publisher] = found
+        return found[1]
 
     def _on_config(self, config: EstimatorConfig) -> None:
         self.config = config
@@ -523,6 +535,20 @@ def spin(executor: rclpy.executors.Executor, stop: threading.Event | None = None
         executor.spin_once(timeout_sec=0.1)
 
 
+def settle_heap() -> None:
+    """Move everything made at start-up out of the garbage collector's sight.
+
+    The modules, message classes and nodes (a few hundred thousand objects)
+    live as long as the process. Left in the collector's oldest generation,
+    every full collection walks them all, a pause of many milliseconds that
+    holds up whatever message arrives meanwhile. `gc.freeze` after one
+    collection keeps them out of every later collection; cyclic garbage
+    made while running is collected as before.
+    """
+    gc.collect()
+    gc.freeze()
+
+
 def run(make_node: Callable[[], Node], args: Sequence[str] | None = None) -> None:
     """Init rclpy, spin one node until Ctrl-C or shutdown, then clean up."""
     run_nodes(lambda: [make_node()], args)
@@ -552,6 +578,7 @@ def run_nodes(make_nodes: Callable[[], Sequence[Node]],
         executor = make_executor()
         for node in nodes:
             executor.add_node(node)
+        settle_heap()
         for node in nodes:
             # the line a script can wait for: from here on the node serves its callbacks
             node.get_logger().info('started')
