@@ -31,7 +31,7 @@ from tirefriction_ros.core.forces import (
     total_traction_force,
 )
 from tirefriction_ros.core.params import GRAVITY_MPS2
-from tirefriction_ros.core.slip import reference_speed, slip
+from tirefriction_ros.core.slip import slip
 from tirefriction_ros.core.state import GroundSpeedFilter, SpeedEstimate
 from tirefriction_ros.interfaces import NS_PER_S
 
@@ -302,7 +302,7 @@ class SlipCurveObserver:
         last = self._last_omega
         limit = self.config.observer.max_wheel_accel_radps2 * dt_ns / NS_PER_S
         if (last is not None and last.shape == omega.shape and self._jumps < GLITCH_RUN - 1
-                and bool(np.any(np.abs(omega - last) > limit))):
+                and bool((np.abs(omega - last) > limit).any())):
             self._jumps += 1
             return True
         self._jumps = 0
@@ -319,7 +319,7 @@ class SlipCurveObserver:
             self._held_since_ns[moved] = stamp_ns
         self._held_omega = omega.copy()
         held_ns = stamp_ns - self._held_since_ns
-        return bool(np.any(held_ns >= STUCK_SENSOR_S * NS_PER_S))
+        return bool((held_ns >= STUCK_SENSOR_S * NS_PER_S).any())
 
     def _point(
         self, sample: WheelSample, rates: NDArray[np.float64], speed: SpeedEstimate | None
@@ -333,8 +333,12 @@ class SlipCurveObserver:
             accel = speed.accel_mps2
             speed_std = speed.speed_std_mps
         else:
-            v = float(reference_speed(omega, p.wheel_radius_m, self._reference))
-            accel = p.wheel_radius_m * float(np.mean(omega_dot[self._reference]))
+            # reference_speed and the mean of the reference wheels' rates, as ndarray
+            # methods: the same sums (numpy's mean is the sum over the count), without
+            # numpy's Python wrappers, which cost more than the arithmetic on 2 wheels
+            ref = self._reference
+            v = float((omega[ref] * p.wheel_radius_m).sum()) / len(ref)
+            accel = p.wheel_radius_m * (float(omega_dot[ref].sum()) / len(ref))
         if self.config.observer.use_imu and plausible_imu(sample.accel_mps2):
             accel = imu_to_acceleration(sample.accel_mps2, float(self.suspension.state[2]))
         dt_s = 0.0
@@ -342,7 +346,7 @@ class SlipCurveObserver:
             dt_s = (sample.stamp_ns - self._last_point_ns) / NS_PER_S
         self._last_point_ns = sample.stamp_ns
         fx = free_wheel_force(omega_dot, p)
-        if sample.brake_nm is not None and np.all(np.isfinite(sample.brake_nm[self._braked])):
+        if sample.brake_nm is not None and np.isfinite(sample.brake_nm[self._braked]).all():
             # known brake torque: each wheel's own dynamics, J w' = -T_b - r F_x
             fx[self._braked] = brake_torque_force(
                 omega_dot[self._braked], sample.brake_nm[self._braked], p

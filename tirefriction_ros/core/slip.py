@@ -62,7 +62,7 @@ def slip(omega_r_mps: ArrayLike, v_mps: ArrayLike) -> NDArray[np.float64]:
     """
     wheel = np.asarray(omega_r_mps, dtype=np.float64)
     ground = np.asarray(v_mps, dtype=np.float64)
-    if np.any(wheel < 0) or np.any(ground < 0):
+    if (wheel < 0).any() or (ground < 0).any():
         msg = f'speeds must be non-negative, got omega_r_mps={omega_r_mps!r}, v_mps={v_mps!r}'
         raise ValueError(msg)
     denominator = np.maximum(wheel, ground)

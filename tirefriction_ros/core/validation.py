@@ -238,7 +238,7 @@ class WheelSpeedValidator:
         if len(source) != len(names):
             return self._drop(DropReason.MALFORMED, ignored)
         values = np.asarray(source, dtype=np.float64)[columns]
-        if not np.all(np.isfinite(values)):
+        if not np.isfinite(values).all():
             return self._drop(DropReason.NON_FINITE, ignored)
 
         last = self._last_stamp_ns
@@ -265,9 +265,9 @@ class WheelSpeedValidator:
             omega = (values - angle) * (NS_PER_S / dt_ns)
         else:
             omega = values
-        if np.any(omega < 0.0):
+        if (omega < 0.0).any():
             return self._drop(DropReason.NEGATIVE, ignored, restarted)
-        if np.any(omega > self.ingestion.max_speed_radps):
+        if (omega > self.ingestion.max_speed_radps).any():
             return self._drop(DropReason.TOO_FAST, ignored, restarted)
 
         gap = dt_ns > self._max_gap_ns and last is not None
