@@ -69,6 +69,18 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
                 for key in ('p50_ms', 'p99_ms', 'max_ms'):
                     positive(lat[key], f'{case} {output} {key}')
                 assert lat['p50_ms'] <= lat['p99_ms'] <= lat['max_ms'], case
+    # the composed pipeline and the relay at the same time, on the same messages
+    pair = live['side_by_side']['composed']
+    assert set(pair['rates']) == {'100', '1000'}
+    for rate, both in pair['rates'].items():
+        positive(both['composed']['cpu_ratio_to_relay'], f'side by side at {rate} Hz')
+        for name in ('relay', 'composed'):
+            case = f'side by side: {name} at {rate} Hz'
+            positive(both[name]['delivered'], case)
+            positive(both[name]['cpu_us_per_message'], case)
+            lat = both[name]['latency']
+            positive(lat['count'], case)
+            assert lat['p50_ms'] <= lat['p99_ms'] <= lat['max_ms'], case
 
 
 def test_latency_counts_from_the_input_that_completed_each_output() -> None:

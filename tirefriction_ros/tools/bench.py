@@ -454,6 +454,68 @@ def measure_layout(name: str, harness: Harness,
     }
 
 
+def measure_paired(names: Sequence[str], harness: Harness,
+                   stream: tuple[tuple[str, ...], NDArray[np.float64], float],
+                   rates_hz: Sequence[float], n: int) -> dict[str, Any]:
+    """Run the relay and the pipeline layouts ``names`` at once on the same messages.
+
+    All take every message of the one publisher, in the same seconds of the
+    same machine, so a busy spell slows them alike: their CPU per message
+    and their latencies compare fairly even when the machine is shared.
+    Each pipeline layout must publish its own slip curve, so ``names`` holds
+    one pipeline unless the others publish elsewhere (a comparison of two
+    builds of one layout does not: their points would mix).
+    """
+    lag = (EstimatorConfig().observer.derivative_window - 1) // 2
+    layouts = {'relay': Layout(LAYOUTS['relay'])}
+    layouts.update({name: Layout(LAYOUTS[name]) for name in names})
+    rates: dict[str, dict[str, Any]] = {}
+    try:
+        _wait(lambda: harness.subscribers() >= len(layouts) and all(
+            count >= 1 for count in harness.publishers().values())
+              and all(x.alive() for x in layouts.values()), 60.0,
+              f'discovery of relay and {", ".join(names)}')
+        _wait(lambda: _warm_up(harness, 'slip_curve', stream[1]), 60.0, 'warm-up')
+        for rate in sorted(rates_hz):
+            rows = rows_at(stream[1], stream[2], rate, n)
+            time.sleep(PAUSE_S)
+            cpu0 = {name: x.cpu_s() for name, x in layouts.items()}
+            sent = harness.send(rate, rows)
+            expected = expected_points(stream[0], sent, rows)
+            _settle(harness, 'slip_curve', expected * len(names), int(sent[0]))
+            _settle(harness, 'relay', n, int(sent[0]))
+            cpu = {name: x.cpu_s() - cpu0[name] for name, x in layouts.items()}
+            records = harness.records()
+            both: dict[str, Any] = {}
+            for name in layouts:
+                key, lag_, expect = (('relay', 0, n) if name == 'relay'
+                                     else ('slip_curve', lag, expected))
+                outputs = _in_trial(records[key], sent)
+                both[name] = {
+                    'expected': expect,
+                    'delivered': int(outputs.shape[0]),
+                    'cpu_us_per_message': 1e6 * cpu[name] / n,
+                    'latency': percentiles_ms(completion_latency(outputs, sent, lag_)),
+                }
+                if name != 'relay':
+                    ceiling = both['relay']
+                    both[name]['cpu_ratio_to_relay'] = (
+                        both[name]['cpu_us_per_message'] / ceiling['cpu_us_per_message'])
+                    p99, relay_p99 = both[name]['latency']['p99_ms'], ceiling['latency']['p99_ms']
+                    both[name]['p99_minus_relay_ms'] = (
+                        p99 - relay_p99 if p99 is not None and relay_p99 is not None else None)
+            rates[f'{rate:g}'] = both
+        dead = [name for name, x in layouts.items() if not x.alive()]
+        if dead:
+            msg = f'bench: a process of {dead} died: ' + ' '.join(
+                _stderr(layouts[name]) for name in dead)
+            raise RuntimeError(msg)
+    finally:
+        for x in layouts.values():
+            x.stop()
+    return {'layouts': list(layouts), 'rates': rates}
+
+
 def _warm_up(harness: Harness, key: str, omega: NDArray[np.float64]) -> bool:
     sent = harness.send(100.0, omega[:40])
     time.sleep(0.5)
@@ -470,8 +532,14 @@ def _stderr(layout: Layout) -> str:
 
 
 def run_live(campaign: Campaign, *, messages: int, rates_hz: Sequence[float],
-             layouts: Sequence[str], events: int, idle_s: float) -> dict[str, Any]:
-    """Measure every layout against the relay with one publisher and one sink."""
+             layouts: Sequence[str], events: int, idle_s: float,
+             paired: Sequence[str] = (),
+             paired_rates_hz: Sequence[float] = (100.0, 1000.0)) -> dict[str, Any]:
+    """Measure every layout against the relay with one publisher and one sink.
+
+    Then each layout of ``paired`` runs at the same time as the relay
+    (`measure_paired`), at ``paired_rates_hz``.
+    """
     os.environ.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     names, omega = held_out_stream(campaign, events)
@@ -482,6 +550,9 @@ def run_live(campaign: Campaign, *, messages: int, rates_hz: Sequence[float],
             results[name] = measure_layout(
                 name, harness, (names, omega, campaign.sensors.sample_rate_hz), rates_hz,
                 messages, idle_s)
+        side_by_side = {name: measure_paired(
+            [name], harness, (names, omega, campaign.sensors.sample_rate_hz), paired_rates_hz,
+            messages) for name in paired}
     finally:
         harness.close()
     relay = results.get('relay')
@@ -499,6 +570,7 @@ def run_live(campaign: Campaign, *, messages: int, rates_hz: Sequence[float],
         'rates_hz': list(rates_hz),
         'stream_rows': int(omega.shape[0]),
         'layouts': results,
+        'side_by_side': side_by_side,
     }
 
 
@@ -658,6 +730,8 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
         Offered rates. Default `RATES_HZ` (100 and 1000 with ``quick``).
     layouts : sequence of str, optional
         Keys of `LAYOUTS`. Default all (no ``composed_dds`` with ``quick``).
+        With ``composed`` among them, the composed pipeline and the relay
+        also run at the same time, at 100 Hz and 1 kHz (`measure_paired`).
     """
     campaign = load_campaign(campaign_path or _paper_campaign())
     if quick:
@@ -667,14 +741,17 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
     document['offline_processes'] = run_offline_processes(
         campaign, 2 if quick else 8, 1 if quick else 3)
     if live:
+        chosen = tuple(layouts or (('relay', 'composed', 'separate') if quick
+                                   else tuple(LAYOUTS)))
         document['live'] = run_live(
             campaign,
             messages=messages or (200 if quick else 4000),
             rates_hz=tuple(rates_hz or ((100.0, 1000.0) if quick else RATES_HZ)),
-            layouts=tuple(layouts or (('relay', 'composed', 'separate') if quick
-                                      else tuple(LAYOUTS))),
+            layouts=chosen,
             events=1 if quick else 2,
             idle_s=1.0 if quick else 3.0,
+            # the composed pipeline once more, at the same time as the relay
+            paired=tuple(name for name in chosen if name == 'composed'),
         )
     return document
 
@@ -736,6 +813,17 @@ def format_bench(document: dict[str, Any]) -> str:
                 f"{_num(r.get('cpu_ratio_to_relay_100hz'), '.2f'):>8}"
                 f"{100 * r['idle_cpu_share_of_a_core']:>7.1f}"
                 f"{' | '.join(cells):>42}{decision:>16}")
+        for name, pair in live.get('side_by_side', {}).items():
+            lines.append(f'{name} and the relay at the same time, on the same messages:')
+            lines.append(f"{'rate Hz':>8}{'CPU us/msg relay':>18}{name:>12}{'x relay':>8}"
+                         f"{'slip p50/p99/max ms':>22}{'relay p50/p99/max ms':>22}")
+            for rate, both in pair['rates'].items():
+                cells = ['/'.join(_num(both[k]['latency'].get(q), '.2f') for q in (
+                    'p50_ms', 'p99_ms', 'max_ms')) for k in (name, 'relay')]
+                lines.append(
+                    f"{rate:>8}{both['relay']['cpu_us_per_message']:>18.0f}"
+                    f"{both[name]['cpu_us_per_message']:>12.0f}"
+                    f"{both[name]['cpu_ratio_to_relay']:>8.2f}{cells[0]:>22}{cells[1]:>22}")
         for name, r in live['layouts'].items():
             per_rate = ', '.join(
                 f"{t['rate_hz']:g} Hz ({t['achieved_hz']:.0f}): {t['delivered']}/{t['sent']}"
