@@ -21,24 +21,20 @@ import numpy as np
 
 from tirefriction_ros.core.acceleration import StreamingDifferentiator
 from tirefriction_ros.core.forces import (
+    MIN_NORMAL_FORCE_N,
     SuspensionModel,
     brake_shares,
     brake_torque_force,
-    braked_wheel_force,
     distributed_brake_force,
-    free_wheel_force,
-    friction_coefficient,
-    total_traction_force,
 )
 from tirefriction_ros.core.params import GRAVITY_MPS2
-from tirefriction_ros.core.slip import slip
 from tirefriction_ros.core.state import GroundSpeedFilter, SpeedEstimate
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
-    from tirefriction_ros.core.params import EstimatorConfig
+    from tirefriction_ros.core.params import EstimatorConfig, VehicleParams
 
 #: An aid sample (IMU, reference speed) older than this is not used, s: a sensor
 #: that stops mid-drive must not leave its last value in force.
@@ -324,53 +320,95 @@ class SlipCurveObserver:
     def _point(
         self, sample: WheelSample, rates: NDArray[np.float64], speed: SpeedEstimate | None
     ) -> SlipCurvePoint | None:
+        """The point of one sample: Eq. (4), (9)-(11) and (2) on the four wheels.
+
+        The arithmetic runs on Python floats, wheel by wheel: on four values
+        numpy's per-call cost is many times the arithmetic. Each value is
+        computed as the vectorised functions of `tirefriction_ros.core.forces`
+        and `tirefriction_ros.core.slip` compute it, operation for operation
+        and sums left to right as numpy sums short arrays, so the results are
+        the same to the bit (``test/core/test_observer.py`` checks them
+        against those functions).
+        """
         p = self.config.vehicle
-        omega = np.asarray(sample.omega_radps, dtype=np.float64)
-        omega_dot = rates[:4]
+        r = p.wheel_radius_m
+        omega = np.asarray(sample.omega_radps, dtype=np.float64).tolist()
+        omega_dot = rates[:4].tolist()
         speed_std = 0.0
         if speed is not None:
             v = speed.speed_mps
             accel = speed.accel_mps2
             speed_std = speed.speed_std_mps
         else:
-            # reference_speed and the mean of the reference wheels' rates, as ndarray
-            # methods: the same sums (numpy's mean is the sum over the count), without
-            # numpy's Python wrappers, which cost more than the arithmetic on 2 wheels
+            # reference_speed (Sec. 4.1.1), and the reference wheels' mean rate
             ref = self._reference
-            v = float((omega[ref] * p.wheel_radius_m).sum()) / len(ref)
-            accel = p.wheel_radius_m * (float(omega_dot[ref].sum()) / len(ref))
+            v = _sum([omega[i] * r for i in ref]) / len(ref)
+            accel = r * (_sum([omega_dot[i] for i in ref]) / len(ref))
         if self.config.observer.use_imu and plausible_imu(sample.accel_mps2):
             accel = imu_to_acceleration(sample.accel_mps2, float(self.suspension.state[2]))
         dt_s = 0.0
         if self._last_point_ns is not None:
             dt_s = (sample.stamp_ns - self._last_point_ns) / NS_PER_S
         self._last_point_ns = sample.stamp_ns
-        fx = free_wheel_force(omega_dot, p)
-        if sample.brake_nm is not None and np.isfinite(sample.brake_nm[self._braked]).all():
+        # free_wheel_force: F = -J w' / r
+        inertia = -p.wheel_inertia_kgm2
+        fx = [inertia * x / r for x in omega_dot]
+        braked = self._braked
+        if sample.brake_nm is not None and np.isfinite(sample.brake_nm[braked]).all():
             # known brake torque: each wheel's own dynamics, J w' = -T_b - r F_x
-            fx[self._braked] = brake_torque_force(
-                omega_dot[self._braked], sample.brake_nm[self._braked], p
-            )
+            forces = brake_torque_force(rates[:4][braked], sample.brake_nm[braked], p)
+            for i, f in zip(braked, forces.tolist(), strict=True):
+                fx[i] = f
         else:
-            braked_total = float(braked_wheel_force(accel, v, omega_dot[self._free], p))
-            if len(self._braked) == 1:
-                fx[self._braked] = braked_total
+            # braked_wheel_force, Eq. (11): the total of Eq. (10) less the free wheels
+            braked_total = (_traction(accel, v, p)
+                            - _sum([inertia * omega_dot[i] / r for i in self._free]))
+            if len(braked) == 1:
+                fx[braked[0]] = braked_total
             else:
                 # the total of Eq. 10 split by the brake force distribution
-                fx[self._braked] = distributed_brake_force(
-                    braked_total, omega_dot[self._braked], self._shares, p
+                forces = distributed_brake_force(
+                    braked_total, rates[:4][braked], self._shares, p
                 )
-        nz = self.suspension.step(float(total_traction_force(accel, v, p)), dt_s)
+                for i, f in zip(braked, forces.tolist(), strict=True):
+                    fx[i] = f
+        nz = self.suspension.step(_traction(accel, v, p), dt_s)
         if v < self.config.observer.min_speed_mps:
             return None
-        s = slip(np.maximum(omega, 0.0) * p.wheel_radius_m, v)
+        # slip, Eq. (4), of the wheel speeds r max(omega, 0), as np.maximum and np.where
+        s = []
+        for w in omega:
+            wheel = (w if w >= 0.0 or w != w else 0.0) * r
+            den = wheel if wheel >= v or wheel != wheel else v
+            s.append((wheel - v) / den if den > 0.0 else 0.0)
+        # friction_coefficient, Eq. (2): NaN below MIN_NORMAL_FORCE_N
+        mu = [f / n if n >= MIN_NORMAL_FORCE_N else math.nan
+              for f, n in zip(fx, nz.tolist(), strict=True)]
         return SlipCurvePoint(
             stamp_ns=sample.stamp_ns,
             speed_mps=v,
             accel_mps2=accel,
-            slip=s,
-            fx_n=fx,
+            slip=np.array(s),
+            fx_n=np.array(fx),
             nz_n=nz,
-            mu=friction_coefficient(fx, nz),
+            mu=np.array(mu),
             speed_std_mps=speed_std,
         )
+
+
+def _sum(values: list[float]) -> float:
+    """The sum of a short list, left to right, as numpy sums fewer than 8 values; 0 if empty."""
+    if not values:
+        return 0.0
+    total = values[0]
+    for x in values[1:]:
+        total += x
+    return total
+
+
+def _traction(accel_mps2: float, speed_mps: float, vehicle: VehicleParams) -> float:
+    """`total_traction_force`, Eq. (10), on floats: m a + c_d v^2 + f_r m g."""
+    p = vehicle
+    return p.mass_kg * accel_mps2 + (
+        p.drag_coefficient_kgpm * (speed_mps * speed_mps)
+        + p.rolling_resistance * (p.mass_kg * GRAVITY_MPS2))
