@@ -141,6 +141,8 @@ class MuMaxClassifierNode(EstimatorNode):
         super().__init__(**kwargs)
         self._columns: tuple[tuple[str, ...], dict[str, int]] = ((), {})
         self.estimators = WheelEstimators(self.config, keep_samples=False)
+        self._plans: tuple[tuple[str, ...], list[tuple[str, EventEstimator, int]] | int] | None
+        self._plans = None
         self.last_decision: EventEstimate | None = None
         self.decisions = 0
         self.undecided = 0
@@ -159,7 +161,9 @@ class MuMaxClassifierNode(EstimatorNode):
 
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply an accepted parameter change without half-changing a live event."""
-        for estimate in self.estimators.reconfigure(config):
+        done = self.estimators.reconfigure(config)
+        self._replan()
+        for estimate in done:
             self.publish_decision(estimate)
 
     def restart_stage(self) -> None:
@@ -196,18 +200,34 @@ class MuMaxClassifierNode(EstimatorNode):
         (`tirefriction_ros.core.pipeline.FrictionPipeline.push_point`).
         """
         self.sample_rate.tick()
-        column = self._column(names)
-        missing = [w for w in self.estimators if w not in column]
-        if missing:
+        plan = self._plan(names)
+        if isinstance(plan, int):
             self.malformed += 1
-            self.rejected += len(missing)
+            self.rejected += plan
             return
         stamp_ns = point.stamp_ns
         if self._new_stamp(stamp_ns):
             mu, slip, std = point.mu, point.slip, point.speed_std_mps
-            for wheel, estimator in self.estimators.items():
-                i = column[wheel]
+            # planned again: a restart in _new_stamp makes new estimators
+            for wheel, estimator, i in self._plan(names):  # type: ignore[union-attr]
                 self._push(wheel, estimator, stamp_ns, mu[i], slip[i], std)
+
+    def _plan(self, names: Sequence[str]) -> list[tuple[str, EventEstimator, int]] | int:
+        """Per braked wheel its estimator and column in ``names``; else the count missing.
+
+        Cached for the last names, until the estimators change (`_replan`).
+        """
+        key = tuple(names)
+        cached = self._plans
+        if cached is None or cached[0] != key:
+            column = {name: i for i, name in enumerate(key)}
+            missing = sum(1 for w in self.estimators if w not in column)
+            plan = missing or [(w, e, column[w]) for w, e in self.estimators.items()]
+            cached = self._plans = (key, plan)
+        return cached[1]
+
+    def _replan(self) -> None:
+        self._plans = None
 
     def _new_stamp(self, stamp_ns: int) -> bool:
         """Check the stamp order; restart when it went back. False for a repeated stamp."""
@@ -242,6 +262,7 @@ class MuMaxClassifierNode(EstimatorNode):
         for estimate in done:
             self.publish_decision(estimate)
         self.estimators = WheelEstimators(self.config, keep_samples=False)
+        self._replan()
         return done
 
     def publish_k_cut(self, wheel: str, stamp_ns: int, fit: SlopeFit) -> None:
