@@ -141,6 +141,8 @@ class MuMaxClassifierNode(EstimatorNode):
         super().__init__(**kwargs)
         self._columns: tuple[tuple[str, ...], dict[str, int]] = ((), {})
         self.estimators = WheelEstimators(self.config, keep_samples=False)
+        self._plans: tuple[tuple[str, ...], list[tuple[str, EventEstimator, int]] | int] | None
+        self._plans = None
         self.last_decision: EventEstimate | None = None
         self.decisions = 0
         self.undecided = 0
@@ -159,7 +161,9 @@ class MuMaxClassifierNode(EstimatorNode):
 
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply an accepted parameter change without half-changing a live event."""
-        for estimate in self.estimators.reconfigure(config):
+        done = self.estimators.reconfigure(config)
+        self._replan()
+        for estimate in done:
             self.publish_decision(estimate)
 
     def restart_stage(self) -> None:
@@ -190,18 +194,40 @@ class MuMaxClassifierNode(EstimatorNode):
                 self._push(wheel, estimator, stamp_ns, msg.velocity[i], msg.position[i])
 
     def on_point(self, point: SlipCurvePoint, names: Sequence[str]) -> None:
-        """Take one point from the slip estimator directly (composed pipeline)."""
+        """Take one point from the slip estimator directly (composed pipeline).
+
+        The samples carry the point's ground-speed uncertainty, as offline
+        (`tirefriction_ros.core.pipeline.FrictionPipeline.push_point`).
+        """
         self.sample_rate.tick()
-        column = self._column(names)
-        missing = [w for w in self.estimators if w not in column]
-        if missing:
+        plan = self._plan(names)
+        if isinstance(plan, int):
             self.malformed += 1
-            self.rejected += len(missing)
+            self.rejected += plan
             return
-        if self._new_stamp(point.stamp_ns):
-            for wheel, estimator in self.estimators.items():
-                i = column[wheel]
-                self._push(wheel, estimator, point.stamp_ns, point.mu[i], point.slip[i])
+        stamp_ns = point.stamp_ns
+        if self._new_stamp(stamp_ns):
+            mu, slip, std = point.mu, point.slip, point.speed_std_mps
+            # planned again: a restart in _new_stamp makes new estimators
+            for wheel, estimator, i in self._plan(names):  # type: ignore[union-attr]
+                self._push(wheel, estimator, stamp_ns, mu[i], slip[i], std)
+
+    def _plan(self, names: Sequence[str]) -> list[tuple[str, EventEstimator, int]] | int:
+        """Per braked wheel its estimator and column in ``names``; else the count missing.
+
+        Cached for the last names, until the estimators change (`_replan`).
+        """
+        key = tuple(names)
+        cached = self._plans
+        if cached is None or cached[0] != key:
+            column = {name: i for i, name in enumerate(key)}
+            missing = sum(1 for w in self.estimators if w not in column)
+            plan = missing or [(w, e, column[w]) for w, e in self.estimators.items()]
+            cached = self._plans = (key, plan)
+        return cached[1]
+
+    def _replan(self) -> None:
+        self._plans = None
 
     def _new_stamp(self, stamp_ns: int) -> bool:
         """Check the stamp order; restart when it went back. False for a repeated stamp."""
@@ -223,8 +249,8 @@ class MuMaxClassifierNode(EstimatorNode):
         return self._columns[1]
 
     def _push(self, wheel: str, estimator: EventEstimator, stamp_ns: int, mu: float,
-              s: float) -> None:
-        estimate = estimator.push(SlipSample(stamp_ns, float(mu), float(s)))
+              s: float, speed_std_mps: float = 0.0) -> None:
+        estimate = estimator.push(SlipSample(stamp_ns, float(mu), float(s), speed_std_mps))
         if estimate is not None:
             self.publish_decision(estimate)
         if estimator.live and self.observed(self.k_cut_pub):
@@ -236,6 +262,7 @@ class MuMaxClassifierNode(EstimatorNode):
         for estimate in done:
             self.publish_decision(estimate)
         self.estimators = WheelEstimators(self.config, keep_samples=False)
+        self._replan()
         return done
 
     def publish_k_cut(self, wheel: str, stamp_ns: int, fit: SlopeFit) -> None:
