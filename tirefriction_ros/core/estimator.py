@@ -22,6 +22,7 @@ from tirefriction_ros.core.belief import RoadBelief
 from tirefriction_ros.core.classifier import (
     Decision,
     LikelihoodClassifier,
+    SurfaceClassifier,
     make_classifier,
     undecided,
 )
@@ -293,62 +294,119 @@ class EventEstimator:
 
     def _close(self, update: EventUpdate) -> EventEstimate | None:
         samples = self._samples
-        end_ns = update.end_stamp_ns
         reason = update.ended if update.ended is not None else EndReason.STREAM_END
         self._samples = []
-        duration_s = (end_ns - self._start_ns) / NS_PER_S
-        if not samples or duration_s < self.config.events.min_duration_s:
-            return None
-        final = self.rls.estimate()
-        if final.mu_cut < self.config.events.min_demand:
-            return None
-        curve = KCutCurve.from_fits([*self._records, final])
-        target = self.config.classifier.mu_cut
-        chosen = final if final.mu_cut <= target else curve.fit_at(target)
-        behind = fit_samples(samples, chosen.mu_cut)
-        speed_std = max((x.speed_std_mps for x in behind), default=0.0)
-        k_std = slip_slope_std(
-            [x.mu for x in behind], [x.s for x in behind],
-            self.config.observer.derivative_window,
+        return close_event(
+            self.config, self.wheel, self.classifier, self.belief, samples,
+            self._records, self.rls.estimate(), self._start_ns, update.end_stamp_ns, reason,
+            keep_samples=self.keep_samples,
         )
-        limit = self.config.observer.max_speed_std_mps
-        if chosen.n < self.config.regression.min_points:
-            decision = undecided('too few samples')
-        elif speed_std > limit:
-            decision = undecided(
-                f'ground speed too uncertain: std {speed_std:.3f} m/s above '
-                f'observer.max_speed_std_mps {limit:g}'
-            )
-        else:
-            decision = self.classifier.classify(chosen.k, final.mu_cut, k_std)
-        usable = (
-            chosen.n >= self.config.regression.min_points and speed_std <= limit
-            and final.mu_cut >= target and math.isfinite(chosen.k) and chosen.k > 0
+
+
+def close_event(
+    config: EstimatorConfig,
+    wheel: str,
+    classifier: SurfaceClassifier,
+    belief: RoadBelief,
+    samples: Sequence[SlipSample],
+    records: Sequence[SlopeFit],
+    final: SlopeFit,
+    start_ns: int,
+    end_ns: int,
+    reason: EndReason,
+    *,
+    keep_samples: bool = True,
+    curve: KCutCurve | None = None,
+) -> EventEstimate | None:
+    """Decide one ended event; None when it is too short or too weak to count.
+
+    The streaming `EventEstimator` and the vectorised offline path
+    (`tirefriction_ros.core.batch`) both end their events here, so they
+    decide alike. ``belief`` is updated with a counted event.
+
+    Parameters
+    ----------
+    config : EstimatorConfig
+        Uses the ``events``, ``regression``, ``observer`` and ``classifier`` groups.
+    wheel : str
+        Wheel name, copied into the estimate.
+    classifier : SurfaceClassifier
+        The decision rule (`make_classifier`).
+    belief : RoadBelief
+        The wheel's road belief, updated in place.
+    samples : sequence of SlipSample
+        The event's samples, pre-roll included.
+    records : sequence of SlopeFit
+        The fits recorded at each new record of abs(mu), before ``final``.
+    final : SlopeFit
+        The fit of all samples.
+    start_ns, end_ns : int
+        Stamps of the first and the last sample, ns.
+    reason : EndReason
+        Why the event ended.
+    keep_samples : bool, optional
+        Keep the samples in the estimate. Default True.
+    curve : KCutCurve, optional
+        The k_cut curve of ``records`` and ``final``, when already built.
+
+    Returns
+    -------
+    EventEstimate or None
+        The estimate; None for an event shorter than ``events.min_duration_s``
+        or weaker than ``events.min_demand``.
+    """
+    duration_s = (end_ns - start_ns) / NS_PER_S
+    if not samples or duration_s < config.events.min_duration_s:
+        return None
+    if final.mu_cut < config.events.min_demand:
+        return None
+    if curve is None:
+        curve = KCutCurve.from_fits([*records, final])
+    target = config.classifier.mu_cut
+    chosen = final if final.mu_cut <= target else curve.fit_at(target)
+    behind = fit_samples(samples, chosen.mu_cut)
+    speed_std = max((x.speed_std_mps for x in behind), default=0.0)
+    k_std = slip_slope_std(
+        [x.mu for x in behind], [x.s for x in behind], config.observer.derivative_window,
+    )
+    limit = config.observer.max_speed_std_mps
+    if chosen.n < config.regression.min_points:
+        decision = undecided('too few samples')
+    elif speed_std > limit:
+        decision = undecided(
+            f'ground speed too uncertain: std {speed_std:.3f} m/s above '
+            f'observer.max_speed_std_mps {limit:g}'
         )
-        params = self.config.classifier
-        likelihood = (
-            LikelihoodClassifier(params, params.k_noise_std).posterior(chosen.k, k_std)
-            if usable else None
-        )
-        fused_surface, fused_probability = self.belief.update(likelihood)
-        return EventEstimate(
-            wheel=self.wheel,
-            t_start_ns=self._start_ns,
-            t_end_ns=end_ns,
-            mu_cut=chosen.mu_cut,
-            k=chosen.k,
-            delta=chosen.delta,
-            demand=final.mu_cut,
-            n_samples=len(samples),
-            end_reason=reason,
-            decision=decision,
-            curve=curve,
-            samples=tuple(samples) if self.keep_samples else (),
-            speed_std_mps=speed_std,
-            k_std=k_std,
-            fused_surface=fused_surface,
-            fused_probability=fused_probability,
-        )
+    else:
+        decision = classifier.classify(chosen.k, final.mu_cut, k_std)
+    usable = (
+        chosen.n >= config.regression.min_points and speed_std <= limit
+        and final.mu_cut >= target and math.isfinite(chosen.k) and chosen.k > 0
+    )
+    params = config.classifier
+    likelihood = (
+        LikelihoodClassifier(params, params.k_noise_std).posterior(chosen.k, k_std)
+        if usable else None
+    )
+    fused_surface, fused_probability = belief.update(likelihood)
+    return EventEstimate(
+        wheel=wheel,
+        t_start_ns=start_ns,
+        t_end_ns=end_ns,
+        mu_cut=chosen.mu_cut,
+        k=chosen.k,
+        delta=chosen.delta,
+        demand=final.mu_cut,
+        n_samples=len(samples),
+        end_reason=reason,
+        decision=decision,
+        curve=curve,
+        samples=tuple(samples) if keep_samples else (),
+        speed_std_mps=speed_std,
+        k_std=k_std,
+        fused_surface=fused_surface,
+        fused_probability=fused_probability,
+    )
 
 
 class WheelEstimators(Mapping[str, EventEstimator]):

@@ -1,33 +1,28 @@
 """The whole estimator on one stream: observer, then one event estimator per braked wheel.
 
-Offline evaluation feeds a recording through `FrictionPipeline`; the live
-nodes run the same two stages, `SlipCurveObserver` in the slip estimator
-node and `EventEstimator` in the classifier node.
+The live nodes run the two stages of `FrictionPipeline`, `SlipCurveObserver`
+in the slip estimator node and `EventEstimator` in the classifier node.
+Offline, `estimate_recording` computes the same over a whole recording at
+once (`tirefriction_ros.core.batch`), and `estimate_streaming` feeds the
+recording through `FrictionPipeline` sample by sample; a test checks that
+the two agree.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tirefriction_ros.core.batch import estimate_batch, latest_before
 from tirefriction_ros.core.estimator import EventEstimate, WheelEstimators
 from tirefriction_ros.core.events import SlipSample
-from tirefriction_ros.core.observer import (
-    AID_MAX_AGE_S,
-    SlipCurveObserver,
-    SlipCurvePoint,
-    WheelSample,
-)
+from tirefriction_ros.core.observer import SlipCurveObserver, SlipCurvePoint, WheelSample
 from tirefriction_ros.core.validation import WheelSpeedValidator
-from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
-
-    from numpy.typing import NDArray
 
     from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.core.recording import VehicleRecording
@@ -80,25 +75,6 @@ class FrictionPipeline:
         return self.estimators.finish()
 
 
-def latest_before(
-    stamps_ns: NDArray[np.int64], values: NDArray[np.float64], at_ns: NDArray[np.int64],
-    max_age_s: float = AID_MAX_AGE_S,
-) -> NDArray[np.float64]:
-    """For each stamp in ``at_ns``, the last value stamped at or before it; NaN if none.
-
-    A value older than ``max_age_s`` (default `AID_MAX_AGE_S`) counts as none,
-    so an aid that stops mid-drive is not held.
-    """
-    if stamps_ns.size == 0:
-        return np.full(at_ns.shape, math.nan)
-    index = np.searchsorted(stamps_ns, at_ns, side='right') - 1
-    clipped = np.clip(index, 0, None)
-    out = values[clipped].astype(np.float64)
-    out[index < 0] = math.nan
-    out[at_ns - stamps_ns[clipped] > max_age_s * NS_PER_S] = math.nan
-    return out
-
-
 def wheel_samples(recording: VehicleRecording, config: EstimatorConfig) -> Iterator[WheelSample]:
     """Turn a recording into the wheel-sample stream the live nodes would see.
 
@@ -142,7 +118,43 @@ def wheel_samples(recording: VehicleRecording, config: EstimatorConfig) -> Itera
 def estimate_recording(
     recording: VehicleRecording, config: EstimatorConfig, *, keep_points: bool = False
 ) -> tuple[list[EventEstimate], list[SlipCurvePoint]]:
-    """Run the estimator over a recording; return its events and, optionally, all points."""
+    """Run the estimator over a recording; return its events and, optionally, all points.
+
+    The vectorised `tirefriction_ros.core.batch.estimate_batch` computes
+    them; where it does not handle an input (see its module), this runs
+    `estimate_streaming`. Both give the same events and points.
+
+    Parameters
+    ----------
+    recording : VehicleRecording
+        The input topics.
+    config : EstimatorConfig
+        The configuration.
+    keep_points : bool, optional
+        Also return every slip-curve point. Default False.
+
+    Returns
+    -------
+    events : list of EventEstimate
+        In the order the streaming pipeline ends them.
+    points : list of SlipCurvePoint
+        Empty unless ``keep_points``.
+
+    Raises
+    ------
+    KeyError
+        If a configured wheel is not in the recording.
+    """
+    result = estimate_batch(recording, config, keep_points=keep_points)
+    if result is not None:
+        return result
+    return estimate_streaming(recording, config, keep_points=keep_points)
+
+
+def estimate_streaming(
+    recording: VehicleRecording, config: EstimatorConfig, *, keep_points: bool = False
+) -> tuple[list[EventEstimate], list[SlipCurvePoint]]:
+    """`estimate_recording` sample by sample, through the live nodes' `FrictionPipeline`."""
     pipeline = FrictionPipeline(config)
     events: list[EventEstimate] = []
     points: list[SlipCurvePoint] = []

@@ -1,0 +1,871 @@
+r"""The estimator over a whole recording at once: the streaming pipeline, vectorised.
+
+`estimate_batch` computes what `tirefriction_ros.core.pipeline.FrictionPipeline`
+computes sample by sample, the same events and the same slip-curve points,
+but across all samples with numpy:
+
+* the `WheelSpeedValidator` checks become masks (a scalar pass over the
+  stamps only where the stamps are not plainly rising);
+* the observer's glitch and stuck-sensor rules become masks, and its resets
+  (gaps, a stuck sensor) cut the accepted samples into filter segments;
+* the Savitzky-Golay differentiator is one correlation per segment, equal
+  to the ring buffer's dot product of the taps with each window;
+* forces (Eq. 10-11), loads (Eq. 9), slip (Eq. 4) and mu (Eq. 2) are array
+  expressions; only the load model's time-varying recursion, and the
+  ground-speed Kalman filter when it is used, run as tight scalar loops;
+* braking events are cut by the hysteresis rules of
+  `tirefriction_ros.core.events` from per-sample masks, visiting only the
+  samples where the state changes;
+* the growing-window least squares of Eq. (7), at every new record of the
+  friction demand, is a closed form from cumulative sums;
+* each event is decided by `tirefriction_ros.core.estimator.close_event`,
+  the function the streaming estimator calls.
+
+A test checks that every event record and every point equals the streaming
+path's to 1e-9 on the committed bags, simulated scenarios and hostile
+inputs.
+
+Where an input or a configuration is not handled here, `estimate_batch`
+returns None and the caller runs the streaming pipeline; it never gives a
+different answer. That is the case for:
+
+* ``ingestion.source == 'position'`` (a recording holds wheel speeds, so
+  `estimate_recording` never asks for it, but the check stays);
+* accepted stamps that go back (a stream that restarted: a looping replay
+  or a reset clock inside one recording);
+* ``regression.forgetting`` below 1: the fit then runs the recursive
+  `RecursiveSlipSlope` over each event's samples instead of the closed form
+  (still exact, not a fallback).
+
+References
+----------
+.. [1] S. Mueller, M. Uchanski, K. Hedrick, ASME JDSMC 125 (2003) 607.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy.signal import savgol_coeffs
+
+from tirefriction_ros.core.belief import RoadBelief
+from tirefriction_ros.core.classifier import make_classifier
+from tirefriction_ros.core.estimator import EventEstimate, close_event
+from tirefriction_ros.core.events import EndReason, SlipSample
+from tirefriction_ros.core.forces import (
+    SuspensionModel,
+    brake_shares,
+    brake_torque_force,
+    free_wheel_force,
+    friction_coefficient,
+    resistance_force,
+)
+from tirefriction_ros.core.observer import (
+    AID_MAX_AGE_S,
+    GLITCH_RUN,
+    MAX_IMU_ACCEL_MPS2,
+    STUCK_SENSOR_S,
+    SlipCurvePoint,
+)
+from tirefriction_ros.core.params import GRAVITY_MPS2
+from tirefriction_ros.core.regression import KCutCurve, RecursiveSlipSlope, SlopeFit
+from tirefriction_ros.core.slip import reference_speed, slip
+from tirefriction_ros.core.state import (
+    BIAS_PSD,
+    JERK_PSD,
+    PRIOR_STD,
+    WHEEL_NOISE_MPS,
+    WHEEL_SLIP_PER_DEMAND,
+    WHEEL_TRUST_DEMAND,
+)
+from tirefriction_ros.interfaces import NS_PER_S
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from tirefriction_ros.core.params import EstimatorConfig, EventParams, VehicleParams
+    from tirefriction_ros.core.recording import VehicleRecording
+
+
+#: Marks "no reference stamp" in an int64 array of stamps.
+NO_STAMP = int(np.iinfo(np.int64).min)
+
+
+def latest_before(
+    stamps_ns: NDArray[np.int64], values: NDArray[np.float64], at_ns: NDArray[np.int64],
+    max_age_s: float = AID_MAX_AGE_S,
+) -> NDArray[np.float64]:
+    """For each stamp in ``at_ns``, the last value stamped at or before it; NaN if none.
+
+    A value older than ``max_age_s`` (default `AID_MAX_AGE_S`) counts as none,
+    so an aid that stops mid-drive is not held.
+    """
+    if stamps_ns.size == 0:
+        return np.full(at_ns.shape, math.nan)
+    index = np.searchsorted(stamps_ns, at_ns, side='right') - 1
+    clipped = np.clip(index, 0, None)
+    out = values[clipped].astype(np.float64)
+    out[index < 0] = math.nan
+    out[at_ns - stamps_ns[clipped] > max_age_s * NS_PER_S] = math.nan
+    return out
+
+
+# -- validation ------------------------------------------------------------------------------
+
+def accepted_rows(recording: VehicleRecording, config: EstimatorConfig) -> NDArray[np.intp]:
+    """Rows of a recording that the `WheelSpeedValidator` accepts, in velocity mode.
+
+    A dropped row never changes the validator's state, so a row is accepted
+    when its configured speeds are finite, in [0, ``ingestion.max_speed_radps``],
+    and its stamp follows the last accepted stamp by at least half a nominal
+    period (or goes back by more than ``ingestion.max_gap_s``: a restart).
+    """
+    names = list(recording.wheel_names)
+    if any(names.count(n) > 1 for n in config.wheels.names):
+        return np.zeros(0, dtype=np.intp)  # every row is malformed
+    values = recording.omega_radps[:, [names.index(n) for n in config.wheels.names]]
+    ing = config.ingestion
+    with np.errstate(invalid='ignore'):
+        ok = (np.isfinite(values).all(axis=1) & ~(values < 0.0).any(axis=1)
+              & ~(values > ing.max_speed_radps).any(axis=1))
+    candidates = np.flatnonzero(ok)
+    stamps = recording.wheel_stamps_ns[candidates]
+    min_spacing_ns = 0.5 * NS_PER_S / ing.nominal_rate_hz
+    if stamps.size < 2 or bool(np.all(np.diff(stamps) >= min_spacing_ns)):
+        return candidates
+    # the stamps do not plainly rise: the validator's stamp rules, one row at a time
+    max_gap_ns = ing.max_gap_s * NS_PER_S
+    keep = []
+    last: int | None = None
+    for row, stamp in zip(candidates.tolist(), stamps.tolist(), strict=True):
+        dt_ns = math.inf if last is None else stamp - last
+        if dt_ns < -max_gap_ns:
+            dt_ns = math.inf  # a restart: checked as the first message of a new stream
+        if dt_ns <= 0 or dt_ns < min_spacing_ns:
+            continue
+        keep.append(row)
+        last = stamp
+    return np.asarray(keep, dtype=np.intp)
+
+
+# -- observer --------------------------------------------------------------------------------
+
+def glitch_mask(
+    omega: NDArray[np.float64], stamps_ns: NDArray[np.int64], gap_before: NDArray[np.bool_],
+    max_accel_radps2: float,
+) -> NDArray[np.bool_]:
+    """Samples the observer skips as glitches (see `SlipCurveObserver._glitch`).
+
+    A sample is compared with the last sample that was not skipped; while
+    that is its predecessor, a mask decides, and only after a glitch does a
+    short scalar run follow the rule until a sample is taken again.
+    """
+    n = stamps_ns.size
+    glitch = np.zeros(n, dtype=bool)
+    if n < 2:
+        return glitch
+    dt_ns = np.diff(stamps_ns)
+    # the limit exactly as the observer computes it: a * dt / NS_PER_S
+    limit = np.empty(n)
+    limit[0] = math.inf
+    limit[1:] = max_accel_radps2 * dt_ns.astype(np.float64) / NS_PER_S
+    jump = np.zeros(n, dtype=bool)
+    jump[1:] = np.any(np.abs(omega[1:] - omega[:-1]) > limit[1:, None], axis=1)
+    jump &= ~gap_before
+    candidates = np.flatnonzero(jump)
+    k = 0
+    while k < candidates.size:
+        i = int(candidates[k])
+        last, jumps, j = i - 1, 0, i
+        while j < n:
+            if gap_before[j]:
+                break  # nothing to compare with: taken
+            if jumps < GLITCH_RUN - 1 and bool(
+                    np.any(np.abs(omega[j] - omega[last]) > limit[j])):
+                glitch[j] = True
+                jumps += 1
+                j += 1
+                continue
+            break  # taken: the next sample compares with this one again
+        k = int(np.searchsorted(candidates, j + 1))
+    return glitch
+
+
+def stuck_mask(omega: NDArray[np.float64], stamps_ns: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """Samples at which a wheel speed above 0 has repeated for `STUCK_SENSOR_S`.
+
+    ``omega`` holds the samples the observer did not skip, in order; the
+    held speeds carry across gaps, as in `SlipCurveObserver._stuck`.
+    """
+    n = stamps_ns.size
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    moved = np.ones(omega.shape, dtype=bool)
+    moved[1:] = (omega[1:] != omega[:-1]) | (omega[1:] <= 0.0)
+    index = np.where(moved, np.arange(n)[:, None], 0)
+    since = np.maximum.accumulate(index, axis=0)
+    held_ns = stamps_ns[:, None] - stamps_ns[since]
+    return np.asarray(np.any(held_ns >= STUCK_SENSOR_S * NS_PER_S, axis=1))
+
+
+@dataclass
+class _Observed:
+    """Observer outputs at the complete windows, one row per window."""
+
+    rows: NDArray[np.intp]          # accepted-sample index of each window's middle
+    stamps_ns: NDArray[np.int64]
+    rates: NDArray[np.float64]      # (m, 4) wheel accelerations, rad/s^2
+    speed: NDArray[np.float64]
+    accel: NDArray[np.float64]
+    speed_std: NDArray[np.float64]
+    state: NDArray[np.float64]      # (m, 4) load-model state after each window
+
+
+class _ScalarGroundSpeed:
+    """`GroundSpeedFilter` in plain floats: the same equations, for a tight loop.
+
+    The covariance is held as its six distinct entries; each update is the
+    scalar Kalman update ``P -= g g' / s`` with ``g = P h``.
+    """
+
+    def __init__(self, ref_noise: float, latency_s: float, imu_noise: float,
+                 timeout_s: float) -> None:
+        self.r_ref = ref_noise**2
+        self.r_imu = imu_noise**2
+        self.latency_s = latency_s
+        self.timeout_s = timeout_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.x0 = self.x1 = self.x2 = 0.0
+        s0, s1, s2 = PRIOR_STD
+        self.p = [s0 * s0, 0.0, 0.0, s1 * s1, 0.0, s2 * s2]  # p00 p01 p02 p11 p12 p22
+        self.stamp_ns: int | None = None
+        self.last_ref_ns: int | None = None
+        self.initialised = False
+        self.source = 'none'
+
+    def _update(self, h0: float, h1: float, h2: float, z: float, r: float) -> None:
+        p00, p01, p02, p11, p12, p22 = self.p
+        # g = P h;  s = h' g + r;  K = g / s
+        g0 = p00 * h0 + p01 * h1 + p02 * h2
+        g1 = p01 * h0 + p11 * h1 + p12 * h2
+        g2 = p02 * h0 + p12 * h1 + p22 * h2
+        s = h0 * g0 + h1 * g1 + h2 * g2 + r
+        k0, k1, k2 = g0 / s, g1 / s, g2 / s
+        # x += K (z - h x)
+        e = z - (h0 * self.x0 + h1 * self.x1 + h2 * self.x2)
+        self.x0 += k0 * e
+        self.x1 += k1 * e
+        self.x2 += k2 * e
+        # P = P - K g'
+        self.p = [p00 - k0 * g0, p01 - k0 * g1, p02 - k0 * g2,
+                  p11 - k1 * g1, p12 - k1 * g2, p22 - k2 * g2]
+
+    def step(self, stamp_ns: int, ref: float | None, age_s: float, imu: float | None,
+             wheels: list[float], free: bool) -> tuple[float, float, float]:
+        """`GroundSpeedFilter.step`; returns speed, acceleration and speed std."""
+        if not self.initialised:
+            if ref is not None and math.isfinite(ref):
+                start = ref
+            elif wheels:
+                start = max(wheels)
+            else:
+                return self.x0, self.x1, math.sqrt(max(self.p[0], 0.0))
+            self.x0 = start
+            self.initialised = True
+            self.stamp_ns = stamp_ns
+        elif self.stamp_ns is not None and stamp_ns > self.stamp_ns:
+            dt = (stamp_ns - self.stamp_ns) / NS_PER_S
+            self.stamp_ns = stamp_ns
+            p00, p01, p02, p11, p12, p22 = self.p
+            # x = F x;  P = F P F' + Q (white jerk on (v, a), random-walk bias)
+            self.x0 = self.x0 + dt * self.x1
+            fp00, fp01, fp02 = p00 + dt * p01, p01 + dt * p11, p02 + dt * p12
+            self.p = [fp00 + dt * fp01 + JERK_PSD * (dt**3 / 3),
+                      fp01 + JERK_PSD * (dt**2 / 2), fp02,
+                      p11 + JERK_PSD * dt, p12, p22 + BIAS_PSD * dt]
+        if imu is not None and math.isfinite(imu):
+            self._update(0.0, 1.0, 1.0, imu, self.r_imu)
+        if ref is not None and math.isfinite(ref):
+            age = age_s + self.latency_s
+            self._update(1.0, -age, 0.0, ref, self.r_ref)
+            self.last_ref_ns = stamp_ns
+            self.source = 'reference'
+        recent = (self.last_ref_ns is not None
+                  and (stamp_ns - self.last_ref_ns) / NS_PER_S <= self.timeout_s)
+        slipping = abs(self.x1) / GRAVITY_MPS2 > WHEEL_TRUST_DEMAND
+        if wheels and (free or not (recent or slipping)):
+            if free:
+                z, std = sum(wheels) / len(wheels), WHEEL_NOISE_MPS
+            else:
+                accel = self.x1
+                z = max(wheels) if accel <= 0 else min(wheels)
+                demand = abs(accel) / GRAVITY_MPS2
+                std = WHEEL_NOISE_MPS + WHEEL_SLIP_PER_DEMAND * demand * max(abs(z), 1.0)
+            self._update(1.0, 0.0, 0.0, z, std**2)
+            if not recent:
+                self.source = 'wheels'
+        elif not recent and self.source == 'reference':
+            self.source = 'none'
+        return self.x0, self.x1, math.sqrt(max(self.p[0], 0.0))
+
+
+def _segments(reset: NDArray[np.bool_]) -> NDArray[np.intp]:
+    """Segment number of each appended sample; ``reset`` marks a restart before it."""
+    return np.cumsum(reset).astype(np.intp)
+
+
+def observe(
+    config: EstimatorConfig,
+    stamps_ns: NDArray[np.int64],
+    omega: NDArray[np.float64],
+    accel_mps2: NDArray[np.float64],
+    ref_speed_mps: NDArray[np.float64],
+    ref_stamp_ns: NDArray[np.int64] | None,
+) -> _Observed:
+    """Run the `SlipCurveObserver` stages up to the loads over accepted samples.
+
+    ``stamps_ns`` must rise strictly. ``ref_stamp_ns`` holds the stamp of
+    each sample's reference speed (`NO_STAMP` for none), or is None when the
+    recording has no reference stamps.
+    """
+    obs = config.observer
+    p = config.vehicle
+    n = stamps_ns.size
+    w = obs.derivative_window
+    half = (w - 1) // 2
+    gap_before = np.ones(n, dtype=bool)
+    gap_before[1:] = np.diff(stamps_ns) > obs.max_gap_s * NS_PER_S
+    glitch = glitch_mask(omega, stamps_ns, gap_before, obs.max_wheel_accel_radps2)
+    taken = np.flatnonzero(~glitch)
+    stuck = np.zeros(n, dtype=bool)
+    stuck[taken] = stuck_mask(omega[taken], stamps_ns[taken])
+    # resets: a gap before a sample, or a stuck sample (which is not appended)
+    resets = np.cumsum(gap_before | stuck)
+    appended = np.flatnonzero(~glitch & ~stuck)
+    segment = resets[appended]
+    m_all = appended.size
+    # a window of w appended samples in one segment completes the point of its middle
+    if m_all >= w:
+        first = np.arange(m_all - w + 1)
+        complete = segment[first] == segment[first + w - 1]
+        middle = first[complete] + half
+    else:
+        first = np.zeros(0, dtype=np.intp)
+        middle = np.zeros(0, dtype=np.intp)
+    # the differentiator: xdot_n = sum_j c_j x_{n+j} / dt, dt from the window's end stamps
+    taps = savgol_coeffs(w, obs.derivative_polyorder, deriv=1, use='dot')
+    x = omega[appended]
+    stamps_s = np.array([t / NS_PER_S for t in stamps_ns[appended].tolist()])
+    lo = middle - half
+    hi = middle + half
+    dt_s = (stamps_s[hi] - stamps_s[lo]) / (w - 1)
+    if middle.size:
+        windows = sliding_window_view(x, w, axis=0)[lo]  # (m, 4, w)
+        rates = np.einsum('j,mcj->mc', taps, windows) / dt_s[:, None]
+    else:
+        rates = np.zeros((0, omega.shape[1]))
+    rows = appended[middle]
+    point_stamps = stamps_ns[rows]
+    r = p.wheel_radius_m
+    reference = list(config.wheels.reference_index)
+    m = middle.size
+    speed = np.zeros(m)
+    accel = np.zeros(m)
+    speed_std = np.zeros(m)
+    suspension = SuspensionModel(p)
+    imu = accel_mps2[rows]
+    use_imu = obs.use_imu
+    if use_imu:
+        plausible = np.isfinite(imu) & (np.abs(imu) <= MAX_IMU_ACCEL_MPS2)
+    else:
+        plausible = np.zeros(m, dtype=bool)
+    mass = p.mass_kg
+    # load-model steps: dt from the last complete window of the same segment; 0 after a reset
+    point_segment = segment[middle]
+    step_dt = np.zeros(m)
+    if m > 1:
+        same = point_segment[1:] == point_segment[:-1]
+        step_dt[1:] = np.where(same, np.diff(point_stamps) / NS_PER_S, 0.0)
+    states = np.empty((m, 4))
+    if config.uses_state_estimator:
+        speed, accel, speed_std = _run_with_filter(
+            config, stamps_ns[appended], x, accel_mps2[appended], ref_speed_mps[appended],
+            None if ref_stamp_ns is None else ref_stamp_ns[appended], segment, middle,
+            step_dt, plausible, imu, suspension, states,
+        )
+    else:
+        speed = np.asarray(reference_speed(x[middle], r, reference), dtype=np.float64)
+        accel = r * np.mean(rates[:, reference], axis=1) if m else np.zeros(0)
+        _run_loads(p, mass, speed, accel, step_dt, plausible, imu, suspension, states)
+    return _Observed(rows, point_stamps, rates, speed, accel, speed_std, states)
+
+
+def _discrete_lists(
+    suspension: SuspensionModel, dt_s: float
+) -> tuple[list[list[float]], list[float]]:
+    # the load model's own discretisation, cached by step as the streaming model caches it
+    ad, bd = suspension._discrete(dt_s)
+    return ad.tolist(), bd.tolist()
+
+
+def _run_loads(
+    p: VehicleParams, mass: float, speed: NDArray[np.float64], accel: NDArray[np.float64],
+    step_dt: NDArray[np.float64], plausible: NDArray[np.bool_], imu: NDArray[np.float64],
+    suspension: SuspensionModel, states: NDArray[np.float64],
+) -> None:
+    """The load model of Eq. (9) over the windows, with IMU accelerations where used.
+
+    ``accel`` is overwritten where the IMU gives it (it needs the pitch of the
+    step before); ``states`` receives the model state after each window.
+    """
+    cd = p.drag_coefficient_kgpm
+    roll = p.rolling_resistance * (p.mass_kg * GRAVITY_MPS2)
+    x0 = x1 = x2 = x3 = 0.0
+    cache: dict[float, tuple[list[list[float]], list[float]]] = {}
+    speeds = speed.tolist()
+    accels = accel.tolist()
+    dts = step_dt.tolist()
+    use = plausible.tolist()
+    imus = imu.tolist()
+    out = []
+    for k in range(len(speeds)):
+        a = accels[k]
+        if use[k]:
+            a = (imus[k] + GRAVITY_MPS2 * math.sin(x2)) / math.cos(x2)
+            accels[k] = a
+        v = speeds[k]
+        dt = dts[k]
+        if dt > 0:
+            found = cache.get(dt)
+            if found is None:
+                found = cache[dt] = _discrete_lists(suspension, dt)
+            ad, bd = found
+            force = mass * a + (cd * v**2 + roll)
+            # x' = Ad x + Bd F
+            r0, r1, r2, r3 = ad
+            x0, x1, x2, x3 = (
+                r0[0] * x0 + r0[1] * x1 + r0[2] * x2 + r0[3] * x3 + bd[0] * force,
+                r1[0] * x0 + r1[1] * x1 + r1[2] * x2 + r1[3] * x3 + bd[1] * force,
+                r2[0] * x0 + r2[1] * x1 + r2[2] * x2 + r2[3] * x3 + bd[2] * force,
+                r3[0] * x0 + r3[1] * x1 + r3[2] * x2 + r3[3] * x3 + bd[3] * force,
+            )
+        out.append((x0, x1, x2, x3))
+    if out:
+        states[:] = np.array(out)
+    accel[:] = accels
+
+
+def _run_with_filter(
+    config: EstimatorConfig, stamps_ns: NDArray[np.int64], omega: NDArray[np.float64],
+    accel_mps2: NDArray[np.float64], ref_speed_mps: NDArray[np.float64],
+    ref_stamp_ns: NDArray[np.int64] | None, segment: NDArray[np.intp],
+    middle: NDArray[np.intp], step_dt: NDArray[np.float64], plausible: NDArray[np.bool_],
+    imu_at_points: NDArray[np.float64], suspension: SuspensionModel,
+    states: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The ground-speed filter over every appended sample, interleaved with the loads.
+
+    The filter pitch-compensates the IMU with the load model's state, which
+    the windows completed so far have advanced: one scalar loop does both.
+    """
+    obs = config.observer
+    p = config.vehicle
+    r = p.wheel_radius_m
+    kf = _ScalarGroundSpeed(obs.reference_noise_mps, obs.reference_latency_s,
+                            obs.imu_noise_mps2, obs.reference_timeout_s)
+    reference = list(config.wheels.reference_index)
+    free = bool(reference)
+    wheels = np.maximum(omega[:, reference] if free else omega, 0.0) * r
+    wheel_lists = wheels.tolist()
+    stamps = stamps_ns.tolist()
+    accels = accel_mps2.tolist()
+    refs = ref_speed_mps.tolist()
+    ref_stamps = None if ref_stamp_ns is None else ref_stamp_ns.tolist()
+    segs = segment.tolist()
+    n = len(stamps)
+    half = (obs.derivative_window - 1) // 2
+    # the window completed by appended sample i is the point of sample i - half
+    point_of = np.full(n, -1, dtype=np.intp)
+    point_of[middle + half] = np.arange(middle.size)
+    completes = point_of.tolist()
+    est_v = [0.0] * n
+    est_a = [0.0] * n
+    est_std = [0.0] * n
+    m = middle.size
+    speed = np.zeros(m)
+    accel = np.zeros(m)
+    speed_std = np.zeros(m)
+    mids = middle.tolist()
+    dts = step_dt.tolist()
+    use = plausible.tolist()
+    imus = imu_at_points.tolist()
+    mass = p.mass_kg
+    cd = p.drag_coefficient_kgpm
+    roll = p.rolling_resistance * (p.mass_kg * GRAVITY_MPS2)
+    x0 = x1 = x2 = x3 = 0.0
+    cache: dict[float, tuple[list[list[float]], list[float]]] = {}
+    last_ref: tuple[int | None, float] | None = None
+    last_seg = -1
+    out_states = []
+    for i in range(n):
+        if segs[i] != last_seg:
+            kf.reset()
+            last_ref = None
+            last_seg = segs[i]
+        t = stamps[i]
+        ref: float | None = None
+        age_s = 0.0
+        ref_v = refs[i]
+        if math.isfinite(ref_v):
+            rs = None if ref_stamps is None or ref_stamps[i] == NO_STAMP else ref_stamps[i]
+            key = (rs, ref_v)
+            new = (last_ref is None or (
+                key[0] != last_ref[0] if key[0] is not None else key != last_ref))
+            if new:
+                ref = ref_v
+                if rs is not None:
+                    age_s = max(t - rs, 0) / NS_PER_S
+            last_ref = key
+        imu: float | None = None
+        a_imu = accels[i]
+        if math.isfinite(a_imu):
+            imu = (a_imu + GRAVITY_MPS2 * math.sin(x2)) / math.cos(x2)
+        est_v[i], est_a[i], est_std[i] = kf.step(t, ref, age_s, imu, wheel_lists[i], free)
+        k = completes[i]
+        if k < 0:
+            continue
+        j = mids[k]
+        v, a = est_v[j], est_a[j]
+        if use[k]:
+            a = (imus[k] + GRAVITY_MPS2 * math.sin(x2)) / math.cos(x2)
+        speed[k], accel[k], speed_std[k] = v, a, est_std[j]
+        dt = dts[k]
+        if dt > 0:
+            found = cache.get(dt)
+            if found is None:
+                found = cache[dt] = _discrete_lists(suspension, dt)
+            ad, bd = found
+            force = mass * a + (cd * v**2 + roll)
+            r0, r1, r2, r3 = ad
+            x0, x1, x2, x3 = (
+                r0[0] * x0 + r0[1] * x1 + r0[2] * x2 + r0[3] * x3 + bd[0] * force,
+                r1[0] * x0 + r1[1] * x1 + r1[2] * x2 + r1[3] * x3 + bd[1] * force,
+                r2[0] * x0 + r2[1] * x1 + r2[2] * x2 + r2[3] * x3 + bd[2] * force,
+                r3[0] * x0 + r3[1] * x1 + r3[2] * x2 + r3[3] * x3 + bd[3] * force,
+            )
+        out_states.append((x0, x1, x2, x3))
+    if out_states:
+        states[:] = np.array(out_states)
+    return speed, accel, speed_std
+
+
+# -- events ----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Segment:
+    """One event cut from a wheel's sample stream, as indices into it.
+
+    Attributes
+    ----------
+    first : int
+        First sample of the event (the oldest pre-roll sample).
+    start : int
+        The sample that started it.
+    end : int
+        One past its last sample: the sample that ended it, or the stream length.
+    reason : EndReason
+        Why it ended.
+    """
+
+    first: int
+    start: int
+    end: int
+    reason: EndReason
+
+
+def segment_events(
+    stamps_ns: NDArray[np.int64], mu: NDArray[np.float64], s: NDArray[np.float64],
+    params: EventParams,
+) -> list[Segment]:
+    """Cut a wheel's (mu, s) stream into braking events, as `BrakingEventDetector` does.
+
+    The per-sample conditions (start, gap, lock, release after a quiet hold,
+    re-arming) are masks; the loop visits only the samples where the
+    detector's state changes, so it costs one search per event.
+
+    Parameters
+    ----------
+    stamps_ns : ndarray of int64, shape (n,)
+        Stamps of the finite samples, rising, ns.
+    mu, s : ndarray, shape (n,)
+        Friction coefficients and slips.
+    params : EventParams
+        Thresholds and times.
+
+    Returns
+    -------
+    list of Segment
+        The events in stream order; the last may end with the stream.
+    """
+    n = stamps_ns.size
+    if n == 0:
+        return []
+    demand = np.abs(mu)
+    lock = np.abs(s) > params.slip_lock
+    gap = np.zeros(n, dtype=bool)
+    gap[1:] = np.diff(stamps_ns) > params.max_gap_s * NS_PER_S
+    quiet = demand < params.mu_end
+    index = np.arange(n)
+    # the start of each run of quiet samples: the detector's quiet_since
+    run_start = np.maximum.accumulate(
+        np.where(quiet & ~np.concatenate(([False], quiet[:-1])), index, 0))
+    release = quiet & (stamps_ns - stamps_ns[run_start] >= params.release_hold_s * NS_PER_S)
+    ends = np.flatnonzero(gap | lock | release)
+    starts = np.flatnonzero((demand > params.mu_start) & ~lock)
+    arms = np.flatnonzero(quiet)
+    gaps = np.flatnonzero(gap)
+    pre_roll_ns = params.pre_roll_s * NS_PER_S
+    stamps = stamps_ns.tolist()
+    out: list[Segment] = []
+    earliest = 0   # the first sample that may start an event
+    cleared = 0    # the pre-roll holds no sample before this one
+    while True:
+        k = int(np.searchsorted(starts, earliest))
+        if k == starts.size:
+            return out
+        start = int(starts[k])
+        # a gap out of an event clears the pre-roll (one at the start itself empties it)
+        g = int(np.searchsorted(gaps, start, side='right')) - 1
+        if g >= 0 and gaps[g] > cleared:
+            cleared = int(gaps[g])
+        # the pre-roll keeps the samples stamped at or after t_start - pre_roll_s
+        horizon = math.ceil(stamps[start] - pre_roll_ns)
+        first = max(cleared, int(np.searchsorted(stamps_ns[:start], horizon, side='left')))
+        k = int(np.searchsorted(ends, start, side='right'))
+        if k == ends.size:
+            out.append(Segment(first, start, n, EndReason.STREAM_END))
+            return out
+        end = int(ends[k])
+        reason = (EndReason.GAP if gap[end] else EndReason.LOCK if lock[end]
+                  else EndReason.RELEASE)
+        out.append(Segment(first, start, end, reason))
+        cleared = end
+        if reason is EndReason.RELEASE:
+            earliest = end + 1
+        else:
+            # after a lock or a gap, a quiet sample (the ending one included) re-arms
+            k = int(np.searchsorted(arms, end))
+            if k == arms.size:
+                return out
+            earliest = int(arms[k]) + 1
+
+
+def growing_fits(
+    mu: NDArray[np.float64], s: NDArray[np.float64], lengths: NDArray[np.intp],
+    initial_covariance: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    r"""The recursive fit of Eq. (7) after each of ``lengths`` samples, in closed form.
+
+    With forgetting 1, prior :math:`P_0 = p_0 I` and :math:`\theta_0 = 0`, the
+    recursive least squares after :math:`n` samples is the regularised batch
+    fit
+
+    .. math::
+        \theta_n = \Big(\frac{I}{p_0} + \sum_{i<n} \varphi_i\varphi_i^T\Big)^{-1}
+                   \sum_{i<n} \varphi_i s_i, \qquad \varphi_i = (\mu_i, 1)^T
+
+    whose sums are cumulative sums, so every prefix costs O(1).
+
+    Returns
+    -------
+    inverse_k, delta : ndarray, shape (len(lengths),)
+        :math:`\theta = (1/k, \delta)` after each prefix.
+    """
+    prior = 1.0 / initial_covariance
+    c_mm = np.cumsum(mu * mu)
+    c_m = np.cumsum(mu)
+    c_ms = np.cumsum(mu * s)
+    c_s = np.cumsum(s)
+    last = lengths - 1
+    a11 = c_mm[last] + prior
+    a12 = c_m[last]
+    a22 = lengths + prior
+    b1 = c_ms[last]
+    b2 = c_s[last]
+    det = a11 * a22 - a12 * a12
+    return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
+
+
+def _event_fits(
+    mu: NDArray[np.float64], s: NDArray[np.float64], config: EstimatorConfig
+) -> tuple[KCutCurve, SlopeFit]:
+    """The k_cut curve and the final fit of one event, as `EventEstimator._add` records them."""
+    n = mu.size
+    demand = np.abs(mu)
+    running = np.maximum.accumulate(demand)
+    # a record before sample i (i >= 1) when its demand beats every earlier one
+    record = np.flatnonzero(demand[1:] > running[:-1]) + 1
+    lengths = np.append(record, n).astype(np.intp)
+    reg = config.regression
+    if reg.forgetting == 1.0:
+        inverse_k, delta = growing_fits(mu, s, lengths, reg.initial_covariance)
+    else:
+        rls = RecursiveSlipSlope(reg.forgetting, reg.initial_covariance)
+        theta = []
+        wanted = set(lengths.tolist())
+        for i, (m_i, s_i) in enumerate(zip(mu.tolist(), s.tolist(), strict=True)):
+            rls.update(m_i, s_i)
+            if i + 1 in wanted:
+                theta.append(rls.theta)
+        fitted = np.array(theta).reshape(-1, 2)
+        inverse_k, delta = fitted[:, 0], fitted[:, 1]
+    low = np.minimum.accumulate(mu)[lengths - 1]
+    high = np.maximum.accumulate(mu)[lengths - 1]
+    varied = (lengths >= 2) & (high > low)
+    with np.errstate(divide='ignore'):
+        k = np.where(varied & (inverse_k > 0), 1.0 / np.where(inverse_k > 0, inverse_k, 1.0),
+                     math.nan)
+    delta = np.where(varied, delta, math.nan)
+    demands = np.where(lengths >= 1, running[lengths - 1], 0.0)
+    curve = KCutCurve(demands, k, delta, lengths.astype(np.int64))
+    final = SlopeFit(float(k[-1]), float(delta[-1]), n, float(demands[-1]))
+    return curve, final
+
+
+def _wheel_events(
+    config: EstimatorConfig, wheel: str, stamps_ns: NDArray[np.int64],
+    mu: NDArray[np.float64], s: NDArray[np.float64], speed_std: NDArray[np.float64],
+    keep_samples: bool,
+) -> list[tuple[int, EventEstimate]]:
+    """Events of one wheel, each with the index of the sample that ended it (n: the end)."""
+    finite = np.flatnonzero(np.isfinite(mu) & np.isfinite(s))
+    t = stamps_ns[finite]
+    mu_f, s_f, std_f = mu[finite], s[finite], speed_std[finite]
+    classifier = make_classifier(config.classifier)
+    belief = RoadBelief(config.classifier.surfaces, config.classifier.change_hazard)
+    out = []
+    stamps = t.tolist()
+    for seg in segment_events(t, mu_f, s_f, config.events):
+        part = slice(seg.first, seg.end)
+        start_ns = stamps[seg.first]
+        end_ns = stamps[seg.end - 1]
+        if (end_ns - start_ns) / NS_PER_S < config.events.min_duration_s:
+            continue  # close_event would drop it; no fit is needed
+        samples = list(map(SlipSample._make, zip(
+            stamps[part], mu_f[part].tolist(), s_f[part].tolist(), std_f[part].tolist(),
+            strict=True)))
+        curve, final = _event_fits(mu_f[part], s_f[part], config)
+        estimate = close_event(
+            config, wheel, classifier, belief, samples, (), final, start_ns, end_ns,
+            seg.reason, keep_samples=keep_samples, curve=curve,
+        )
+        if estimate is not None:
+            ended = int(finite[seg.end]) if seg.end < finite.size else -1
+            out.append((ended, estimate))
+    return out
+
+
+# -- the whole recording ---------------------------------------------------------------------
+
+def estimate_batch(
+    recording: VehicleRecording, config: EstimatorConfig, *, keep_points: bool = False
+) -> tuple[list[EventEstimate], list[SlipCurvePoint]] | None:
+    """Events and (optionally) points of a recording, vectorised; None where unsupported.
+
+    Equal to `tirefriction_ros.core.pipeline.estimate_recording` run through
+    the streaming `FrictionPipeline`, to rounding. See the module docstring
+    for what returns None.
+
+    Raises
+    ------
+    KeyError
+        If a configured wheel is not in the recording.
+    """
+    missing = [n for n in config.wheels.names if n not in recording.wheel_names]
+    if missing:
+        msg = f'wheels {missing!r} are not in the recording {list(recording.wheel_names)!r}'
+        raise KeyError(msg)
+    rows = accepted_rows(recording, config)
+    stamps = recording.wheel_stamps_ns[rows]
+    if stamps.size > 1 and not bool(np.all(np.diff(stamps) > 0)):
+        return None  # a restart inside the recording: the streaming path handles it
+    names = list(recording.wheel_names)
+    omega = recording.omega_radps[rows][:, [names.index(n) for n in config.wheels.names]]
+    omega = np.ascontiguousarray(omega, dtype=np.float64)
+    accel = latest_before(recording.imu_stamps_ns, recording.imu_accel_mps2, stamps)
+    speed = latest_before(recording.ref_stamps_ns, recording.ref_speed_mps, stamps)
+    ref_stamp: NDArray[np.int64] | None = None
+    if recording.ref_stamps_ns.size:
+        ref_index = np.searchsorted(recording.ref_stamps_ns, stamps, side='right') - 1
+        ref_stamp = np.where(ref_index >= 0, recording.ref_stamps_ns[np.clip(ref_index, 0, None)],
+                             NO_STAMP)
+    observed = observe(config, stamps, omega, accel, speed, ref_stamp)
+    p = config.vehicle
+    braked = list(config.wheels.braked_index)
+    free = list(config.wheels.free_index)
+    rates = observed.rates
+    x = omega[observed.rows]
+    v = observed.speed
+    a = observed.accel
+    m = observed.rows.size
+    fx = free_wheel_force(rates, p)
+    torque_rows = np.zeros(m, dtype=bool)
+    brake = None
+    if recording.brake_stamps_ns.size:
+        brake_index = np.searchsorted(recording.brake_stamps_ns, stamps, side='right') - 1
+        brake_index = brake_index[observed.rows]
+        table = recording.brake_nm[:, [names.index(n) for n in config.wheels.names]]
+        brake = table[np.clip(brake_index, 0, None)]
+        torque_rows = (brake_index >= 0) & np.all(np.isfinite(brake[:, braked]), axis=1)
+    if brake is not None and torque_rows.any():
+        # known brake torque: each wheel's own dynamics, J w' = -T_b - r F_x
+        sel = np.flatnonzero(torque_rows)
+        fx[np.ix_(sel, braked)] = brake_torque_force(
+            rates[np.ix_(sel, braked)], brake[np.ix_(sel, braked)], p)
+    other = np.flatnonzero(~torque_rows)
+    if other.size:
+        # Eq. 10-11: the braked wheels' total, less the free wheels' inertia
+        spin_free = free_wheel_force(rates[np.ix_(other, free)], p)
+        total = p.mass_kg * a[other] + resistance_force(v[other], p)
+        braked_total = total - spin_free.sum(axis=-1)
+        if len(braked) == 1:
+            fx[other, braked[0]] = braked_total
+        else:
+            shares = brake_shares(braked, p.brake_front_share)
+            spin = p.wheel_inertia_kgm2 * rates[np.ix_(other, braked)] / p.wheel_radius_m
+            # T/r = -F - sum J w'/r ;  F_i = -J w_i'/r - w_i T/r
+            torque_over_r = -braked_total - np.sum(spin, axis=1)
+            fx[np.ix_(other, braked)] = -spin - shares * torque_over_r[:, None]
+    suspension = SuspensionModel(p)
+    nz = suspension.static_n + observed.state @ suspension.output.T
+    keep = np.flatnonzero(~(v < config.observer.min_speed_mps))
+    fx, nz, x = fx[keep], nz[keep], x[keep]
+    v_k = v[keep]
+    slips = slip(np.maximum(x, 0.0) * p.wheel_radius_m, v_k[:, None])
+    mu = friction_coefficient(fx, nz)
+    point_stamps = observed.stamps_ns[keep]
+    std = observed.speed_std[keep]
+    # events, wheel by wheel, in the order the streaming pipeline ends them
+    ended: list[tuple[int, int, EventEstimate]] = []
+    for order, name in enumerate(config.wheels.braked):
+        column = config.wheels.index(name)
+        for index, estimate in _wheel_events(config, name, point_stamps, mu[:, column],
+                                             slips[:, column], std, keep_samples=True):
+            ended.append((index if index >= 0 else m + 1, order, estimate))
+    ended.sort(key=lambda item: (item[0], item[1]))
+    events = [e for _, _, e in ended]
+    points: list[SlipCurvePoint] = []
+    if keep_points:
+        a_k = a[keep]
+        points = [
+            SlipCurvePoint(stamp, speed_i, accel_i, slips[i], fx[i], nz[i], mu[i], std_i)
+            for i, (stamp, speed_i, accel_i, std_i) in enumerate(zip(
+                point_stamps.tolist(), v_k.tolist(), a_k.tolist(), std.tolist(), strict=True))
+        ]
+    return events, points
