@@ -16,8 +16,9 @@ but across all samples with numpy:
 * braking events are cut by the hysteresis rules of
   `tirefriction_ros.core.events` from per-sample masks, visiting only the
   samples where the state changes;
-* the growing-window least squares of Eq. (7), at every new record of the
-  friction demand, is a closed form from cumulative sums;
+* the growing-window least squares of Eq. (7) is recorded at every new
+  record of the friction demand (a mask), by the same recursion as the
+  streaming estimator (see `event_fits` for why not the closed form);
 * each event is decided by `tirefriction_ros.core.estimator.close_event`,
   the function the streaming estimator calls.
 
@@ -33,9 +34,6 @@ different answer. That is the case for:
   `estimate_recording` never asks for it, but the check stays);
 * accepted stamps that go back (a stream that restarted: a looping replay
   or a reset clock inside one recording);
-* ``regression.forgetting`` below 1: the fit then runs the recursive
-  `RecursiveSlipSlope` over each event's samples instead of the closed form
-  (still exact, not a fallback).
 
 References
 ----------
@@ -63,6 +61,7 @@ from tirefriction_ros.core.forces import (
     free_wheel_force,
     friction_coefficient,
     resistance_force,
+    total_traction_force,
 )
 from tirefriction_ros.core.observer import (
     AID_MAX_AGE_S,
@@ -70,18 +69,11 @@ from tirefriction_ros.core.observer import (
     MAX_IMU_ACCEL_MPS2,
     STUCK_SENSOR_S,
     SlipCurvePoint,
+    imu_to_acceleration,
 )
-from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.core.regression import KCutCurve, RecursiveSlipSlope, SlopeFit
 from tirefriction_ros.core.slip import reference_speed, slip
-from tirefriction_ros.core.state import (
-    BIAS_PSD,
-    JERK_PSD,
-    PRIOR_STD,
-    WHEEL_NOISE_MPS,
-    WHEEL_SLIP_PER_DEMAND,
-    WHEEL_TRUST_DEMAND,
-)
+from tirefriction_ros.core.state import GroundSpeedFilter
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
@@ -89,6 +81,7 @@ if TYPE_CHECKING:
 
     from tirefriction_ros.core.params import EstimatorConfig, EventParams, VehicleParams
     from tirefriction_ros.core.recording import VehicleRecording
+    from tirefriction_ros.core.state import SpeedEstimate
 
 
 #: Marks "no reference stamp" in an int64 array of stamps.
@@ -225,101 +218,6 @@ class _Observed:
     state: NDArray[np.float64]      # (m, 4) load-model state after each window
 
 
-class _ScalarGroundSpeed:
-    """`GroundSpeedFilter` in plain floats: the same equations, for a tight loop.
-
-    The covariance is held as its six distinct entries; each update is the
-    scalar Kalman update ``P -= g g' / s`` with ``g = P h``.
-    """
-
-    def __init__(self, ref_noise: float, latency_s: float, imu_noise: float,
-                 timeout_s: float) -> None:
-        self.r_ref = ref_noise**2
-        self.r_imu = imu_noise**2
-        self.latency_s = latency_s
-        self.timeout_s = timeout_s
-        self.reset()
-
-    def reset(self) -> None:
-        self.x0 = self.x1 = self.x2 = 0.0
-        s0, s1, s2 = PRIOR_STD
-        self.p = [s0 * s0, 0.0, 0.0, s1 * s1, 0.0, s2 * s2]  # p00 p01 p02 p11 p12 p22
-        self.stamp_ns: int | None = None
-        self.last_ref_ns: int | None = None
-        self.initialised = False
-        self.source = 'none'
-
-    def _update(self, h0: float, h1: float, h2: float, z: float, r: float) -> None:
-        p00, p01, p02, p11, p12, p22 = self.p
-        # g = P h;  s = h' g + r;  K = g / s
-        g0 = p00 * h0 + p01 * h1 + p02 * h2
-        g1 = p01 * h0 + p11 * h1 + p12 * h2
-        g2 = p02 * h0 + p12 * h1 + p22 * h2
-        s = h0 * g0 + h1 * g1 + h2 * g2 + r
-        k0, k1, k2 = g0 / s, g1 / s, g2 / s
-        # x += K (z - h x)
-        e = z - (h0 * self.x0 + h1 * self.x1 + h2 * self.x2)
-        self.x0 += k0 * e
-        self.x1 += k1 * e
-        self.x2 += k2 * e
-        # P = P - K g'
-        self.p = [p00 - k0 * g0, p01 - k0 * g1, p02 - k0 * g2,
-                  p11 - k1 * g1, p12 - k1 * g2, p22 - k2 * g2]
-
-    def step(self, stamp_ns: int, ref: float | None, age_s: float, imu: float | None,
-             wheels: list[float], free: bool) -> tuple[float, float, float]:
-        """`GroundSpeedFilter.step`; returns speed, acceleration and speed std."""
-        if not self.initialised:
-            if ref is not None and math.isfinite(ref):
-                start = ref
-            elif wheels:
-                start = max(wheels)
-            else:
-                return self.x0, self.x1, math.sqrt(max(self.p[0], 0.0))
-            self.x0 = start
-            self.initialised = True
-            self.stamp_ns = stamp_ns
-        elif self.stamp_ns is not None and stamp_ns > self.stamp_ns:
-            dt = (stamp_ns - self.stamp_ns) / NS_PER_S
-            self.stamp_ns = stamp_ns
-            p00, p01, p02, p11, p12, p22 = self.p
-            # x = F x;  P = F P F' + Q (white jerk on (v, a), random-walk bias)
-            self.x0 = self.x0 + dt * self.x1
-            fp00, fp01, fp02 = p00 + dt * p01, p01 + dt * p11, p02 + dt * p12
-            self.p = [fp00 + dt * fp01 + JERK_PSD * (dt**3 / 3),
-                      fp01 + JERK_PSD * (dt**2 / 2), fp02,
-                      p11 + JERK_PSD * dt, p12, p22 + BIAS_PSD * dt]
-        if imu is not None and math.isfinite(imu):
-            self._update(0.0, 1.0, 1.0, imu, self.r_imu)
-        if ref is not None and math.isfinite(ref):
-            age = age_s + self.latency_s
-            self._update(1.0, -age, 0.0, ref, self.r_ref)
-            self.last_ref_ns = stamp_ns
-            self.source = 'reference'
-        recent = (self.last_ref_ns is not None
-                  and (stamp_ns - self.last_ref_ns) / NS_PER_S <= self.timeout_s)
-        slipping = abs(self.x1) / GRAVITY_MPS2 > WHEEL_TRUST_DEMAND
-        if wheels and (free or not (recent or slipping)):
-            if free:
-                z, std = sum(wheels) / len(wheels), WHEEL_NOISE_MPS
-            else:
-                accel = self.x1
-                z = max(wheels) if accel <= 0 else min(wheels)
-                demand = abs(accel) / GRAVITY_MPS2
-                std = WHEEL_NOISE_MPS + WHEEL_SLIP_PER_DEMAND * demand * max(abs(z), 1.0)
-            self._update(1.0, 0.0, 0.0, z, std**2)
-            if not recent:
-                self.source = 'wheels'
-        elif not recent and self.source == 'reference':
-            self.source = 'none'
-        return self.x0, self.x1, math.sqrt(max(self.p[0], 0.0))
-
-
-def _segments(reset: NDArray[np.bool_]) -> NDArray[np.intp]:
-    """Segment number of each appended sample; ``reset`` marks a restart before it."""
-    return np.cumsum(reset).astype(np.intp)
-
-
 def observe(
     config: EstimatorConfig,
     stamps_ns: NDArray[np.int64],
@@ -346,7 +244,7 @@ def observe(
     stuck = np.zeros(n, dtype=bool)
     stuck[taken] = stuck_mask(omega[taken], stamps_ns[taken])
     # resets: a gap before a sample, or a stuck sample (which is not appended)
-    resets = np.cumsum(gap_before | stuck)
+    resets = np.cumsum(gap_before | stuck, dtype=np.intp)
     appended = np.flatnonzero(~glitch & ~stuck)
     segment = resets[appended]
     m_all = appended.size
@@ -366,8 +264,9 @@ def observe(
     hi = middle + half
     dt_s = (stamps_s[hi] - stamps_s[lo]) / (w - 1)
     if middle.size:
-        windows = sliding_window_view(x, w, axis=0)[lo]  # (m, 4, w)
-        rates = np.einsum('j,mcj->mc', taps, windows) / dt_s[:, None]
+        # each window as its own (w, 4) block: the ring buffer's very product, per block
+        windows = np.ascontiguousarray(sliding_window_view(x, w, axis=0)[lo].transpose(0, 2, 1))
+        rates = np.matmul(taps, windows) / dt_s[:, None]
     else:
         rates = np.zeros((0, omega.shape[1]))
     rows = appended[middle]
@@ -378,86 +277,74 @@ def observe(
     speed = np.zeros(m)
     accel = np.zeros(m)
     speed_std = np.zeros(m)
-    suspension = SuspensionModel(p)
     imu = accel_mps2[rows]
     use_imu = obs.use_imu
     if use_imu:
         plausible = np.isfinite(imu) & (np.abs(imu) <= MAX_IMU_ACCEL_MPS2)
     else:
         plausible = np.zeros(m, dtype=bool)
-    mass = p.mass_kg
     # load-model steps: dt from the last complete window of the same segment; 0 after a reset
     point_segment = segment[middle]
     step_dt = np.zeros(m)
     if m > 1:
         same = point_segment[1:] == point_segment[:-1]
         step_dt[1:] = np.where(same, np.diff(point_stamps) / NS_PER_S, 0.0)
-    states = np.empty((m, 4))
+    states = np.zeros((m, 4))
     if config.uses_state_estimator:
         speed, accel, speed_std = _run_with_filter(
             config, stamps_ns[appended], x, accel_mps2[appended], ref_speed_mps[appended],
             None if ref_stamp_ns is None else ref_stamp_ns[appended], segment, middle,
-            step_dt, plausible, imu, suspension, states,
+            step_dt, plausible, imu, states,
         )
     else:
         speed = np.asarray(reference_speed(x[middle], r, reference), dtype=np.float64)
         accel = r * np.mean(rates[:, reference], axis=1) if m else np.zeros(0)
-        _run_loads(p, mass, speed, accel, step_dt, plausible, imu, suspension, states)
+        _run_loads(p, speed, accel, step_dt, plausible, imu, states)
     return _Observed(rows, point_stamps, rates, speed, accel, speed_std, states)
 
 
-def _discrete_lists(
-    suspension: SuspensionModel, dt_s: float
-) -> tuple[list[list[float]], list[float]]:
-    # the load model's own discretisation, cached by step as the streaming model caches it
-    ad, bd = suspension._discrete(dt_s)
-    return ad.tolist(), bd.tolist()
+class _Loads:
+    """The load model of Eq. (9) stepped window by window, exactly as the observer steps it.
+
+    The state update is the `SuspensionModel`'s own ``Ad x + Bd F`` with its
+    own cached discretisation, so the states are the streaming model's.
+    """
+
+    def __init__(self, vehicle: VehicleParams) -> None:
+        self.model = SuspensionModel(vehicle)
+        self.state = np.zeros(4)
+        self.pitch = 0.0
+
+    def step(self, accel_mps2: float, speed_mps: float, dt_s: float) -> None:
+        """Advance by ``dt_s`` under the summed tyre force of Eq. (10)."""
+        if dt_s > 0:
+            force = float(total_traction_force(accel_mps2, speed_mps, self.model.vehicle))
+            ad, bd = self.model._discrete(dt_s)  # the model's own cached discretisation
+            # x' = Ad x + Bd F
+            self.state = ad @ self.state + bd * force
+            self.pitch = float(self.state[2])
 
 
 def _run_loads(
-    p: VehicleParams, mass: float, speed: NDArray[np.float64], accel: NDArray[np.float64],
+    vehicle: VehicleParams, speed: NDArray[np.float64], accel: NDArray[np.float64],
     step_dt: NDArray[np.float64], plausible: NDArray[np.bool_], imu: NDArray[np.float64],
-    suspension: SuspensionModel, states: NDArray[np.float64],
+    states: NDArray[np.float64],
 ) -> None:
-    """The load model of Eq. (9) over the windows, with IMU accelerations where used.
+    """The load model over the windows, with the IMU's acceleration where it is used.
 
-    ``accel`` is overwritten where the IMU gives it (it needs the pitch of the
-    step before); ``states`` receives the model state after each window.
+    The IMU acceleration is pitch-compensated with the state of the step
+    before, so ``accel`` is overwritten in the loop; ``states`` receives the
+    model state after each window.
     """
-    cd = p.drag_coefficient_kgpm
-    roll = p.rolling_resistance * (p.mass_kg * GRAVITY_MPS2)
-    x0 = x1 = x2 = x3 = 0.0
-    cache: dict[float, tuple[list[list[float]], list[float]]] = {}
-    speeds = speed.tolist()
+    loads = _Loads(vehicle)
     accels = accel.tolist()
-    dts = step_dt.tolist()
     use = plausible.tolist()
     imus = imu.tolist()
-    out = []
-    for k in range(len(speeds)):
-        a = accels[k]
+    for k, (v, dt) in enumerate(zip(speed.tolist(), step_dt.tolist(), strict=True)):
         if use[k]:
-            a = (imus[k] + GRAVITY_MPS2 * math.sin(x2)) / math.cos(x2)
-            accels[k] = a
-        v = speeds[k]
-        dt = dts[k]
-        if dt > 0:
-            found = cache.get(dt)
-            if found is None:
-                found = cache[dt] = _discrete_lists(suspension, dt)
-            ad, bd = found
-            force = mass * a + (cd * v**2 + roll)
-            # x' = Ad x + Bd F
-            r0, r1, r2, r3 = ad
-            x0, x1, x2, x3 = (
-                r0[0] * x0 + r0[1] * x1 + r0[2] * x2 + r0[3] * x3 + bd[0] * force,
-                r1[0] * x0 + r1[1] * x1 + r1[2] * x2 + r1[3] * x3 + bd[1] * force,
-                r2[0] * x0 + r2[1] * x1 + r2[2] * x2 + r2[3] * x3 + bd[2] * force,
-                r3[0] * x0 + r3[1] * x1 + r3[2] * x2 + r3[3] * x3 + bd[3] * force,
-            )
-        out.append((x0, x1, x2, x3))
-    if out:
-        states[:] = np.array(out)
+            accels[k] = imu_to_acceleration(imus[k], loads.pitch)
+        loads.step(accels[k], v, dt)
+        states[k] = loads.state
     accel[:] = accels
 
 
@@ -466,23 +353,23 @@ def _run_with_filter(
     accel_mps2: NDArray[np.float64], ref_speed_mps: NDArray[np.float64],
     ref_stamp_ns: NDArray[np.int64] | None, segment: NDArray[np.intp],
     middle: NDArray[np.intp], step_dt: NDArray[np.float64], plausible: NDArray[np.bool_],
-    imu_at_points: NDArray[np.float64], suspension: SuspensionModel,
-    states: NDArray[np.float64],
+    imu_at_points: NDArray[np.float64], states: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The ground-speed filter over every appended sample, interleaved with the loads.
 
     The filter pitch-compensates the IMU with the load model's state, which
-    the windows completed so far have advanced: one scalar loop does both.
+    the windows completed so far have advanced, so one loop does both. It
+    steps the streaming `GroundSpeedFilter` itself: its 3x3 products are
+    BLAS calls whose rounding a scalar rewrite would not reproduce.
     """
     obs = config.observer
-    p = config.vehicle
-    r = p.wheel_radius_m
-    kf = _ScalarGroundSpeed(obs.reference_noise_mps, obs.reference_latency_s,
-                            obs.imu_noise_mps2, obs.reference_timeout_s)
+    r = config.vehicle.wheel_radius_m
+    kf = GroundSpeedFilter(obs.reference_noise_mps, obs.reference_latency_s,
+                           obs.imu_noise_mps2, obs.reference_timeout_s)
+    loads = _Loads(config.vehicle)
     reference = list(config.wheels.reference_index)
     free = bool(reference)
-    wheels = np.maximum(omega[:, reference] if free else omega, 0.0) * r
-    wheel_lists = wheels.tolist()
+    wheels = r * np.maximum(omega[:, reference] if free else omega, 0.0)
     stamps = stamps_ns.tolist()
     accels = accel_mps2.tolist()
     refs = ref_speed_mps.tolist()
@@ -494,25 +381,16 @@ def _run_with_filter(
     point_of = np.full(n, -1, dtype=np.intp)
     point_of[middle + half] = np.arange(middle.size)
     completes = point_of.tolist()
-    est_v = [0.0] * n
-    est_a = [0.0] * n
-    est_std = [0.0] * n
+    estimates: list[SpeedEstimate] = [kf.estimate()] * n
     m = middle.size
-    speed = np.zeros(m)
-    accel = np.zeros(m)
-    speed_std = np.zeros(m)
+    speed, accel, speed_std = np.zeros(m), np.zeros(m), np.zeros(m)
     mids = middle.tolist()
     dts = step_dt.tolist()
     use = plausible.tolist()
     imus = imu_at_points.tolist()
-    mass = p.mass_kg
-    cd = p.drag_coefficient_kgpm
-    roll = p.rolling_resistance * (p.mass_kg * GRAVITY_MPS2)
-    x0 = x1 = x2 = x3 = 0.0
-    cache: dict[float, tuple[list[list[float]], list[float]]] = {}
     last_ref: tuple[int | None, float] | None = None
     last_seg = -1
-    out_states = []
+    step = kf.step
     for i in range(n):
         if segs[i] != last_seg:
             kf.reset()
@@ -532,36 +410,20 @@ def _run_with_filter(
                 if rs is not None:
                     age_s = max(t - rs, 0) / NS_PER_S
             last_ref = key
-        imu: float | None = None
         a_imu = accels[i]
-        if math.isfinite(a_imu):
-            imu = (a_imu + GRAVITY_MPS2 * math.sin(x2)) / math.cos(x2)
-        est_v[i], est_a[i], est_std[i] = kf.step(t, ref, age_s, imu, wheel_lists[i], free)
+        imu = imu_to_acceleration(a_imu, loads.pitch) if math.isfinite(a_imu) else None
+        estimates[i] = step(t, ref_mps=ref, ref_age_s=age_s, imu_mps2=imu,
+                            wheel_speeds_mps=wheels[i], free_rolling=free)
         k = completes[i]
         if k < 0:
             continue
-        j = mids[k]
-        v, a = est_v[j], est_a[j]
+        e = estimates[mids[k]]
+        a = e.accel_mps2
         if use[k]:
-            a = (imus[k] + GRAVITY_MPS2 * math.sin(x2)) / math.cos(x2)
-        speed[k], accel[k], speed_std[k] = v, a, est_std[j]
-        dt = dts[k]
-        if dt > 0:
-            found = cache.get(dt)
-            if found is None:
-                found = cache[dt] = _discrete_lists(suspension, dt)
-            ad, bd = found
-            force = mass * a + (cd * v**2 + roll)
-            r0, r1, r2, r3 = ad
-            x0, x1, x2, x3 = (
-                r0[0] * x0 + r0[1] * x1 + r0[2] * x2 + r0[3] * x3 + bd[0] * force,
-                r1[0] * x0 + r1[1] * x1 + r1[2] * x2 + r1[3] * x3 + bd[1] * force,
-                r2[0] * x0 + r2[1] * x1 + r2[2] * x2 + r2[3] * x3 + bd[2] * force,
-                r3[0] * x0 + r3[1] * x1 + r3[2] * x2 + r3[3] * x3 + bd[3] * force,
-            )
-        out_states.append((x0, x1, x2, x3))
-    if out_states:
-        states[:] = np.array(out_states)
+            a = imu_to_acceleration(imus[k], loads.pitch)
+        speed[k], accel[k], speed_std[k] = e.speed_mps, a, e.speed_std_mps
+        loads.step(a, e.speed_mps, dts[k])
+        states[k] = loads.state
     return speed, accel, speed_std
 
 
@@ -666,76 +528,41 @@ def segment_events(
             earliest = int(arms[k]) + 1
 
 
-def growing_fits(
-    mu: NDArray[np.float64], s: NDArray[np.float64], lengths: NDArray[np.intp],
-    initial_covariance: float,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    r"""The recursive fit of Eq. (7) after each of ``lengths`` samples, in closed form.
-
-    With forgetting 1, prior :math:`P_0 = p_0 I` and :math:`\theta_0 = 0`, the
-    recursive least squares after :math:`n` samples is the regularised batch
-    fit
-
-    .. math::
-        \theta_n = \Big(\frac{I}{p_0} + \sum_{i<n} \varphi_i\varphi_i^T\Big)^{-1}
-                   \sum_{i<n} \varphi_i s_i, \qquad \varphi_i = (\mu_i, 1)^T
-
-    whose sums are cumulative sums, so every prefix costs O(1).
-
-    Returns
-    -------
-    inverse_k, delta : ndarray, shape (len(lengths),)
-        :math:`\theta = (1/k, \delta)` after each prefix.
-    """
-    prior = 1.0 / initial_covariance
-    c_mm = np.cumsum(mu * mu)
-    c_m = np.cumsum(mu)
-    c_ms = np.cumsum(mu * s)
-    c_s = np.cumsum(s)
-    last = lengths - 1
-    a11 = c_mm[last] + prior
-    a12 = c_m[last]
-    a22 = lengths + prior
-    b1 = c_ms[last]
-    b2 = c_s[last]
-    det = a11 * a22 - a12 * a12
-    return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
-
-
-def _event_fits(
+def event_fits(
     mu: NDArray[np.float64], s: NDArray[np.float64], config: EstimatorConfig
 ) -> tuple[KCutCurve, SlopeFit]:
-    """The k_cut curve and the final fit of one event, as `EventEstimator._add` records them."""
-    n = mu.size
+    r"""The k_cut curve and the final fit of one event, as `EventEstimator` records them.
+
+    The records fall where abs(mu) beats every earlier sample (a mask); the
+    fit at each is the recursive least squares of Eq. (7) of [1]_, run by
+    the streaming `RecursiveSlipSlope` itself over the event's samples.
+
+    Notes
+    -----
+    With forgetting 1 the recursion equals, in exact arithmetic, the
+    regularised batch fit, a closed form from cumulative sums of
+    :math:`\mu^2, \mu, \mu s, s`. In floating point the two part by up to
+    5e-9 (relative, in 1/k) on the first records of an event, where the
+    pre-roll's mu hardly varies and the recursion from :math:`P_0 = 10^6 I`
+    loses digits; they agree to 1e-13 only after some 150 samples. A
+    decision must not depend on the path, so the recursion is kept: it
+    costs under a microsecond per event sample.
+    """
     demand = np.abs(mu)
     running = np.maximum.accumulate(demand)
     # a record before sample i (i >= 1) when its demand beats every earlier one
-    record = np.flatnonzero(demand[1:] > running[:-1]) + 1
-    lengths = np.append(record, n).astype(np.intp)
+    records = set((np.flatnonzero(demand[1:] > running[:-1]) + 1).tolist())
     reg = config.regression
-    if reg.forgetting == 1.0:
-        inverse_k, delta = growing_fits(mu, s, lengths, reg.initial_covariance)
-    else:
-        rls = RecursiveSlipSlope(reg.forgetting, reg.initial_covariance)
-        theta = []
-        wanted = set(lengths.tolist())
-        for i, (m_i, s_i) in enumerate(zip(mu.tolist(), s.tolist(), strict=True)):
-            rls.update(m_i, s_i)
-            if i + 1 in wanted:
-                theta.append(rls.theta)
-        fitted = np.array(theta).reshape(-1, 2)
-        inverse_k, delta = fitted[:, 0], fitted[:, 1]
-    low = np.minimum.accumulate(mu)[lengths - 1]
-    high = np.maximum.accumulate(mu)[lengths - 1]
-    varied = (lengths >= 2) & (high > low)
-    with np.errstate(divide='ignore'):
-        k = np.where(varied & (inverse_k > 0), 1.0 / np.where(inverse_k > 0, inverse_k, 1.0),
-                     math.nan)
-    delta = np.where(varied, delta, math.nan)
-    demands = np.where(lengths >= 1, running[lengths - 1], 0.0)
-    curve = KCutCurve(demands, k, delta, lengths.astype(np.int64))
-    final = SlopeFit(float(k[-1]), float(delta[-1]), n, float(demands[-1]))
-    return curve, final
+    rls = RecursiveSlipSlope(reg.forgetting, reg.initial_covariance)
+    update = rls.update
+    fits = []
+    for i, (m_i, s_i) in enumerate(zip(mu.tolist(), s.tolist(), strict=True)):
+        if i in records:
+            fits.append(rls.estimate())
+        update(m_i, s_i)
+    final = rls.estimate()
+    fits.append(final)
+    return KCutCurve.from_fits(fits), final
 
 
 def _wheel_events(
@@ -760,7 +587,7 @@ def _wheel_events(
         samples = list(map(SlipSample._make, zip(
             stamps[part], mu_f[part].tolist(), s_f[part].tolist(), std_f[part].tolist(),
             strict=True)))
-        curve, final = _event_fits(mu_f[part], s_f[part], config)
+        curve, final = event_fits(mu_f[part], s_f[part], config)
         estimate = close_event(
             config, wheel, classifier, belief, samples, (), final, start_ns, end_ns,
             seg.reason, keep_samples=keep_samples, curve=curve,
@@ -807,8 +634,8 @@ def estimate_batch(
                              NO_STAMP)
     observed = observe(config, stamps, omega, accel, speed, ref_stamp)
     p = config.vehicle
-    braked = list(config.wheels.braked_index)
-    free = list(config.wheels.free_index)
+    braked = np.asarray(config.wheels.braked_index, dtype=np.intp)
+    free = np.asarray(config.wheels.free_index, dtype=np.intp)
     rates = observed.rates
     x = omega[observed.rows]
     v = observed.speed
@@ -837,13 +664,14 @@ def estimate_batch(
         if len(braked) == 1:
             fx[other, braked[0]] = braked_total
         else:
-            shares = brake_shares(braked, p.brake_front_share)
+            shares = brake_shares(braked.tolist(), p.brake_front_share)
             spin = p.wheel_inertia_kgm2 * rates[np.ix_(other, braked)] / p.wheel_radius_m
             # T/r = -F - sum J w'/r ;  F_i = -J w_i'/r - w_i T/r
             torque_over_r = -braked_total - np.sum(spin, axis=1)
             fx[np.ix_(other, braked)] = -spin - shares * torque_over_r[:, None]
     suspension = SuspensionModel(p)
-    nz = suspension.static_n + observed.state @ suspension.output.T
+    # N = N0 + C x: one product per state, the load model's very product (a stacked matmul)
+    nz = suspension.static_n + np.matmul(suspension.output, observed.state[:, :, None])[:, :, 0]
     keep = np.flatnonzero(~(v < config.observer.min_speed_mps))
     fx, nz, x = fx[keep], nz[keep], x[keep]
     v_k = v[keep]
