@@ -246,3 +246,11 @@ def test_segmentation_follows_the_detector() -> None:
     got = [(g.first, g.start, g.end, g.reason) for g in segment_events(stamps, mu, s, params)]
     assert len(expected) > 20
     assert got == expected
+
+
+def test_load_model_steps_with_numpy_where_the_scalar_sum_would_differ(monkeypatch) -> None:
+    from tirefriction_ros.core import batch
+
+    monkeypatch.setattr(batch, '_scalar_product_is_exact', lambda ad: False)
+    assert_equivalent(bag('paper/event_000_dry'), EstimatorConfig(
+        observer=ObserverParams(use_imu=True)))

@@ -42,6 +42,7 @@ References
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -61,7 +62,6 @@ from tirefriction_ros.core.forces import (
     free_wheel_force,
     friction_coefficient,
     resistance_force,
-    total_traction_force,
 )
 from tirefriction_ros.core.observer import (
     AID_MAX_AGE_S,
@@ -71,6 +71,7 @@ from tirefriction_ros.core.observer import (
     SlipCurvePoint,
     imu_to_acceleration,
 )
+from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.core.regression import KCutCurve, RecursiveSlipSlope, SlopeFit
 from tirefriction_ros.core.slip import reference_speed, slip
 from tirefriction_ros.core.state import GroundSpeedFilter
@@ -257,7 +258,7 @@ def observe(
         first = np.zeros(0, dtype=np.intp)
         middle = np.zeros(0, dtype=np.intp)
     # the differentiator: xdot_n = sum_j c_j x_{n+j} / dt, dt from the window's end stamps
-    taps = savgol_coeffs(w, obs.derivative_polyorder, deriv=1, use='dot')
+    taps = _taps(w, obs.derivative_polyorder)
     x = omega[appended]
     stamps_s = np.array([t / NS_PER_S for t in stamps_ns[appended].tolist()])
     lo = middle - half
@@ -303,26 +304,78 @@ def observe(
     return _Observed(rows, point_stamps, rates, speed, accel, speed_std, states)
 
 
+@functools.lru_cache(maxsize=8)
+def _load_model(vehicle: VehicleParams) -> SuspensionModel:
+    """One load model per vehicle, for its discretisations, static loads and outputs."""
+    return SuspensionModel(vehicle)
+
+
+@functools.lru_cache(maxsize=8)
+def _taps(window: int, polyorder: int) -> NDArray[np.float64]:
+    """The differentiator's taps, as `StreamingDifferentiator` makes them."""
+    taps: NDArray[np.float64] = savgol_coeffs(window, polyorder, deriv=1, use='dot')
+    return taps
+
+
+def _scalar_product_is_exact(ad: NDArray[np.float64]) -> bool:
+    """Whether summing ``Ad x`` row by row, left to right, gives numpy's ``ad @ x`` bit for bit.
+
+    numpy evaluates the product of the load model's (strided) matrix in one
+    order on one machine and may choose another elsewhere; a few seeded
+    vectors tell which, and the loop falls back to numpy's own product.
+    """
+    rows = ad.tolist()
+    for x in np.random.default_rng(0).normal(0.0, 1.0, (8, 4)):
+        scalar = [r[0] * x[0] + r[1] * x[1] + r[2] * x[2] + r[3] * x[3] for r in rows]
+        if scalar != (ad @ x).tolist():
+            return False
+    return True
+
+
 class _Loads:
     """The load model of Eq. (9) stepped window by window, exactly as the observer steps it.
 
-    The state update is the `SuspensionModel`'s own ``Ad x + Bd F`` with its
-    own cached discretisation, so the states are the streaming model's.
+    The step is the `SuspensionModel`'s ``x' = Ad x + Bd F`` with its own
+    cached discretisation, in plain floats where that reproduces numpy's
+    product exactly (`_scalar_product_is_exact`), else with numpy.
     """
 
     def __init__(self, vehicle: VehicleParams) -> None:
-        self.model = SuspensionModel(vehicle)
-        self.state = np.zeros(4)
+        self.model = _load_model(vehicle)
+        p = vehicle
+        self.mass = p.mass_kg
+        self.drag = p.drag_coefficient_kgpm
+        self.roll = p.rolling_resistance * (p.mass_kg * GRAVITY_MPS2)
+        self.x = [0.0, 0.0, 0.0, 0.0]
         self.pitch = 0.0
+        self._steps: dict[float, tuple[list[list[float]], list[float]] | None] = {}
+        self._numpy: dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
 
     def step(self, accel_mps2: float, speed_mps: float, dt_s: float) -> None:
         """Advance by ``dt_s`` under the summed tyre force of Eq. (10)."""
-        if dt_s > 0:
-            force = float(total_traction_force(accel_mps2, speed_mps, self.model.vehicle))
+        if not dt_s > 0:
+            return
+        # F = m a + c_d v^2 + f_r m g, as `total_traction_force`
+        force = self.mass * accel_mps2 + (self.drag * speed_mps**2 + self.roll)
+        if dt_s not in self._steps:
             ad, bd = self.model._discrete(dt_s)  # the model's own cached discretisation
+            exact = _scalar_product_is_exact(ad)
+            self._steps[dt_s] = (ad.tolist(), bd.tolist()) if exact else None
+            self._numpy[dt_s] = (ad, bd)
+        found = self._steps[dt_s]
+        x = self.x
+        if found is None:
+            ad, bd = self._numpy[dt_s]
+            self.x = (ad @ np.array(x) + bd * force).tolist()
+        else:
+            (r0, r1, r2, r3), (b0, b1, b2, b3) = found
             # x' = Ad x + Bd F
-            self.state = ad @ self.state + bd * force
-            self.pitch = float(self.state[2])
+            x0, x1, x2, x3 = x
+            self.x = [r0[0] * x0 + r0[1] * x1 + r0[2] * x2 + r0[3] * x3 + b0 * force,
+                      r1[0] * x0 + r1[1] * x1 + r1[2] * x2 + r1[3] * x3 + b1 * force,
+                      r2[0] * x0 + r2[1] * x1 + r2[2] * x2 + r2[3] * x3 + b2 * force,
+                      r3[0] * x0 + r3[1] * x1 + r3[2] * x2 + r3[3] * x3 + b3 * force]
+        self.pitch = self.x[2]
 
 
 def _run_loads(
@@ -340,11 +393,15 @@ def _run_loads(
     accels = accel.tolist()
     use = plausible.tolist()
     imus = imu.tolist()
+    out = []
+    step = loads.step
     for k, (v, dt) in enumerate(zip(speed.tolist(), step_dt.tolist(), strict=True)):
         if use[k]:
             accels[k] = imu_to_acceleration(imus[k], loads.pitch)
-        loads.step(accels[k], v, dt)
-        states[k] = loads.state
+        step(accels[k], v, dt)
+        out.append(loads.x)
+    if out:
+        states[:] = out
     accel[:] = accels
 
 
@@ -423,7 +480,7 @@ def _run_with_filter(
             a = imu_to_acceleration(imus[k], loads.pitch)
         speed[k], accel[k], speed_std[k] = e.speed_mps, a, e.speed_std_mps
         loads.step(a, e.speed_mps, dts[k])
-        states[k] = loads.state
+        states[k] = loads.x
     return speed, accel, speed_std
 
 
@@ -669,7 +726,7 @@ def estimate_batch(
             # T/r = -F - sum J w'/r ;  F_i = -J w_i'/r - w_i T/r
             torque_over_r = -braked_total - np.sum(spin, axis=1)
             fx[np.ix_(other, braked)] = -spin - shares * torque_over_r[:, None]
-    suspension = SuspensionModel(p)
+    suspension = _load_model(p)
     # N = N0 + C x: one product per state, the load model's very product (a stacked matmul)
     nz = suspension.static_n + np.matmul(suspension.output, observed.state[:, :, None])[:, :, 0]
     keep = np.flatnonzero(~(v < config.observer.min_speed_mps))
