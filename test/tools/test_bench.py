@@ -36,7 +36,8 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
     for key in ('cpu_count', 'usable_cpus', 'python_loops_per_s'):
         positive(m[key], key)
     for key in ('estimator_real_time_factor', 'bag_read_real_time_factor',
-                'simulator_real_time_factor', 'rls_vs_batch_refit_speedup'):
+                'simulator_real_time_factor', 'rls_vs_batch_refit_speedup',
+                'vectorised_estimator_samples_per_s', 'vectorised_vs_streaming'):
         positive(doc['offline'][key], key)
     for key in ('bags', 'messages', 'evaluate_s', 'decode_mcap_ros2_s', 'decode_rosbags_s',
                 'evaluate_vs_mcap_ros2', 'evaluate_vs_rosbags'):

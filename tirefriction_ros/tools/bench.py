@@ -34,7 +34,8 @@ sample i + (window - 1) / 2 (the differentiator's centring, 0.1 s at 100 Hz,
 is the algorithm's lag, not processing), and a decision stamped with an
 event's last sample is completed by the next point.
 
-Offline (`run_offline`): the estimator, bag reading and the simulator as
+Offline (`run_offline`): the estimator (streaming, as the live nodes run
+it, and vectorised, as `evaluate` runs it), bag reading and the simulator as
 times real time, and the recursive fit against refitting the batch least
 squares at every sample. `run_offline_processes`: ``tirefriction evaluate``
 on a folder of simulated bags against processes that only decode the same
@@ -58,7 +59,7 @@ import numpy as np
 
 from tirefriction_ros.bagio import read_recording, write_recording
 from tirefriction_ros.core.params import EstimatorConfig
-from tirefriction_ros.core.pipeline import estimate_recording
+from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
 from tirefriction_ros.core.regression import RecursiveSlipSlope, fit_slip_slope
 from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
@@ -522,7 +523,9 @@ def run_offline(campaign: Campaign, repeats: int) -> dict[str, Any]:
     recording: VehicleRecording = simulate_event(campaign, spec).recording
     samples = recording.wheel_stamps_ns.size
     data_s = recording.duration_s
-    estimate_s = _best_of(repeats, lambda: estimate_recording(recording, config))
+    # the streaming pipeline of the live nodes, and the vectorised one of `evaluate`
+    estimate_s = _best_of(repeats, lambda: estimate_streaming(recording, config))
+    vectorised_s = _best_of(repeats, lambda: estimate_recording(recording, config))
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
         write_recording(bag, recording)
@@ -548,6 +551,8 @@ def run_offline(campaign: Campaign, repeats: int) -> dict[str, Any]:
         'recorded_s': data_s,
         'estimator_real_time_factor': data_s / estimate_s,
         'estimator_samples_per_s': samples / estimate_s,
+        'vectorised_estimator_samples_per_s': samples / vectorised_s,
+        'vectorised_vs_streaming': estimate_s / vectorised_s,
         'bag_read_real_time_factor': data_s / read_s,
         'simulator_real_time_factor': data_s / sim_s,
         'rls_vs_batch_refit_speedup': batch_s / rls_s,
@@ -694,7 +699,9 @@ def format_bench(document: dict[str, Any]) -> str:
         f"{m['python_loops_per_s'] / 1e6:.2f} M loops/s",
         f"offline: one braking of {off['samples']} samples, {off['recorded_s']:.2f} s; "
         f"estimator {off['estimator_real_time_factor']:.0f}x real time "
-        f"({off['estimator_samples_per_s']:.0f} samples/s), bag read "
+        f"({off['estimator_samples_per_s']:.0f} samples/s streaming, "
+        f"{off['vectorised_estimator_samples_per_s']:.0f} samples/s vectorised: "
+        f"{off['vectorised_vs_streaming']:.0f}x), bag read "
         f"{off['bag_read_real_time_factor']:.0f}x, simulator "
         f"{off['simulator_real_time_factor']:.1f}x, RLS vs batch refit "
         f"{off['rls_vs_batch_refit_speedup']:.1f}x",
