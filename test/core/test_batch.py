@@ -23,7 +23,7 @@ import pytest
 
 from tirefriction_ros.bagio import read_recording
 from tirefriction_ros.core.batch import estimate_batch, segment_events
-from tirefriction_ros.core.events import BrakingEventDetector, SlipSample
+from tirefriction_ros.core.events import BrakingEventDetector, EndReason, SlipSample
 from tirefriction_ros.core.params import (
     ClassifierParams,
     EstimatorConfig,
@@ -227,9 +227,11 @@ def test_a_restart_inside_a_recording_falls_back_to_streaming() -> None:
 def test_segmentation_follows_the_detector() -> None:
     rng = np.random.default_rng(3)
     params = EventParams()
-    n = 4000
-    stamps = np.cumsum(rng.choice([10_000_000, 10_000_000, 10_000_000, 250_000_000], n))
-    mu = -np.abs(np.cumsum(rng.normal(0.0, 0.03, n)) % 0.6)
+    n = 8000
+    stamps = np.cumsum(rng.choice([10_000_000, 250_000_000], n, p=[0.995, 0.005]))
+    # brakings of 1.5 s every 3 s, with noise: releases, locks and gaps all occur
+    phase = np.sin(2.0 * np.pi * stamps / 3e9) * rng.uniform(0.3, 1.0, n // 400).repeat(400)
+    mu = -0.6 * np.clip(phase, 0.0, None) + rng.normal(0.0, 0.01, n)
     s = mu / 25.0 + rng.normal(0.0, 0.01, n) - (rng.random(n) < 0.01) * 0.3
     detector = BrakingEventDetector(params)
     expected = []
@@ -245,6 +247,7 @@ def test_segmentation_follows_the_detector() -> None:
         expected.append((first, start, n, update.ended))
     got = [(g.first, g.start, g.end, g.reason) for g in segment_events(stamps, mu, s, params)]
     assert len(expected) > 20
+    assert {r for *_, r in expected} >= {EndReason.LOCK, EndReason.GAP, EndReason.RELEASE}
     assert got == expected
 
 

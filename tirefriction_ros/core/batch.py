@@ -4,36 +4,42 @@ r"""The estimator over a whole recording at once: the streaming pipeline, vector
 computes sample by sample, the same events and the same slip-curve points,
 but across all samples with numpy:
 
-* the `WheelSpeedValidator` checks become masks (a scalar pass over the
-  stamps only where the stamps are not plainly rising);
+* the `WheelSpeedValidator` checks become masks (with a scalar pass over
+  the stamps only where they do not plainly rise);
 * the observer's glitch and stuck-sensor rules become masks, and its resets
   (gaps, a stuck sensor) cut the accepted samples into filter segments;
-* the Savitzky-Golay differentiator is one correlation per segment, equal
-  to the ring buffer's dot product of the taps with each window;
-* forces (Eq. 10-11), loads (Eq. 9), slip (Eq. 4) and mu (Eq. 2) are array
-  expressions; only the load model's time-varying recursion, and the
-  ground-speed Kalman filter when it is used, run as tight scalar loops;
+* the Savitzky-Golay differentiator takes the ring buffer's product of the
+  taps with each window, for every window of every segment in one stacked
+  matrix product;
+* forces (Eq. 10-11), slip (Eq. 4) and mu (Eq. 2) are array expressions;
+  the load model of Eq. (9) is a time-varying recursion, stepped in a
+  tight loop of plain floats; when the ground speed comes from the state
+  estimator, one loop steps the streaming `GroundSpeedFilter` itself beside
+  it (the filter pitch-compensates the IMU with the load model's state);
 * braking events are cut by the hysteresis rules of
   `tirefriction_ros.core.events` from per-sample masks, visiting only the
-  samples where the state changes;
+  samples where the detector's state changes (`segment_events`);
 * the growing-window least squares of Eq. (7) is recorded at every new
-  record of the friction demand (a mask), by the same recursion as the
-  streaming estimator (see `event_fits` for why not the closed form);
+  record of the friction demand (a mask), by the streaming recursion (see
+  `event_fits` for why not the closed form);
 * each event is decided by `tirefriction_ros.core.estimator.close_event`,
-  the function the streaming estimator calls.
+  which the streaming estimator calls too, through the classifier's and
+  the road belief's own interfaces.
 
-A test checks that every event record and every point equals the streaming
-path's to 1e-9 on the committed bags, simulated scenarios and hostile
-inputs.
+The points equal the streaming observer's to the last bit, and a test
+checks events and points against the streaming path to 1e-9 on the
+committed bags, simulated scenarios of every kind and hostile inputs.
 
-Where an input or a configuration is not handled here, `estimate_batch`
-returns None and the caller runs the streaming pipeline; it never gives a
-different answer. That is the case for:
+Where an input is not handled here, `estimate_batch` returns None and the
+caller runs the streaming pipeline, so it never gives a different answer:
 
-* ``ingestion.source == 'position'`` (a recording holds wheel speeds, so
-  `estimate_recording` never asks for it, but the check stays);
-* accepted stamps that go back (a stream that restarted: a looping replay
-  or a reset clock inside one recording);
+* accepted stamps that go back (a stream that restarted inside one
+  recording, as a looping replay or a reset clock makes): the observer
+  then follows rules for time running backwards that are not vectorised;
+* a differentiator window whose end stamps do not differ in floating point.
+
+Like `tirefriction_ros.core.pipeline.wheel_samples`, it checks the rows of
+a recording as wheel speeds, whatever ``ingestion.source``.
 
 References
 ----------
@@ -45,7 +51,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -226,10 +232,11 @@ def observe(
     accel_mps2: NDArray[np.float64],
     ref_speed_mps: NDArray[np.float64],
     ref_stamp_ns: NDArray[np.int64] | None,
-) -> _Observed:
+) -> _Observed | None:
     """Run the `SlipCurveObserver` stages up to the loads over accepted samples.
 
-    ``stamps_ns`` must rise strictly. ``ref_stamp_ns`` holds the stamp of
+    ``stamps_ns`` must rise strictly. None where a window's spacing is not
+    positive in floating point (the caller then streams). ``ref_stamp_ns`` holds the stamp of
     each sample's reference speed (`NO_STAMP` for none), or is None when the
     recording has no reference stamps.
     """
@@ -264,6 +271,8 @@ def observe(
     lo = middle - half
     hi = middle + half
     dt_s = (stamps_s[hi] - stamps_s[lo]) / (w - 1)
+    if not bool(np.all(dt_s > 0)):
+        return None  # the ring buffer gives no rate there: left to the streaming path
     if middle.size:
         # each window as its own (w, 4) block: the ring buffer's very product, per block
         windows = np.ascontiguousarray(sliding_window_view(x, w, axis=0)[lo].transpose(0, 2, 1))
@@ -508,15 +517,131 @@ class Segment:
     reason: EndReason
 
 
+class EventMasks(NamedTuple):
+    """Per-sample conditions of an event detector, as sorted sample indices.
+
+    Attributes
+    ----------
+    starts : ndarray of intp
+        Samples that start an event when the detector is armed.
+    ends : ndarray of intp
+        Samples that end a running event.
+    reasons : list of EndReason
+        The reason of each sample of ``ends``.
+    arms : ndarray of intp
+        Samples that re-arm the detector after an end that disarmed it.
+    gaps : ndarray of intp
+        Samples after a gap; out of an event one clears the pre-roll.
+    """
+
+    starts: NDArray[np.intp]
+    ends: NDArray[np.intp]
+    reasons: list[EndReason]
+    arms: NDArray[np.intp]
+    gaps: NDArray[np.intp]
+
+
+def braking_masks(
+    stamps_ns: NDArray[np.int64], mu: NDArray[np.float64], s: NDArray[np.float64],
+    params: EventParams,
+) -> EventMasks:
+    """The conditions of `BrakingEventDetector`, for every sample at once.
+
+    A start is abs(mu) above ``mu_start`` with abs(s) at most ``slip_lock``;
+    an end is a gap, a lock (abs(s) above ``slip_lock``) or a release
+    (abs(mu) below ``mu_end`` for ``release_hold_s``), in that precedence; a
+    quiet sample (abs(mu) below ``mu_end``) re-arms after a lock or a gap.
+    """
+    n = stamps_ns.size
+    demand = np.abs(mu)
+    lock = np.abs(s) > params.slip_lock
+    gap = np.zeros(n, dtype=bool)
+    gap[1:] = np.diff(stamps_ns) > params.max_gap_s * NS_PER_S
+    quiet = demand < params.mu_end
+    # the start of each run of quiet samples: the detector's quiet_since
+    run_start = np.maximum.accumulate(
+        np.where(quiet & ~np.concatenate(([False], quiet[:-1])), np.arange(n), 0))
+    release = quiet & (stamps_ns - stamps_ns[run_start] >= params.release_hold_s * NS_PER_S)
+    ends = np.flatnonzero(gap | lock | release)
+    reasons = [EndReason.GAP if g else EndReason.LOCK if k else EndReason.RELEASE
+               for g, k in zip(gap[ends].tolist(), lock[ends].tolist(), strict=True)]
+    return EventMasks(np.flatnonzero((demand > params.mu_start) & ~lock), ends, reasons,
+                      np.flatnonzero(quiet), np.flatnonzero(gap))
+
+
+def cut_events(
+    stamps_ns: NDArray[np.int64], masks: EventMasks, pre_roll_s: float
+) -> list[Segment]:
+    """Run the detector's hysteresis over precomputed conditions, event by event.
+
+    The state machine of `tirefriction_ros.core.events`: armed at first; an
+    armed sample of ``masks.starts`` (not the one that ended the last event)
+    starts an event with the pre-roll, the samples since the last clear
+    stamped within ``pre_roll_s`` before it; the next sample of
+    ``masks.ends`` ends it; an end other than a release disarms until a
+    sample of ``masks.arms``. Each step is one search, so the cost is per
+    event, not per sample.
+
+    Parameters
+    ----------
+    stamps_ns : ndarray of int64, shape (n,)
+        Stamps of the samples, rising, ns.
+    masks : EventMasks
+        The detector's conditions (`braking_masks`).
+    pre_roll_s : float
+        Length of the pre-roll, s.
+
+    Returns
+    -------
+    list of Segment
+        The events in stream order; the last may end with the stream.
+    """
+    n = stamps_ns.size
+    starts, ends, reasons, arms, gaps = masks
+    pre_roll_ns = pre_roll_s * NS_PER_S
+    out: list[Segment] = []
+    earliest = 0   # the first sample that may start an event
+    cleared = 0    # the pre-roll holds no sample before this one
+    while True:
+        k = int(np.searchsorted(starts, earliest))
+        if k == starts.size:
+            return out
+        start = int(starts[k])
+        # a gap out of an event clears the pre-roll (one at the start itself empties it)
+        g = int(np.searchsorted(gaps, start, side='right')) - 1
+        if g >= 0 and gaps[g] > cleared:
+            cleared = int(gaps[g])
+        # the pre-roll keeps the samples stamped at or after t_start - pre_roll_s: as
+        # integers, at or after the ceiling of that float (the detector compares exactly)
+        horizon = math.ceil(int(stamps_ns[start]) - pre_roll_ns)
+        first = max(cleared, int(np.searchsorted(stamps_ns[:start], horizon, side='left')))
+        k = int(np.searchsorted(ends, start, side='right'))
+        if k == ends.size:
+            out.append(Segment(first, start, n, EndReason.STREAM_END))
+            return out
+        end = int(ends[k])
+        reason = reasons[k]
+        out.append(Segment(first, start, end, reason))
+        cleared = end
+        if reason is EndReason.RELEASE:
+            earliest = end + 1
+        else:
+            # after a lock or a gap, a quiet sample (the ending one included) re-arms
+            k = int(np.searchsorted(arms, end))
+            if k == arms.size:
+                return out
+            earliest = int(arms[k]) + 1
+
+
 def segment_events(
     stamps_ns: NDArray[np.int64], mu: NDArray[np.float64], s: NDArray[np.float64],
     params: EventParams,
 ) -> list[Segment]:
     """Cut a wheel's (mu, s) stream into braking events, as `BrakingEventDetector` does.
 
-    The per-sample conditions (start, gap, lock, release after a quiet hold,
-    re-arming) are masks; the loop visits only the samples where the
-    detector's state changes, so it costs one search per event.
+    The conditions are masks (`braking_masks`); `cut_events` runs the
+    hysteresis over them. Another kind of event (traction, say) would bring
+    its own masks to the same `cut_events`.
 
     Parameters
     ----------
@@ -532,57 +657,9 @@ def segment_events(
     list of Segment
         The events in stream order; the last may end with the stream.
     """
-    n = stamps_ns.size
-    if n == 0:
+    if stamps_ns.size == 0:
         return []
-    demand = np.abs(mu)
-    lock = np.abs(s) > params.slip_lock
-    gap = np.zeros(n, dtype=bool)
-    gap[1:] = np.diff(stamps_ns) > params.max_gap_s * NS_PER_S
-    quiet = demand < params.mu_end
-    index = np.arange(n)
-    # the start of each run of quiet samples: the detector's quiet_since
-    run_start = np.maximum.accumulate(
-        np.where(quiet & ~np.concatenate(([False], quiet[:-1])), index, 0))
-    release = quiet & (stamps_ns - stamps_ns[run_start] >= params.release_hold_s * NS_PER_S)
-    ends = np.flatnonzero(gap | lock | release)
-    starts = np.flatnonzero((demand > params.mu_start) & ~lock)
-    arms = np.flatnonzero(quiet)
-    gaps = np.flatnonzero(gap)
-    pre_roll_ns = params.pre_roll_s * NS_PER_S
-    stamps = stamps_ns.tolist()
-    out: list[Segment] = []
-    earliest = 0   # the first sample that may start an event
-    cleared = 0    # the pre-roll holds no sample before this one
-    while True:
-        k = int(np.searchsorted(starts, earliest))
-        if k == starts.size:
-            return out
-        start = int(starts[k])
-        # a gap out of an event clears the pre-roll (one at the start itself empties it)
-        g = int(np.searchsorted(gaps, start, side='right')) - 1
-        if g >= 0 and gaps[g] > cleared:
-            cleared = int(gaps[g])
-        # the pre-roll keeps the samples stamped at or after t_start - pre_roll_s
-        horizon = math.ceil(stamps[start] - pre_roll_ns)
-        first = max(cleared, int(np.searchsorted(stamps_ns[:start], horizon, side='left')))
-        k = int(np.searchsorted(ends, start, side='right'))
-        if k == ends.size:
-            out.append(Segment(first, start, n, EndReason.STREAM_END))
-            return out
-        end = int(ends[k])
-        reason = (EndReason.GAP if gap[end] else EndReason.LOCK if lock[end]
-                  else EndReason.RELEASE)
-        out.append(Segment(first, start, end, reason))
-        cleared = end
-        if reason is EndReason.RELEASE:
-            earliest = end + 1
-        else:
-            # after a lock or a gap, a quiet sample (the ending one included) re-arms
-            k = int(np.searchsorted(arms, end))
-            if k == arms.size:
-                return out
-            earliest = int(arms[k]) + 1
+    return cut_events(stamps_ns, braking_masks(stamps_ns, mu, s, params), params.pre_roll_s)
 
 
 def event_fits(
@@ -690,6 +767,8 @@ def estimate_batch(
         ref_stamp = np.where(ref_index >= 0, recording.ref_stamps_ns[np.clip(ref_index, 0, None)],
                              NO_STAMP)
     observed = observe(config, stamps, omega, accel, speed, ref_stamp)
+    if observed is None:
+        return None
     p = config.vehicle
     braked = np.asarray(config.wheels.braked_index, dtype=np.intp)
     free = np.asarray(config.wheels.free_index, dtype=np.intp)
