@@ -257,3 +257,23 @@ def test_load_model_steps_with_numpy_where_the_scalar_sum_would_differ(monkeypat
     monkeypatch.setattr(batch, '_scalar_product_is_exact', lambda ad: False)
     assert_equivalent(bag('paper/event_000_dry'), EstimatorConfig(
         observer=ObserverParams(use_imu=True)))
+
+
+@pytest.mark.parametrize('rows', [0, 1, 15, 40])
+def test_short_and_empty_recordings(rows: int) -> None:
+    source = bag('paper/event_000_dry')
+    short = dataclasses.replace(source, wheel_stamps_ns=source.wheel_stamps_ns[100:100 + rows],
+                                omega_radps=source.omega_radps[100:100 + rows])
+    assert_equivalent(short, EstimatorConfig())
+    assert_equivalent(short, EstimatorConfig(wheels=WheelParams(
+        braked=('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr'), reference=())))
+
+
+def test_unusable_and_reordered_columns() -> None:
+    source = bag('paper/event_000_dry')
+    nan = dataclasses.replace(source, omega_radps=np.full_like(source.omega_radps, math.nan))
+    assert_equivalent(nan, EstimatorConfig())
+    order = [3, 1, 0, 2]
+    shuffled = dataclasses.replace(source, wheel_names=tuple(source.wheel_names[i] for i in order),
+                                   omega_radps=source.omega_radps[:, order])
+    assert assert_equivalent(shuffled, EstimatorConfig())
