@@ -34,7 +34,12 @@ from tirefriction_ros.core.params import (
 )
 from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
-from tirefriction_ros.tools.accuracy import SCENARIOS, scenario_setup, strip_recording
+from tirefriction_ros.tools.accuracy import (
+    REFERENCE_RATE_HZ,
+    SCENARIOS,
+    scenario_setup,
+    strip_recording,
+)
 
 if TYPE_CHECKING:
     from tirefriction_ros.core.estimator import EventEstimate
@@ -128,24 +133,40 @@ def test_configurations(config: EstimatorConfig) -> None:
 
 
 @functools.cache
-def simulated(name: str) -> tuple[tuple[VehicleRecording, ...], EstimatorConfig]:
-    """One dry and one soapy braking of scenario ``name`` (seeded campaign)."""
+def all_wheel_brakings() -> tuple[tuple[VehicleRecording, ...], EstimatorConfig]:
+    """One dry and one soapy braking of the all-wheel campaign, with every aid (as accuracy)."""
     campaign, config = scenario_setup(
-        name, load_campaign(ROOT / 'config' / 'campaign_paper.yaml'), EstimatorConfig())
+        'all_wheel_reference', load_campaign(ROOT / 'config' / 'campaign_paper.yaml'),
+        EstimatorConfig())
+    campaign = dataclasses.replace(campaign, sensors=dataclasses.replace(
+        campaign.sensors, reference_rate_hz=REFERENCE_RATE_HZ, brake_torque=True))
     events = campaign.events()
-    chosen = (events[0], events[len(events) - 1])
-    return tuple(strip_recording(simulate_event(campaign, spec).recording, name)
-                 for spec in chosen), config
+    return tuple(simulate_event(campaign, spec).recording
+                 for spec in (events[0], events[-1])), config
 
 
-@pytest.mark.parametrize('name', SCENARIOS)
+def simulated(name: str) -> tuple[tuple[VehicleRecording, ...], EstimatorConfig]:
+    """The brakings as scenario ``name`` sees them, and its configuration.
+
+    The all-wheel scenarios share one simulated campaign and differ in the
+    aids they keep (`strip_recording`) and their configuration.
+    """
+    recordings, _ = all_wheel_brakings()
+    _, config = scenario_setup(
+        name, load_campaign(ROOT / 'config' / 'campaign_paper.yaml'), EstimatorConfig())
+    return tuple(strip_recording(r, name) for r in recordings), config
+
+
+# the paper scenario's brakings are the committed bags of bags/paper
+@pytest.mark.parametrize('name', [n for n in SCENARIOS if n != 'paper'])
 def test_simulated_scenarios(name: str) -> None:
     recordings, config = simulated(name)
     for recording in recordings:
         events = assert_equivalent(recording, config)
         assert events
-    if name != 'paper':
         assert len({e.wheel for e in events}) == 4, 'every wheel brakes'
+        assert bool(recording.brake_stamps_ns.size) == (name == 'all_wheel_torque')
+        assert bool(recording.ref_stamps_ns.size) == (name != 'observer_only')
 
 
 def hostile(recording: VehicleRecording, seed: int) -> VehicleRecording:
