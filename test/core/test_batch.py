@@ -30,6 +30,7 @@ from tirefriction_ros.core.params import (
     EventParams,
     ObserverParams,
     RegressionParams,
+    VehicleParams,
     WheelParams,
 )
 from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
@@ -276,8 +277,14 @@ def test_load_model_steps_with_numpy_where_the_scalar_sum_would_differ(monkeypat
     from tirefriction_ros.core import batch
 
     monkeypatch.setattr(batch, '_scalar_product_is_exact', lambda ad: False)
-    assert_equivalent(bag('paper/event_000_dry'), EstimatorConfig(
-        observer=ObserverParams(use_imu=True)))
+    batch._scalar_step.cache_clear()
+    try:
+        for config in (EstimatorConfig(), EstimatorConfig(observer=ObserverParams(use_imu=True))):
+            assert_equivalent(bag('paper/event_000_dry'), config)
+        assert batch._scalar_step.cache_info().currsize > 0
+        assert all(batch._scalar_step(VehicleParams(), dt) is None for dt in (0.01, 0.02))
+    finally:
+        batch._scalar_step.cache_clear()
 
 
 @pytest.mark.parametrize('rows', [0, 1, 15, 40])

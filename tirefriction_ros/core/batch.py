@@ -341,6 +341,15 @@ def _scalar_product_is_exact(ad: NDArray[np.float64]) -> bool:
     return True
 
 
+@functools.lru_cache(maxsize=64)
+def _scalar_step(
+    vehicle: VehicleParams, dt_s: float
+) -> tuple[list[list[float]], list[float]] | None:
+    """``(Ad, Bd)`` of one step as lists, or None where plain floats would not be exact."""
+    ad, bd = _load_model(vehicle)._discrete(dt_s)  # the model's own discretisation
+    return (ad.tolist(), bd.tolist()) if _scalar_product_is_exact(ad) else None
+
+
 class _Loads:
     """The load model of Eq. (9) stepped window by window, exactly as the observer steps it.
 
@@ -355,10 +364,9 @@ class _Loads:
         self.mass = p.mass_kg
         self.drag = p.drag_coefficient_kgpm
         self.roll = p.rolling_resistance * (p.mass_kg * GRAVITY_MPS2)
+        self.vehicle = vehicle
         self.x = [0.0, 0.0, 0.0, 0.0]
         self.pitch = 0.0
-        self._steps: dict[float, tuple[list[list[float]], list[float]] | None] = {}
-        self._numpy: dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
 
     def step(self, accel_mps2: float, speed_mps: float, dt_s: float) -> None:
         """Advance by ``dt_s`` under the summed tyre force of Eq. (10)."""
@@ -366,15 +374,10 @@ class _Loads:
             return
         # F = m a + c_d v^2 + f_r m g, as `total_traction_force`
         force = self.mass * accel_mps2 + (self.drag * speed_mps**2 + self.roll)
-        if dt_s not in self._steps:
-            ad, bd = self.model._discrete(dt_s)  # the model's own cached discretisation
-            exact = _scalar_product_is_exact(ad)
-            self._steps[dt_s] = (ad.tolist(), bd.tolist()) if exact else None
-            self._numpy[dt_s] = (ad, bd)
-        found = self._steps[dt_s]
+        found = _scalar_step(self.vehicle, dt_s)
         x = self.x
         if found is None:
-            ad, bd = self._numpy[dt_s]
+            ad, bd = self.model._discrete(dt_s)
             self.x = (ad @ np.array(x) + bd * force).tolist()
         else:
             (r0, r1, r2, r3), (b0, b1, b2, b3) = found
@@ -398,20 +401,41 @@ def _run_loads(
     before, so ``accel`` is overwritten in the loop; ``states`` receives the
     model state after each window.
     """
-    loads = _Loads(vehicle)
     accels = accel.tolist()
-    use = plausible.tolist()
-    imus = imu.tolist()
-    out = []
-    step = loads.step
-    for k, (v, dt) in enumerate(zip(speed.tolist(), step_dt.tolist(), strict=True)):
-        if use[k]:
-            accels[k] = imu_to_acceleration(imus[k], loads.pitch)
-        step(accels[k], v, dt)
-        out.append(loads.x)
-    if out:
-        states[:] = out
-    accel[:] = accels
+    dts = step_dt.tolist()
+    steps = {dt: _scalar_step(vehicle, dt) for dt in set(dts) if dt > 0}
+    if plausible.any() or None in steps.values():
+        # the IMU's acceleration needs the pitch of the step before, or numpy steps: in turn
+        loads = _Loads(vehicle)
+        use = plausible.tolist()
+        imus = imu.tolist()
+        out = []
+        for k, (v, dt) in enumerate(zip(speed.tolist(), dts, strict=True)):
+            if use[k]:
+                accels[k] = imu_to_acceleration(imus[k], loads.pitch)
+            loads.step(accels[k], v, dt)
+            out.append(loads.x)
+        if out:
+            states[:] = out
+        accel[:] = accels
+        return
+    # the common case, inlined: F = m a + c_d v^2 + f_r m g;  x' = Ad x + Bd F
+    mass = vehicle.mass_kg
+    drag = vehicle.drag_coefficient_kgpm
+    roll = vehicle.rolling_resistance * (vehicle.mass_kg * GRAVITY_MPS2)
+    x0 = x1 = x2 = x3 = 0.0
+    rows = []
+    for a, v, dt in zip(accels, speed.tolist(), dts, strict=True):
+        if dt > 0:
+            (r0, r1, r2, r3), (b0, b1, b2, b3) = steps[dt]  # type: ignore[misc]
+            force = mass * a + (drag * v**2 + roll)
+            x0, x1, x2, x3 = (r0[0] * x0 + r0[1] * x1 + r0[2] * x2 + r0[3] * x3 + b0 * force,
+                              r1[0] * x0 + r1[1] * x1 + r1[2] * x2 + r1[3] * x3 + b1 * force,
+                              r2[0] * x0 + r2[1] * x1 + r2[2] * x2 + r2[3] * x3 + b2 * force,
+                              r3[0] * x0 + r3[1] * x1 + r3[2] * x2 + r3[3] * x3 + b3 * force)
+        rows.append((x0, x1, x2, x3))
+    if rows:
+        states[:] = rows
 
 
 def _run_with_filter(
