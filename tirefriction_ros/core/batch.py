@@ -450,7 +450,9 @@ def _run_with_filter(
     The filter pitch-compensates the IMU with the load model's state, which
     the windows completed so far have advanced, so one loop does both. It
     steps the streaming `GroundSpeedFilter` itself: its 3x3 products are
-    BLAS calls whose rounding a scalar rewrite would not reproduce.
+    BLAS calls with fused multiply-adds, whose rounding no plain-float
+    rewrite reproduces, and the first k_cut records of an event amplify a
+    rounding difference in mu some 1e7 times.
     """
     obs = config.observer
     r = config.vehicle.wheel_radius_m
