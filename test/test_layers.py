@@ -29,7 +29,7 @@ LAYERS: dict[str, tuple[int, frozenset[str]]] = {
     'bagio': (3, frozenset({'numpy', 'yaml', 'rosbags', 'mcap', 'mcap_ros2'})),
     'nodes': (4, frozenset({'numpy', 'yaml'}) | ROS),
     'tools': (5, frozenset({'numpy', 'scipy', 'yaml', 'matplotlib', 'rosbags', 'mcap',
-                            'mcap_ros2'}) | ROS),
+                            'mcap_ros2', 'distributed'}) | ROS),
     'cli': (6, frozenset()),
 }
 #: Only the parameter-file module of core reads YAML.

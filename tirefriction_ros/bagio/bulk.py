@@ -114,16 +114,24 @@ def _decoder(schema: McapSchema) -> Callable[[bytes], Any] | None:
 
 # -- raw messages ---------------------------------------------------------------------------
 
+def _safe_yaml(text: str) -> Any:
+    """``yaml.safe_load`` with libyaml's parser where it is there (a metadata.yaml per bag)."""
+    import yaml
+
+    loader = yaml.CSafeLoader(text) if hasattr(yaml, 'CSafeLoader') else yaml.SafeLoader(text)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
+
+
 def _rosbag2_files(bag: Path) -> tuple[list[Path], dict[str, str]]:
     """The MCAP files of a plain rosbag2 directory and its topic types, or `Irregular`.
 
     The types are as ``metadata.yaml`` lists them, as rosbags reads a directory.
     """
-    import yaml
-
-    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
     try:
-        tree = yaml.load((bag / 'metadata.yaml').read_text(encoding='utf-8'), Loader=loader)
+        tree = _safe_yaml((bag / 'metadata.yaml').read_text(encoding='utf-8'))
         info = tree['rosbag2_bagfile_information']
         regular = (info['storage_identifier'] == 'mcap' and not info.get('compression_format')
                    and not info.get('compression_mode') and isinstance(info['version'], int))
