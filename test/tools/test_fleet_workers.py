@@ -43,8 +43,13 @@ def document(fleet: Path, **kwargs: object) -> str:
                       sort_keys=True, default=str)
 
 
-def test_workers_give_the_serial_results_in_order(fleet: Path) -> None:
-    serial = document(fleet)
+@pytest.fixture(scope='module')
+def serial(fleet: Path) -> str:
+    """The JSON of the fleet evaluated in this process, one bag after another."""
+    return document(fleet)
+
+
+def test_workers_give_the_serial_results_in_order(fleet: Path, serial: str) -> None:
     assert document(fleet, workers=3) == serial
     events = json.loads(serial)['events']
     assert len(events) == 10 and json.loads(serial)['summary']['bad_bags'][0]['bag'] == BAD
@@ -53,13 +58,14 @@ def test_workers_give_the_serial_results_in_order(fleet: Path) -> None:
     assert seen == [name for name in order if name in seen]
 
 
-def test_workers_of_a_process_with_threads_give_the_serial_results(fleet: Path) -> None:
+def test_workers_of_a_process_with_threads_give_the_serial_results(fleet: Path,
+                                                                   serial: str) -> None:
     """A process that runs threads is not forked (their locks would be copied held)."""
     stop = threading.Event()
     thread = threading.Thread(target=stop.wait, daemon=True)
     thread.start()
     try:
-        assert document(fleet, workers=2) == document(fleet)
+        assert document(fleet, workers=2) == serial
     finally:
         stop.set()
         thread.join()
@@ -112,8 +118,9 @@ def scheduler() -> Iterator[str]:
 
 
 def test_dask_cluster_gives_the_local_results(fleet: Path, tmp_path: Path, scheduler: str,
+                                              serial: str,
                                               capsys: pytest.CaptureFixture[str]) -> None:
-    local = document(fleet)
+    local = serial
     assert document(fleet, scheduler=scheduler) == local
     out = tmp_path / 'eval.json'
     assert main(['evaluate', str(fleet), '--scheduler', scheduler, '--quiet',
