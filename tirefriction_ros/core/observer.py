@@ -174,9 +174,9 @@ class SlipCurveObserver:
 
     def _new_filters(self, config: EstimatorConfig) -> None:
         obs = config.observer
-        self._held_omega: NDArray[np.float64] | None = None
-        self._held_since_ns = np.zeros(0, dtype=np.int64)
-        self._last_omega: NDArray[np.float64] | None = None
+        self._held_omega: list[float] | None = None
+        self._held_since_ns: list[int] = []
+        self._last_omega: list[float] | None = None
         self._jumps = 0
         self.differentiator = StreamingDifferentiator(
             obs.derivative_window, obs.derivative_polyorder
@@ -240,10 +240,12 @@ class SlipCurveObserver:
             self._last_omega = None
         self._last_stamp_ns = sample.stamp_ns
         omega = np.asarray(sample.omega_radps, dtype=np.float64)
-        if self._glitch(omega, dt_ns):
+        # the checks compare a handful of floats: on a list, not through numpy
+        values = omega.tolist()
+        if self._glitch(values, dt_ns):
             self.glitches += 1
             return None
-        if self._stuck(sample.stamp_ns, omega):
+        if self._stuck(sample.stamp_ns, values):
             # no point while a sensor is stuck; the filters restart once it moves again
             self.stuck_samples += 1
             self.reset()
@@ -286,7 +288,7 @@ class SlipCurveObserver:
             wheel_speeds_mps=r * np.maximum(wheels, 0.0), free_rolling=free,
         )
 
-    def _glitch(self, omega: NDArray[np.float64], dt_ns: float) -> bool:
+    def _glitch(self, omega: list[float], dt_ns: float) -> bool:
         """Whether ``omega`` jumped from the last used speeds: a one-sample glitch.
 
         A wheel speed cannot change by more than
@@ -297,25 +299,27 @@ class SlipCurveObserver:
         """
         last = self._last_omega
         limit = self.config.observer.max_wheel_accel_radps2 * dt_ns / NS_PER_S
-        if (last is not None and last.shape == omega.shape and self._jumps < GLITCH_RUN - 1
-                and bool((np.abs(omega - last) > limit).any())):
+        if (last is not None and len(last) == len(omega) and self._jumps < GLITCH_RUN - 1
+                and any(abs(x - y) > limit for x, y in zip(omega, last, strict=True))):
             self._jumps += 1
             return True
         self._jumps = 0
         self._last_omega = omega
         return False
 
-    def _stuck(self, stamp_ns: int, omega: NDArray[np.float64]) -> bool:
+    def _stuck(self, stamp_ns: int, omega: list[float]) -> bool:
         """Whether a wheel speed above 0 has repeated exactly for `STUCK_SENSOR_S`."""
         held = self._held_omega
-        if held is None or held.shape != omega.shape:
-            self._held_since_ns = np.full(omega.shape, stamp_ns, dtype=np.int64)
+        since = self._held_since_ns
+        if held is None or len(held) != len(omega):
+            since = self._held_since_ns = [stamp_ns] * len(omega)
         else:
-            moved = (omega != held) | (omega <= 0.0)
-            self._held_since_ns[moved] = stamp_ns
-        self._held_omega = omega.copy()
-        held_ns = stamp_ns - self._held_since_ns
-        return bool((held_ns >= STUCK_SENSOR_S * NS_PER_S).any())
+            for i, (x, y) in enumerate(zip(omega, held, strict=True)):
+                if x != y or x <= 0.0:
+                    since[i] = stamp_ns
+        self._held_omega = omega
+        limit = STUCK_SENSOR_S * NS_PER_S
+        return any(stamp_ns - t >= limit for t in since)
 
     def _point(
         self, sample: WheelSample, rates: NDArray[np.float64], speed: SpeedEstimate | None

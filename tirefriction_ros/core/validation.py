@@ -232,14 +232,21 @@ class WheelSpeedValidator:
         stamp_ns = int(stamp_ns)
         source = position if self.ingestion.source == 'position' else velocity
         columns, ignored = self._columns(names)
-        self._count_unknown(ignored)
+        if ignored:
+            self._count_unknown(ignored)
         if isinstance(columns, DropReason):
             return self._drop(columns, ignored)
         if len(source) != len(names):
             return self._drop(DropReason.MALFORMED, ignored)
-        values = np.asarray(source, dtype=np.float64)[columns]
-        if not np.isfinite(values).all():
+        # a handful of floats: checked as a list, not through numpy's per-call cost
+        try:
+            row = [float(source[c]) for c in columns]
+        except (TypeError, ValueError):
+            # what numpy converts (or refuses) as it always did
+            row = np.asarray(source, dtype=np.float64)[columns].tolist()
+        if not all(map(math.isfinite, row)):
             return self._drop(DropReason.NON_FINITE, ignored)
+        values = np.array(row, dtype=np.float64)
 
         last = self._last_stamp_ns
         dt_ns = math.inf if last is None else stamp_ns - last
@@ -263,11 +270,13 @@ class WheelSpeedValidator:
                 return self._drop(DropReason.PRIMING, ignored, restarted)
             # omega = (theta_k - theta_{k-1}) / (t_k - t_{k-1}); dt_ns > 0 was checked above
             omega = (values - angle) * (NS_PER_S / dt_ns)
+            speeds = omega.tolist()
         else:
-            omega = values
-        if (omega < 0.0).any():
+            omega, speeds = values, row
+        if any(x < 0.0 for x in speeds):
             return self._drop(DropReason.NEGATIVE, ignored, restarted)
-        if (omega > self.ingestion.max_speed_radps).any():
+        top = self.ingestion.max_speed_radps
+        if any(x > top for x in speeds):
             return self._drop(DropReason.TOO_FAST, ignored, restarted)
 
         gap = dt_ns > self._max_gap_ns and last is not None
