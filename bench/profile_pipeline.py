@@ -8,12 +8,17 @@ the same context, so it is published, as under the bench's sink. Timers and DDS
 delivery do not run: what remains is the Python work per message.
 
     python bench/profile_pipeline.py [--messages 4000] [--profile OUT.pstats] [--top 30]
+
+It also reports the garbage collector's pauses in the last run: with the
+start-up heap frozen (`tirefriction_ros.nodes.common.settle_heap`, as the
+nodes do) or, with ``--no-freeze``, without.
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import gc
 import pstats
 import time
 
@@ -22,7 +27,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from tirefriction_ros.interfaces import NS_PER_S, SLIP_CURVE_TOPIC
-from tirefriction_ros.nodes.common import PIPELINE_QOS
+from tirefriction_ros.nodes.common import PIPELINE_QOS, settle_heap
 from tirefriction_ros.nodes.pipeline import make_nodes
 from tirefriction_ros.sim.scenario import load_campaign
 from tirefriction_ros.tools.bench import _paper_campaign, held_out_stream, rows_at
@@ -51,6 +56,8 @@ def main() -> None:
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--profile', help='write the cProfile stats here')
     parser.add_argument('--top', type=int, default=35)
+    parser.add_argument('--no-freeze', action='store_true',
+                        help='leave the start-up heap to the collector (no settle_heap)')
     parser.add_argument('--period', type=float, default=0.0,
                         help='sleep between messages, s, as at a real rate (cold caches); '
                              'the figure is then CPU time per message')
@@ -70,6 +77,19 @@ def main() -> None:
                 if time.monotonic() > deadline:
                     raise SystemExit('no discovery of the profile sink')
                 time.sleep(0.01)
+            if not args.no_freeze:
+                settle_heap()
+            pauses: list[tuple[int, float]] = []
+            started = [0.0]
+
+            def on_gc(phase: str, info: dict[str, int], pauses: list[tuple[int, float]] = pauses,
+                      started: list[float] = started) -> None:
+                if phase == 'start':
+                    started[0] = time.perf_counter()
+                else:
+                    pauses.append((info['generation'], time.perf_counter() - started[0]))
+
+            gc.callbacks.append(on_gc)
             callback = nodes[0].subscription.callback
             raw = nodes[0].subscription.raw
             profile = cProfile.Profile() if repeat == args.repeats and args.profile else None
@@ -88,6 +108,7 @@ def main() -> None:
             if profile is not None:
                 profile.disable()
             elapsed = cpu if args.period else time.perf_counter() - start
+            gc.callbacks.remove(on_gc)
             points = nodes[1].point_rate.total
             decisions = nodes[2].decisions
             if profile is None:
@@ -100,6 +121,13 @@ def main() -> None:
                 node.destroy_node()
         print(f'{len(data)} messages, {points} points, {decisions} decisions: '
               f'{1e6 * best / len(data):.1f} us per message (best of {args.repeats})')
+        if not pauses:
+            print('no garbage collection in the last run')
+        for generation in (0, 1, 2):
+            ms = [1e3 * t for g, t in pauses if g == generation]
+            if ms:
+                print(f'garbage collections of generation {generation} in the last run: '
+                      f'{len(ms)}, longest {max(ms):.2f} ms, total {sum(ms):.1f} ms')
     finally:
         rclpy.try_shutdown()
 

@@ -68,23 +68,23 @@ def read_joint_state(data: bytes) -> JointStateFields:
     sec, nanosec = _STAMP.unpack_from(body, 0)
     size = _U32.unpack_from(body, 8)[0]
     frame_id = _text(body, 12, size)
-    offset = 12 + size
-    offset = _align(offset, 4)
+    # (offset + 3) & -4 aligns to 4 bytes, (offset + 7) & -8 to 8
+    offset = (12 + size + 3) & -4
     count = _U32.unpack_from(body, offset)[0]
     offset += 4
     names = []
     for _ in range(count):
-        offset = _align(offset, 4)
+        offset = (offset + 3) & -4
         size = _U32.unpack_from(body, offset)[0]
         names.append(_text(body, offset + 4, size))
         offset += 4 + size
     arrays: list[tuple[float, ...]] = []
     for _ in range(3):
-        offset = _align(offset, 4)
+        offset = (offset + 3) & -4
         count = _U32.unpack_from(body, offset)[0]
         offset += 4
         if count:
-            offset = _align(offset, 8)
+            offset = (offset + 7) & -8
             arrays.append(struct.unpack_from(f'<{count}d', body, offset))
             offset += 8 * count
         else:
