@@ -815,7 +815,7 @@ def format_bench(document: dict[str, Any]) -> str:
                 f"{' | '.join(cells):>42}{decision:>16}")
         for name, pair in live.get('side_by_side', {}).items():
             lines.append(f'{name} and the relay at the same time, on the same messages:')
-            lines.append(f"{'rate Hz':>8}{'CPU us/msg relay':>18}{name:>12}{'x relay':>8}"
+            lines.append(f"{'rate Hz':>8}{'CPU us/msg relay':>18}{' ' + name:>12}{'x relay':>8}"
                          f"{'slip p50/p99/max ms':>22}{'relay p50/p99/max ms':>22}")
             for rate, both in pair['rates'].items():
                 cells = ['/'.join(_num(both[k]['latency'].get(q), '.2f') for q in (
