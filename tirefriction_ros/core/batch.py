@@ -730,7 +730,7 @@ def _wheel_events(
     mu: NDArray[np.float64], s: NDArray[np.float64], speed_std: NDArray[np.float64],
     keep_samples: bool,
 ) -> list[tuple[int, EventEstimate]]:
-    """Events of one wheel, each with the index of the sample that ended it (n: the end)."""
+    """Events of one wheel, each with the point that ended it (-1: the end of the stream)."""
     finite = np.flatnonzero(np.isfinite(mu) & np.isfinite(s))
     t = stamps_ns[finite]
     mu_f, s_f, std_f = mu[finite], s[finite], speed_std[finite]
@@ -765,9 +765,25 @@ def estimate_batch(
 ) -> tuple[list[EventEstimate], list[SlipCurvePoint]] | None:
     """Events and (optionally) points of a recording, vectorised; None where unsupported.
 
-    Equal to `tirefriction_ros.core.pipeline.estimate_recording` run through
-    the streaming `FrictionPipeline`, to rounding. See the module docstring
-    for what returns None.
+    Equal to `tirefriction_ros.core.pipeline.estimate_streaming`, which runs
+    the recording through the streaming `FrictionPipeline`: the same events
+    in the same order, and the same points. See the module docstring for
+    what returns None.
+
+    Parameters
+    ----------
+    recording : VehicleRecording
+        The input topics.
+    config : EstimatorConfig
+        The configuration.
+    keep_points : bool, optional
+        Also return every slip-curve point. Default False.
+
+    Returns
+    -------
+    (events, points) or None
+        As `tirefriction_ros.core.pipeline.estimate_recording`; None where
+        the streaming path must run instead.
 
     Raises
     ------
