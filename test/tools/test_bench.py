@@ -133,6 +133,7 @@ def test_format_bench_names_the_scaling_exponent() -> None:
                     'load_average_1min': 1.0, 'python': '3.11', 'python_loops_per_s': 1e7},
         'offline': {'samples': 396, 'recorded_s': 3.95, 'estimator_real_time_factor': 100.0,
                     'estimator_samples_per_s': 1e4, 'bag_read_real_time_factor': 600.0,
+                        'vectorised_estimator_samples_per_s': 2e5, 'vectorised_vs_streaming': 20.0,
                     'simulator_real_time_factor': 5.0, 'rls_vs_batch_refit_speedup': 11.0},
         'offline_processes': {'bags': 8, 'events_per_bag': 12, 'messages': 68096,
                               'evaluate_workers': 2, 'evaluate_s': 2.0,

@@ -204,9 +204,6 @@ def test_evaluate_starts_without_ros_plots_or_the_simulator(evaluate_imports: se
                 or m.startswith('tirefriction_ros.sim')}
 
 
-@pytest.mark.xfail(strict=False, reason='the vectorised estimator (core/batch.py) takes its '
-                   'Savitzky-Golay taps from scipy.signal.savgol_coeffs; '
-                   'core.acceleration.derivative_taps gives the same taps without it')
 def test_evaluate_starts_without_scipy_signal(evaluate_imports: set[str]) -> None:
     """scipy.signal alone took 2.4 s to import on the bench machine: more than reading a fleet."""
     assert 'scipy.signal' not in evaluate_imports

@@ -55,8 +55,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.signal import savgol_coeffs
 
+from tirefriction_ros.core.acceleration import derivative_taps
 from tirefriction_ros.core.belief import RoadBelief
 from tirefriction_ros.core.classifier import make_classifier
 from tirefriction_ros.core.estimator import EventEstimate, close_event
@@ -322,8 +322,7 @@ def _load_model(vehicle: VehicleParams) -> SuspensionModel:
 @functools.lru_cache(maxsize=8)
 def _taps(window: int, polyorder: int) -> NDArray[np.float64]:
     """The differentiator's taps, as `StreamingDifferentiator` makes them."""
-    taps: NDArray[np.float64] = savgol_coeffs(window, polyorder, deriv=1, use='dot')
-    return taps
+    return derivative_taps(window, polyorder)
 
 
 def _scalar_product_is_exact(ad: NDArray[np.float64]) -> bool:
