@@ -52,6 +52,9 @@ ACCELERATION_TOPIC = '/tirefriction/acceleration'
 K_CUT_TOPIC = '/tirefriction/k_cut'
 #: diagnostic_msgs/msg/DiagnosticArray: one road-estimate status per event, latched.
 ROAD_ESTIMATE_TOPIC = '/tirefriction/road_estimate'
+#: diagnostic_msgs/msg/DiagnosticArray: the fused road belief after each event, latched:
+#: one status ``tirefriction: road belief``, overall and per side of the car.
+ROAD_BELIEF_TOPIC = '/tirefriction/road_belief'
 #: geometry_msgs/msg/Vector3Stamped: x mu_max, y confidence, z k, latched.
 MU_MAX_TOPIC = '/tirefriction/mu_max'
 #: std_msgs/msg/String: the surface class or ``undecided``, latched.
@@ -63,6 +66,8 @@ DIAGNOSTICS_TOPIC = '/diagnostics'
 
 #: Name of the DiagnosticStatus that carries one decision.
 ROAD_ESTIMATE_STATUS = 'tirefriction: road estimate'
+#: Name of the DiagnosticStatus that carries the fused road belief.
+ROAD_BELIEF_STATUS = 'tirefriction: road belief'
 #: ``hardware_id`` of every DiagnosticStatus the package publishes.
 HARDWARE_ID = 'tirefriction_ros'
 #: What ``/tirefriction/surface`` says when an event is undecided.

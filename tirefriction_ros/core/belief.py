@@ -23,12 +23,18 @@ one braking: after it, the prior of the new class is at least h.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping, Sequence
+
     from numpy.typing import ArrayLike, NDArray
+
+#: The sides of the car, as the road-belief topic names them.
+SIDES = ('left', 'right')
 
 
 class RoadBelief:
@@ -105,3 +111,126 @@ class RoadBelief:
                     self.belief = posterior / total
                     self.events += 1
         return self.current()
+
+
+def wheel_side(names: Sequence[str], wheel: str) -> str:
+    """``'left'`` or ``'right'``: the side of ``wheel`` in ``names`` (FL, FR, RL, RR order).
+
+    Examples
+    --------
+    >>> names = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
+    >>> wheel_side(names, 'wheel_rl'), wheel_side(names, 'wheel_fr')
+    ('left', 'right')
+    """
+    return SIDES[list(names).index(wheel) % 2]
+
+
+def combine_beliefs(beliefs: Sequence[ArrayLike]) -> NDArray[np.float64]:
+    r"""The joint belief of several wheels' filters on one road: their normalised product.
+
+    Each `RoadBelief` starts from equal priors, so its belief is the
+    likelihood of its own brakings up to a factor; the wheels' evidence is
+    independent, hence :math:`b_c \propto \prod_w b_{w,c}`.
+
+    Examples
+    --------
+    >>> [round(float(p), 3) for p in combine_beliefs([[0.3, 0.7], [0.3, 0.7]])]
+    [0.155, 0.845]
+    """
+    log_b = np.sum([np.log(np.maximum(np.asarray(b, dtype=np.float64), 1e-300))
+                    for b in beliefs], axis=0)
+    weights = np.exp(log_b - np.max(log_b))
+    return np.asarray(weights / np.sum(weights), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class SideBelief:
+    """The belief about the road under some wheels.
+
+    Attributes
+    ----------
+    wheels : tuple of str
+        The wheels whose brakings it fuses; empty before any usable braking.
+    belief : tuple of float
+        Probability of each class, in the order of the surfaces.
+    surface : str or None
+        The most probable class; None before any usable braking.
+    probability : float
+        Its probability; 0 when None.
+    """
+
+    wheels: tuple[str, ...]
+    belief: tuple[float, ...]
+    surface: str | None
+    probability: float
+
+
+@dataclass(frozen=True)
+class RoadBeliefState:
+    """The fused road belief of every braked wheel, and of each side of the car.
+
+    Attributes
+    ----------
+    surfaces : tuple of str
+        The classes, by rising slope (the first is the most slippery).
+    fused : SideBelief
+        Every wheel's brakings together.
+    left, right : SideBelief
+        The left wheels' and the right wheels' brakings (split-mu roads).
+    """
+
+    surfaces: tuple[str, ...]
+    fused: SideBelief
+    left: SideBelief
+    right: SideBelief
+
+    @property
+    def slippery_side(self) -> str | None:
+        """The side whose surface is a lower class than the other's; None if they agree."""
+        lo, hi = self.left.surface, self.right.surface
+        if lo is None or hi is None or lo == hi:
+            return None
+        return 'left' if self.surfaces.index(lo) < self.surfaces.index(hi) else 'right'
+
+
+def _side(surfaces: tuple[str, ...], beliefs: Mapping[str, RoadBelief]) -> SideBelief:
+    used = {w: b for w, b in beliefs.items() if b.events > 0}
+    if not used:
+        n = len(surfaces)
+        return SideBelief((), tuple([1.0 / n] * n), None, 0.0)
+    belief = combine_beliefs([b.belief for b in used.values()])
+    index = int(np.argmax(belief))
+    return SideBelief(tuple(used), tuple(float(p) for p in belief), surfaces[index],
+                      float(belief[index]))
+
+
+def road_belief_state(
+    surfaces: tuple[str, ...], beliefs: Mapping[str, RoadBelief], names: Sequence[str],
+) -> RoadBeliefState:
+    """Fuse the per-wheel filters into one belief, and one per side of the car.
+
+    Parameters
+    ----------
+    surfaces : tuple of str
+        The classes.
+    beliefs : mapping of str to RoadBelief
+        Each braked wheel's filter; wheels without a usable braking are left out.
+    names : sequence of str
+        The wheel names in FL, FR, RL, RR order (``wheels.names``), for the sides.
+
+    Examples
+    --------
+    >>> names = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
+    >>> left, right = RoadBelief(('soapy', 'dry'), 0.1), RoadBelief(('soapy', 'dry'), 0.1)
+    >>> _ = left.update([0.9, 0.1]), right.update([0.1, 0.9])
+    >>> state = road_belief_state(('soapy', 'dry'), {'wheel_fl': left, 'wheel_fr': right},
+    ...                           names)
+    >>> state.left.surface, state.right.surface, state.slippery_side
+    ('soapy', 'dry', 'left')
+    """
+    by_side = {side: {w: b for w, b in beliefs.items() if wheel_side(names, w) == side}
+               for side in SIDES}
+    return RoadBeliefState(
+        tuple(surfaces), _side(surfaces, beliefs), _side(surfaces, by_side['left']),
+        _side(surfaces, by_side['right']),
+    )

@@ -20,7 +20,18 @@ slip, velocity = mu, columns found by wheel name). Publishes:
 - ``/tirefriction/mu_max`` (geometry_msgs/Vector3Stamped, latched): frame_id =
   wheel, x = mu_max (NaN when undecided), y = confidence, z = k;
 - ``/tirefriction/surface`` (std_msgs/String, latched): the class name, or
-  ``undecided``.
+  ``undecided``;
+- ``/tirefriction/road_belief`` (diagnostic_msgs/DiagnosticArray, latched),
+  after each event, stamped like it: one DiagnosticStatus named
+  ``tirefriction: road belief``, the fused belief of every braked wheel's
+  filter (`tirefriction_ros.core.belief.road_belief_state`) and of each side
+  of the car, so that a split-mu road says which side is slippery.
+
+The road-belief values are text: for ``fused``, ``left`` and ``right``,
+``<side>_surface`` ('' before any usable braking), ``<side>_probability``,
+``<side>_wheels`` (space separated) and ``<side>_p_<class>`` per class;
+``slippery_side``, ``left`` or ``right`` when the sides' surfaces differ,
+else ''.
 
 The road-estimate values are text: ``wheel``; ``t_start`` and ``t_end`` in
 seconds, exact to the nanosecond; ``mu_cut``, ``k``, ``delta``,
@@ -53,12 +64,15 @@ from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from tirefriction_ros.core.belief import road_belief_state
 from tirefriction_ros.core.estimator import WheelEstimators
 from tirefriction_ros.core.events import SlipSample
 from tirefriction_ros.interfaces import (
     HARDWARE_ID,
     K_CUT_TOPIC,
     MU_MAX_TOPIC,
+    ROAD_BELIEF_STATUS,
+    ROAD_BELIEF_TOPIC,
     ROAD_ESTIMATE_STATUS,
     ROAD_ESTIMATE_TOPIC,
     SLIP_CURVE_TOPIC,
@@ -83,6 +97,7 @@ from tirefriction_ros.nodes.names import MU_MAX_CLASSIFIER_NODE
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
 
+    from tirefriction_ros.core.belief import RoadBeliefState
     from tirefriction_ros.core.estimator import EventEstimate, EventEstimator
     from tirefriction_ros.core.observer import SlipCurvePoint
     from tirefriction_ros.core.params import EstimatorConfig
@@ -123,6 +138,35 @@ def road_estimate_status(estimate: EventEstimate) -> DiagnosticStatus:
     )
 
 
+def road_belief_values(state: RoadBeliefState) -> dict[str, str]:
+    """The values of the road-belief status, as text."""
+    values: dict[str, str] = {}
+    for side, belief in (('fused', state.fused), ('left', state.left),
+                         ('right', state.right)):
+        values[f'{side}_surface'] = belief.surface or ''
+        values[f'{side}_probability'] = status_text(float(belief.probability))
+        values[f'{side}_wheels'] = ' '.join(belief.wheels)
+        for surface, p in zip(state.surfaces, belief.belief, strict=True):
+            values[f'{side}_p_{surface}'] = status_text(float(p))
+    values['slippery_side'] = state.slippery_side or ''
+    return values
+
+
+def road_belief_status(state: RoadBeliefState) -> DiagnosticStatus:
+    """The ``tirefriction: road belief`` DiagnosticStatus."""
+    fused = state.fused
+    if fused.surface is None:
+        message = 'no usable braking yet'
+    else:
+        message = f'{fused.surface} ({fused.probability:.2f})'
+        if state.slippery_side is not None:
+            message += f'; {state.slippery_side} side slippery'
+    return DiagnosticStatus(
+        level=bytes([OK]), name=ROAD_BELIEF_STATUS, message=message, hardware_id=HARDWARE_ID,
+        values=[KeyValue(key=k, value=v) for k, v in road_belief_values(state).items()],
+    )
+
+
 class MuMaxClassifierNode(EstimatorNode):
     """Segment braking events, fit k_cut and classify the road, per braked wheel.
 
@@ -152,6 +196,7 @@ class MuMaxClassifierNode(EstimatorNode):
         self.road_pub = self.create_publisher(DiagnosticArray, ROAD_ESTIMATE_TOPIC, LATCHED_QOS)
         self.mu_max_pub = self.create_publisher(Vector3Stamped, MU_MAX_TOPIC, LATCHED_QOS)
         self.surface_pub = self.create_publisher(String, SURFACE_TOPIC, LATCHED_QOS)
+        self.belief_pub = self.create_publisher(DiagnosticArray, ROAD_BELIEF_TOPIC, LATCHED_QOS)
         self.curve_sub = self.create_subscription(
             JointState, SLIP_CURVE_TOPIC, self.guard(self.on_slip_curve, 'slip curve'),
             PIPELINE_QOS,
@@ -266,6 +311,20 @@ class MuMaxClassifierNode(EstimatorNode):
         self.surface_pub.publish(String(data=d.surface or UNDECIDED))
         self.diagnostics.publish([status])
         self.get_logger().info(status.message)
+        self.publish_belief(estimate.t_end_ns)
+
+    def road_belief(self) -> RoadBeliefState:
+        """The fused road belief of the braked wheels' filters now."""
+        return road_belief_state(
+            self.config.classifier.surfaces,
+            {w: e.belief for w, e in self.estimators.items()}, self.config.wheels.names,
+        )
+
+    def publish_belief(self, stamp_ns: int) -> None:
+        """Publish the fused road belief on ``/tirefriction/road_belief``."""
+        array = DiagnosticArray(status=[road_belief_status(self.road_belief())])
+        ns_to_stamp(stamp_ns, array.header.stamp)
+        self.belief_pub.publish(array)
 
     def health(self) -> tuple[int, str, Mapping[str, Any]]:
         """Counts, live events and the last decision for the health status."""
