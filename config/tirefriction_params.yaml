@@ -67,5 +67,5 @@ mu_max_classifier_node:
     classifier.k_threshold: [27.3]
     classifier.method: paper
     classifier.k_noise_std: 0.0
-    classifier.change_hazard: 0.1
+    classifier.change_hazard: 0.05
     classifier.min_probability: 0.75

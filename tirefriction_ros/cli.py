@@ -11,10 +11,11 @@ from typing import TYPE_CHECKING, Any
 
 from tirefriction_ros.core.errors import TireFrictionError
 from tirefriction_ros.core.params import CLASSIFIER_METHODS
-from tirefriction_ros.resources import default_campaign_path
+from tirefriction_ros.resources import default_campaign_path, find_share, share_candidates
 
 #: The scenarios of `tirefriction accuracy` (tools/accuracy.py), without importing it.
-ACCURACY_SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only')
+ACCURACY_SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only',
+                      'surface_change')
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -56,6 +57,16 @@ def _cut_short(folder: Path) -> bool:
     """A folder of ``.mcap`` files only: a rosbag2 bag whose writer died."""
     children = list(folder.iterdir())
     return any(c.suffix == '.mcap' for c in children) and not any(c.is_dir() for c in children)
+
+
+def _shipped(relative: str) -> Path:
+    """A file shipped in the share directory (or the source tree)."""
+    found = find_share(relative)
+    if found is None:
+        looked = [str(p) for p in share_candidates(relative)]
+        msg = f'{relative} is not installed; looked in {looked!r}'
+        raise TireFrictionError(msg)
+    return found
 
 
 def _config(params: Path | None) -> EstimatorConfig:
@@ -211,20 +222,29 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
     """Every method side by side on the same seeded scenarios."""
     from tirefriction_ros.sim.scenario import load_campaign
     from tirefriction_ros.tools.accuracy import (
+        DRIVES,
         METHODS,
         SCENARIOS,
         accuracy,
+        drive_summary,
         format_table,
         write_accuracy_report,
     )
 
     campaign = load_campaign(args.campaign or default_campaign_path())
     seeds = [campaign.seed + i for i in range(args.seeds)]
+    scenarios = args.scenario or (*SCENARIOS, DRIVES)
+    drives = None
+    if DRIVES in scenarios:
+        drives = load_campaign(args.drives or _shipped('config/campaign_surface_change.yaml'))
     document = _clean(accuracy(
-        campaign, _config(args.params), seeds=seeds, scenarios=args.scenario or SCENARIOS,
-        methods=args.method or METHODS, jobs=args.jobs, quiet=args.quiet,
+        campaign, _config(args.params), seeds=seeds, scenarios=scenarios,
+        methods=args.method or METHODS, jobs=args.jobs, quiet=args.quiet, drives=drives,
+        drive_seeds=None if drives is None else [drives.seed + i for i in range(args.seeds)],
     ))
     print(format_table(document['table']))
+    if summary := drive_summary(document):
+        print(summary)
     if args.json is not None:
         _write_json(args.json, document)
         print(f'JSON: {args.json}')
@@ -383,7 +403,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--seeds', type=int, default=5, metavar='N',
                    help="test campaigns: the campaign's seed and the N-1 after it (default 5)")
     p.add_argument('--scenario', action='append', choices=ACCURACY_SCENARIOS,
-                   help='run only this scenario (repeatable; default all)')
+                   help='run only this scenario (repeatable; default all); surface_change: '
+                   'the fused road belief on dry -> soapy -> dry drives')
+    p.add_argument('--drives', type=Path, metavar='CAMPAIGN',
+                   help='surface-change campaign (default: config/campaign_surface_change.yaml)')
     p.add_argument('--method', action='append', choices=(*CLASSIFIER_METHODS, 'unlabelled'),
                    help='run only this method (repeatable; default all)')
     p.add_argument('--params', type=Path, metavar='P.yaml')

@@ -93,7 +93,8 @@ def test_no_usable_slope_only_lets_the_road_change() -> None:
 def test_hazard_is_checked() -> None:
     with pytest.raises(ValueError, match='hazard'):
         RoadBelief(('a', 'b'), 1.0)
-    assert ClassifierParams().change_hazard == 0.1
+    # tuned on the simulated surface-change drives of seeds 100 to 111 (tools/accuracy.py)
+    assert ClassifierParams().change_hazard == 0.05
 
 
 def test_every_record_carries_k_std_and_the_fused_belief() -> None:

@@ -317,7 +317,7 @@ class ClassifierParams(ParamGroup):
         'classifier.k_std); a poorer fit widens the likelihoods.', low=0.0, high=1e4,
     )
     change_hazard: float = param(
-        0.1, 'Probability that the road changes between two brakings, for the fused road '
+        0.05, 'Probability that the road changes between two brakings, for the fused road '
         'belief of a drive.', low=1e-4, high=0.99,
     )
     min_probability: float = param(

@@ -13,6 +13,9 @@ draw their brakings from the same seeds:
 * ``observer_only``: every wheel brakes, and there is no reference speed: the
   ground speed is the observer's, from the IMU and the least-slipping wheel.
 
+Beside them, `surface_change_drives` scores the fused road belief on drives
+whose road changes, dry -> soapy -> dry (``config/campaign_surface_change.yaml``).
+
 Every method is calibrated on one labelled campaign (its own seed) and
 scored on the others, per braked wheel, at each mu_cut: the error among the
 decided events, the share left undecided, and the Brier score of the
@@ -41,7 +44,8 @@ from tirefriction_ros.core.estimator import fit_samples
 from tirefriction_ros.core.params import WheelParams
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.regression import slip_slope_std
-from tirefriction_ros.sim.scenario import Campaign, EventSpec, simulate_event
+from tirefriction_ros.sim.drive import join_events
+from tirefriction_ros.sim.scenario import Campaign, EventSpec, SimulatedEvent, simulate_event
 from tirefriction_ros.tools.progress import Progress
 
 if TYPE_CHECKING:
@@ -61,6 +65,8 @@ DEMANDS = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
 METHODS = ('paper', 'likelihood', 'unlabelled')
 #: The scenarios, in the order of the report.
 SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only')
+#: The pseudo-scenario of the surface-change drives (`surface_change_drives`).
+DRIVES = 'surface_change'
 #: Seed of the labelled campaign every method is calibrated on.
 CALIBRATION_SEED = 1
 #: The reference stream of the all-wheel scenarios: rate, Hz, and noise, m/s.
@@ -68,6 +74,12 @@ REFERENCE_RATE_HZ = 20.0
 REFERENCE_NOISE_MPS = 0.03
 #: With every wheel braking, the front wheels need more torque to lock (load transfer).
 ALL_WHEEL_LOCK_FACTOR = 1.6
+#: Brakings on each stretch of road of the surface-change drives.
+STRETCH_BRAKINGS = 5
+#: The brakings right after a change that the fused belief may still get wrong.
+SETTLE_BRAKINGS = 2
+#: Seconds between one braking's last sample and the next braking's first on a drive.
+DRIVE_GAP_S = 3.0
 
 
 def scenario_setup(
@@ -308,6 +320,7 @@ def accuracy(
     campaign: Campaign, config: EstimatorConfig, *, seeds: Sequence[int] | None = None,
     scenarios: Sequence[str] = SCENARIOS, methods: Sequence[str] = METHODS,
     calibration_seed: int = CALIBRATION_SEED, jobs: int | None = None, quiet: bool = False,
+    drives: Campaign | None = None, drive_seeds: Sequence[int] | None = None,
 ) -> dict[str, Any]:
     """Run every scenario and method; return the JSON document.
 
@@ -327,7 +340,14 @@ def accuracy(
         Processes; default one per core.
     quiet : bool, optional
         Draw no progress bar.
+    drives : Campaign, optional
+        The surface-change campaign; with it, ``surface_change`` in the
+        document holds `surface_change_drives` of its seeds, with the classes
+        calibrated on the labelled paper campaign (``calibration_seed``).
+    drive_seeds : sequence of int, optional
+        The drives' seeds; default the drive campaign's seed and the four after it.
     """
+    scenarios = [n for n in scenarios if n != DRIVES]
     test_seeds = list(seeds) if seeds is not None else [campaign.seed + i for i in range(5)]
     if calibration_seed in test_seeds:
         msg = f'the calibration seed {calibration_seed} must not be a test seed {test_seeds!r}'
@@ -336,6 +356,7 @@ def accuracy(
         'seeds': test_seeds, 'calibration_seed': calibration_seed,
         'methods': list(methods), 'mu_cuts': list(TABLE_MU_CUTS), 'scenarios': {},
     }
+    paper_calibration: list[WheelEvent] | None = None
     # the paper's protocol is one simulation; the all-wheel scenarios share another
     groups = [[n for n in scenarios if n == 'paper'], [n for n in scenarios if n != 'paper']]
     for group in [g for g in groups if g]:
@@ -352,6 +373,8 @@ def accuracy(
             scenario_campaign, scenario_config = setups[name]
             by_seed = events[name]
             calibration = by_seed.pop(calibration_seed)
+            if name == 'paper':
+                paper_calibration = calibration
             document['scenarios'][name] = {
                 'braked': list(scenario_config.wheels.braked),
                 'reference': 'wheels' if scenario_config.wheels.reference else (
@@ -363,7 +386,28 @@ def accuracy(
             }
     document['scenarios'] = {n: document['scenarios'][n] for n in scenarios}
     document['table'] = table_rows(document)
+    if drives is not None:
+        if paper_calibration is None:
+            paper_calibration = run_events(
+                campaign, {'paper': config}, [calibration_seed], jobs=jobs,
+                label='accuracy drives: calibration', quiet=quiet)['paper'][calibration_seed]
+        seeds_ = (list(drive_seeds) if drive_seeds is not None
+                  else [drives.seed + i for i in range(5)])
+        document[DRIVES] = surface_change_drives(
+            drives, drive_config(paper_calibration, config), seeds_, jobs=jobs, quiet=quiet)
     return document
+
+
+def drive_config(calibration: Sequence[WheelEvent], config: EstimatorConfig,
+                 mu_cut: float = 0.4) -> EstimatorConfig:
+    """``config`` with the classes calibrated on labelled ``calibration`` events at ``mu_cut``.
+
+    The classes' likelihoods weigh the brakings in the road belief; each
+    braking's own decision keeps ``config``'s method.
+    """
+    params = calibrated('likelihood', calibration, config, mu_cut).params
+    return config.replace(classifier=dataclasses.replace(
+        params, method=config.classifier.method, change_hazard=config.classifier.change_hazard))
 
 
 def table_rows(document: dict[str, Any]) -> list[dict[str, str]]:
@@ -384,6 +428,24 @@ def table_rows(document: dict[str, Any]) -> list[dict[str, str]]:
                 )
             rows.append(row)
     return rows
+
+
+def drive_summary(document: dict[str, Any]) -> str:
+    """The surface-change drives in two lines; '' when the document has none."""
+    d = document.get(DRIVES)
+    if not d:
+        return ''
+    delay = d['mean_delay']
+    return (
+        f"surface-change drives (seeds {', '.join(map(str, d['seeds']))}, "
+        f"{d['stretch_brakings']} brakings per stretch, hazard {d['change_hazard']:g}): "
+        f"fused_surface right on {_pct(d['fused_accuracy'])} of the {d['settled']} brakings "
+        f"not among the first {d['settle_brakings']} after a change "
+        f"(each braking alone: {_pct(d['single_accuracy'])});\n"
+        f"a change takes {delay:.2f} brakings to detect on average"
+        if delay is not None and math.isfinite(delay) else 'no change detected'
+    ) + (f", at most {d['max_delay']}" if d['max_delay'] is not None else
+         f", {d['missed']} changes missed") + '.'
 
 
 def _pct(value: float | None) -> str:
@@ -430,5 +492,183 @@ def write_accuracy_report(document: dict[str, Any], out: Path) -> list[Path]:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     table = out / 'accuracy.txt'
-    table.write_text(format_table(document['table']) + '\n')
+    summary = drive_summary(document)
+    tail = f'\n{summary}\n' if summary else ''
+    table.write_text(format_table(document['table']) + '\n' + tail)
     return [path, table]
+
+
+def _simulate(args: tuple[Campaign, EventSpec]) -> SimulatedEvent:
+    campaign, spec = args
+    return simulate_event(campaign, spec)
+
+
+def drive_campaign(campaign: Campaign, seed: int,
+                   stretch: int = STRETCH_BRAKINGS) -> Campaign:
+    """The surface-change campaign at ``seed``, with ``stretch`` brakings per stretch of road."""
+    surfaces = tuple(dataclasses.replace(s, count=stretch) for s in campaign.surfaces)
+    return dataclasses.replace(campaign, seed=seed, surfaces=surfaces)
+
+
+def score_drive(
+    estimates: Sequence[EventEstimate], labels: Sequence[dict[str, Any]],
+    params: ClassifierParams, settle: int = SETTLE_BRAKINGS,
+) -> dict[str, Any]:
+    """Score the fused belief of one drive, braking by braking.
+
+    Each braking's estimate is the event of the braked wheel that overlaps
+    its labelled span the most (None if none does). A braking counts as
+    settled unless it is among the first ``settle`` of a stretch of road
+    (the drive's first stretch included: the belief starts from nothing).
+    The detection delay of a change is the number of brakings on the new
+    road up to and including the first whose ``fused_surface`` is the new
+    class; None if none of the stretch was.
+
+    Returns
+    -------
+    dict
+        ``brakings``: per braking ``truth``, ``fused_surface``,
+        ``fused_probability``, ``surface`` (its own decision), ``settled``;
+        ``settled`` and ``settled_right``, counts; ``delays``, one per change.
+    """
+    rows = []
+    stretch_index = 0
+    for i, label in enumerate(labels):
+        if i > 0 and label['surface'] != labels[i - 1]['surface']:
+            stretch_index = 0
+        truth = params.surfaces[_truth_index(float(label['mu_max']), params)]
+        overlap = [(min(e.t_end, label['t_end']) - max(e.t_start, label['t_start']), e)
+                   for e in estimates]
+        best = max(overlap, key=lambda o: o[0], default=(0.0, None))
+        estimate = best[1] if best[0] > 0 else None
+        rows.append({
+            'truth': truth,
+            'fused_surface': estimate.fused_surface if estimate else None,
+            'fused_probability': estimate.fused_probability if estimate else 0.0,
+            'surface': estimate.decision.surface if estimate else None,
+            'settled': stretch_index >= settle,
+            'first_of_stretch': stretch_index == 0,
+        })
+        stretch_index += 1
+    delays: list[int | None] = []
+    for i, row in enumerate(rows):
+        if i == 0 or not row['first_of_stretch']:
+            continue
+        delay = None
+        for j in range(i, len(rows)):
+            if j > i and rows[j]['first_of_stretch']:
+                break
+            if rows[j]['fused_surface'] == row['truth']:
+                delay = j - i + 1
+                break
+        delays.append(delay)
+    settled = [r for r in rows if r['settled']]
+    return {
+        'brakings': rows,
+        'settled': len(settled),
+        'settled_right': sum(r['fused_surface'] == r['truth'] for r in settled),
+        'single_right': sum(r['surface'] == r['truth'] for r in settled),
+        'delays': delays,
+    }
+
+
+def simulate_drives(
+    campaign: Campaign, seeds: Sequence[int], *, stretch: int = STRETCH_BRAKINGS,
+    jobs: int | None = None, quiet: bool = False,
+) -> list[list[SimulatedEvent]]:
+    """Each seed's surface-change brakings (`drive_campaign`), in driving order."""
+    drives = [drive_campaign(campaign, seed, stretch) for seed in seeds]
+    tasks = [(d, spec) for d in drives for spec in d.events()]
+    bar = None if quiet else Progress('accuracy surface-change drives', len(tasks))
+    simulated: list[SimulatedEvent] = []
+    workers = min(jobs or os.cpu_count() or 1, len(tasks))
+    with ProcessPoolExecutor(workers) if workers > 1 else _Serial() as pool:
+        for event in pool.map(_simulate, tasks):
+            simulated.append(event)
+            if bar is not None:
+                bar.advance(event.spec.name)
+    out, start = [], 0
+    for d in drives:
+        n = sum(s.count for s in d.surfaces)
+        out.append(simulated[start:start + n])
+        start += n
+    return out
+
+
+class _Serial:
+    """`ProcessPoolExecutor`'s ``map`` in this process."""
+
+    def __enter__(self) -> _Serial:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    @staticmethod
+    def map(fn: Any, tasks: Sequence[Any]) -> Any:
+        return map(fn, tasks)
+
+
+def score_drives(
+    drives: Sequence[Sequence[SimulatedEvent]], seeds: Sequence[int], config: EstimatorConfig,
+    *, gap_s: float = DRIVE_GAP_S,
+) -> dict[str, Any]:
+    """Join each seed's brakings into one drive ``gap_s`` apart, estimate it, score it.
+
+    Returns
+    -------
+    dict
+        ``seeds``; ``by_seed``, each drive's `score_drive` with each braking's
+        ``fused`` surface instead of the rows; ``settled``, the brakings not
+        among the first ``SETTLE_BRAKINGS`` of a stretch; ``fused_accuracy``
+        of their ``fused_surface``, pooled; ``single_accuracy``, their own
+        decisions; ``delays``, every change's detection delay in brakings;
+        ``mean_delay``, ``max_delay`` (None when a change was never
+        detected) and ``missed`` changes.
+    """
+    by_seed: dict[str, Any] = {}
+    settled = right = single = 0
+    delays: list[int | None] = []
+    for events, seed in zip(drives, seeds, strict=True):
+        drive = join_events(events, gap_s)
+        estimates, _ = estimate_recording(drive.recording, config)
+        result = score_drive(estimates, drive.labels, config.classifier)
+        by_seed[str(seed)] = {k: v for k, v in result.items() if k != 'brakings'}
+        by_seed[str(seed)]['fused'] = [r['fused_surface'] for r in result['brakings']]
+        settled += result['settled']
+        right += result['settled_right']
+        single += result['single_right']
+        delays.extend(result['delays'])
+    found = [d for d in delays if d is not None]
+    return {
+        'seeds': list(seeds),
+        'gap_s': gap_s,
+        'settle_brakings': SETTLE_BRAKINGS,
+        'change_hazard': config.classifier.change_hazard,
+        'settled': settled,
+        'fused_accuracy': right / settled if settled else math.nan,
+        'single_accuracy': single / settled if settled else math.nan,
+        'delays': delays,
+        'mean_delay': float(np.mean(found)) if found else math.nan,
+        'max_delay': max(found) if found and len(found) == len(delays) else None,
+        'missed': len(delays) - len(found),
+        'by_seed': by_seed,
+    }
+
+
+def surface_change_drives(
+    campaign: Campaign, config: EstimatorConfig, seeds: Sequence[int], *,
+    stretch: int = STRETCH_BRAKINGS, gap_s: float = DRIVE_GAP_S,
+    jobs: int | None = None, quiet: bool = False,
+) -> dict[str, Any]:
+    """The fused road belief on surface-change drives, one drive per seed.
+
+    Each seed's campaign (``campaign``, dry -> soapy -> dry, ``stretch``
+    brakings per stretch) is simulated (`simulate_drives`), joined into one
+    drive ``gap_s`` apart (`tirefriction_ros.sim.drive.join_events`) and
+    estimated as one recording with ``config``, whose classifier gives the
+    belief its class likelihoods (`score_drives`, `score_drive`).
+    """
+    drives = simulate_drives(campaign, seeds, stretch=stretch, jobs=jobs, quiet=quiet)
+    return {'stretch_brakings': stretch,
+            **score_drives(drives, seeds, config, gap_s=gap_s)}
