@@ -69,3 +69,7 @@ mu_max_classifier_node:
     classifier.k_noise_std: 0.0
     classifier.change_hazard: 0.05
     classifier.min_probability: 0.75
+    baseline.learn: false
+    baseline.state_file: ''
+    baseline.min_brakings: 20
+    baseline.window: 200

@@ -364,6 +364,38 @@ class ClassifierParams(ParamGroup):
                 raise ConfigError(msg)
 
 
+@dataclass(frozen=True)
+class BaselineParams(ParamGroup):
+    """The classifier node's label-free baseline: classes learnt from the brakings it sees."""
+
+    prefix: ClassVar[str] = 'baseline'
+
+    learn: bool = param(
+        False, "Learn the vehicle's classes (classifier.k_mean, k_std, k_threshold, "
+        'k_noise_std) from the brakings the classifier node sees, without labels '
+        '(the mixture fit of calibrate --unlabelled), and decide with them.',
+    )
+    state_file: str = param(
+        '', 'File that keeps the learnt baseline across restarts, written atomically after '
+        'each refit and reloaded at start; empty keeps it in memory only.', read_only=True,
+    )
+    min_brakings: int = param(
+        20, 'Brakings with a slope at classifier.mu_cut before the first fit.', low=4,
+        high=100000, integer=True,
+    )
+    window: int = param(
+        200, 'The newest slopes the fit uses: older ones leave, so the baseline follows '
+        'tyre wear, pressure and temperature.', low=4, high=100000, integer=True,
+    )
+
+    def validate(self) -> None:
+        """Require a window that can hold the first fit."""
+        if self.window < self.min_brakings:
+            msg = (f'baseline.window ({self.window}) must be at least baseline.min_brakings '
+                   f'({self.min_brakings})')
+            raise ConfigError(msg)
+
+
 GROUPS: tuple[type[ParamGroup], ...] = (
     VehicleParams,
     WheelParams,
@@ -372,6 +404,7 @@ GROUPS: tuple[type[ParamGroup], ...] = (
     EventParams,
     RegressionParams,
     ClassifierParams,
+    BaselineParams,
 )
 
 
@@ -386,6 +419,7 @@ class EstimatorConfig:
     events: EventParams = field(default_factory=EventParams)
     regression: RegressionParams = field(default_factory=RegressionParams)
     classifier: ClassifierParams = field(default_factory=ClassifierParams)
+    baseline: BaselineParams = field(default_factory=BaselineParams)
 
     @property
     def uses_state_estimator(self) -> bool:

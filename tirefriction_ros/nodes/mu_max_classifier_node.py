@@ -40,6 +40,16 @@ same float; ``surface`` and ``mu_max``, both ``''`` when undecided (null in
 the ``evaluate`` JSON); ``n_samples``, ``end_reason`` and ``reason``. A
 NaN is ``''``.
 
+With ``baseline.learn`` the node learns the vehicle's classes from the
+brakings it sees, without labels (`tirefriction_ros.core.baseline`, the
+mixture fit of ``calibrate --unlabelled``), and decides with them: after each
+braking with a slope at mu_cut it refits ``classifier.k_mean``, ``k_std``,
+``k_threshold`` and ``k_noise_std``. With ``baseline.state_file`` the slopes
+are kept in that file, written atomically after each braking and reloaded at
+start; a missing file starts a fresh baseline, and so does an unreadable or
+corrupt one, with a warning that says why. The health status says what the
+baseline holds (``baseline``).
+
 In the composed pipeline the node takes its points from the slip estimator
 by a direct call (``upstream=False``, no subscription to the slip curve;
 see `on_point`).
@@ -64,6 +74,13 @@ from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from tirefriction_ros.core.baseline import (
+    BaselineStateError,
+    OnlineBaseline,
+    learnable,
+    load_state,
+    save_state,
+)
 from tirefriction_ros.core.belief import road_belief_state
 from tirefriction_ros.core.estimator import WheelEstimators
 from tirefriction_ros.core.events import SlipSample
@@ -184,7 +201,10 @@ class MuMaxClassifierNode(EstimatorNode):
     def __init__(self, *, upstream: bool = True, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._columns: tuple[tuple[str, ...], dict[str, int]] = ((), {})
-        self.estimators = WheelEstimators(self.config, keep_samples=False)
+        self.baseline = OnlineBaseline(self.config.baseline, self.config.classifier)
+        self.baseline_saved = 0
+        self._load_baseline()
+        self.estimators = WheelEstimators(self.effective_config(), keep_samples=False)
         self.last_decision: EventEstimate | None = None
         self.decisions = 0
         self.undecided = 0
@@ -202,9 +222,77 @@ class MuMaxClassifierNode(EstimatorNode):
             PIPELINE_QOS,
         ) if upstream else None
 
+    def effective_config(self) -> EstimatorConfig:
+        """The configuration the estimators decide with: the learnt baseline on the parameters."""
+        if not self.config.baseline.learn:
+            return self.config
+        return self.config.replace(classifier=self.baseline.apply(self.config.classifier))
+
+    def _load_baseline(self) -> None:
+        path = self.config.baseline.state_file
+        if not (self.config.baseline.learn and path):
+            return
+        try:
+            state = load_state(path)
+            if state is None:
+                self.get_logger().info(f'no baseline state in {path!r} yet: a fresh baseline')
+                return
+            self.baseline.restore(state)
+        except BaselineStateError as err:
+            self.get_logger().warning(f'baseline state ignored, starting a fresh baseline: {err}')
+            return
+        self.get_logger().info(
+            f'baseline reloaded from {path!r}: {self.baseline_status()}')
+
+    def baseline_status(self) -> str:
+        """What the baseline holds, in words."""
+        if not self.config.baseline.learn:
+            return 'off'
+        n = len(self.baseline.slopes)
+        fitted = self.baseline.fitted
+        if fitted is None:
+            why = f' ({self.baseline.last_error})' if self.baseline.last_error else ''
+            return f'{n} of {self.config.baseline.min_brakings} brakings for a first fit{why}'
+        means = ', '.join(f'{s} {m:.1f}' for s, m in zip(fitted.surfaces, fitted.k_mean,
+                                                        strict=True))
+        return f'learnt from {n} brakings: k_mean {means}'
+
+    def learn(self, estimate: EventEstimate) -> None:
+        """Teach the baseline one braking; refit, decide with the new classes, save the state."""
+        if not (self.config.baseline.learn and learnable(estimate, self.config)):
+            return
+        fitted = self.baseline.push(estimate.k, estimate.k_std)
+        if fitted is not None:
+            for done in self.estimators.reconfigure(self.effective_config()):
+                self.publish_decision(done)
+        path = self.config.baseline.state_file
+        if path:
+            try:
+                save_state(path, self.baseline.state())
+            except OSError as err:
+                self.get_logger().error(f'cannot write the baseline state {path!r}: {err}',
+                                        throttle_duration_sec=60.0)
+            else:
+                self.baseline_saved += 1
+
     def reconfigure(self, config: EstimatorConfig) -> None:
-        """Apply an accepted parameter change without half-changing a live event."""
-        for estimate in self.estimators.reconfigure(config):
+        """Apply an accepted parameter change without half-changing a live event.
+
+        New classes or a new mu_cut start a fresh baseline: the slopes kept
+        were taken at the old one.
+        """
+        old = self.baseline
+        if (config.classifier.surfaces != old.template.surfaces
+                or config.classifier.mu_cut != old.template.mu_cut
+                or config.baseline != old.params):
+            self.baseline = OnlineBaseline(config.baseline, config.classifier)
+            if config.classifier.surfaces == old.template.surfaces and (
+                    config.classifier.mu_cut == old.template.mu_cut):
+                self.baseline.slopes.extend(old.slopes)
+                self.baseline.refit()
+        else:
+            self.baseline.template = config.classifier
+        for estimate in self.estimators.reconfigure(self.effective_config()):
             self.publish_decision(estimate)
 
     def restart_stage(self) -> None:
@@ -280,7 +368,7 @@ class MuMaxClassifierNode(EstimatorNode):
         done = self.estimators.finish()
         for estimate in done:
             self.publish_decision(estimate)
-        self.estimators = WheelEstimators(self.config, keep_samples=False)
+        self.estimators = WheelEstimators(self.effective_config(), keep_samples=False)
         return done
 
     def publish_k_cut(self, wheel: str, stamp_ns: int, fit: SlopeFit) -> None:
@@ -312,6 +400,7 @@ class MuMaxClassifierNode(EstimatorNode):
         self.diagnostics.publish([status])
         self.get_logger().info(status.message)
         self.publish_belief(estimate.t_end_ns)
+        self.learn(estimate)
 
     def road_belief(self) -> RoadBeliefState:
         """The fused road belief of the braked wheels' filters now."""
@@ -336,6 +425,7 @@ class MuMaxClassifierNode(EstimatorNode):
             'live_events': ' '.join(w for w, e in self.estimators.items() if e.live),
             'decisions': self.decisions,
             'undecided': self.undecided,
+            'baseline': self.baseline_status(),
         }
         if self.last_decision is not None:
             last = road_estimate_values(self.last_decision)

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from tirefriction_ros.bagio.params import RecorderParams
 from tirefriction_ros.core.params import (
+    BaselineParams,
     ClassifierParams,
     EventParams,
     IngestionParams,
@@ -35,7 +36,8 @@ BAG_RECORDER_NODE = 'bag_recorder_node'
 NODE_GROUPS: dict[str, tuple[type[ParamGroup], ...]] = {
     WHEEL_SPEED_NODE: (WheelParams, IngestionParams),
     SLIP_ESTIMATOR_NODE: (VehicleParams, WheelParams, ObserverParams),
-    MU_MAX_CLASSIFIER_NODE: (WheelParams, EventParams, RegressionParams, ClassifierParams),
+    MU_MAX_CLASSIFIER_NODE: (WheelParams, EventParams, RegressionParams, ClassifierParams,
+                             BaselineParams),
 }
 
 #: Every node's parameter groups: the estimator's, the simulator's and the recorder's.
