@@ -43,6 +43,8 @@ slip_estimator_node:
     observer.min_speed_mps: 2.0
     observer.max_gap_s: 0.1
     observer.max_wheel_accel_radps2: 2000.0
+    observer.tone_ring_correction: false
+    observer.tone_ring_teeth: 50
 mu_max_classifier_node:
   ros__parameters:
     wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]

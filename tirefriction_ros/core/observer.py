@@ -33,6 +33,7 @@ from tirefriction_ros.core.forces import (
 from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.core.slip import reference_speed, slip
 from tirefriction_ros.core.state import GroundSpeedFilter, SpeedEstimate
+from tirefriction_ros.core.tonering import ToneRingCorrector
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
@@ -51,6 +52,9 @@ MAX_IMU_ACCEL_MPS2 = 2.0 * GRAVITY_MPS2
 STUCK_SENSOR_S = 0.1
 #: Jumps in a row after which a new wheel-speed level is taken as real.
 GLITCH_RUN = 3
+#: Step size of the tone-ring correction's learning (`ToneRingCorrector`), measured best
+#: of 0.3, 0.5 and 1 on a simulated ring with 3% spacing errors.
+TONE_RING_GAIN = 0.5
 
 
 def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:
@@ -194,6 +198,10 @@ class SlipCurveObserver:
             obs.reference_timeout_s,
         )
         self._last_ref: tuple[int | None, float] | None = None
+        self.tone_ring = ToneRingCorrector(
+            obs.tone_ring_teeth, len(config.wheels.names), obs.derivative_window,
+            TONE_RING_GAIN, obs.min_speed_mps / config.vehicle.wheel_radius_m,
+        ) if obs.tone_ring_correction else None
 
     def _wheel_columns(self, config: EstimatorConfig) -> None:
         self._braked = list(config.wheels.braked_index)
@@ -210,8 +218,10 @@ class SlipCurveObserver:
         """
         old = self.config
         self.config = config
-        filters = (config.observer.derivative_window, config.observer.derivative_polyorder)
-        old_filters = (old.observer.derivative_window, old.observer.derivative_polyorder)
+        filters = (config.observer.derivative_window, config.observer.derivative_polyorder,
+                   config.observer.tone_ring_correction, config.observer.tone_ring_teeth)
+        old_filters = (old.observer.derivative_window, old.observer.derivative_polyorder,
+                       old.observer.tone_ring_correction, old.observer.tone_ring_teeth)
         if filters != old_filters or config.wheels.names != old.wheels.names:
             self._new_filters(config)
         else:
@@ -230,6 +240,8 @@ class SlipCurveObserver:
         self._pending.clear()
         self._speeds.clear()
         self.speed_filter.reset()
+        if self.tone_ring is not None:
+            self.tone_ring.reset()
         self._last_ref = None
         self._last_stamp_ns = None
         self._last_point_ns = None
@@ -253,6 +265,9 @@ class SlipCurveObserver:
             self.reset()
             self._last_stamp_ns = sample.stamp_ns
             return None
+        if self.tone_ring is not None:
+            omega = self.tone_ring.push(sample.stamp_ns / NS_PER_S, omega)
+            sample = sample._replace(omega_radps=omega)
         self._pending.append(sample)
         self._speeds.append(self._filter_speed(sample, omega))
         rates = self.differentiator.push(sample.stamp_ns / NS_PER_S, omega)

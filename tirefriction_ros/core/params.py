@@ -218,6 +218,14 @@ class ObserverParams(ParamGroup):
         'glitch and skipped (three in a row are taken as real), rad/s^2.',
         low=10.0, high=1e6,
     )
+    tone_ring_correction: bool = param(
+        False, 'Learn the tooth-spacing errors of each tone ring online and cancel them '
+        '(core/tonering.py): they are periodic in wheel angle.',
+    )
+    tone_ring_teeth: int = param(
+        50, 'Teeth per revolution of the ABS tone rings, for the tone-ring correction.',
+        low=4, high=1000, integer=True,
+    )
 
     def validate(self) -> None:
         """Require an odd window longer than the polynomial order."""
