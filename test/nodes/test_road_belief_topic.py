@@ -112,3 +112,18 @@ def test_one_braked_wheel_gives_its_own_fused_belief_and_no_slippery_side(
         executor.shutdown()
         probe.destroy_node()
         node.destroy_node()
+
+
+def test_the_composed_pipeline_publishes_the_road_belief(ros_context: Context) -> None:
+    from tirefriction_ros.nodes.pipeline import make_nodes
+
+    nodes = make_nodes(context=ros_context)
+    try:
+        classifier = next(n for n in nodes if isinstance(n, MuMaxClassifierNode))
+        assert classifier.belief_pub.topic_name == ROAD_BELIEF_TOPIC
+        qos = classifier.belief_pub.qos_profile
+        assert qos.depth == 1
+        assert qos.durability == LATCHED_QOS.durability
+    finally:
+        for node in reversed(nodes):
+            node.destroy_node()
