@@ -17,7 +17,9 @@ sample (the first edge after it) and at this one (the last edge before it),
 and learns :math:`e` per tooth by normalised least mean squares: each
 sample's relative deviation from a local quadratic fit of the corrected
 speeds (the centred Savitzky-Golay smoother of the differentiator's window)
-is the measured :math:`(e_l - e_f)/(n p)`. The angle origin is arbitrary: a
+is the measured :math:`(e_l - e_f)/(n p)`; a sample more than
+`MAX_LEARN_DEVIATION` off the fit (a lock, a bump) teaches nothing, and the
+learnt errors stay within `MAX_EDGE_ERROR` of the pitch. The angle origin is arbitrary: a
 constant shift only renames the teeth. After a gap in the samples the angle
 is lost, and learning starts again.
 """
@@ -33,6 +35,13 @@ from scipy.signal import savgol_coeffs
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
+
+
+#: A sample further than this (relative) from the local fit teaches nothing: a lock, a
+#: glitch or a bump, not a tooth.
+MAX_LEARN_DEVIATION = 0.03
+#: The learnt edge errors are bounded by this share of the pitch.
+MAX_EDGE_ERROR = 0.1
 
 
 class ToneRingCorrector:
@@ -128,12 +137,13 @@ class ToneRingCorrector:
         smooth = self._smoother @ np.asarray(self._corrected)
         raw = self._raw[self.half]
         first, last, n = self._edges[self.half]
-        ok = (n > 0) & (raw > 0)
+        deviation = np.divide(smooth, raw, out=np.full(raw.shape, np.inf), where=raw > 0) - 1.0
+        ok = (n > 0) & (np.abs(deviation) < MAX_LEARN_DEVIATION)
         if not np.any(ok):
             return
         rows = np.flatnonzero(ok)
         # measured e_l - e_f, rad, against the model's
-        target = (smooth[rows] / raw[rows] - 1.0) * n[rows] * self.pitch
+        target = deviation[rows] * n[rows] * self.pitch
         li, fi = last[rows] % self.teeth, first[rows] % self.teeth
         residual = target - (self.errors[rows, li] - self.errors[rows, fi])
         step = 0.5 * self.gain * residual
@@ -141,4 +151,6 @@ class ToneRingCorrector:
         np.subtract.at(self.errors, (rows, fi), step)
         # the errors are defined up to a constant: keep their mean at 0
         self.errors[rows] -= self.errors[rows].mean(axis=1, keepdims=True)
+        bound = MAX_EDGE_ERROR * self.pitch
+        np.clip(self.errors, -bound, bound, out=self.errors)
         self.updates += 1
