@@ -43,6 +43,8 @@ slip_estimator_node:
     observer.min_speed_mps: 2.0
     observer.max_gap_s: 0.1
     observer.max_wheel_accel_radps2: 2000.0
+    observer.tone_ring_correction: false
+    observer.tone_ring_teeth: 50
 mu_max_classifier_node:
   ros__parameters:
     wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]
@@ -67,5 +69,9 @@ mu_max_classifier_node:
     classifier.k_threshold: [27.3]
     classifier.method: paper
     classifier.k_noise_std: 0.0
-    classifier.change_hazard: 0.1
+    classifier.change_hazard: 0.05
     classifier.min_probability: 0.75
+    baseline.learn: false
+    baseline.state_file: ''
+    baseline.min_brakings: 20
+    baseline.window: 200

@@ -246,6 +246,13 @@ def test_a_restart_inside_a_recording_falls_back_to_streaming() -> None:
     assert assert_equivalent(twice, EstimatorConfig(), vectorised=False)
 
 
+def test_the_tone_ring_correction_falls_back_to_streaming() -> None:
+    config = EstimatorConfig()
+    config = dataclasses.replace(
+        config, observer=dataclasses.replace(config.observer, tone_ring_correction=True))
+    assert assert_equivalent(bag('paper/event_000_dry'), config, vectorised=False)
+
+
 def test_segmentation_follows_the_detector() -> None:
     rng = np.random.default_rng(3)
     params = EventParams()

@@ -36,7 +36,9 @@ caller runs the streaming pipeline, so it never gives a different answer:
 * accepted stamps that go back (a stream that restarted inside one
   recording, as a looping replay or a reset clock makes): the observer
   then follows rules for time running backwards that are not vectorised;
-* a differentiator window whose end stamps do not differ in floating point.
+* a differentiator window whose end stamps do not differ in floating point;
+* ``observer.tone_ring_correction``: the per-tooth errors are learnt sample
+  by sample (`tirefriction_ros.core.tonering`), a recursion with no closed form.
 
 Like `tirefriction_ros.core.pipeline.wheel_samples`, it checks the rows of
 a recording as wheel speeds, whatever ``ingestion.source``.
@@ -793,6 +795,8 @@ def estimate_batch(
     if missing:
         msg = f'wheels {missing!r} are not in the recording {list(recording.wheel_names)!r}'
         raise KeyError(msg)
+    if config.observer.tone_ring_correction:
+        return None  # a sequential learner: the streaming path runs it
     rows = accepted_rows(recording, config)
     stamps = recording.wheel_stamps_ns[rows]
     if stamps.size > 1 and not bool(np.all(np.diff(stamps) > 0)):

@@ -20,7 +20,18 @@ slip, velocity = mu, columns found by wheel name). Publishes:
 - ``/tirefriction/mu_max`` (geometry_msgs/Vector3Stamped, latched): frame_id =
   wheel, x = mu_max (NaN when undecided), y = confidence, z = k;
 - ``/tirefriction/surface`` (std_msgs/String, latched): the class name, or
-  ``undecided``.
+  ``undecided``;
+- ``/tirefriction/road_belief`` (diagnostic_msgs/DiagnosticArray, latched),
+  after each event, stamped like it: one DiagnosticStatus named
+  ``tirefriction: road belief``, the fused belief of every braked wheel's
+  filter (`tirefriction_ros.core.belief.road_belief_state`) and of each side
+  of the car, so that a split-mu road says which side is slippery.
+
+The road-belief values are text: for ``fused``, ``left`` and ``right``,
+``<side>_surface`` ('' before any usable braking), ``<side>_probability``,
+``<side>_wheels`` (space separated) and ``<side>_p_<class>`` per class;
+``slippery_side``, ``left`` or ``right`` when the sides' surfaces differ,
+else ''.
 
 The road-estimate values are text: ``wheel``; ``t_start`` and ``t_end`` in
 seconds, exact to the nanosecond; ``mu_cut``, ``k``, ``delta``,
@@ -28,6 +39,16 @@ seconds, exact to the nanosecond; ``mu_cut``, ``k``, ``delta``,
 same float; ``surface`` and ``mu_max``, both ``''`` when undecided (null in
 the ``evaluate`` JSON); ``n_samples``, ``end_reason`` and ``reason``. A
 NaN is ``''``.
+
+With ``baseline.learn`` the node learns the vehicle's classes from the
+brakings it sees, without labels (`tirefriction_ros.core.baseline`, the
+mixture fit of ``calibrate --unlabelled``), and decides with them: after each
+braking with a slope at mu_cut it refits ``classifier.k_mean``, ``k_std``,
+``k_threshold`` and ``k_noise_std``. With ``baseline.state_file`` the slopes
+are kept in that file, written atomically after each braking and reloaded at
+start; a missing file starts a fresh baseline, and so does an unreadable or
+corrupt one, with a warning that says why. The health status says what the
+baseline holds (``baseline``).
 
 In the composed pipeline the node takes its points from the slip estimator
 by a direct call (``upstream=False``, no subscription to the slip curve;
@@ -53,12 +74,22 @@ from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from tirefriction_ros.core.baseline import (
+    BaselineStateError,
+    OnlineBaseline,
+    learnable,
+    load_state,
+    save_state,
+)
+from tirefriction_ros.core.belief import road_belief_state
 from tirefriction_ros.core.estimator import WheelEstimators
 from tirefriction_ros.core.events import SlipSample
 from tirefriction_ros.interfaces import (
     HARDWARE_ID,
     K_CUT_TOPIC,
     MU_MAX_TOPIC,
+    ROAD_BELIEF_STATUS,
+    ROAD_BELIEF_TOPIC,
     ROAD_ESTIMATE_STATUS,
     ROAD_ESTIMATE_TOPIC,
     SLIP_CURVE_TOPIC,
@@ -83,6 +114,7 @@ from tirefriction_ros.nodes.names import MU_MAX_CLASSIFIER_NODE
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
 
+    from tirefriction_ros.core.belief import RoadBeliefState
     from tirefriction_ros.core.estimator import EventEstimate, EventEstimator
     from tirefriction_ros.core.observer import SlipCurvePoint
     from tirefriction_ros.core.params import EstimatorConfig
@@ -123,6 +155,35 @@ def road_estimate_status(estimate: EventEstimate) -> DiagnosticStatus:
     )
 
 
+def road_belief_values(state: RoadBeliefState) -> dict[str, str]:
+    """The values of the road-belief status, as text."""
+    values: dict[str, str] = {}
+    for side, belief in (('fused', state.fused), ('left', state.left),
+                         ('right', state.right)):
+        values[f'{side}_surface'] = belief.surface or ''
+        values[f'{side}_probability'] = status_text(float(belief.probability))
+        values[f'{side}_wheels'] = ' '.join(belief.wheels)
+        for surface, p in zip(state.surfaces, belief.belief, strict=True):
+            values[f'{side}_p_{surface}'] = status_text(float(p))
+    values['slippery_side'] = state.slippery_side or ''
+    return values
+
+
+def road_belief_status(state: RoadBeliefState) -> DiagnosticStatus:
+    """The ``tirefriction: road belief`` DiagnosticStatus."""
+    fused = state.fused
+    if fused.surface is None:
+        message = 'no usable braking yet'
+    else:
+        message = f'{fused.surface} ({fused.probability:.2f})'
+        if state.slippery_side is not None:
+            message += f'; {state.slippery_side} side slippery'
+    return DiagnosticStatus(
+        level=bytes([OK]), name=ROAD_BELIEF_STATUS, message=message, hardware_id=HARDWARE_ID,
+        values=[KeyValue(key=k, value=v) for k, v in road_belief_values(state).items()],
+    )
+
+
 class MuMaxClassifierNode(EstimatorNode):
     """Segment braking events, fit k_cut and classify the road, per braked wheel.
 
@@ -140,9 +201,12 @@ class MuMaxClassifierNode(EstimatorNode):
     def __init__(self, *, upstream: bool = True, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._columns: tuple[tuple[str, ...], dict[str, int]] = ((), {})
-        self.estimators = WheelEstimators(self.config, keep_samples=False)
         self._plans: tuple[tuple[str, ...], list[tuple[str, EventEstimator, int]] | int] | None
         self._plans = None
+        self.baseline = OnlineBaseline(self.config.baseline, self.config.classifier)
+        self.baseline_saved = 0
+        self._load_baseline()
+        self.estimators = WheelEstimators(self.effective_config(), keep_samples=False)
         self.last_decision: EventEstimate | None = None
         self.decisions = 0
         self.undecided = 0
@@ -154,14 +218,85 @@ class MuMaxClassifierNode(EstimatorNode):
         self.road_pub = self.create_publisher(DiagnosticArray, ROAD_ESTIMATE_TOPIC, LATCHED_QOS)
         self.mu_max_pub = self.create_publisher(Vector3Stamped, MU_MAX_TOPIC, LATCHED_QOS)
         self.surface_pub = self.create_publisher(String, SURFACE_TOPIC, LATCHED_QOS)
+        self.belief_pub = self.create_publisher(DiagnosticArray, ROAD_BELIEF_TOPIC, LATCHED_QOS)
         self.curve_sub = self.create_subscription(
             JointState, SLIP_CURVE_TOPIC, self.guard(self.on_slip_curve, 'slip curve'),
             PIPELINE_QOS,
         ) if upstream else None
 
+    def effective_config(self) -> EstimatorConfig:
+        """The configuration the estimators decide with: the learnt baseline on the parameters."""
+        if not self.config.baseline.learn:
+            return self.config
+        return self.config.replace(classifier=self.baseline.apply(self.config.classifier))
+
+    def _load_baseline(self) -> None:
+        path = self.config.baseline.state_file
+        if not (self.config.baseline.learn and path):
+            return
+        try:
+            state = load_state(path)
+            if state is None:
+                self.get_logger().info(f'no baseline state in {path!r} yet: a fresh baseline')
+                return
+            self.baseline.restore(state)
+        except BaselineStateError as err:
+            self.get_logger().warning(f'baseline state ignored, starting a fresh baseline: {err}')
+            return
+        self.get_logger().info(
+            f'baseline reloaded from {path!r}: {self.baseline_status()}')
+
+    def baseline_status(self) -> str:
+        """What the baseline holds, in words."""
+        if not self.config.baseline.learn:
+            return 'off'
+        n = len(self.baseline.slopes)
+        fitted = self.baseline.fitted
+        if fitted is None:
+            why = f' ({self.baseline.last_error})' if self.baseline.last_error else ''
+            return f'{n} of {self.config.baseline.min_brakings} brakings for a first fit{why}'
+        means = ', '.join(f'{s} {m:.1f}' for s, m in zip(fitted.surfaces, fitted.k_mean,
+                                                        strict=True))
+        return f'learnt from {n} brakings: k_mean {means}'
+
+    def learn(self, estimate: EventEstimate) -> None:
+        """Teach the baseline one braking; refit, decide with the new classes, save the state."""
+        if not (self.config.baseline.learn and learnable(estimate, self.config)):
+            return
+        fitted = self.baseline.push(estimate.k, estimate.k_std)
+        if fitted is not None:
+            done = self.estimators.reconfigure(self.effective_config())
+            self._replan()
+            for estimate_done in done:
+                self.publish_decision(estimate_done)
+        path = self.config.baseline.state_file
+        if path:
+            try:
+                save_state(path, self.baseline.state())
+            except OSError as err:
+                self.get_logger().error(f'cannot write the baseline state {path!r}: {err}',
+                                        throttle_duration_sec=60.0)
+            else:
+                self.baseline_saved += 1
+
     def reconfigure(self, config: EstimatorConfig) -> None:
-        """Apply an accepted parameter change without half-changing a live event."""
-        done = self.estimators.reconfigure(config)
+        """Apply an accepted parameter change without half-changing a live event.
+
+        New classes or a new mu_cut start a fresh baseline: the slopes kept
+        were taken at the old one.
+        """
+        old = self.baseline
+        if (config.classifier.surfaces != old.template.surfaces
+                or config.classifier.mu_cut != old.template.mu_cut
+                or config.baseline != old.params):
+            self.baseline = OnlineBaseline(config.baseline, config.classifier)
+            if config.classifier.surfaces == old.template.surfaces and (
+                    config.classifier.mu_cut == old.template.mu_cut):
+                self.baseline.slopes.extend(old.slopes)
+                self.baseline.refit()
+        else:
+            self.baseline.template = config.classifier
+        done = self.estimators.reconfigure(self.effective_config())
         self._replan()
         for estimate in done:
             self.publish_decision(estimate)
@@ -261,7 +396,7 @@ class MuMaxClassifierNode(EstimatorNode):
         done = self.estimators.finish()
         for estimate in done:
             self.publish_decision(estimate)
-        self.estimators = WheelEstimators(self.config, keep_samples=False)
+        self.estimators = WheelEstimators(self.effective_config(), keep_samples=False)
         self._replan()
         return done
 
@@ -293,6 +428,21 @@ class MuMaxClassifierNode(EstimatorNode):
         self.surface_pub.publish(String(data=d.surface or UNDECIDED))
         self.diagnostics.publish([status])
         self.get_logger().info(status.message)
+        self.publish_belief(estimate.t_end_ns)
+        self.learn(estimate)
+
+    def road_belief(self) -> RoadBeliefState:
+        """The fused road belief of the braked wheels' filters now."""
+        return road_belief_state(
+            self.config.classifier.surfaces,
+            {w: e.belief for w, e in self.estimators.items()}, self.config.wheels.names,
+        )
+
+    def publish_belief(self, stamp_ns: int) -> None:
+        """Publish the fused road belief on ``/tirefriction/road_belief``."""
+        array = DiagnosticArray(status=[road_belief_status(self.road_belief())])
+        ns_to_stamp(stamp_ns, array.header.stamp)
+        self.belief_pub.publish(array)
 
     def health(self) -> tuple[int, str, Mapping[str, Any]]:
         """Counts, live events and the last decision for the health status."""
@@ -304,6 +454,7 @@ class MuMaxClassifierNode(EstimatorNode):
             'live_events': ' '.join(w for w, e in self.estimators.items() if e.live),
             'decisions': self.decisions,
             'undecided': self.undecided,
+            'baseline': self.baseline_status(),
         }
         if self.last_decision is not None:
             last = road_estimate_values(self.last_decision)
