@@ -103,3 +103,13 @@ def test_numpy_taps_equal_scipy_savgol_coeffs(window: int, order: int) -> None:
 
     np.testing.assert_allclose(derivative_taps(window, order),
                                savgol_coeffs(window, order, deriv=1, use='dot'), atol=1e-12)
+
+
+@pytest.mark.parametrize(('window', 'order'), [(5, 2), (9, 2), (11, 3)])
+def test_numpy_smoothing_taps_equal_scipy_savgol_coeffs(window: int, order: int) -> None:
+    from scipy.signal import savgol_coeffs
+
+    from tirefriction_ros.core.acceleration import savgol_taps
+
+    np.testing.assert_allclose(savgol_taps(window, order, 0),
+                               savgol_coeffs(window, order, deriv=0, use='dot'), atol=1e-12)

@@ -93,21 +93,37 @@ def differentiate(
 def derivative_taps(window: int, polyorder: int) -> NDArray[np.float64]:
     """Savitzky-Golay first-derivative taps for unit spacing, oldest sample first.
 
-    The minimum-norm least-squares solution of ``sum_j c_j x_j**k = [k == 1]``
-    for ``k = 0..polyorder`` over the window positions ``x_j`` centred on the
-    middle sample, as ``scipy.signal.savgol_coeffs(window, polyorder, deriv=1,
-    use='dot')`` computes it, in numpy (scipy.signal costs seconds of start-up).
-
     Examples
     --------
     >>> derivative_taps(5, 1).round(3).tolist()
     [-0.2, -0.1, 0.0, 0.1, 0.2]
     """
     _check_window(window, polyorder)
+    return savgol_taps(window, polyorder, 1)
+
+
+def savgol_taps(window: int, polyorder: int, deriv: int) -> NDArray[np.float64]:
+    """Savitzky-Golay taps of derivative ``deriv`` at the middle sample, unit spacing.
+
+    The minimum-norm least-squares solution of ``sum_j c_j x_j**k = [k == deriv]``
+    for ``k = 0..polyorder`` over the window positions ``x_j`` centred on the
+    middle sample, as ``scipy.signal.savgol_coeffs(window, polyorder, deriv,
+    use='dot')`` computes it, in numpy (scipy.signal costs seconds of start-up).
+    ``deriv`` is 0 (the smoothed value) or 1 here.
+
+    Examples
+    --------
+    >>> savgol_taps(5, 2, 0).round(3).tolist()
+    [-0.086, 0.343, 0.486, 0.343, -0.086]
+    """
+    if deriv not in (0, 1) or not 0 <= deriv <= polyorder < window:
+        msg = f'need deriv in (0, 1) and deriv <= polyorder < window, got {deriv}, ' \
+              f'{polyorder}, {window}'
+        raise ValueError(msg)
     x = np.arange(window, dtype=np.float64) - window // 2
     powers = x[np.newaxis, :] ** np.arange(polyorder + 1)[:, np.newaxis]
     target = np.zeros(polyorder + 1)
-    target[1] = 1.0
+    target[deriv] = 1.0
     taps: NDArray[np.float64] = np.asarray(np.linalg.lstsq(powers, target, rcond=None)[0],
                                            dtype=np.float64)
     return taps

@@ -31,7 +31,8 @@ from collections import deque
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.signal import savgol_coeffs
+
+from tirefriction_ros.core.acceleration import savgol_taps
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -77,7 +78,7 @@ class ToneRingCorrector:
         self.window = int(window)
         self.half = self.window // 2
         # the centred value of a quadratic least-squares fit over the window
-        self._smoother = savgol_coeffs(self.window, 2, deriv=0, use='dot')
+        self._smoother = savgol_taps(self.window, 2, 0)
         #: learnt edge errors per wheel and tooth, rad
         self.errors: NDArray[np.float64] = np.zeros((n_wheels, self.teeth))
         self.updates = 0
