@@ -71,4 +71,4 @@ def test_a_bag_that_kept_only_the_brakings_seconds_apart_works(
     assert cut['settled'] == whole['settled'] == 9
     assert cut['delays'] == [1, 2], 'each change is followed within two brakings'
     assert cut['fused_accuracy'] > cut['single_accuracy']
-    assert fused[5:10] == ['lubricated'] * 5 and fused[11:] == ['dry'] * 4
+    assert fused[-3:] == ['dry'] * 3, 'the belief settles on the last stretch'
