@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from collections.abc import Iterator, Sequence
 
     from tirefriction_ros.core.events import EventUpdate
-    from tirefriction_ros.core.params import EstimatorConfig
+    from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
 
 
 
@@ -81,6 +81,10 @@ class EventEstimate:
         None before any usable event.
     fused_probability : float
         The probability of ``fused_surface``; 0 when None.
+    kind : str
+        ``'braking'`` (mu and slip negative, decided at ``classifier.mu_cut``)
+        or ``'traction'`` (the driven wheel accelerating: mu and slip
+        positive, decided at ``traction.mu_cut``).
     """
 
     wheel: str
@@ -99,6 +103,7 @@ class EventEstimate:
     k_std: float = math.nan
     fused_surface: str | None = None
     fused_probability: float = 0.0
+    kind: str = 'braking'
 
     @property
     def t_start(self) -> float:
@@ -126,7 +131,7 @@ class EventEstimate:
             ``speed_std_mps``, how well the ground speed was known; ``k_std``,
             the standard deviation of ``k`` (None where not finite);
             ``fused_surface`` and ``fused_probability``, the road belief after
-            this event.
+            this event; ``kind``, ``'braking'`` or ``'traction'``.
 
         Examples
         --------
@@ -158,6 +163,7 @@ class EventEstimate:
             'k_std': _finite(self.k_std),
             'fused_surface': self.fused_surface,
             'fused_probability': float(self.fused_probability),
+            'kind': self.kind,
         }
 
 
@@ -182,25 +188,51 @@ class LiveFit:
     fit: SlopeFit
 
 
+#: The kinds of event, and the sign of mu (and slip) of each.
+EVENT_KINDS: dict[str, int] = {'braking': -1, 'traction': 1}
+
+
+def decision_params(config: EstimatorConfig, kind: str) -> ClassifierParams:
+    """The classifier values that decide events of ``kind``.
+
+    Brakings are decided with ``classifier``; traction events at their own
+    demand with the ``traction`` values (`EstimatorConfig.traction_classifier`).
+    """
+    return config.traction_classifier() if kind == 'traction' else config.classifier
+
+
 class EventEstimator:
-    """Segments one wheel's (mu, s) stream and estimates each braking event.
+    """Segments one wheel's (mu, s) stream and estimates each event of one kind.
 
     Parameters
     ----------
     config : EstimatorConfig
-        Uses the ``events``, ``regression`` and ``classifier`` groups.
+        Uses the ``events``, ``regression`` and ``classifier`` groups, and
+        ``traction`` for traction events.
     wheel : str
         Name of the wheel, copied into the estimates.
     keep_samples : bool, optional
         Keep each event's samples in the estimate (for plots). Default True.
+    kind : {'braking', 'traction'}, optional
+        Brakings start when mu falls below ``-events.mu_start``, traction
+        events when it rises above ``events.mu_start``. Default 'braking'.
+    belief : RoadBelief, optional
+        The road belief this estimator's events feed; shared by the braking
+        and the traction estimator of one wheel. Default a fresh one.
     """
 
-    def __init__(self, config: EstimatorConfig, wheel: str, *, keep_samples: bool = True) -> None:
+    def __init__(self, config: EstimatorConfig, wheel: str, *, keep_samples: bool = True,
+                 kind: str = 'braking', belief: RoadBelief | None = None) -> None:
+        if kind not in EVENT_KINDS:
+            msg = f'kind must be one of {list(EVENT_KINDS)!r}, got {kind!r}'
+            raise ValueError(msg)
         self.config = config
         self.wheel = wheel
+        self.kind = kind
         self.keep_samples = keep_samples
-        self.detector = BrakingEventDetector(config.events)
-        self.classifier = make_classifier(config.classifier)
+        self.detector = BrakingEventDetector(config.events, EVENT_KINDS[kind])
+        self.params = decision_params(config, kind)
+        self.classifier = make_classifier(self.params)
         self.rls = RecursiveSlipSlope(
             config.regression.forgetting, config.regression.initial_covariance
         )
@@ -208,7 +240,8 @@ class EventEstimator:
         self._records: list[SlopeFit] = []
         self._start_ns = 0
         self._deferred: EstimatorConfig | None = None
-        self.belief = RoadBelief(config.classifier.surfaces, config.classifier.change_hazard)
+        self.belief = belief if belief is not None else RoadBelief(
+            config.classifier.surfaces, config.classifier.change_hazard)
 
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply new parameters without a half-changed event.
@@ -219,13 +252,17 @@ class EventEstimator:
         fit, so while an event is live they wait until it ends; every event
         is segmented and fitted with one set of values.
         """
-        self.classifier = make_classifier(config.classifier)
+        self.params = decision_params(config, self.kind)
+        self.classifier = make_classifier(self.params)
         if config.classifier.surfaces != self.belief.surfaces:
-            self.belief = RoadBelief(config.classifier.surfaces, config.classifier.change_hazard)
+            # in place: the belief may be shared with the wheel's other kind of event
+            self.belief.surfaces = tuple(config.classifier.surfaces)
+            self.belief.reset()
         self.belief.hazard = config.classifier.change_hazard
         if self.live:
             self._deferred = config
-            self.config = dataclasses.replace(self.config, classifier=config.classifier)
+            self.config = dataclasses.replace(
+                self.config, classifier=config.classifier, traction=config.traction)
         else:
             self._apply(config)
 
@@ -303,7 +340,7 @@ class EventEstimator:
         if final.mu_cut < self.config.events.min_demand:
             return None
         curve = KCutCurve.from_fits([*self._records, final])
-        target = self.config.classifier.mu_cut
+        target = self.params.mu_cut
         chosen = final if final.mu_cut <= target else curve.fit_at(target)
         behind = fit_samples(samples, chosen.mu_cut)
         speed_std = max((x.speed_std_mps for x in behind), default=0.0)
@@ -325,7 +362,7 @@ class EventEstimator:
             chosen.n >= self.config.regression.min_points and speed_std <= limit
             and final.mu_cut >= target and math.isfinite(chosen.k) and chosen.k > 0
         )
-        params = self.config.classifier
+        params = self.params
         likelihood = (
             LikelihoodClassifier(params, params.k_noise_std).posterior(chosen.k, k_std)
             if usable else None
@@ -348,25 +385,47 @@ class EventEstimator:
             k_std=k_std,
             fused_surface=fused_surface,
             fused_probability=fused_probability,
+            kind=self.kind,
         )
 
 
 class WheelEstimators(Mapping[str, EventEstimator]):
-    """One `EventEstimator` per braked wheel (``wheels.braked``), reconfigured together.
+    """The event estimators of a stream, reconfigured together.
+
+    As a mapping: one braking `EventEstimator` per braked wheel
+    (``wheels.braked``). With ``vehicle.driven_axle`` set, each driven wheel
+    also has a traction estimator (`traction`); the braking and the traction
+    estimator of one wheel feed one road belief, so traction events and
+    brakings are fused.
 
     Parameters
     ----------
     config : EstimatorConfig
-        The configuration; ``wheels.braked`` names the wheels.
+        The configuration; ``wheels.braked`` and ``vehicle.driven_axle`` name
+        the wheels.
     keep_samples : bool, optional
         Keep each event's samples in the estimates. Default True.
     """
 
     def __init__(self, config: EstimatorConfig, *, keep_samples: bool = True) -> None:
         self.keep_samples = keep_samples
-        self._by_wheel = {
-            w: EventEstimator(config, w, keep_samples=keep_samples) for w in config.wheels.braked
+        self._beliefs: dict[str, RoadBelief] = {}
+        self._by_wheel = {w: self._make(config, w, 'braking') for w in config.wheels.braked}
+        self.traction: dict[str, EventEstimator] = {
+            w: self._make(config, w, 'traction') for w in config.driven_wheels
         }
+        self._pairs = self._list()
+
+    def _make(self, config: EstimatorConfig, wheel: str, kind: str) -> EventEstimator:
+        belief = self._beliefs.get(wheel)
+        if belief is None:
+            belief = RoadBelief(config.classifier.surfaces, config.classifier.change_hazard)
+            self._beliefs[wheel] = belief
+        return EventEstimator(config, wheel, keep_samples=self.keep_samples, kind=kind,
+                              belief=belief)
+
+    def _list(self) -> list[tuple[str, EventEstimator]]:
+        return [*self._by_wheel.items(), *self.traction.items()]
 
     def __getitem__(self, wheel: str) -> EventEstimator:
         return self._by_wheel[wheel]
@@ -377,26 +436,52 @@ class WheelEstimators(Mapping[str, EventEstimator]):
     def __len__(self) -> int:
         return len(self._by_wheel)
 
-    def reconfigure(self, config: EstimatorConfig) -> list[EventEstimate]:
-        """Apply new parameters; return the events of wheels that are no longer braked.
+    def every(self) -> list[tuple[str, EventEstimator]]:
+        """Every estimator with its wheel: the brakings', then the traction ones."""
+        return self._pairs
 
-        A wheel that leaves ``wheels.braked`` has its live event decided at
-        once; a wheel that joins starts with no history; the others keep
-        their live events (see `EventEstimator.reconfigure`).
+    @property
+    def wheels(self) -> tuple[str, ...]:
+        """Every wheel an estimator needs, braked wheels first."""
+        return tuple(dict.fromkeys(w for w, _ in self._pairs))
+
+    def push(self, stamp_ns: int, column: Mapping[str, int], mu: Sequence[float],
+             slip: Sequence[float], speed_std_mps: float = 0.0) -> list[EventEstimate]:
+        """Feed one instant to every estimator; return the events it ended.
+
+        ``column`` maps a wheel name to its index in ``mu`` and ``slip``.
         """
         done = []
-        for wheel in [w for w in self._by_wheel if w not in config.wheels.braked]:
-            if (estimate := self._by_wheel.pop(wheel).finish()) is not None:
-                done.append(estimate)
-        for estimator in self._by_wheel.values():
-            estimator.reconfigure(config)
-        for wheel in config.wheels.braked:
-            if wheel not in self._by_wheel:
-                self._by_wheel[wheel] = EventEstimator(
-                    config, wheel, keep_samples=self.keep_samples
-                )
+        for wheel, estimator in self._pairs:
+            i = column[wheel]
+            result = estimator.push(SlipSample(stamp_ns, float(mu[i]), float(slip[i]),
+                                               speed_std_mps))
+            if result is not None:
+                done.append(result)
+        return done
+
+    def reconfigure(self, config: EstimatorConfig) -> list[EventEstimate]:
+        """Apply new parameters; return the events of wheels that are no longer estimated.
+
+        A wheel that leaves ``wheels.braked`` (or the driven axle) has its
+        live event decided at once; a wheel that joins starts with no
+        history; the others keep their live events (see
+        `EventEstimator.reconfigure`).
+        """
+        done = []
+        for wanted, estimators, kind in ((config.wheels.braked, self._by_wheel, 'braking'),
+                                         (config.driven_wheels, self.traction, 'traction')):
+            for wheel in [w for w in estimators if w not in wanted]:
+                if (estimate := estimators.pop(wheel).finish()) is not None:
+                    done.append(estimate)
+            for estimator in estimators.values():
+                estimator.reconfigure(config)
+            for wheel in wanted:
+                if wheel not in estimators:
+                    estimators[wheel] = self._make(config, wheel, kind)
+        self._pairs = self._list()
         return done
 
     def finish(self) -> list[EventEstimate]:
         """End the stream of every wheel; return the events still running."""
-        return [r for e in self._by_wheel.values() if (r := e.finish()) is not None]
+        return [r for _, e in self._pairs if (r := e.finish()) is not None]

@@ -80,10 +80,18 @@ class BrakingEventDetector:
     ----------
     params : EventParams
         Thresholds and times.
+    direction : {0, -1, 1}, optional
+        The sign of mu that starts an event: -1 braking (mu and slip
+        negative), +1 traction (both positive), 0 either (default). The end
+        conditions look at abs(mu) and abs(s) in every case.
     """
 
-    def __init__(self, params: EventParams) -> None:
+    def __init__(self, params: EventParams, direction: int = 0) -> None:
+        if direction not in (-1, 0, 1):
+            msg = f'direction must be -1, 0 or 1, got {direction!r}'
+            raise ValueError(msg)
         self.params = params
+        self.direction = direction
         self._pre_roll: deque[SlipSample] = deque()
         self.in_event = False
         self._armed = True
@@ -138,7 +146,8 @@ class BrakingEventDetector:
         horizon = sample.stamp_ns - p.pre_roll_s * NS_PER_S
         while self._pre_roll and self._pre_roll[0].stamp_ns < horizon:
             self._pre_roll.popleft()
-        if startable and abs(sample.mu) > p.mu_start:
+        pushed = sample.mu * self.direction if self.direction else abs(sample.mu)
+        if startable and pushed > p.mu_start:
             self.in_event = True
             self._quiet_since_ns = None
             update.started = [*self._pre_roll, sample]

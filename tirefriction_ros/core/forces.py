@@ -412,3 +412,49 @@ def distributed_brake_force(
     torque_over_r = -braked_total_n - float(np.sum(spin))
     force: NDArray[np.float64] = -spin - w * torque_over_r
     return force
+
+
+def driven_wheel_force(
+    drive_total_n: float, omega_dot_driven_radps2: ArrayLike, vehicle: VehicleParams
+) -> NDArray[np.float64]:
+    r"""Tire force of each driven wheel during acceleration, from Eq. (10-11) of [1]_, N.
+
+    The traction counterpart of `distributed_brake_force`: the driven wheels
+    together carry Eq. (10) less the free wheels' forces (`braked_wheel_force`
+    over the wheels that are not driven), and an open differential gives each
+    driven wheel the same drive torque :math:`T_d`; each wheel's own spin
+    inertia then adds its term of :math:`J\dot\omega = T_d - rF_x`.
+
+    Parameters
+    ----------
+    drive_total_n : float
+        Summed force of the driven wheels, N; positive when accelerating.
+    omega_dot_driven_radps2 : array_like, shape (n,)
+        Angular acceleration of each driven wheel, rad/s^2.
+    vehicle : VehicleParams
+        Wheel inertia and radius.
+
+    Returns
+    -------
+    force : ndarray, shape (n,)
+        Force of each driven wheel, N, positive when driving; they sum to
+        ``drive_total_n``.
+
+    Notes
+    -----
+    With :math:`\sum_i F_i = F` and equal torques,
+
+    .. math::
+        F_i = \frac{F}{n} + \frac{J}{r}\Big(\frac{1}{n}\sum_j \dot\omega_j - \dot\omega_i\Big)
+
+    Examples
+    --------
+    >>> from tirefriction_ros.core.params import VehicleParams
+    >>> p = VehicleParams()
+    >>> driven_wheel_force(3000.0, [8.0, 8.0], p).round(9).tolist()
+    [1500.0, 1500.0]
+    """
+    omega_dot = np.asarray(omega_dot_driven_radps2, dtype=np.float64)
+    shares = np.full(omega_dot.shape, 1.0 / max(omega_dot.size, 1))
+    # a drive torque is a negative brake torque: the same split, F_i = -J w_i'/r - w_i T/r
+    return distributed_brake_force(drive_total_n, omega_dot, shares, vehicle)

@@ -26,6 +26,7 @@ from tirefriction_ros.core.forces import (
     brake_torque_force,
     braked_wheel_force,
     distributed_brake_force,
+    driven_wheel_force,
     free_wheel_force,
     friction_coefficient,
     total_traction_force,
@@ -51,6 +52,9 @@ MAX_IMU_ACCEL_MPS2 = 2.0 * GRAVITY_MPS2
 STUCK_SENSOR_S = 0.1
 #: Jumps in a row after which a new wheel-speed level is taken as real.
 GLITCH_RUN = 3
+#: A brake torque above this on a braked wheel means the brakes are on, N m: no
+#: traction phase then, whatever the sign of the total force.
+BRAKES_ON_NM = 10.0
 
 
 def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:
@@ -200,6 +204,8 @@ class SlipCurveObserver:
         self._free = list(config.wheels.free_index)
         self._reference = list(config.wheels.reference_index)
         self._shares = brake_shares(self._braked, config.vehicle.brake_front_share)
+        self._driven = list(config.vehicle.driven_columns)
+        self._undriven = [i for i in range(4) if i not in self._driven]
 
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply new parameters from the next sample on, keeping what stays valid.
@@ -321,6 +327,26 @@ class SlipCurveObserver:
         held_ns = stamp_ns - self._held_since_ns
         return bool(np.any(held_ns >= STUCK_SENSOR_S * NS_PER_S))
 
+    def _drive_total(
+        self, sample: WheelSample, accel: float, v: float, omega_dot: NDArray[np.float64]
+    ) -> float | None:
+        """The driven wheels' summed force when they push the car, N; None otherwise.
+
+        Eq. (10-11) over the driven wheels (the others roll freely); the
+        traction phase is when it is positive, only with
+        ``vehicle.driven_axle`` set, and never while a published brake torque
+        says the brakes are on. Traction force and slip are positive; in the
+        braking phase they are negative.
+        """
+        if not self._driven:
+            return None
+        brake = sample.brake_nm
+        if brake is not None and bool(np.any(brake[self._braked] > BRAKES_ON_NM)):
+            return None
+        total = float(braked_wheel_force(
+            accel, v, omega_dot[self._undriven], self.config.vehicle))
+        return total if total > 0.0 else None
+
     def _point(
         self, sample: WheelSample, rates: NDArray[np.float64], speed: SpeedEstimate | None
     ) -> SlipCurvePoint | None:
@@ -342,7 +368,11 @@ class SlipCurveObserver:
             dt_s = (sample.stamp_ns - self._last_point_ns) / NS_PER_S
         self._last_point_ns = sample.stamp_ns
         fx = free_wheel_force(omega_dot, p)
-        if sample.brake_nm is not None and np.all(np.isfinite(sample.brake_nm[self._braked])):
+        drive_total = self._drive_total(sample, accel, v, omega_dot)
+        if drive_total is not None:
+            # accelerating: the driven wheels carry Eq. 10 less the free wheels' forces
+            fx[self._driven] = driven_wheel_force(drive_total, omega_dot[self._driven], p)
+        elif sample.brake_nm is not None and np.all(np.isfinite(sample.brake_nm[self._braked])):
             # known brake torque: each wheel's own dynamics, J w' = -T_b - r F_x
             fx[self._braked] = brake_torque_force(
                 omega_dot[self._braked], sample.brake_nm[self._braked], p

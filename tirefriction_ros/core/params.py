@@ -21,6 +21,12 @@ GRAVITY_MPS2 = 9.80665
 DEFAULT_WHEEL_NAMES = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
 #: The decision rules of ``classifier.method``.
 CLASSIFIER_METHODS = ('paper', 'likelihood')
+#: The values of ``vehicle.driven_axle``: ``none`` is a car in neutral (the paper's test).
+DRIVEN_AXLES = ('none', 'front', 'rear', 'all')
+#: Columns (in FL, FR, RL, RR order) of the wheels each ``vehicle.driven_axle`` drives.
+DRIVEN_COLUMNS: dict[str, tuple[int, ...]] = {
+    'none': (), 'front': (0, 1), 'rear': (2, 3), 'all': (0, 1, 2, 3),
+}
 
 
 @dataclass(frozen=True)
@@ -62,15 +68,31 @@ class VehicleParams(ParamGroup):
         'force of Eq. 10 between the braked wheels when no brake torque is published.',
         low=0.0, high=1.0,
     )
+    driven_axle: str = param(
+        'none', "Axle the engine drives: 'front', 'rear' or 'all' enables traction events "
+        "(the driven wheels' slip during acceleration); 'none', a car in neutral as in the "
+        "paper's test, gives braking events only.",
+    )
 
     def validate(self) -> None:
-        """Require a sprung mass, that is, wheels lighter than the vehicle."""
+        """Require a sprung mass, that is, wheels lighter than the vehicle, and a known axle."""
+        if self.driven_axle not in DRIVEN_AXLES:
+            msg = (
+                f'vehicle.driven_axle must be one of {list(DRIVEN_AXLES)!r}, '
+                f'got {self.driven_axle!r}'
+            )
+            raise ConfigError(msg)
         if 4.0 * self.wheel_mass_kg >= self.mass_kg:
             msg = (
                 f'vehicle.wheel_mass_kg ({self.wheel_mass_kg!r}) times 4 must be below '
                 f'vehicle.mass_kg ({self.mass_kg!r})'
             )
             raise ConfigError(msg)
+
+    @property
+    def driven_columns(self) -> tuple[int, ...]:
+        """Columns (FL, FR, RL, RR order) of the driven wheels; empty for ``none``."""
+        return DRIVEN_COLUMNS[self.driven_axle]
 
     @property
     def wheelbase_m(self) -> float:
@@ -364,6 +386,43 @@ class ClassifierParams(ParamGroup):
                 raise ConfigError(msg)
 
 
+@dataclass(frozen=True)
+class TractionParams(ParamGroup):
+    """The decision on traction events, at their own friction demand.
+
+    Ordinary acceleration reaches a demand of only 0.1 to 0.3, so traction
+    events are decided at a lower mu_cut than brakings, with class slopes
+    calibrated there; the surfaces and their mu_max are those of
+    ``classifier``. Traction slip and force are positive (the driven wheel
+    turns faster than the ground), braking slip and force negative; the slope
+    k of s = mu/k + delta is positive for both.
+    """
+
+    prefix: ClassVar[str] = 'traction'
+
+    # defaults: the likelihood calibration of the simulated front-wheel-drive paper
+    # vehicle (tirefriction accuracy, scenario traction_fwd, calibration seed 1)
+    mu_cut: float = param(
+        0.15, 'Friction demand at which a traction event is decided.', low=0.05, high=1.5
+    )
+    k_mean: tuple[float, ...] = param(
+        (27.0, 32.0), 'Mean k_cut of each class at traction.mu_cut, from calibration.',
+        low=0.1, high=1e4,
+    )
+    k_std: tuple[float, ...] = param(
+        (4.0, 5.0), 'Standard deviation of k_cut in each class at traction.mu_cut.',
+        low=1e-6, high=1e4,
+    )
+    k_threshold: tuple[float, ...] = param(
+        (29.5,), 'Class boundaries on k_cut at traction.mu_cut, rising; one fewer than classes.',
+        low=0.1, high=1e4,
+    )
+    k_noise_std: float = param(
+        0.0, 'Typical slope standard deviation k_std of the traction calibration events.',
+        low=0.0, high=1e4,
+    )
+
+
 GROUPS: tuple[type[ParamGroup], ...] = (
     VehicleParams,
     WheelParams,
@@ -372,6 +431,7 @@ GROUPS: tuple[type[ParamGroup], ...] = (
     EventParams,
     RegressionParams,
     ClassifierParams,
+    TractionParams,
 )
 
 
@@ -386,6 +446,43 @@ class EstimatorConfig:
     events: EventParams = field(default_factory=EventParams)
     regression: RegressionParams = field(default_factory=RegressionParams)
     classifier: ClassifierParams = field(default_factory=ClassifierParams)
+    traction: TractionParams = field(default_factory=TractionParams)
+
+    def __post_init__(self) -> None:
+        """Require reference wheels that are not driven, and traction values per class."""
+        if self.vehicle.driven_columns:
+            self.traction_classifier()
+        driven = {self.wheels.names[i] for i in self.vehicle.driven_columns}
+        if driven & set(self.wheels.reference):
+            msg = (
+                f'vehicle.driven_axle {self.vehicle.driven_axle!r} drives wheels.reference '
+                f'{list(self.wheels.reference)!r}: the reference wheels must roll freely '
+                '(name the other axle, or none with a reference speed)'
+            )
+            raise ConfigError(msg)
+
+    @property
+    def driven_wheels(self) -> tuple[str, ...]:
+        """Names of the driven wheels, whose traction events are estimated."""
+        return tuple(self.wheels.names[i] for i in self.vehicle.driven_columns)
+
+    def traction_classifier(self) -> ClassifierParams:
+        """The ``classifier`` group with the ``traction`` decision values in place.
+
+        Classes, method and belief settings stay those of ``classifier``.
+        """
+        t = self.traction
+        n = len(self.classifier.surfaces)
+        if not (len(t.k_mean) == len(t.k_std) == n and len(t.k_threshold) == n - 1):
+            msg = (
+                f'traction.k_mean, traction.k_std and traction.k_threshold must hold {n}, {n} '
+                f'and {n - 1} values for the classes {list(self.classifier.surfaces)!r}'
+            )
+            raise ConfigError(msg)
+        return dataclasses.replace(
+            self.classifier, mu_cut=t.mu_cut, k_mean=t.k_mean, k_std=t.k_std,
+            k_threshold=t.k_threshold, k_noise_std=t.k_noise_std,
+        )
 
     @property
     def uses_state_estimator(self) -> bool:

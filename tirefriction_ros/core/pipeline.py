@@ -1,4 +1,4 @@
-"""The whole estimator on one stream: observer, then one event estimator per braked wheel.
+"""The whole estimator on one stream: observer, then the event estimators of every wheel.
 
 Offline evaluation feeds a recording through `FrictionPipeline`; the live
 nodes run the same two stages, `SlipCurveObserver` in the slip estimator
@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tirefriction_ros.core.estimator import EventEstimate, WheelEstimators
-from tirefriction_ros.core.events import SlipSample
 from tirefriction_ros.core.observer import (
     AID_MAX_AGE_S,
     SlipCurveObserver,
@@ -49,10 +48,12 @@ class FrictionPipeline:
         self.observer = SlipCurveObserver(config)
         self.estimators = WheelEstimators(config, keep_samples=keep_samples)
         self.points: list[SlipCurvePoint] = []
+        self._column = {name: i for i, name in enumerate(config.wheels.names)}
 
     def reconfigure(self, config: EstimatorConfig) -> list[EventEstimate]:
         """Apply new parameters to both stages; return the events this decided at once."""
         self.config = config
+        self._column = {name: i for i, name in enumerate(config.wheels.names)}
         self.observer.reconfigure(config)
         return self.estimators.reconfigure(config)
 
@@ -64,16 +65,9 @@ class FrictionPipeline:
         return self.push_point(point)
 
     def push_point(self, point: SlipCurvePoint) -> list[EventEstimate]:
-        """Feed one observer point to the event estimators."""
-        done = []
-        for name, estimator in self.estimators.items():
-            column = self.config.wheels.index(name)
-            sample = SlipSample(point.stamp_ns, float(point.mu[column]),
-                                float(point.slip[column]), point.speed_std_mps)
-            result = estimator.push(sample)
-            if result is not None:
-                done.append(result)
-        return done
+        """Feed one observer point to the event estimators (brakings and traction)."""
+        return self.estimators.push(point.stamp_ns, self._column, point.mu, point.slip,
+                                    point.speed_std_mps)
 
     def finish(self) -> list[EventEstimate]:
         """End the stream; return the events still running."""
