@@ -5,6 +5,11 @@ and ranges for mu_max and tyre stiffness, speeds, brake ramp times, the
 vehicle and its sensors, and one seed. Each event is a straight-line
 braking of the chosen wheels, the car in neutral, with the brake torque
 ramped until the wheel locks.
+
+A campaign with ``manoeuvre: traction`` is ordinary acceleration instead:
+the engine torque on the driven axle (``vehicle.driven_axle``) ramps up to
+a peak friction demand drawn from ``demand`` (0.1 to 0.3 by default, what
+ordinary driving asks), holds, and comes off again; the brakes stay off.
 """
 
 from __future__ import annotations
@@ -37,6 +42,14 @@ if TYPE_CHECKING:
 
     from numpy.typing import NDArray
 
+
+
+#: The campaign values of ``manoeuvre``.
+MANOEUVRES = ('braking', 'traction')
+#: A traction event's drive torque holds its peak this long, then comes off in as long, s.
+TRACTION_HOLD_S = 0.3
+#: After the drive torque came off, the car coasts this long, s.
+TRACTION_TAIL_S = 1.0
 
 
 def _range(name: str, value: Any) -> tuple[float, float]:
@@ -152,7 +165,9 @@ class EventSpec:
     """The drawn parameters of one braking event.
 
     ``right_mu_max`` and ``right_stiffness`` are the road under the right
-    wheels on a split-mu surface; equal to the left's otherwise.
+    wheels on a split-mu surface; equal to the left's otherwise. ``demand``
+    is a traction event's peak drive force over the driven wheels' static
+    load (None for a braking).
     """
 
     index: int
@@ -164,6 +179,7 @@ class EventSpec:
     seed: int
     right_mu_max: float | None = None
     right_stiffness: float | None = None
+    demand: float | None = None
 
     @property
     def name(self) -> str:
@@ -187,8 +203,20 @@ class Campaign:
     wheels: WheelParams = field(default_factory=WheelParams)
     sensors: SensorSpec = field(default_factory=SensorSpec)
     truth_topic: bool = True
+    manoeuvre: str = 'braking'
+    demand: tuple[float, float] = (0.1, 0.3)
 
     def __post_init__(self) -> None:
+        if self.manoeuvre not in MANOEUVRES:
+            msg = f'manoeuvre must be one of {list(MANOEUVRES)!r}, got {self.manoeuvre!r}'
+            raise ScenarioError(msg)
+        if self.manoeuvre == 'traction' and not self.vehicle.driven_columns:
+            msg = ("manoeuvre 'traction' needs vehicle.driven_axle front, rear or all, "
+                   f'got {self.vehicle.driven_axle!r}')
+            raise ScenarioError(msg)
+        if not 0.0 < self.demand[0] <= self.demand[1] <= 1.5:
+            msg = f'demand must lie in (0, 1.5], got {list(self.demand)!r}'
+            raise ScenarioError(msg)
         checks = {
             'speed_mps': self.speed_mps[0] > 0,
             'ramp_s': self.ramp_s[0] > 0,
@@ -209,6 +237,8 @@ class Campaign:
         # the right side of split-mu roads draws from its own stream, so that adding
         # one leaves every other draw of the campaign as it was
         right_rng = np.random.default_rng([self.seed, 71])
+        # and so do traction demands
+        demand_rng = np.random.default_rng([self.seed, 72])
         by_name = {s.name: s for s in self.surfaces}
         out: list[EventSpec] = []
         for surface in self.surfaces:
@@ -229,6 +259,9 @@ class Campaign:
                         right_mu_max=float(right_rng.uniform(*right.mu_max)),
                         right_stiffness=float(right_rng.uniform(*right.stiffness)),
                     )
+                if self.manoeuvre == 'traction':
+                    spec = dataclasses.replace(
+                        spec, demand=float(demand_rng.uniform(*self.demand)))
                 out.append(spec)
         return out
 
@@ -253,7 +286,8 @@ def campaign_from_dict(tree: Mapping[str, Any], *, source: str = 'campaign') -> 
         msg = f'{source}: a campaign must be a mapping, got {type(tree).__name__}'
         raise ScenarioError(msg)
     known = {'name', 'seed', 'surfaces', 'tire_model', 'speed_mps', 'ramp_s', 'coast_s',
-             'lock_torque_factor', 'vehicle', 'wheels', 'sensors', 'truth_topic'}
+             'lock_torque_factor', 'vehicle', 'wheels', 'sensors', 'truth_topic',
+             'manoeuvre', 'demand'}
     unknown = sorted(set(tree) - known)
     if unknown:
         msg = f'{source}: unknown campaign keys {unknown!r}'
@@ -296,6 +330,8 @@ def campaign_from_dict(tree: Mapping[str, Any], *, source: str = 'campaign') -> 
             wheels=wheels,
             sensors=sensors,
             truth_topic=bool(tree.get('truth_topic', True)),
+            manoeuvre=str(tree.get('manoeuvre', 'braking')),
+            demand=_range('demand', tree.get('demand', (0.1, 0.3))),
         )
     except KeyError as err:
         msg = f'{source}: missing key {err.args[0]!r}'
@@ -395,13 +431,16 @@ def simulate_event(
 
     dt_s = 5e-4
     duration_s = campaign.coast_s + spec.ramp_s + 0.5
+    torque = brake_torque
+    if campaign.manoeuvre == 'traction':
+        torque, duration_s = _drive_torque(campaign, spec)
     n_steps = round(duration_s / dt_s) + 1
     ripple = np.column_stack([
         band_limited_noise(n_steps, dt_s, sensors.load_ripple, sensors.ripple_corner_hz, rng)
         for _ in range(4)
     ])
     truth = simulate_braking(
-        p, tires, radii, brake_torque, spec.speed_mps, duration_s,
+        p, tires, radii, torque, spec.speed_mps, duration_s,
         load_ripple=ripple, dt_s=dt_s, cancelled=cancelled,
     )
     period = 1.0 / sensors.sample_rate_hz
@@ -437,6 +476,8 @@ def simulate_event(
         ]) * gain
         brake_stamps = stamps.copy()
     braked_col = wheels.braked_index[0]
+    if campaign.manoeuvre == 'traction':
+        braked_col = p.driven_columns[0]
     tire_by_wheel = dict(zip(wheels.names, tires, strict=True))
     label = {
         'bag': spec.name,
@@ -449,6 +490,7 @@ def simulate_event(
         'wheel': wheels.names[braked_col],
         'peak_demand': float(np.max(np.abs(truth.mu[:, braked_col]))),
         'mu_max_by_wheel': {n: float(t.mu_max) for n, t in tire_by_wheel.items()},
+        'manoeuvre': campaign.manoeuvre,
     }
     recording = VehicleRecording(
         wheel_names=wheels.names,
@@ -463,6 +505,42 @@ def simulate_event(
         truth_mu_max=float(tire.mu_max) if campaign.truth_topic else None,
     )
     return SimulatedEvent(spec, recording, label)
+
+
+def _drive_torque(
+    campaign: Campaign, spec: EventSpec
+) -> tuple[Callable[[float], NDArray[np.float64]], float]:
+    """The engine torque of a traction event on each wheel, and the time to simulate, s.
+
+    The torque is negative (a drive torque, as `simulate_braking` takes it),
+    split equally over the driven wheels (an open differential). It ramps
+    over the event's ramp time to the peak that asks ``spec.demand`` of the
+    driven wheels' static load, holds it for `TRACTION_HOLD_S`, and comes
+    off in as long.
+    """
+    p = campaign.vehicle
+    driven = list(p.driven_columns)
+    weight = p.mass_kg * 9.80665
+    axle = np.array([p.cg_to_rear_m] * 2 + [p.cg_to_front_m] * 2)
+    static = axle * weight / (2 * p.wheelbase_m)
+    demand = 0.2 if spec.demand is None else spec.demand
+    # the drive force the demand asks of the static load (load transfer adds a little)
+    force = demand * float(static[driven].sum())
+    per_wheel = np.zeros(4)
+    per_wheel[driven] = force * p.wheel_radius_m / len(driven)
+    start = campaign.coast_s
+    top = start + spec.ramp_s
+    hold = top + TRACTION_HOLD_S
+    off = hold + TRACTION_HOLD_S
+
+    def drive_torque(t_s: float) -> NDArray[np.float64]:
+        if t_s <= top:
+            level = max(t_s - start, 0.0) / spec.ramp_s
+        else:
+            level = min(max((off - t_s) / TRACTION_HOLD_S, 0.0), 1.0)
+        return -level * per_wheel
+
+    return drive_torque, off + TRACTION_TAIL_S
 
 
 def _reference_stream(
