@@ -14,7 +14,8 @@ from tirefriction_ros.core.params import CLASSIFIER_METHODS
 from tirefriction_ros.resources import default_campaign_path
 
 #: The scenarios of `tirefriction accuracy` (tools/accuracy.py), without importing it.
-ACCURACY_SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only')
+ACCURACY_SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only',
+                      'traction_fwd')
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -225,6 +226,9 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
         methods=args.method or METHODS, jobs=args.jobs, quiet=args.quiet,
     ))
     print(format_table(document['table']))
+    if document.get('traction_table'):
+        print()
+        print(format_table(document['traction_table']))
     if args.json is not None:
         _write_json(args.json, document)
         print(f'JSON: {args.json}')

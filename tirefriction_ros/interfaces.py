@@ -42,8 +42,12 @@ CLOCK_TOPIC = '/clock'
 # -- the pipeline's own topics -------------------------------------------------------------
 #: sensor_msgs/msg/JointState: validated wheel speeds, rad/s, in ``wheels.names`` order.
 VALIDATED_WHEEL_SPEEDS_TOPIC = '/tirefriction/wheel_speeds'
-#: sensor_msgs/msg/JointState: per wheel, position = slip, velocity = mu, effort = load, N.
+#: sensor_msgs/msg/JointState: per wheel, position = slip, velocity = mu, effort = load, N;
+#: plus one entry named `SLIP_CURVE_SPEED_NAME` for the ground speed behind the slip.
 SLIP_CURVE_TOPIC = '/tirefriction/slip_curve'
+#: The extra entry of ``/tirefriction/slip_curve``: position 0, velocity = ground speed,
+#: m/s, effort = its standard deviation, m/s (the classifier's variance gate).
+SLIP_CURVE_SPEED_NAME = 'ground_speed'
 #: geometry_msgs/msg/TwistStamped: the observer's ground speed, m/s.
 GROUND_SPEED_TOPIC = '/tirefriction/ground_speed'
 #: geometry_msgs/msg/AccelStamped: the observer's forward acceleration, m/s^2.

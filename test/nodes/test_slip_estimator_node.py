@@ -171,11 +171,14 @@ def test_points_equal_offline_observer(rig: Rig) -> None:
     assert stamps == [p.stamp_ns for p in points], 'points carry their source stamps'
     assert [stamp_to_ns(m.header.stamp) for m in rig.speed] == stamps
     assert [stamp_to_ns(m.header.stamp) for m in rig.accel] == stamps
-    assert all(list(m.name) == list(NAMES) for m in rig.curve)
+    # the wheels, then the ground speed and its standard deviation (the variance gate's)
+    assert all(list(m.name) == [*NAMES, 'ground_speed'] for m in rig.curve)
     for key, live, ref in (
-        ('slip', [m.position for m in rig.curve], [p.slip for p in points]),
-        ('mu', [m.velocity for m in rig.curve], [p.mu for p in points]),
-        ('nz_n', [m.effort for m in rig.curve], [p.nz_n for p in points]),
+        ('slip', [m.position[:4] for m in rig.curve], [p.slip for p in points]),
+        ('mu', [m.velocity[:4] for m in rig.curve], [p.mu for p in points]),
+        ('nz_n', [m.effort[:4] for m in rig.curve], [p.nz_n for p in points]),
+        ('curve speed', [m.velocity[4] for m in rig.curve], [p.speed_mps for p in points]),
+        ('speed_std_mps', [m.effort[4] for m in rig.curve], [p.speed_std_mps for p in points]),
         ('speed_mps', [m.twist.linear.x for m in rig.speed], [p.speed_mps for p in points]),
         ('accel_mps2', [m.accel.linear.x for m in rig.accel], [p.accel_mps2 for p in points]),
     ):

@@ -37,6 +37,8 @@ from tirefriction_ros.interfaces import NS_PER_S
 if TYPE_CHECKING:
     from collections.abc import Iterator, Sequence
 
+    from numpy.typing import NDArray
+
     from tirefriction_ros.core.events import EventUpdate
     from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
 
@@ -445,8 +447,9 @@ class WheelEstimators(Mapping[str, EventEstimator]):
         """Every wheel an estimator needs, braked wheels first."""
         return tuple(dict.fromkeys(w for w, _ in self._pairs))
 
-    def push(self, stamp_ns: int, column: Mapping[str, int], mu: Sequence[float],
-             slip: Sequence[float], speed_std_mps: float = 0.0) -> list[EventEstimate]:
+    def push(self, stamp_ns: int, column: Mapping[str, int], mu: Sequence[float] | NDArray[Any],
+             slip: Sequence[float] | NDArray[Any],
+             speed_std_mps: float = 0.0) -> list[EventEstimate]:
         """Feed one instant to every estimator; return the events it ended.
 
         ``column`` maps a wheel name to its index in ``mu`` and ``slip``.

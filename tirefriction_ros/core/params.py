@@ -400,25 +400,25 @@ class TractionParams(ParamGroup):
 
     prefix: ClassVar[str] = 'traction'
 
-    # defaults: the likelihood calibration of the simulated front-wheel-drive paper
-    # vehicle (tirefriction accuracy, scenario traction_fwd, calibration seed 1)
+    # defaults: `calibrate` on the simulated front-wheel-drive paper vehicle (accuracy
+    # scenario traction_fwd, seed 1). So little demand gives noisy slopes (wide classes)
     mu_cut: float = param(
         0.15, 'Friction demand at which a traction event is decided.', low=0.05, high=1.5
     )
     k_mean: tuple[float, ...] = param(
-        (27.0, 32.0), 'Mean k_cut of each class at traction.mu_cut, from calibration.',
+        (31.2, 39.5), 'Mean k_cut of each class at traction.mu_cut, from calibration.',
         low=0.1, high=1e4,
     )
     k_std: tuple[float, ...] = param(
-        (4.0, 5.0), 'Standard deviation of k_cut in each class at traction.mu_cut.',
+        (20.2, 19.9), 'Standard deviation of k_cut in each class at traction.mu_cut.',
         low=1e-6, high=1e4,
     )
     k_threshold: tuple[float, ...] = param(
-        (29.5,), 'Class boundaries on k_cut at traction.mu_cut, rising; one fewer than classes.',
+        (28.3,), 'Class boundaries on k_cut at traction.mu_cut, rising; one fewer than classes.',
         low=0.1, high=1e4,
     )
     k_noise_std: float = param(
-        0.0, 'Typical slope standard deviation k_std of the traction calibration events.',
+        17.4, 'Typical slope standard deviation k_std of the traction calibration events.',
         low=0.0, high=1e4,
     )
 

@@ -1,14 +1,19 @@
-"""mu_max classifier node: slip-curve points in, one road estimate per braking event out.
+"""mu_max classifier node: slip-curve points in, one road estimate per event out.
 
 One `EventEstimator` per braked wheel (``wheels.braked``) segments that
 wheel's (mu, s) stream, fits the slip slope of Eq. (7) of [1]_ while an
 event is live and classifies k_cut when it ends, as the offline evaluation
-does.
+does. With ``vehicle.driven_axle`` set, each driven wheel also has a
+traction estimator, decided at ``traction.mu_cut``; the road-estimate
+status says which (``kind``: ``braking`` or ``traction``).
 
 Topics
 ------
 Subscribes ``/tirefriction/slip_curve`` (sensor_msgs/JointState: position =
-slip, velocity = mu, columns found by wheel name). Publishes:
+slip, velocity = mu, columns found by wheel name; the ``ground_speed``
+entry's effort is the ground speed's standard deviation, which leaves a
+braking undecided above ``observer.max_speed_std_mps``, as offline; without
+that entry it counts as 0). Publishes:
 
 - ``/tirefriction/k_cut`` (geometry_msgs/Vector3Stamped), per sample of a
   live event: frame_id = wheel, x = current k (NaN before a fit), y = delta,
@@ -54,13 +59,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from tirefriction_ros.core.estimator import WheelEstimators
-from tirefriction_ros.core.events import SlipSample
 from tirefriction_ros.interfaces import (
     HARDWARE_ID,
     K_CUT_TOPIC,
     MU_MAX_TOPIC,
     ROAD_ESTIMATE_STATUS,
     ROAD_ESTIMATE_TOPIC,
+    SLIP_CURVE_SPEED_NAME,
     SLIP_CURVE_TOPIC,
     SURFACE_TOPIC,
     UNDECIDED,
@@ -83,7 +88,7 @@ from tirefriction_ros.nodes.names import MU_MAX_CLASSIFIER_NODE
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
 
-    from tirefriction_ros.core.estimator import EventEstimate, EventEstimator
+    from tirefriction_ros.core.estimator import EventEstimate
     from tirefriction_ros.core.observer import SlipCurvePoint
     from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.core.regression import SlopeFit
@@ -112,10 +117,11 @@ def road_estimate_values(estimate: EventEstimate) -> dict[str, str]:
 def road_estimate_status(estimate: EventEstimate) -> DiagnosticStatus:
     """The ``tirefriction: road estimate`` DiagnosticStatus of one event."""
     d = estimate.decision
+    who = estimate.wheel if estimate.kind == 'braking' else f'{estimate.wheel} {estimate.kind}'
     if d.decided:
-        message = f'{estimate.wheel}: {d.surface}, mu_max {d.mu_max:.2f}'
+        message = f'{who}: {d.surface}, mu_max {d.mu_max:.2f}'
     else:
-        message = f'{estimate.wheel}: {UNDECIDED} ({d.reason})'
+        message = f'{who}: {UNDECIDED} ({d.reason})'
     values = road_estimate_values(estimate)
     return DiagnosticStatus(
         level=bytes([OK]), name=ROAD_ESTIMATE_STATUS, message=message, hardware_id=HARDWARE_ID,
@@ -179,29 +185,29 @@ class MuMaxClassifierNode(EstimatorNode):
         stamp_ns = stamp_to_ns(msg.header.stamp)
         column = self._column(msg.name)
         usable = min(len(msg.position), len(msg.velocity))
-        missing = [w for w in self.estimators if column.get(w, usable) >= usable]
+        missing = [w for w in self.estimators.wheels if column.get(w, usable) >= usable]
         if missing:
             self.malformed += 1
             self.rejected += len(missing)
             return
+        speed = column.get(SLIP_CURVE_SPEED_NAME)
+        speed_std = 0.0
+        if speed is not None and speed < len(msg.effort):
+            speed_std = float(msg.effort[speed])
         if self._new_stamp(stamp_ns):
-            for wheel, estimator in self.estimators.items():
-                i = column[wheel]
-                self._push(wheel, estimator, stamp_ns, msg.velocity[i], msg.position[i])
+            self._push(stamp_ns, column, msg.velocity, msg.position, speed_std)
 
     def on_point(self, point: SlipCurvePoint, names: Sequence[str]) -> None:
         """Take one point from the slip estimator directly (composed pipeline)."""
         self.sample_rate.tick()
         column = self._column(names)
-        missing = [w for w in self.estimators if w not in column]
+        missing = [w for w in self.estimators.wheels if w not in column]
         if missing:
             self.malformed += 1
             self.rejected += len(missing)
             return
         if self._new_stamp(point.stamp_ns):
-            for wheel, estimator in self.estimators.items():
-                i = column[wheel]
-                self._push(wheel, estimator, point.stamp_ns, point.mu[i], point.slip[i])
+            self._push(point.stamp_ns, column, point.mu, point.slip, point.speed_std_mps)
 
     def _new_stamp(self, stamp_ns: int) -> bool:
         """Check the stamp order; restart when it went back. False for a repeated stamp."""
@@ -222,13 +228,14 @@ class MuMaxClassifierNode(EstimatorNode):
             self._columns = (key, {name: i for i, name in enumerate(key)})
         return self._columns[1]
 
-    def _push(self, wheel: str, estimator: EventEstimator, stamp_ns: int, mu: float,
-              s: float) -> None:
-        estimate = estimator.push(SlipSample(stamp_ns, float(mu), float(s)))
-        if estimate is not None:
+    def _push(self, stamp_ns: int, column: Mapping[str, int], mu: Sequence[float],
+              slip: Sequence[float], speed_std_mps: float) -> None:
+        for estimate in self.estimators.push(stamp_ns, column, mu, slip, speed_std_mps):
             self.publish_decision(estimate)
-        if estimator.live and self.observed(self.k_cut_pub):
-            self.publish_k_cut(wheel, stamp_ns, estimator.current_fit())
+        if self.observed(self.k_cut_pub):
+            for wheel, estimator in self.estimators.every():
+                if estimator.live:
+                    self.publish_k_cut(wheel, stamp_ns, estimator.current_fit())
 
     def finish(self) -> list[EventEstimate]:
         """End the stream: decide the live events and start afresh, as at the end of a bag."""
@@ -274,7 +281,8 @@ class MuMaxClassifierNode(EstimatorNode):
             'samples': self.sample_rate.total,
             'rejected': self.rejected,
             'malformed': self.malformed,
-            'live_events': ' '.join(w for w, e in self.estimators.items() if e.live),
+            'live_events': ' '.join(w if e.kind == 'braking' else f'{w}/{e.kind}'
+                                    for w, e in self.estimators.every() if e.live),
             'decisions': self.decisions,
             'undecided': self.undecided,
         }

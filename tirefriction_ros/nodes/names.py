@@ -16,6 +16,7 @@ from tirefriction_ros.core.params import (
     IngestionParams,
     ObserverParams,
     RegressionParams,
+    TractionParams,
     VehicleParams,
     WheelParams,
 )
@@ -35,7 +36,10 @@ BAG_RECORDER_NODE = 'bag_recorder_node'
 NODE_GROUPS: dict[str, tuple[type[ParamGroup], ...]] = {
     WHEEL_SPEED_NODE: (WheelParams, IngestionParams),
     SLIP_ESTIMATOR_NODE: (VehicleParams, WheelParams, ObserverParams),
-    MU_MAX_CLASSIFIER_NODE: (WheelParams, EventParams, RegressionParams, ClassifierParams),
+    # the vehicle group for vehicle.driven_axle (which wheels have traction events), the
+    # observer group for observer.max_speed_std_mps and the fit's lag (derivative_window)
+    MU_MAX_CLASSIFIER_NODE: (VehicleParams, WheelParams, ObserverParams, EventParams,
+                             RegressionParams, ClassifierParams, TractionParams),
 }
 
 #: Every node's parameter groups: the estimator's, the simulator's and the recorder's.

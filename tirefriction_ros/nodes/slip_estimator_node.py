@@ -18,7 +18,10 @@ Publishes, per observer point and stamped with the source stamp of its
 wheel sample:
 
 - ``/tirefriction/slip_curve`` (sensor_msgs/JointState): name = wheel names,
-  position = slip, velocity = mu, effort = normal force in N;
+  position = slip, velocity = mu, effort = normal force in N; then one more
+  entry named ``ground_speed``: velocity = ground speed in m/s, effort = its
+  standard deviation in m/s (position 0), which the classifier's variance
+  gate needs (a reader that looks its wheels up by name is not disturbed);
 - ``/tirefriction/ground_speed`` (geometry_msgs/TwistStamped): speed in m/s;
 - ``/tirefriction/acceleration`` (geometry_msgs/AccelStamped): m/s^2.
 
@@ -48,6 +51,7 @@ from tirefriction_ros.interfaces import (
     IMU_TOPIC,
     NS_PER_S,
     REFERENCE_SPEED_TOPIC,
+    SLIP_CURVE_SPEED_NAME,
     SLIP_CURVE_TOPIC,
     VALIDATED_WHEEL_SPEEDS_TOPIC,
     ns_to_seconds,
@@ -307,10 +311,10 @@ class SlipEstimatorNode(EstimatorNode):
         # without a hand-off the slip curve is the link to the classifier: always published
         if downstream is None or self.observed(self.curve_pub):
             curve = JointState(
-                name=list(names),
-                position=point.slip.tolist(),
-                velocity=point.mu.tolist(),
-                effort=point.nz_n.tolist(),
+                name=[*names, SLIP_CURVE_SPEED_NAME],
+                position=[*point.slip.tolist(), 0.0],
+                velocity=[*point.mu.tolist(), float(point.speed_mps)],
+                effort=[*point.nz_n.tolist(), float(point.speed_std_mps)],
             )
             ns_to_stamp(point.stamp_ns, curve.header.stamp)
             self.curve_pub.publish(curve)

@@ -11,7 +11,12 @@ draw their brakings from the same seeds:
 * ``all_wheel_torque``: the same, and the brake torque of every wheel is
   published, so each wheel's force comes from its own dynamics;
 * ``observer_only``: every wheel brakes, and there is no reference speed: the
-  ground speed is the observer's, from the IMU and the least-slipping wheel.
+  ground speed is the observer's, from the IMU and the least-slipping wheel;
+* ``traction_fwd``: no braking at all. The car is front-wheel driven
+  (``vehicle.driven_axle: front``) and accelerates with a friction demand of
+  0.1 to 0.3, as ordinary driving does; the front wheels' slip is taken
+  against the rear wheels', and the traction events are decided at their own
+  demand (`TRACTION_MU_CUTS`). Its table stands beside the brakings' one.
 
 Every method is calibrated on one labelled campaign (its own seed) and
 scored on the others, per braked wheel, at each mu_cut: the error among the
@@ -60,7 +65,14 @@ DEMANDS = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
 #: likelihood classifier from `calibrate_unlabelled` (the calibration's truth unseen).
 METHODS = ('paper', 'likelihood', 'unlabelled')
 #: The scenarios, in the order of the report.
-SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only')
+SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only',
+             'traction_fwd')
+#: The traction scenario, and the mu_cut values of its table and plot.
+TRACTION_SCENARIO = 'traction_fwd'
+TRACTION_MU_CUTS = (0.1, 0.15, 0.2)
+#: Its peak friction demands (ordinary acceleration) and throttle ramp times, s.
+TRACTION_DEMAND = (0.1, 0.3)
+TRACTION_RAMP_S = (0.5, 1.0)
 #: Seed of the labelled campaign every method is calibrated on.
 CALIBRATION_SEED = 1
 #: The reference stream of the all-wheel scenarios: rate, Hz, and noise, m/s.
@@ -151,10 +163,13 @@ def _run_one(
     simulated = simulate_event(campaign, spec)
     truth = simulated.label['mu_max_by_wheel']
     out: dict[str, list[WheelEvent]] = {}
+    kind = 'traction' if campaign.manoeuvre == 'traction' else 'braking'
     for name, config in configs.items():
         estimates, _ = estimate_recording(strip_recording(simulated.recording, name), config)
         best: dict[str, EventEstimate] = {}
         for e in estimates:
+            if e.kind != kind:
+                continue
             if e.wheel not in best or e.demand > best[e.wheel].demand:
                 best[e.wheel] = e
         out[name] = [WheelEvent(campaign.seed, spec.name, w, float(truth[w]), e)
@@ -280,14 +295,18 @@ def _mean(values: Sequence[float]) -> float:
 
 def evaluate_scenario(
     calibration: Sequence[WheelEvent], tests: dict[int, list[WheelEvent]],
-    config: EstimatorConfig, methods: Sequence[str],
+    config: EstimatorConfig, methods: Sequence[str], mu_cuts: Sequence[float] | None = None,
 ) -> dict[str, Any]:
-    """Every method at every demand: pooled over the test seeds, and their per-seed mean."""
+    """Every method at every demand: pooled over the test seeds, and their per-seed mean.
+
+    ``mu_cuts`` default: the table's and the plot's demands of the brakings.
+    """
     out: dict[str, Any] = {}
     pooled_events = [e for seed in tests for e in tests[seed]]
+    cuts = sorted({*TABLE_MU_CUTS, *DEMANDS}) if mu_cuts is None else sorted(set(mu_cuts))
     for method in methods:
         by_demand: dict[str, Any] = {}
-        for mu_cut in sorted({*TABLE_MU_CUTS, *DEMANDS}):
+        for mu_cut in cuts:
             key = f'{mu_cut:g}'
             try:
                 classifier = calibrated(method, calibration, config, mu_cut)
@@ -337,7 +356,11 @@ def accuracy(
         'methods': list(methods), 'mu_cuts': list(TABLE_MU_CUTS), 'scenarios': {},
     }
     # the paper's protocol is one simulation; the all-wheel scenarios share another
-    groups = [[n for n in scenarios if n == 'paper'], [n for n in scenarios if n != 'paper']]
+    braking = [n for n in scenarios if n != TRACTION_SCENARIO]
+    groups = [[n for n in braking if n == 'paper'], [n for n in braking if n != 'paper']]
+    if TRACTION_SCENARIO in scenarios:
+        document['scenarios'][TRACTION_SCENARIO] = traction_scenario(
+            campaign, config, test_seeds, calibration_seed, methods, jobs=jobs, quiet=quiet)
     for group in [g for g in groups if g]:
         setups = {name: scenario_setup(name, campaign, config) for name in group}
         shared = setups[group[0]][0]
@@ -363,6 +386,7 @@ def accuracy(
             }
     document['scenarios'] = {n: document['scenarios'][n] for n in scenarios}
     document['table'] = table_rows(document)
+    document['traction_table'] = traction_table_rows(document)
     return document
 
 
@@ -370,6 +394,8 @@ def table_rows(document: dict[str, Any]) -> list[dict[str, str]]:
     """One row per scenario and method: error, undecided and Brier at each table mu_cut."""
     rows = []
     for name, scenario in document['scenarios'].items():
+        if scenario.get('kind') == 'traction':
+            continue
         for method, by_demand in scenario['results'].items():
             row = {'scenario': name, 'method': method}
             for mu_cut in TABLE_MU_CUTS:
@@ -384,6 +410,75 @@ def table_rows(document: dict[str, Any]) -> list[dict[str, str]]:
                 )
             rows.append(row)
     return rows
+
+
+def traction_setup(
+    campaign: Campaign, config: EstimatorConfig
+) -> tuple[Campaign, EstimatorConfig]:
+    """The campaign and the configuration of the traction scenario.
+
+    The paper's vehicle and roads, driven through the front axle: ordinary
+    acceleration (`TRACTION_DEMAND`, `TRACTION_RAMP_S`), no brake applied.
+    The rear wheels roll freely and are the reference of the front wheels'
+    slip (Gustafsson's driven against non-driven wheels).
+    """
+    vehicle = dataclasses.replace(campaign.vehicle, driven_axle='front')
+    names = campaign.wheels.names
+    wheels = WheelParams(names=names, braked=(names[0],), reference=names[2:])
+    fwd = dataclasses.replace(campaign, vehicle=vehicle, wheels=wheels, manoeuvre='traction',
+                              demand=TRACTION_DEMAND, ramp_s=TRACTION_RAMP_S)
+    return fwd, dataclasses.replace(config, vehicle=vehicle, wheels=wheels)
+
+
+def traction_scenario(
+    campaign: Campaign, config: EstimatorConfig, test_seeds: Sequence[int],
+    calibration_seed: int, methods: Sequence[str], *, jobs: int | None = None,
+    quiet: bool = False,
+) -> dict[str, Any]:
+    """Simulate and score the traction scenario: one entry of the document's scenarios.
+
+    Each driven wheel's main traction event counts, calibrated on the
+    calibration seed and scored on the test seeds at `TRACTION_MU_CUTS`.
+    """
+    fwd, fwd_config = traction_setup(campaign, config)
+    events = run_events(fwd, {TRACTION_SCENARIO: fwd_config}, [calibration_seed, *test_seeds],
+                        jobs=jobs, label=f'accuracy {TRACTION_SCENARIO}', quiet=quiet)
+    by_seed = events[TRACTION_SCENARIO]
+    calibration = by_seed.pop(calibration_seed)
+    return {
+        'kind': 'traction',
+        'driven_axle': fwd.vehicle.driven_axle,
+        'driven': list(fwd_config.driven_wheels),
+        'reference': 'wheels',
+        'demand': list(TRACTION_DEMAND),
+        'mu_cuts': list(TRACTION_MU_CUTS),
+        'brake_torque': False,
+        'results': evaluate_scenario(calibration, by_seed, fwd_config, methods,
+                                     TRACTION_MU_CUTS),
+    }
+
+
+def traction_table_rows(document: dict[str, Any]) -> list[dict[str, str]]:
+    """The traction scenario's rows at its own mu_cuts, beside the paper protocol at 0.4."""
+    traction = document['scenarios'].get(TRACTION_SCENARIO)
+    if traction is None:
+        return []
+    braking = document['scenarios'].get('paper')
+    rows = []
+    for method, by_demand in traction['results'].items():
+        row = {'scenario': TRACTION_SCENARIO, 'method': method}
+        for mu_cut in TRACTION_MU_CUTS:
+            row[f'{mu_cut:g}'] = _cell(by_demand.get(f'{mu_cut:g}', {}))
+        if braking is not None and method in braking['results']:
+            row['braking (paper) at 0.4'] = _cell(braking['results'][method].get('0.4', {}))
+        rows.append(row)
+    return rows
+
+
+def _cell(r: dict[str, Any]) -> str:
+    if 'error' not in r:
+        return 'not calibrated'
+    return f"{_pct(r['error'])} wrong, {_pct(r['undecided'])} undecided"
 
 
 def _pct(value: float | None) -> str:
@@ -430,5 +525,8 @@ def write_accuracy_report(document: dict[str, Any], out: Path) -> list[Path]:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     table = out / 'accuracy.txt'
-    table.write_text(format_table(document['table']) + '\n')
+    text = format_table(document['table']) + '\n'
+    if document.get('traction_table'):
+        text += '\n' + format_table(document['traction_table']) + '\n'
+    table.write_text(text)
     return [path, table]
