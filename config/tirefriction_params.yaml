@@ -28,6 +28,7 @@ slip_estimator_node:
     vehicle.drag_coefficient_kgpm: 0.4
     vehicle.rolling_resistance: 0.012
     vehicle.brake_front_share: 0.7
+    vehicle.driven_axle: none
     wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]
     wheels.braked: [wheel_fl]
     wheels.reference: [wheel_rl, wheel_rr]
@@ -45,9 +46,37 @@ slip_estimator_node:
     observer.max_wheel_accel_radps2: 2000.0
 mu_max_classifier_node:
   ros__parameters:
+    vehicle.mass_kg: 1500.0
+    vehicle.wheel_radius_m: 0.31
+    vehicle.wheel_inertia_kgm2: 1.2
+    vehicle.wheel_mass_kg: 20.0
+    vehicle.cg_to_front_m: 1.15
+    vehicle.cg_to_rear_m: 1.55
+    vehicle.cg_height_m: 0.55
+    vehicle.pitch_inertia_kgm2: 2400.0
+    vehicle.front_spring_npm: 32000.0
+    vehicle.rear_spring_npm: 30000.0
+    vehicle.front_damper_nspm: 3200.0
+    vehicle.rear_damper_nspm: 3000.0
+    vehicle.drag_coefficient_kgpm: 0.4
+    vehicle.rolling_resistance: 0.012
+    vehicle.brake_front_share: 0.7
+    vehicle.driven_axle: none
     wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]
     wheels.braked: [wheel_fl]
     wheels.reference: [wheel_rl, wheel_rr]
+    observer.derivative_window: 21
+    observer.derivative_polyorder: 2
+    observer.use_imu: false
+    observer.use_reference_speed: false
+    observer.reference_noise_mps: 0.03
+    observer.reference_latency_s: 0.0
+    observer.reference_timeout_s: 0.5
+    observer.imu_noise_mps2: 0.05
+    observer.max_speed_std_mps: 0.15
+    observer.min_speed_mps: 2.0
+    observer.max_gap_s: 0.1
+    observer.max_wheel_accel_radps2: 2000.0
     events.mu_start: 0.1
     events.mu_end: 0.03
     events.release_hold_s: 0.2
@@ -69,3 +98,8 @@ mu_max_classifier_node:
     classifier.k_noise_std: 0.0
     classifier.change_hazard: 0.1
     classifier.min_probability: 0.75
+    traction.mu_cut: 0.15
+    traction.k_mean: [31.2, 39.5]
+    traction.k_std: [20.2, 19.9]
+    traction.k_threshold: [28.3]
+    traction.k_noise_std: 17.4

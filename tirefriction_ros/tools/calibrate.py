@@ -29,10 +29,11 @@ if TYPE_CHECKING:
 def calibration_pairs(
     results: Sequence[BagResult], mu_cut: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """One (k_cut, true mu_max) pair per bag, from its event of highest demand.
+    """One (k_cut, true mu_max) pair per bag, from its braking of highest demand.
 
     k_cut is NaN where the event never reached ``mu_cut`` or has no slope;
-    bags without an event are left out.
+    bags without a braking are left out (traction events are decided with
+    the ``traction`` values, not calibrated here).
 
     Raises
     ------
@@ -42,9 +43,10 @@ def calibration_pairs(
     slopes: list[float] = []
     truth: list[float] = []
     for result in results:
-        if not result.estimates:
+        brakings = [pair for pair in result.labelled() if pair[0].kind == 'braking']
+        if not brakings:
             continue
-        event, mu_max = max(result.labelled(), key=lambda pair: pair[0].demand)
+        event, mu_max = max(brakings, key=lambda pair: pair[0].demand)
         if mu_max is None:
             msg = (
                 f'bag {result.bag!r} carries no /vehicle/truth/mu_max; calibration needs truth'
@@ -100,6 +102,8 @@ def unlabelled_slopes(
     for result in results:
         best: dict[str, EventEstimate] = {}
         for e in result.estimates:
+            if e.kind != 'braking':
+                continue
             if e.wheel not in best or e.demand > best[e.wheel].demand:
                 best[e.wheel] = e
         for event in best.values():
