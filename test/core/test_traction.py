@@ -126,3 +126,15 @@ def test_reconfigure_adds_and_drops_traction_estimators() -> None:
     assert estimators.traction['wheel_fl'].belief is estimators['wheel_fl'].belief
     estimators.reconfigure(dataclasses.replace(FWD, vehicle=VehicleParams()))
     assert estimators.traction == {}
+
+
+def test_a_braking_ends_when_the_force_turns_round() -> None:
+    """Noise that starts a braking ends it as soon as the driven wheel pushes the car."""
+    rng = np.random.default_rng(4)
+    brake = ramp(-1.0, 30.0, 0.2, rng)[:170]
+    drive = [SlipSample(brake[-1].stamp_ns + (i + 1) * 10_000_000, x.mu, x.s)
+             for i, x in enumerate(ramp(1.0, 30.0, 0.3, rng)[140:])]
+    detector = BrakingEventDetector(EventParams(), -1)
+    ends = [u.ended for x in [*brake, *drive] if (u := detector.push(x)).ended is not None]
+    assert [e.value for e in ends] == ['release']
+    assert not detector.in_event

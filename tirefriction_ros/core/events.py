@@ -83,7 +83,8 @@ class BrakingEventDetector:
     direction : {0, -1, 1}, optional
         The sign of mu that starts an event: -1 braking (mu and slip
         negative), +1 traction (both positive), 0 either (default). The end
-        conditions look at abs(mu) and abs(s) in every case.
+        conditions look at abs(mu) and abs(s), and with a direction an event
+        also ends (as a release) once mu passes ``mu_start`` the other way.
     """
 
     def __init__(self, params: EventParams, direction: int = 0) -> None:
@@ -118,6 +119,9 @@ class BrakingEventDetector:
                 reason = EndReason.GAP
             elif abs(sample.s) > p.slip_lock:
                 reason = EndReason.LOCK
+            elif self.direction * sample.mu < -p.mu_start:
+                # the force turned round: a driven wheel is no longer braked, or back
+                reason = EndReason.RELEASE
             elif abs(sample.mu) < p.mu_end:
                 if self._quiet_since_ns is None:
                     self._quiet_since_ns = sample.stamp_ns

@@ -420,14 +420,18 @@ def traction_setup(
     The paper's vehicle and roads, driven through the front axle: ordinary
     acceleration (`TRACTION_DEMAND`, `TRACTION_RAMP_S`), no brake applied.
     The rear wheels roll freely and are the reference of the front wheels'
-    slip (Gustafsson's driven against non-driven wheels).
+    slip (Gustafsson's driven against non-driven wheels); the acceleration of
+    Eq. (10) comes from the IMU (``observer.use_imu``).
     """
     vehicle = dataclasses.replace(campaign.vehicle, driven_axle='front')
     names = campaign.wheels.names
     wheels = WheelParams(names=names, braked=(names[0],), reference=names[2:])
     fwd = dataclasses.replace(campaign, vehicle=vehicle, wheels=wheels, manoeuvre='traction',
                               demand=TRACTION_DEMAND, ramp_s=TRACTION_RAMP_S)
-    return fwd, dataclasses.replace(config, vehicle=vehicle, wheels=wheels)
+    # the acceleration from the IMU: differentiated wheel speeds are noisy by about
+    # 0.3 m/s^2, a friction noise of 0.06 on a front wheel, as large as the demand itself
+    observer = dataclasses.replace(config.observer, use_imu=True)
+    return fwd, dataclasses.replace(config, vehicle=vehicle, wheels=wheels, observer=observer)
 
 
 def traction_scenario(
