@@ -57,7 +57,7 @@ def test_a_driven_reference_wheel_is_refused() -> None:
 
 
 def test_traction_values_must_match_the_classes() -> None:
-    with pytest.raises(ConfigError, match='traction.k_mean'):
+    with pytest.raises(ConfigError, match=r'traction\.k_mean'):
         EstimatorConfig(vehicle=VehicleParams(driven_axle='front'),
                         traction=TractionParams(k_mean=(1.0, 2.0, 3.0)))
     params = FWD.traction_classifier()

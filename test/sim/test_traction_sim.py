@@ -11,7 +11,12 @@ import pytest
 from tirefriction_ros.core.params import EstimatorConfig, ObserverParams, VehicleParams
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.sim.errors import ScenarioError
-from tirefriction_ros.sim.scenario import Campaign, SimulatedEvent, campaign_from_dict, simulate_event
+from tirefriction_ros.sim.scenario import (
+    Campaign,
+    SimulatedEvent,
+    campaign_from_dict,
+    simulate_event,
+)
 
 
 def campaign(**overrides: Any) -> Campaign:

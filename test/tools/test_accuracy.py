@@ -26,16 +26,19 @@ def document(tmp_path_factory: pytest.TempPathFactory) -> dict:
     campaign.write_text(yaml.safe_dump(tree))
     out = tmp / 'a.json'
     assert main(['accuracy', '--campaign', str(campaign), '--seeds', '1', '--scenario', 'paper',
-                 '--scenario', 'all_wheel_reference', '--json', str(out),
+                 '--scenario', 'all_wheel_reference', '--scenario', 'traction_fwd',
+                 '--json', str(out),
                  '--report', str(tmp / 'report'), '--quiet', '--jobs', '1']) == 0
     assert (tmp / 'report' / 'error_vs_demand.png').stat().st_size > 0
-    assert 'all_wheel_reference' in (tmp / 'report' / 'accuracy.txt').read_text()
+    text = (tmp / 'report' / 'accuracy.txt').read_text()
+    assert 'all_wheel_reference' in text and 'traction_fwd' in text
     return json.loads(out.read_text())
 
 
 def test_every_method_at_every_table_demand(document: dict) -> None:
     assert document['seeds'] == [40]
     assert document['calibration_seed'] == 1
+    assert list(document['scenarios']) == ['paper', 'all_wheel_reference', 'traction_fwd']
     for name in ('paper', 'all_wheel_reference'):
         results = document['scenarios'][name]['results']
         assert set(results) == {'paper', 'likelihood', 'unlabelled'}
@@ -88,3 +91,18 @@ def test_every_wheel_braking_with_a_reference_is_within_1_5x_of_the_papers_proto
     # the observer alone is reported, and decides (its IMU keeps the speed known): 18.8%
     observer = document['scenarios']['observer_only']['results']['paper']['0.4']
     assert observer['undecided'] == 0.0 and observer['error'] < 0.3, observer
+
+
+def test_traction_is_scored_at_its_own_demand_beside_braking(document: dict) -> None:
+    traction = document['scenarios']['traction_fwd']
+    assert traction['kind'] == 'traction' and traction['driven'] == ['wheel_fl', 'wheel_fr']
+    assert traction['mu_cuts'] == [0.1, 0.15, 0.2]
+    r = traction['results']['paper']['0.15']
+    # 4 accelerations: each driven wheel's traction event
+    # an acceleration whose demand stays below events.min_demand (0.15) gives no event
+    assert 4 <= r['events'] <= 8 and r['decided'] >= 4, r
+    assert '0.4' not in traction['results']['paper'], 'not at the brakings\' demand'
+    rows = {r['method']: r for r in document['traction_table']}
+    assert set(rows) == {'paper', 'likelihood', 'unlabelled'}
+    assert rows['paper']['braking (paper) at 0.4'].endswith('undecided')
+    assert all(r['scenario'] != 'traction_fwd' for r in document['table'])

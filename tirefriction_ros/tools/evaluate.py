@@ -272,7 +272,22 @@ def evaluation_document(
         summary['scored'] = len(scored)
         summary['correct'] = right
         summary['accuracy'] = right / len(scored)
+    if any(e['kind'] != 'braking' for e in events):
+        # traction events are decided at their own demand: their figures apart
+        summary['by_kind'] = {kind: kind_summary([e for e in events if e['kind'] == kind])
+                              for kind in sorted({e['kind'] for e in events})}
     return {'events': events, 'summary': summary, 'parameters': config.to_flat()}
+
+
+def kind_summary(events: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Events, decided and, with truth, correct and accuracy, of one kind of event."""
+    decided = [e for e in events if e['surface'] is not None]
+    scored = [e for e in decided if e.get('correct') is not None]
+    out: dict[str, Any] = {'events': len(events), 'decided': len(decided)}
+    if scored:
+        right = sum(1 for e in scored if e['correct'])
+        out.update(scored=len(scored), correct=right, accuracy=right / len(scored))
+    return out
 
 
 def format_table(events: Sequence[Mapping[str, Any]]) -> str:
@@ -293,6 +308,8 @@ def format_table(events: Sequence[Mapping[str, Any]]) -> str:
     ]
     if not any('truth_mu_max' in e for e in events):
         columns = columns[:-2]
+    if any(e.get('kind', 'braking') != 'braking' for e in events):
+        columns.insert(2, ('kind', 'kind', '{}'))
     rows = [[title for _, title, _ in columns]]
     for e in events:
         row = []
@@ -319,6 +336,10 @@ def format_summary(summary: Mapping[str, Any]) -> str:
             f"; {summary['correct']}/{summary['scored']} correct "
             f"({100 * summary['accuracy']:.1f}%)"
         )
+    for kind, part in summary.get('by_kind', {}).items():
+        text += f"; {kind}: {part['decided']}/{part['events']} decided"
+        if 'accuracy' in part:
+            text += f", {part['correct']}/{part['scored']} correct"
     if bad := len(summary.get('bad_bags', ())):
         text += f"; {bad} bad bag{'s' if bad > 1 else ''} skipped"
     return text
