@@ -82,3 +82,18 @@ def test_estimated_traction_force_follows_the_truth() -> None:
     # without a driven axle, nothing is decided of an acceleration
     plain, _ = estimate_recording(accelerating().recording, EstimatorConfig())
     assert plain == []
+
+
+def test_the_shipped_traction_campaign_is_the_accuracy_scenario() -> None:
+    from pathlib import Path
+
+    from tirefriction_ros.core.params import EstimatorConfig as Config
+    from tirefriction_ros.sim.scenario import load_campaign
+    from tirefriction_ros.tools.accuracy import traction_setup
+
+    config = Path(__file__).resolve().parents[2] / 'config'
+    shipped = load_campaign(config / 'campaign_traction.yaml')
+    scenario, _ = traction_setup(load_campaign(config / 'campaign_paper.yaml'), Config())
+    assert shipped.events() == scenario.events()
+    for key in ('manoeuvre', 'demand', 'ramp_s', 'vehicle', 'wheels', 'sensors', 'coast_s'):
+        assert getattr(shipped, key) == getattr(scenario, key), key
