@@ -65,7 +65,8 @@ class VehicleParams(ParamGroup):
     )
     brake_front_share: float = param(
         0.7, 'Front axle share of the brake force at steady deceleration; splits the total '
-        'force of Eq. 10 between the braked wheels when no brake torque is published.',
+        'force of Eq. 10 between the braked wheels when /vehicle/brake_torque is not '
+        'published (with it, the force of each wheel comes from its own torque).',
         low=0.0, high=1.0,
     )
     driven_axle: str = param(
