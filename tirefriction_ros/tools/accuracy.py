@@ -514,7 +514,8 @@ def write_accuracy_report(document: dict[str, Any], out: Path) -> list[Path]:
     for name, scenario in document['scenarios'].items():
         colour = None
         for method, by_demand in scenario['results'].items():
-            demands = [d for d in DEMANDS
+            # traction is scored at its own demands
+            demands = [d for d in scenario.get('mu_cuts', DEMANDS)
                        if by_demand.get(f'{d:g}', {}).get('error') is not None]
             errors = [100 * by_demand[f'{d:g}']['error'] for d in demands]
             (line,) = ax.plot(demands, errors, styles.get(method, ':'), marker='o', ms=3,
