@@ -99,7 +99,7 @@ mu_max_classifier_node:
     classifier.change_hazard: 0.1
     classifier.min_probability: 0.75
     traction.mu_cut: 0.15
-    traction.k_mean: [31.2, 39.5]
-    traction.k_std: [20.2, 19.9]
-    traction.k_threshold: [28.3]
-    traction.k_noise_std: 17.4
+    traction.k_mean: [27.8, 42.0]
+    traction.k_std: [6.3, 27.0]
+    traction.k_threshold: [28.5]
+    traction.k_noise_std: 15.9

@@ -402,24 +402,25 @@ class TractionParams(ParamGroup):
     prefix: ClassVar[str] = 'traction'
 
     # defaults: `calibrate` on the simulated front-wheel-drive paper vehicle (accuracy
-    # scenario traction_fwd, seed 1). So little demand gives noisy slopes (wide classes)
+    # scenario traction_fwd, seed 1, acceleration from the IMU). So little demand gives
+    # noisy slopes: wide classes, the dry one widest
     mu_cut: float = param(
         0.15, 'Friction demand at which a traction event is decided.', low=0.05, high=1.5
     )
     k_mean: tuple[float, ...] = param(
-        (31.2, 39.5), 'Mean k_cut of each class at traction.mu_cut, from calibration.',
+        (27.8, 42.0), 'Mean k_cut of each class at traction.mu_cut, from calibration.',
         low=0.1, high=1e4,
     )
     k_std: tuple[float, ...] = param(
-        (20.2, 19.9), 'Standard deviation of k_cut in each class at traction.mu_cut.',
+        (6.3, 27.0), 'Standard deviation of k_cut in each class at traction.mu_cut.',
         low=1e-6, high=1e4,
     )
     k_threshold: tuple[float, ...] = param(
-        (28.3,), 'Class boundaries on k_cut at traction.mu_cut, rising; one fewer than classes.',
+        (28.5,), 'Class boundaries on k_cut at traction.mu_cut, rising; one fewer than classes.',
         low=0.1, high=1e4,
     )
     k_noise_std: float = param(
-        17.4, 'Typical slope standard deviation k_std of the traction calibration events.',
+        15.9, 'Typical slope standard deviation k_std of the traction calibration events.',
         low=0.0, high=1e4,
     )
 
