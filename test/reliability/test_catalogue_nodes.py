@@ -117,7 +117,7 @@ def _prepare(node: EstimatorNode, probe: Probe, executor: Executor) -> None:
         assert spin_until(executor, lambda: node.imu.received == 1)
     else:
         for i in range(5):
-            probe.curve.publish(curve_message(t0 + i * 10**7, 0.3, -0.02))
+            probe.curve.publish(curve_message(t0 + i * 10**7, -0.3, -0.02))
         assert spin_until(executor, lambda: node.estimators['wheel_fl'].live)
 
 
