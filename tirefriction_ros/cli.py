@@ -15,7 +15,7 @@ from tirefriction_ros.resources import default_campaign_path, find_share, share_
 
 #: The scenarios of `tirefriction accuracy` (tools/accuracy.py), without importing it.
 ACCURACY_SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only',
-                      'surface_change')
+                      'traction_fwd', 'surface_change')
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -244,6 +244,9 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
         drive_seeds=None if drives is None else [drives.seed + i for i in range(args.seeds)],
     ))
     print(format_table(document['table']))
+    if document.get('traction_table'):
+        print()
+        print(format_table(document['traction_table']))
     if summary := drive_summary(document):
         print(summary)
     if args.json is not None:

@@ -39,6 +39,8 @@ caller runs the streaming pipeline, so it never gives a different answer:
 * a differentiator window whose end stamps do not differ in floating point;
 * ``observer.tone_ring_correction``: the per-tooth errors are learnt sample
   by sample (`tirefriction_ros.core.tonering`), a recursion with no closed form.
+* ``vehicle.driven_axle`` set: traction events, and the driven wheels' forces
+  while they push the car, are left to the streaming path.
 
 Like `tirefriction_ros.core.pipeline.wheel_samples`, it checks the rows of
 a recording as wheel speeds, whatever ``ingestion.source``.
@@ -797,6 +799,8 @@ def estimate_batch(
         raise KeyError(msg)
     if config.observer.tone_ring_correction:
         return None  # a sequential learner: the streaming path runs it
+    if config.vehicle.driven_columns:
+        return None  # traction events: the streaming path cuts them
     rows = accepted_rows(recording, config)
     stamps = recording.wheel_stamps_ns[rows]
     if stamps.size > 1 and not bool(np.all(np.diff(stamps) > 0)):

@@ -25,7 +25,9 @@ from tirefriction_ros.core.forces import (
     SuspensionModel,
     brake_shares,
     brake_torque_force,
+    braked_wheel_force,
     distributed_brake_force,
+    driven_wheel_force,
 )
 from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.core.state import GroundSpeedFilter, SpeedEstimate
@@ -51,6 +53,10 @@ GLITCH_RUN = 3
 #: Step size of the tone-ring correction's learning (`ToneRingCorrector`), measured best
 #: of 0.3, 0.5 and 1 on a simulated ring with 3% spacing errors.
 TONE_RING_GAIN = 0.5
+
+#: A brake torque above this on a braked wheel means the brakes are on, N m: no
+#: traction phase then, whatever the sign of the total force.
+BRAKES_ON_NM = 10.0
 
 
 def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:
@@ -204,6 +210,8 @@ class SlipCurveObserver:
         self._free = list(config.wheels.free_index)
         self._reference = list(config.wheels.reference_index)
         self._shares = brake_shares(self._braked, config.vehicle.brake_front_share)
+        self._driven = list(config.vehicle.driven_columns)
+        self._undriven = [i for i in range(4) if i not in self._driven]
 
     def reconfigure(self, config: EstimatorConfig) -> None:
         """Apply new parameters from the next sample on, keeping what stays valid.
@@ -336,6 +344,26 @@ class SlipCurveObserver:
         limit = STUCK_SENSOR_S * NS_PER_S
         return any(stamp_ns - t >= limit for t in since)
 
+    def _drive_total(
+        self, sample: WheelSample, accel: float, v: float, omega_dot: NDArray[np.float64]
+    ) -> float | None:
+        """The driven wheels' summed force when they push the car, N; None otherwise.
+
+        Eq. (10-11) over the driven wheels (the others roll freely); the
+        traction phase is when it is positive, only with
+        ``vehicle.driven_axle`` set, and never while a published brake torque
+        says the brakes are on. Traction force and slip are positive; in the
+        braking phase they are negative.
+        """
+        if not self._driven:
+            return None
+        brake = sample.brake_nm
+        if brake is not None and bool(np.any(brake[self._braked] > BRAKES_ON_NM)):
+            return None
+        total = float(braked_wheel_force(
+            accel, v, omega_dot[self._undriven], self.config.vehicle))
+        return total if total > 0.0 else None
+
     def _point(
         self, sample: WheelSample, rates: NDArray[np.float64], speed: SpeedEstimate | None
     ) -> SlipCurvePoint | None:
@@ -373,7 +401,14 @@ class SlipCurveObserver:
         inertia = -p.wheel_inertia_kgm2
         fx = [inertia * x / r for x in omega_dot]
         braked = self._braked
-        if sample.brake_nm is not None and np.isfinite(sample.brake_nm[braked]).all():
+        drive_total = self._drive_total(sample, accel, v, rates[:4])
+        if drive_total is not None:
+            # accelerating: the driven wheels carry Eq. 10 less the free wheels' forces
+            driven = self._driven
+            forces = driven_wheel_force(drive_total, rates[:4][driven], p)
+            for i, f in zip(driven, forces.tolist(), strict=True):
+                fx[i] = f
+        elif sample.brake_nm is not None and np.isfinite(sample.brake_nm[braked]).all():
             # known brake torque: each wheel's own dynamics, J w' = -T_b - r F_x
             forces = brake_torque_force(rates[:4][braked], sample.brake_nm[braked], p)
             for i, f in zip(braked, forces.tolist(), strict=True):

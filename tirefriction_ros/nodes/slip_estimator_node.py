@@ -18,7 +18,10 @@ Publishes, per observer point and stamped with the source stamp of its
 wheel sample:
 
 - ``/tirefriction/slip_curve`` (sensor_msgs/JointState): name = wheel names,
-  position = slip, velocity = mu, effort = normal force in N;
+  position = slip, velocity = mu, effort = normal force in N; then one more
+  entry named ``ground_speed``: velocity = ground speed in m/s, effort = its
+  standard deviation in m/s (position 0), which the classifier's variance
+  gate needs (a reader that looks its wheels up by name is not disturbed);
 - ``/tirefriction/ground_speed`` (geometry_msgs/TwistStamped): speed in m/s;
 - ``/tirefriction/acceleration`` (geometry_msgs/AccelStamped): m/s^2.
 
@@ -48,6 +51,7 @@ from tirefriction_ros.interfaces import (
     IMU_TOPIC,
     NS_PER_S,
     REFERENCE_SPEED_TOPIC,
+    SLIP_CURVE_SPEED_NAME,
     SLIP_CURVE_TOPIC,
     VALIDATED_WHEEL_SPEEDS_TOPIC,
     ns_to_seconds,
@@ -195,7 +199,7 @@ class SlipEstimatorNode(EstimatorNode):
         self.with_reference = 0
         self._last_stamp_ns: int | None = None
         self.curve_pub = self.create_publisher(JointState, SLIP_CURVE_TOPIC, PIPELINE_QOS)
-        self._curve_writer = JointStateWriter(self.config.wheels.names)
+        self._curve_writer = JointStateWriter([*self.config.wheels.names, SLIP_CURVE_SPEED_NAME])
         self.speed_pub = self.create_publisher(TwistStamped, GROUND_SPEED_TOPIC, PIPELINE_QOS)
         self.accel_pub = self.create_publisher(AccelStamped, ACCELERATION_TOPIC, PIPELINE_QOS)
         self.wheel_sub = self.create_subscription(
@@ -309,11 +313,14 @@ class SlipEstimatorNode(EstimatorNode):
         # without a hand-off the slip curve is the link to the classifier: always published
         if downstream is None or self.observed(self.curve_pub):
             writer = self._curve_writer
-            if writer.names != tuple(names):
-                writer = self._curve_writer = JointStateWriter(names)
-            # serialised straight into a buffer: no message object, no per-element checks
-            self.curve_pub.publish(
-                writer.write(point.stamp_ns, point.slip, point.mu, point.nz_n))
+            if writer.names[:-1] != tuple(names):
+                writer = self._curve_writer = JointStateWriter([*names, SLIP_CURVE_SPEED_NAME])
+            # serialised straight into a buffer: no message object, no per-element checks;
+            # the last entry carries the ground speed (velocity) and its std (effort)
+            self.curve_pub.publish(writer.write(
+                point.stamp_ns, [*point.slip.tolist(), 0.0],
+                [*point.mu.tolist(), float(point.speed_mps)],
+                [*point.nz_n.tolist(), float(point.speed_std_mps)]))
         if self.observed(self.speed_pub):
             speed = TwistStamped()
             ns_to_stamp(point.stamp_ns, speed.header.stamp)
