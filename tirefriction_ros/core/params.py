@@ -427,6 +427,7 @@ class BaselineParams(ParamGroup):
             raise ConfigError(msg)
 
 
+@dataclass(frozen=True)
 class TractionParams(ParamGroup):
     """The decision on traction events, at their own friction demand.
 
