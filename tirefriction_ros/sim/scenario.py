@@ -423,9 +423,12 @@ def simulate_event(
     static_front_n = p.mass_kg * 9.80665 * p.cg_to_rear_m / (2 * p.wheelbase_m)
     full_nm = campaign.lock_torque_factor * static_front_n * p.wheel_radius_m
 
-    def brake_torque(t_s: float) -> NDArray[np.float64]:
+    gains = braked.tolist()
+
+    def brake_torque(t_s: float) -> list[float]:
         ramp = min(max(t_s - campaign.coast_s, 0.0) / spec.ramp_s, 1.0)
-        return braked * (ramp * full_nm)
+        level = ramp * full_nm
+        return [gain * level for gain in gains]
 
     # the load ripple is drawn on the fine grid, as it always was, so that every later
     # draw of the event's stream is the same at any integration step

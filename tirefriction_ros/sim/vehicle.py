@@ -34,7 +34,7 @@ from tirefriction_ros.sim.tires import SlopedTireModel
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
 
-    from numpy.typing import NDArray
+    from numpy.typing import ArrayLike, NDArray
 
     from tirefriction_ros.core.params import VehicleParams
     from tirefriction_ros.sim.tires import TireModel
@@ -79,7 +79,7 @@ def simulate_braking(
     vehicle: VehicleParams,
     tires: Sequence[TireModel],
     radii_m: NDArray[np.float64],
-    brake_torque: Callable[[float], NDArray[np.float64]],
+    brake_torque: Callable[[float], ArrayLike],
     speed_mps: float,
     duration_s: float,
     *,
@@ -102,8 +102,8 @@ def simulate_braking(
     radii_m : ndarray, shape (4,)
         True effective rolling radius of each wheel, m.
     brake_torque : callable
-        ``brake_torque(t_s)`` gives the brake torque on each wheel, N m; a
-        negative value is a drive torque.
+        ``brake_torque(t_s)`` gives the brake torque on each wheel, N m, as an
+        array or a list of four floats; a negative value is a drive torque.
     speed_mps : float
         Initial speed; all wheels start rolling freely, m/s.
     duration_s : float
@@ -334,8 +334,10 @@ def simulate_braking(
     )
 
 
-def _floats(values: NDArray[np.float64]) -> list[float]:
-    """Four torques as plain floats."""
+def _floats(values: ArrayLike) -> list[float]:
+    """Four torques as plain floats; a list is taken as it is."""
+    if isinstance(values, list) and len(values) == 4:
+        return values
     out: list[float] = np.asarray(values, dtype=np.float64).reshape(4).tolist()
     return out
 
