@@ -65,7 +65,10 @@ mu_max_classifier_node:
     classifier.k_mean: [22.2, 32.4]
     classifier.k_std: [2.9, 4.5]
     classifier.k_threshold: [27.3]
-    classifier.method: paper
+    classifier.method: shape
     classifier.k_noise_std: 0.0
     classifier.change_hazard: 0.1
-    classifier.min_probability: 0.75
+    classifier.min_probability: 0.6
+    classifier.shape_mean: [0.03985, 0.02144, 0.02975, 0.009645]
+    classifier.shape_cov: [9.571e-05, -0.000234, 0.000812]
+    classifier.shape_noise_cov: [7.153e-05, -0.0001931, 0.0005619]

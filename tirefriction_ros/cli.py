@@ -11,10 +11,12 @@ from typing import TYPE_CHECKING, Any
 
 from tirefriction_ros.core.errors import TireFrictionError
 from tirefriction_ros.core.params import CLASSIFIER_METHODS
-from tirefriction_ros.resources import default_campaign_path
+from tirefriction_ros.resources import campaign_path, default_campaign_path
 
 #: The scenarios of `tirefriction accuracy` (tools/accuracy.py), without importing it.
 ACCURACY_SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only')
+#: The further vehicles of `tirefriction accuracy`: config/campaign_NAME.yaml.
+ACCURACY_VEHICLES = ('suv', 'compact')
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -220,9 +222,11 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
 
     campaign = load_campaign(args.campaign or default_campaign_path())
     seeds = [campaign.seed + i for i in range(args.seeds)]
+    names = [v for v in (args.vehicle or ACCURACY_VEHICLES) if v != 'none']
+    vehicles = {name: load_campaign(campaign_path(name)) for name in dict.fromkeys(names)}
     document = _clean(accuracy(
         campaign, _config(args.params), seeds=seeds, scenarios=args.scenario or SCENARIOS,
-        methods=args.method or METHODS, jobs=args.jobs, quiet=args.quiet,
+        methods=args.method or METHODS, jobs=args.jobs, quiet=args.quiet, vehicles=vehicles,
     ))
     print(format_table(document['table']))
     if args.json is not None:
@@ -386,6 +390,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='run only this scenario (repeatable; default all)')
     p.add_argument('--method', action='append', choices=(*CLASSIFIER_METHODS, 'unlabelled'),
                    help='run only this method (repeatable; default all)')
+    p.add_argument('--vehicle', action='append', choices=(*ACCURACY_VEHICLES, 'none'),
+                   help='further vehicle under the paper protocol, config/campaign_NAME.yaml '
+                   "(repeatable; default all; 'none' for the paper vehicle alone)")
     p.add_argument('--params', type=Path, metavar='P.yaml')
     p.add_argument('--jobs', type=int)
     common(p)

@@ -62,3 +62,20 @@ def default_campaign_path() -> Path:
         msg = f'the default campaign is not installed; looked in {looked!r}'
         raise ConfigError(msg)
     return found
+
+
+def campaign_path(name: str) -> Path:
+    """The shipped campaign ``config/campaign_<name>.yaml`` (``paper``, ``suv``, ``compact``...).
+
+    Raises
+    ------
+    ConfigError
+        If it is installed in none of the places of `share_candidates`.
+    """
+    relative = f'config/campaign_{name}.yaml'
+    found = find_share(relative)
+    if found is None:
+        looked = [str(p) for p in share_candidates(relative)]
+        msg = f'the campaign {name!r} is not installed; looked in {looked!r}'
+        raise ConfigError(msg)
+    return found

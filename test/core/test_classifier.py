@@ -165,3 +165,61 @@ def test_unlabelled_calibration_needs_enough_slopes() -> None:
 
     with pytest.raises(EstimationError, match='at least 8'):
         calibrate_unlabelled([20.0, 30.0, math.nan], ClassifierParams())
+
+
+def _shape_events(rng: np.random.Generator, n_low: int, n_high: int) -> tuple[list, np.ndarray]:
+    """Fits of a soft-to-stiff tyre family: the slope overlaps, the curvature does not."""
+    from tirefriction_ros.core.regression import CurvatureFit
+
+    compliance = rng.uniform(1 / 40, 1 / 24, n_low + n_high)
+    mu_max = np.concatenate([np.full(n_low, 0.6), np.full(n_high, 1.0)])
+    curvature = compliance / (3 * mu_max) + rng.normal(0.0, 0.0012, compliance.size)
+    noise = (1e-7, 0.0, 1e-7)
+    return [CurvatureFit(a, b, noise, 80) for a, b in zip(compliance, curvature,
+                                                         strict=True)], mu_max
+
+
+def test_shape_classifier_separates_classes_the_slope_alone_mixes() -> None:
+    from tirefriction_ros.core.classifier import ShapeClassifier, calibrate_shape
+
+    rng = np.random.default_rng(11)
+    train, truth = _shape_events(rng, 20, 30)
+    test, test_truth = _shape_events(rng, 200, 300)
+    template = ClassifierParams(mu_cut=0.4, min_probability=0.75)
+    labelled = calibrate_shape(train, (truth > 0.8).astype(int), template)
+    for params in (labelled,):
+        c = ShapeClassifier(params)
+        decisions = [c.classify(1.0 / f.compliance, 0.5, shape=f).surface for f in test]
+        decided = [(d, t) for d, t in zip(decisions, test_truth, strict=True) if d is not None]
+        wrong = sum(d != ('lubricated' if t < 0.8 else 'dry') for d, t in decided)
+        assert len(decided) >= 0.8 * len(test) and wrong <= 0.05 * len(decided), (
+            len(decided), wrong)
+    # the paper's threshold on the slope (1/a here) cannot: both classes share the stiffness
+    k = np.array([1.0 / f.compliance for f in test])
+    best = min(np.mean((k > t) != (test_truth > 0.8)) for t in np.linspace(20, 45, 251))
+    assert best > 0.3
+    # a braking below mu_cut is undecided; one without a curvature fit falls back to k
+    assert ShapeClassifier(labelled).classify(30.0, 0.2, shape=test[0]).reason == (
+        'demand below mu_cut')
+    assert ShapeClassifier(labelled).classify(35.0, 0.5).surface == 'dry'
+
+
+def test_a_poor_curvature_fit_is_less_sure() -> None:
+    from tirefriction_ros.core.classifier import ShapeClassifier
+    from tirefriction_ros.core.regression import CurvatureFit
+
+    params = ClassifierParams(shape_mean=(0.04, 0.02, 0.03, 0.006), shape_cov=(1e-5, 0.0, 1e-5),
+                              shape_noise_cov=(1e-6, 0.0, 1e-6))
+    c = ShapeClassifier(params)
+    good = c.shape_posterior(CurvatureFit(0.033, 0.009, (1e-6, 0.0, 1e-6), 80))
+    poor = c.shape_posterior(CurvatureFit(0.033, 0.009, (1e-4, 0.0, 1e-4), 80))
+    assert 0.5 < poor[1] < good[1]
+
+
+def test_shape_statistics_must_be_a_covariance() -> None:
+    from tirefriction_ros.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r'classifier\.shape_cov'):
+        ClassifierParams(shape_cov=(1e-5, 1e-3, 1e-5))
+    with pytest.raises(ConfigError, match=r'classifier\.shape_mean'):
+        ClassifierParams(shape_mean=(0.04, 0.02))

@@ -162,3 +162,38 @@ def test_slope_std_counts_correlated_regressor_noise() -> None:
     np.testing.assert_allclose(np.mean(stated), spread, rtol=0.3,
                                err_msg='k_std with the correlation matches the spread of k')
     assert np.mean(naive) < 0.6 * spread, 'white-noise formula is overconfident'
+
+
+def test_curvature_fit_recovers_the_brush_models_mu_max_whatever_its_stiffness() -> None:
+    """b/a of the second-order fit is 1/(3 mu_max) for the brush model (Eq. 8)."""
+    from tirefriction_ros.core.regression import fit_slip_curvature
+    from tirefriction_ros.sim.tires import BrushTire, brush_slip
+
+    mu_cut = 0.4
+    for stiffness in (25.0, 40.0, 80.0):
+        ratios = []
+        for mu_max in (0.6, 1.0):
+            tire = BrushTire(mu_max, stiffness)
+            s1 = -np.linspace(0.0, 0.5, 20001) ** 2
+            s = s1 / (1.0 - s1)  # Eq. 4 slip from the brush slip s1 = s/(1+s)
+            np.testing.assert_allclose(brush_slip(s), s1, rtol=1e-9, atol=1e-12)
+            mu = tire.mu(s)
+            keep = np.abs(mu) <= mu_cut
+            fit = fit_slip_curvature(mu[keep], s[keep], 0)
+            ratios.append(fit.curvature / fit.compliance)
+        wet, dry = ratios
+        # the third-order term and the slip definition leave a bias; the order is clear
+        assert 0.33 < wet < 0.75 and 0.2 < dry < 0.45 and wet > 1.4 * dry, (stiffness, ratios)
+
+
+def test_curvature_fit_covariance_matches_the_spread_over_noise_draws() -> None:
+    from tirefriction_ros.core.regression import fit_slip_curvature
+
+    rng = np.random.default_rng(3)
+    mu = -np.linspace(0.02, 0.4, 200)
+    fits = [fit_slip_curvature(mu, -(np.abs(mu) / 30 + mu**2 / 90)
+                               + rng.normal(0.0, 2e-4, mu.size), 0) for _ in range(300)]
+    spread = np.std([f.curvature for f in fits])
+    claimed = np.sqrt(np.mean([f.cov[2] for f in fits]))
+    assert 0.8 < claimed / spread < 1.25, (claimed, spread)
+    assert not fit_slip_curvature([0.1, 0.2, 0.3], [0.01, 0.02, 0.03], 0).valid

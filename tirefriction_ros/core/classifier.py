@@ -17,16 +17,19 @@ import dataclasses
 import itertools
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeGuard
 
 import numpy as np
 
 from tirefriction_ros.core.errors import EstimationError
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from numpy.typing import ArrayLike, NDArray
 
     from tirefriction_ros.core.params import ClassifierParams
+    from tirefriction_ros.core.regression import CurvatureFit
 
 
 @dataclass(frozen=True)
@@ -91,12 +94,14 @@ class SurfaceClassifier:
         weights = np.exp(np.maximum(log_like - np.max(log_like), -700.0))
         return np.asarray(weights / np.sum(weights), dtype=np.float64)
 
-    def classify(self, k: float, demand: float, k_std: float = 0.0) -> Decision:
+    def classify(self, k: float, demand: float, k_std: float = 0.0,
+                 shape: CurvatureFit | None = None) -> Decision:
         """Classify a slope ``k`` fitted up to friction demand ``demand``.
 
-        ``k_std`` is not used by the paper's rule; `LikelihoodClassifier` uses it.
+        ``k_std`` is not used by the paper's rule; `LikelihoodClassifier` uses
+        it; ``shape``, the fit of the curve's bend, only `ShapeClassifier`.
         """
-        del k_std
+        del k_std, shape
         p = self.params
         if not demand >= p.mu_cut:
             return undecided('demand below mu_cut')
@@ -154,8 +159,10 @@ class LikelihoodClassifier(SurfaceClassifier):
         weights = np.exp(log_like - np.max(log_like))
         return np.asarray(weights / np.sum(weights), dtype=np.float64)
 
-    def classify(self, k: float, demand: float, k_std: float = 0.0) -> Decision:
+    def classify(self, k: float, demand: float, k_std: float = 0.0,
+                 shape: CurvatureFit | None = None) -> Decision:
         """The most probable class, or undecided when it is not probable enough."""
+        del shape
         p = self.params
         if not demand >= p.mu_cut:
             return undecided('demand below mu_cut')
@@ -171,8 +178,109 @@ class LikelihoodClassifier(SurfaceClassifier):
         return Decision(p.surfaces[index], p.mu_max[index], float(post[index]))
 
 
+def _cov(values: Sequence[float]) -> NDArray[np.float64]:
+    """The 2x2 covariance of (var a, cov ab, var b)."""
+    va, cab, vb = values
+    return np.array([[va, cab], [cab, vb]], dtype=np.float64)
+
+
+def _psd(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The symmetric matrix with its negative eigenvalues set to 0."""
+    values, vectors = np.linalg.eigh((matrix + matrix.T) / 2)
+    return np.asarray((vectors * np.maximum(values, 0.0)) @ vectors.T, dtype=np.float64)
+
+
+class ShapeClassifier(LikelihoodClassifier):
+    r"""Explicit class likelihoods of the slip curve's compliance and curvature below mu_cut.
+
+    Each braking's samples up to mu_cut give :math:`	heta = (a, b)` of
+    :math:`|s| = a|\mu| + b\mu^2 + \delta`
+    (`tirefriction_ros.core.regression.fit_slip_curvature`), with their
+    covariance :math:`\Sigma`. :math:`a` is the inverse of the tangent
+    slope; :math:`b/a` grows as mu_max falls whatever the tyre's stiffness
+    (the secant effect), so the pair separates the classes where the slope
+    alone mixes a soft dry tyre with a stiff wet one. Each class c has
+    :math:`	heta \sim N(m_c, S)` across brakings (``classifier.shape_mean``,
+    ``classifier.shape_cov``, shared), and a fit poorer than the
+    calibration's typical one (``classifier.shape_noise_cov``,
+    :math:`ar\Sigma`) widens the likelihoods:
+
+    .. math::
+        p(	heta \mid c) = Nig(	heta;\, m_c,\, S + [\Sigma - ar\Sigma]_+ig),
+        \qquad P(c \mid 	heta) = rac{p(	heta \mid c)}{\sum_j p(	heta \mid j)}
+
+    with equal priors and :math:`[\cdot]_+` the positive semi-definite part.
+    The event is undecided when the most probable class is below
+    ``classifier.min_probability``. Without a curvature fit (a caller that
+    passes only k), or without two ``shape_mean`` values per class, it
+    decides as `LikelihoodClassifier`.
+
+    Parameters
+    ----------
+    params : ClassifierParams
+        Classes, their (a, b) statistics and ``min_probability``.
+
+    Examples
+    --------
+    >>> from tirefriction_ros.core.params import ClassifierParams
+    >>> from tirefriction_ros.core.regression import CurvatureFit
+    >>> c = ShapeClassifier(ClassifierParams(shape_mean=(0.04, 0.02, 0.03, 0.006),
+    ...                                      shape_cov=(1e-5, 0.0, 1e-5)))
+    >>> wet = CurvatureFit(0.04, 0.02, (0.0, 0.0, 0.0), 80)
+    >>> c.classify(25.0, 0.5, shape=wet).surface
+    'lubricated'
+    """
+
+    def __init__(self, params: ClassifierParams) -> None:
+        super().__init__(params, params.k_noise_std)
+
+    def shape_posterior(self, shape: CurvatureFit) -> NDArray[np.float64]:
+        """Posterior probability of each class given one braking's (a, b), equal priors."""
+        p = self.params
+        mean = np.asarray(p.shape_mean, dtype=np.float64).reshape(-1, 2)
+        cov = _cov(p.shape_cov) + _psd(shape.covariance - _cov(p.shape_noise_cov))
+        # a tiny ridge keeps a degenerate calibration solvable
+        cov += np.eye(2) * 1e-12 * (1.0 + float(np.trace(cov)))
+        d = shape.vector[None, :] - mean
+        # log N(theta; m_c, C): the shared C makes the log-determinant cancel
+        log_like = -0.5 * np.einsum('ci,ci->c', d, np.linalg.solve(cov, d.T).T)
+        weights = np.exp(np.maximum(log_like - np.max(log_like), -700.0))
+        return np.asarray(weights / np.sum(weights), dtype=np.float64)
+
+    def posterior(self, k: float, k_std: float = 0.0,
+                  shape: CurvatureFit | None = None) -> NDArray[np.float64]:
+        """Posterior of each class: from (a, b) when given and finite, else from k."""
+        if self._uses(shape):
+            return self.shape_posterior(shape)
+        return super().posterior(k, k_std)
+
+    def _uses(self, shape: CurvatureFit | None) -> TypeGuard[CurvatureFit]:
+        """Whether ``shape`` is a fit and the classes have curvature statistics."""
+        p = self.params
+        return shape is not None and shape.valid and len(p.shape_mean) == 2 * len(p.surfaces)
+
+    def classify(self, k: float, demand: float, k_std: float = 0.0,
+                 shape: CurvatureFit | None = None) -> Decision:
+        """The most probable class, or undecided when it is not probable enough."""
+        if not self._uses(shape):
+            return super().classify(k, demand, k_std)
+        p = self.params
+        if not demand >= p.mu_cut:
+            return undecided('demand below mu_cut')
+        post = self.shape_posterior(shape)
+        index = int(np.argmax(post))
+        if post[index] < p.min_probability:
+            return undecided(
+                f'unsure: P({p.surfaces[index]}) = {post[index]:.2f} below '
+                f'classifier.min_probability {p.min_probability:g}'
+            )
+        return Decision(p.surfaces[index], p.mu_max[index], float(post[index]))
+
+
 def make_classifier(params: ClassifierParams) -> SurfaceClassifier:
     """The classifier of ``params.method``."""
+    if params.method == 'shape':
+        return ShapeClassifier(params)
     if params.method == 'likelihood':
         return LikelihoodClassifier(params, params.k_noise_std)
     return SurfaceClassifier(params)
@@ -425,4 +533,166 @@ def calibrate_unlabelled(
         k_std=tuple(float(s) for s in std),
         k_threshold=tuple(thresholds),
         k_noise_std=noise,
+    )
+
+
+def _shape_arrays(
+    shape: Sequence[CurvatureFit | None], n: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """(a, b) and (var a, cov ab, var b) of each event, and which are usable."""
+    if len(shape) != n:
+        msg = f'shape must hold one fit per event ({n}), got {len(shape)}'
+        raise ValueError(msg)
+    nan3 = (math.nan, math.nan, math.nan)
+    vectors = np.array([(f.compliance, f.curvature) if f is not None else (math.nan,) * 2
+                        for f in shape], dtype=np.float64).reshape(n, 2)
+    covs = np.array([f.cov if f is not None else nan3 for f in shape],
+                    dtype=np.float64).reshape(n, 3)
+    ok = np.all(np.isfinite(vectors), axis=1) & np.all(np.isfinite(covs), axis=1)
+    return vectors, covs, ok
+
+
+def _as_triple(cov: NDArray[np.float64]) -> tuple[float, float, float]:
+    return float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
+
+
+def calibrate_shape(
+    shape: Sequence[CurvatureFit | None],
+    label: ArrayLike,
+    template: ClassifierParams,
+) -> ClassifierParams:
+    """The (a, b) statistics of method 'shape' from labelled events.
+
+    Parameters
+    ----------
+    shape : sequence of CurvatureFit or None, length n
+        Each event's fit at ``template.mu_cut``; None or a non-finite fit
+        for an event without one, which is left out.
+    label : array_like of int, shape (n,)
+        Each event's class index.
+    template : ClassifierParams
+        Gives the classes.
+
+    Returns
+    -------
+    params : ClassifierParams
+        ``shape_mean`` the class means, ``shape_cov`` the pooled within-class
+        covariance and ``shape_noise_cov`` the mean of the events' own
+        covariances.
+
+    Raises
+    ------
+    EstimationError
+        If a class has fewer than 2 events with a fit.
+    """
+    classes = np.asarray(label, dtype=np.int64)
+    vectors, covs, ok = _shape_arrays(shape, classes.size)
+    means = []
+    scatter = np.zeros((2, 2))
+    for index, name in enumerate(template.surfaces):
+        members = vectors[ok & (classes == index)]
+        if members.shape[0] < 2:
+            msg = (
+                f'calibration needs at least 2 events of surface {name!r} with a curvature '
+                f'fit, got {members.shape[0]}'
+            )
+            raise EstimationError(msg)
+        mean = members.mean(axis=0)
+        means.append(mean)
+        scatter += (members - mean).T @ (members - mean)
+    # S = sum_c sum_i (theta_i - m_c)(theta_i - m_c)' / (n - C)   (pooled covariance)
+    pooled = scatter / max(int(ok.sum()) - len(means), 1)
+    return dataclasses.replace(
+        template,
+        shape_mean=tuple(float(v) for m in means for v in m),
+        shape_cov=_as_triple(pooled),
+        shape_noise_cov=tuple(float(v) for v in covs[ok].mean(axis=0)),
+    )
+
+
+def calibrate_shape_unlabelled(
+    shape: Sequence[CurvatureFit | None],
+    template: ClassifierParams,
+    *,
+    iterations: int = 300,
+) -> ClassifierParams:
+    r"""The (a, b) statistics of method 'shape' from unlabelled events: a mixture fitted by EM.
+
+    A mixture of ``len(template.surfaces)`` Gaussians with one shared
+    covariance, fitted by expectation-maximisation to the events' (a, b).
+    Components are ordered by the compliance they predict at mu_cut,
+    :math:`a + b\,\mu_{cut}`, falling: the least compliant is the grippiest
+    road (slopes rise with mu_max).
+
+    Parameters
+    ----------
+    shape : sequence of CurvatureFit or None
+        Each event's fit at ``template.mu_cut``; None or non-finite fits are
+        left out.
+    template : ClassifierParams
+        Gives the classes.
+    iterations : int, optional
+        EM iterations. Default 300.
+
+    Returns
+    -------
+    params : ClassifierParams
+        ``shape_mean``, ``shape_cov`` and ``shape_noise_cov`` as
+        `calibrate_shape` gives them.
+
+    Raises
+    ------
+    EstimationError
+        If there are fewer than 4 fits per class, or a component loses its events.
+
+    Notes
+    -----
+    E step, responsibilities; M step, weighted moments with a shared covariance:
+
+    .. math::
+        r_{ic} = \frac{w_c N(\theta_i; m_c, S)}{\sum_j w_j N(\theta_i; m_j, S)}, \qquad
+        m_c = \frac{\sum_i r_{ic}\theta_i}{\sum_i r_{ic}}, \quad
+        S = \frac{1}{n}\sum_{i,c} r_{ic}(\theta_i - m_c)(\theta_i - m_c)^T
+    """
+    vectors, covs, ok = _shape_arrays(shape, len(shape))
+    x = vectors[ok]
+    n_class = len(template.surfaces)
+    if x.shape[0] < 4 * n_class:
+        msg = (f'unlabelled calibration needs at least {4 * n_class} curvature fits, '
+               f'got {x.shape[0]}')
+        raise EstimationError(msg)
+    # the compliance predicted at mu_cut, a + b mu_cut: the direction that orders the classes
+    direction = np.array([1.0, template.mu_cut])
+    projection = x @ direction
+    edges = np.quantile(projection, np.linspace(0.0, 1.0, n_class + 1))
+    share = np.clip(np.searchsorted(edges[1:-1], projection, side='right'), 0, n_class - 1)
+    r = np.eye(n_class)[share]
+    for _ in range(iterations):
+        # M step
+        total = r.sum(axis=0)
+        if np.any(total < 2.0):
+            msg = 'unlabelled calibration: a class lost its events; the surfaces do not separate'
+            raise EstimationError(msg)
+        weight = total / x.shape[0]
+        mean = (r.T @ x) / total[:, None]
+        scatter = np.zeros((2, 2))
+        for c in range(n_class):
+            d = x - mean[c]
+            scatter += (r[:, c, None] * d).T @ d
+        cov = scatter / x.shape[0] + np.eye(2) * 1e-12 * (1.0 + float(np.trace(scatter)))
+        # E step, in logs so that far tails cannot underflow to 0/0
+        d = x[:, None, :] - mean[None, :, :]
+        # (theta - m)' S^-1 (theta - m), by a solve rather than an inverse
+        solved = np.linalg.solve(cov, d.reshape(-1, 2).T).T.reshape(d.shape)
+        maha = np.einsum('nci,nci->nc', d, solved)
+        log_p = np.log(weight)[None, :] - 0.5 * maha
+        log_p -= log_p.max(axis=1, keepdims=True)
+        r = np.exp(log_p)
+        r /= r.sum(axis=1, keepdims=True)
+    order = np.argsort(-(mean @ direction))
+    return dataclasses.replace(
+        template,
+        shape_mean=tuple(float(v) for m in mean[order] for v in m),
+        shape_cov=_as_triple(cov),
+        shape_noise_cov=tuple(float(v) for v in covs[ok].mean(axis=0)),
     )

@@ -27,9 +27,12 @@ from tirefriction_ros.core.classifier import (
 )
 from tirefriction_ros.core.events import BrakingEventDetector, EndReason, SlipSample
 from tirefriction_ros.core.regression import (
+    NO_CURVATURE,
+    CurvatureFit,
     KCutCurve,
     RecursiveSlipSlope,
     SlopeFit,
+    fit_slip_curvature,
     slip_slope_std,
 )
 from tirefriction_ros.interfaces import NS_PER_S
@@ -81,6 +84,9 @@ class EventEstimate:
         None before any usable event.
     fused_probability : float
         The probability of ``fused_surface``; 0 when None.
+    shape : CurvatureFit
+        Compliance and curvature of the slip curve behind ``k``
+        (`fit_slip_curvature`); `NO_CURVATURE` if no fit.
     """
 
     wheel: str
@@ -99,6 +105,7 @@ class EventEstimate:
     k_std: float = math.nan
     fused_surface: str | None = None
     fused_probability: float = 0.0
+    shape: CurvatureFit = NO_CURVATURE
 
     @property
     def t_start(self) -> float:
@@ -307,10 +314,10 @@ class EventEstimator:
         chosen = final if final.mu_cut <= target else curve.fit_at(target)
         behind = fit_samples(samples, chosen.mu_cut)
         speed_std = max((x.speed_std_mps for x in behind), default=0.0)
-        k_std = slip_slope_std(
-            [x.mu for x in behind], [x.s for x in behind],
-            self.config.observer.derivative_window,
-        )
+        lag = self.config.observer.derivative_window
+        behind_mu, behind_s = [x.mu for x in behind], [x.s for x in behind]
+        k_std = slip_slope_std(behind_mu, behind_s, lag)
+        shape = fit_slip_curvature(behind_mu, behind_s, lag)
         limit = self.config.observer.max_speed_std_mps
         if chosen.n < self.config.regression.min_points:
             decision = undecided('too few samples')
@@ -320,7 +327,7 @@ class EventEstimator:
                 f'observer.max_speed_std_mps {limit:g}'
             )
         else:
-            decision = self.classifier.classify(chosen.k, final.mu_cut, k_std)
+            decision = self.classifier.classify(chosen.k, final.mu_cut, k_std, shape)
         usable = (
             chosen.n >= self.config.regression.min_points and speed_std <= limit
             and final.mu_cut >= target and math.isfinite(chosen.k) and chosen.k > 0
@@ -348,6 +355,7 @@ class EventEstimator:
             k_std=k_std,
             fused_surface=fused_surface,
             fused_probability=fused_probability,
+            shape=shape,
         )
 
 

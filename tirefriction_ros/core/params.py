@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -20,7 +21,7 @@ if TYPE_CHECKING:
 GRAVITY_MPS2 = 9.80665
 DEFAULT_WHEEL_NAMES = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
 #: The decision rules of ``classifier.method``.
-CLASSIFIER_METHODS = ('paper', 'likelihood')
+CLASSIFIER_METHODS = ('paper', 'likelihood', 'shape')
 
 
 @dataclass(frozen=True)
@@ -308,9 +309,10 @@ class ClassifierParams(ParamGroup):
         (27.3,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
     )
     method: str = param(
-        'paper', "Decision rule: 'paper' (k_cut against the thresholds, the paper's method) "
-        "or 'likelihood' (class likelihoods of k_cut with its own k_std; abstains when "
-        'unsure).'
+        'shape', "Decision rule: 'paper' (k_cut against the thresholds, the paper's method), "
+        "'likelihood' (class likelihoods of k_cut with its own k_std; abstains when unsure) "
+        "or 'shape' (class likelihoods of the slip curve's compliance and curvature below "
+        'mu_cut, with their own covariance; abstains when unsure).'
     )
     k_noise_std: float = param(
         0.0, 'Typical slope standard deviation k_std of the calibration events (inside '
@@ -321,8 +323,24 @@ class ClassifierParams(ParamGroup):
         'belief of a drive.', low=1e-4, high=0.99,
     )
     min_probability: float = param(
-        0.75, "With method 'likelihood', a class less probable than this is undecided.",
-        low=0.5, high=1.0,
+        0.6, "With methods 'likelihood' and 'shape', a class less probable than this is "
+        'undecided.', low=0.5, high=1.0,
+    )
+    # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4
+    shape_mean: tuple[float, ...] = param(
+        (0.03985, 0.02144, 0.02975, 0.009645), "Mean (compliance a, curvature b) of |s| = a|mu| + "
+        "b mu^2 + delta in each class, two values per class (method 'shape'; without two per "
+        "class, it decides from k as 'likelihood' does).",
+        low=-1e3, high=1e3,
+    )
+    shape_cov: tuple[float, ...] = param(
+        (9.571e-05, -0.000234, 0.000812), "Covariance (var a, cov ab, var b) of the (a, b) of one "
+        "class around its mean, shared by the classes (method 'shape').", low=-1e3, high=1e3,
+    )
+    shape_noise_cov: tuple[float, ...] = param(
+        (7.153e-05, -0.0001931, 0.0005619), 'Typical covariance (var a, cov ab, var b) of '
+        "the calibration events' own fits (inside classifier.shape_cov); a poorer fit widens "
+        'the likelihoods.', low=-1e3, high=1e3,
     )
 
     def validate(self) -> None:
@@ -350,6 +368,21 @@ class ClassifierParams(ParamGroup):
                 f'got {list(self.k_threshold)!r}'
             )
             raise ConfigError(msg)
+        if len(self.shape_mean) % 2:
+            msg = (
+                f'classifier.shape_mean must hold two values per surface, '
+                f'got {list(self.shape_mean)!r}'
+            )
+            raise ConfigError(msg)
+        for key in ('shape_cov', 'shape_noise_cov'):
+            va, cab, vb = (list(getattr(self, key)) + [math.nan] * 3)[:3]
+            if len(getattr(self, key)) != 3 or not (va >= 0 and vb >= 0
+                                                     and cab * cab <= va * vb):
+                msg = (
+                    f'classifier.{key} must be a covariance (var a, cov ab, var b), '
+                    f'got {list(getattr(self, key))!r}'
+                )
+                raise ConfigError(msg)
         if len(set(self.surfaces)) != n:
             msg = f'classifier.surfaces must be distinct, got {list(self.surfaces)!r}'
             raise ConfigError(msg)

@@ -404,3 +404,123 @@ def fit_kiencke_dai(mu: ArrayLike, s: ArrayLike, k0: float) -> KienckeDaiFit:
     curve = np.abs(kiencke_dai_curve(grid, k0, c1, c2))
     peak = int(np.argmax(curve))
     return KienckeDaiFit(c1, c2, float(curve[peak]), float(grid[peak]))
+
+
+@dataclass(frozen=True)
+class CurvatureFit:
+    r"""A fit of :math:`|s| = a|\mu| + b\mu^2 + \delta`: the slip curve's bend below mu_cut.
+
+    Attributes
+    ----------
+    compliance : float
+        :math:`a`, slip per unit mu at zero demand: the inverse of the
+        tangent slope k_0.
+    curvature : float
+        :math:`b`, the secant effect: :math:`b/a` grows as mu_max falls.
+    cov : tuple of float
+        Covariance of :math:`(a, b)` as (var a, cov ab, var b), with the
+        regressor noise and the correlation of neighbouring samples.
+    n : int
+        Samples behind the fit.
+    """
+
+    compliance: float
+    curvature: float
+    cov: tuple[float, float, float]
+    n: int
+
+    @property
+    def valid(self) -> bool:
+        """Whether both coefficients and their covariance are finite."""
+        return all(math.isfinite(v) for v in (self.compliance, self.curvature, *self.cov))
+
+    @property
+    def vector(self) -> NDArray[np.float64]:
+        """:math:`(a, b)`."""
+        return np.array([self.compliance, self.curvature])
+
+    @property
+    def covariance(self) -> NDArray[np.float64]:
+        """The 2x2 covariance of :math:`(a, b)`."""
+        va, cab, vb = self.cov
+        return np.array([[va, cab], [cab, vb]])
+
+
+#: The fit of too few samples.
+NO_CURVATURE = CurvatureFit(math.nan, math.nan, (math.nan, math.nan, math.nan), 0)
+
+
+def _sandwich(phi: NDArray[np.float64], e: NDArray[np.float64], lag: int) -> NDArray[np.float64]:
+    """Newey-West covariance of least-squares coefficients, Bartlett weights over ``lag``."""
+    scores = phi * e[:, None]
+    # meat = sum_j w_j sum_i g_i g_{i+j}'   (Bartlett weights, symmetric in j)
+    meat = scores.T @ scores
+    for j in range(1, min(lag, e.size - 1) + 1):
+        w = 1.0 - j / (lag + 1.0)
+        cross = scores[:-j].T @ scores[j:]
+        meat += w * (cross + cross.T)
+    bread = phi.T @ phi
+    # cov = B^-1 M B^-1, by two solves rather than an inverse
+    cov = np.linalg.solve(bread, np.linalg.solve(bread, meat).T)
+    return np.asarray((cov + cov.T) / 2, dtype=np.float64)
+
+
+def fit_slip_curvature(mu: ArrayLike, s: ArrayLike, lag: int) -> CurvatureFit:
+    r"""Least squares of the slip curve to second order in mu, below mu_cut.
+
+    Eq. (6) of [1]_ keeps the first term of the slip curve's expansion; the
+    second carries mu_max. Every shape of the form
+    :math:`\mu = \mu_{max} f(k_0 s / \mu_{max})` (the brush model of Eq. 8,
+    the Magic Formula, a scaled Burckhardt curve) inverts to
+
+    .. math::
+        |s| = \frac{|\mu|}{k_0} + \frac{c_f}{k_0\,\mu_{max}}\mu^2 + O(\mu^3),
+        \qquad \frac{b}{a} = \frac{c_f}{\mu_{max}},
+
+    with :math:`c_f = 1/3` for the brush model: the curvature relative to
+    the compliance does not depend on the tyre's stiffness, only on mu_max
+    (the secant effect of Sec. 3.1).
+
+    Parameters
+    ----------
+    mu, s : array_like, shape (n,)
+        The samples of the fit (the ones before abs(mu) first exceeded mu_cut).
+    lag : int
+        Correlation length of the residuals, samples (the differentiator window).
+
+    Returns
+    -------
+    fit : CurvatureFit
+        `NO_CURVATURE` when there are fewer than 4 samples or mu does not vary.
+
+    Raises
+    ------
+    ValueError
+        If `mu` and `s` differ in shape, or `lag` is negative.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mu = -np.linspace(0.0, 0.4, 100)
+    >>> fit = fit_slip_curvature(mu, -(np.abs(mu) / 30 + mu**2 / 90) + 0.002, 1)
+    >>> round(1 / fit.compliance, 6), round(fit.curvature / fit.compliance, 6)
+    (30.0, 0.333333)
+    """
+    m = np.abs(np.asarray(mu, dtype=np.float64))
+    y = -np.asarray(s, dtype=np.float64)
+    if m.shape != y.shape or m.ndim != 1:
+        msg = f'mu and s must be 1-D of one length, got shapes {m.shape} and {y.shape}'
+        raise ValueError(msg)
+    if lag < 0:
+        msg = f'lag must be >= 0, got {lag!r}'
+        raise ValueError(msg)
+    if m.size < 4 or np.ptp(m) == 0.0:
+        return NO_CURVATURE
+    # |s| = a |mu| + b mu^2 + delta    (Eq. 6 with the second-order term)
+    phi = np.column_stack([m, m**2, np.ones_like(m)])
+    theta, _, rank, _ = np.linalg.lstsq(phi, y, rcond=None)
+    if rank < 3:
+        return NO_CURVATURE
+    cov = _sandwich(phi, y - phi @ theta, lag)
+    return CurvatureFit(float(theta[0]), float(theta[1]),
+                        (float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])), int(m.size))

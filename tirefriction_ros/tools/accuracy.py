@@ -32,20 +32,29 @@ import numpy as np
 
 from tirefriction_ros.core.classifier import (
     LikelihoodClassifier,
+    ShapeClassifier,
     SurfaceClassifier,
     calibrate_classifier,
+    calibrate_shape,
+    calibrate_shape_unlabelled,
     calibrate_unlabelled,
+    make_classifier,
 )
 from tirefriction_ros.core.errors import EstimationError
 from tirefriction_ros.core.estimator import fit_samples
 from tirefriction_ros.core.params import WheelParams
 from tirefriction_ros.core.pipeline import estimate_recording
-from tirefriction_ros.core.regression import slip_slope_std
+from tirefriction_ros.core.regression import (
+    NO_CURVATURE,
+    CurvatureFit,
+    fit_slip_curvature,
+    slip_slope_std,
+)
 from tirefriction_ros.sim.scenario import Campaign, EventSpec, simulate_event
 from tirefriction_ros.tools.progress import Progress
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Mapping, Sequence
     from pathlib import Path
 
     from tirefriction_ros.core.estimator import EventEstimate
@@ -57,8 +66,9 @@ TABLE_MU_CUTS = (0.2, 0.3, 0.4)
 #: The friction demands of the error-versus-demand plot.
 DEMANDS = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
 #: The methods: ``classifier.method`` calibrated on labels, and ``unlabelled``, the
-#: likelihood classifier from `calibrate_unlabelled` (the calibration's truth unseen).
-METHODS = ('paper', 'likelihood', 'unlabelled')
+#: default method ('shape') learnt by `calibrate_unlabelled` and
+#: `calibrate_shape_unlabelled` (the calibration's truth unseen).
+METHODS = ('paper', 'likelihood', 'shape', 'unlabelled')
 #: The scenarios, in the order of the report.
 SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only')
 #: Seed of the labelled campaign every method is calibrated on.
@@ -123,6 +133,14 @@ class WheelEvent:
         behind = fit_samples(e.samples, fit.mu_cut)
         k_std = slip_slope_std([x.mu for x in behind], [x.s for x in behind], lag)
         return fit.k, k_std
+
+    def shape_at(self, mu_cut: float, lag: int) -> CurvatureFit:
+        """The curvature fit at ``mu_cut``; `NO_CURVATURE` where the demand never got there."""
+        e = self.estimate
+        if not e.demand >= mu_cut:
+            return NO_CURVATURE
+        behind = fit_samples(e.samples, e.curve.fit_at(mu_cut).mu_cut)
+        return fit_slip_curvature([x.mu for x in behind], [x.s for x in behind], lag)
 
     def usable(self, max_speed_std_mps: float) -> bool:
         """Whether the ground speed behind the event was good enough."""
@@ -217,18 +235,20 @@ def calibrated(
              for e in events]
     k = np.array([p[0] for p in pairs])
     k_std = np.array([p[1] for p in pairs])
+    shape = [e.shape_at(mu_cut, lag) if e.usable(limit) else NO_CURVATURE for e in events]
     template = dataclasses.replace(
         config.classifier, mu_cut=mu_cut,
-        method='likelihood' if method == 'unlabelled' else method,
+        method='shape' if method == 'unlabelled' else method,
     )
     if method == 'unlabelled':
         params = calibrate_unlabelled(k, template, k_std)
+        params = calibrate_shape_unlabelled(shape, params)
     else:
         truth = np.array([e.truth_mu_max for e in events])
         params = calibrate_classifier(k, truth, template, k_std=k_std)
-    if params.method == 'likelihood':
-        return LikelihoodClassifier(params, params.k_noise_std)
-    return SurfaceClassifier(params)
+        if params.method == 'shape':
+            params = calibrate_shape(shape, [_truth_index(t, params) for t in truth], params)
+    return make_classifier(params)
 
 
 def score(
@@ -252,8 +272,13 @@ def score(
         if not event.usable(limit):
             continue
         truth = _truth_index(event.truth_mu_max, params)
-        decision = classifier.classify(k, event.estimate.demand, k_std)
-        if isinstance(classifier, LikelihoodClassifier):
+        shape = event.shape_at(params.mu_cut, lag)
+        decision = classifier.classify(k, event.estimate.demand, k_std, shape)
+        if isinstance(classifier, ShapeClassifier):
+            if math.isfinite(k) and k > 0:
+                brier.append(float((classifier.posterior(k, k_std, shape)[-1]
+                                    - (truth == len(params.surfaces) - 1)) ** 2))
+        elif isinstance(classifier, LikelihoodClassifier):
             if math.isfinite(k) and k > 0:
                 brier.append(float((classifier.posterior(k, k_std)[-1]
                                     - (truth == len(params.surfaces) - 1)) ** 2))
@@ -308,6 +333,7 @@ def accuracy(
     campaign: Campaign, config: EstimatorConfig, *, seeds: Sequence[int] | None = None,
     scenarios: Sequence[str] = SCENARIOS, methods: Sequence[str] = METHODS,
     calibration_seed: int = CALIBRATION_SEED, jobs: int | None = None, quiet: bool = False,
+    vehicles: Mapping[str, Campaign] | None = None,
 ) -> dict[str, Any]:
     """Run every scenario and method; return the JSON document.
 
@@ -327,6 +353,9 @@ def accuracy(
         Processes; default one per core.
     quiet : bool, optional
         Draw no progress bar.
+    vehicles : mapping of str to Campaign, optional
+        Further vehicles, scored by `vehicle_accuracy` under the paper's
+        protocol with as many seeds. Default none.
     """
     test_seeds = list(seeds) if seeds is not None else [campaign.seed + i for i in range(5)]
     if calibration_seed in test_seeds:
@@ -362,14 +391,103 @@ def accuracy(
                 'results': evaluate_scenario(calibration, by_seed, scenario_config, methods),
             }
     document['scenarios'] = {n: document['scenarios'][n] for n in scenarios}
+    if vehicles:
+        document['vehicles'] = vehicle_accuracy(
+            vehicles, config, seeds=len(test_seeds), methods=methods,
+            calibration_seed=calibration_seed, jobs=jobs, quiet=quiet)
     document['table'] = table_rows(document)
     return document
 
 
+def fixed_defaults(
+    tests: dict[int, list[WheelEvent]], config: EstimatorConfig, methods: Sequence[str],
+) -> dict[str, Any]:
+    """Each labelled method with the shipped classifier parameters, uncalibrated, at their mu_cut.
+
+    The defaults come from the paper vehicle; on another vehicle this is what
+    a user gets who skips `tirefriction calibrate`.
+    """
+    out: dict[str, Any] = {}
+    pooled_events = [e for seed in tests for e in tests[seed]]
+    for method in [m for m in methods if m != 'unlabelled']:
+        classifier = make_classifier(dataclasses.replace(config.classifier, method=method))
+        result = score(classifier, pooled_events, config)
+        result['error_mean_over_seeds'] = _mean([score(classifier, tests[s], config)['error']
+                                                 for s in tests])
+        out[method] = result
+    return out
+
+
+def vehicle_accuracy(
+    campaigns: Mapping[str, Campaign], config: EstimatorConfig, *, seeds: int = 5,
+    methods: Sequence[str] = METHODS, calibration_seed: int = CALIBRATION_SEED,
+    jobs: int | None = None, quiet: bool = False,
+) -> dict[str, Any]:
+    """Every method on further vehicles, under the paper's protocol; their part of the JSON.
+
+    Parameters
+    ----------
+    campaigns : mapping of str to Campaign
+        Each vehicle's campaign: its vehicle parameters, tyre model, wheels
+        and surfaces. The estimator is given the vehicle's parameters, as a
+        fleet would know them.
+    config : EstimatorConfig
+        The estimator configuration; its vehicle and wheels are replaced by
+        each campaign's.
+    seeds : int, optional
+        Test campaigns per vehicle: its seed and the ``seeds - 1`` after it.
+        Default 5.
+    methods : sequence of str, optional
+        Default all of them.
+    calibration_seed : int, optional
+        Seed of the labelled calibration campaign; ``unlabelled`` sees it
+        without its labels. Default 1.
+    jobs : int, optional
+        Processes; default one per core.
+    quiet : bool, optional
+        Draw no progress bar.
+
+    Returns
+    -------
+    dict
+        Per vehicle: its tyre model and mass, ``results`` as `evaluate_scenario`
+        gives them, and ``fixed_defaults``, the shipped parameters uncalibrated.
+    """
+    out: dict[str, Any] = {}
+    for name, campaign in campaigns.items():
+        vehicle_config = dataclasses.replace(config, vehicle=campaign.vehicle,
+                                             wheels=campaign.wheels)
+        test_seeds = [campaign.seed + i for i in range(seeds)]
+        if calibration_seed in test_seeds:
+            msg = (f'the calibration seed {calibration_seed} must not be a test seed '
+                   f'{test_seeds!r}')
+            raise ValueError(msg)
+        by_seed = run_events(campaign, {'paper': vehicle_config}, [calibration_seed, *test_seeds],
+                             jobs=jobs, label=f'accuracy {name}', quiet=quiet)['paper']
+        calibration = by_seed.pop(calibration_seed)
+        out[name] = {
+            'tire_model': campaign.tire_model,
+            'mass_kg': campaign.vehicle.mass_kg,
+            'stiffness': {s.name: list(s.stiffness) for s in campaign.surfaces},
+            'seeds': test_seeds,
+            'results': evaluate_scenario(calibration, by_seed, vehicle_config, methods),
+            'fixed_defaults': fixed_defaults(by_seed, vehicle_config, methods),
+        }
+    return out
+
+
+def _sections(document: dict[str, Any]) -> dict[str, Any]:
+    """The scenarios of the paper vehicle, then the further vehicles, by display name."""
+    sections = dict(document['scenarios'])
+    for name, vehicle in document.get('vehicles', {}).items():
+        sections[f"{name} ({vehicle['tire_model']})"] = vehicle
+    return sections
+
+
 def table_rows(document: dict[str, Any]) -> list[dict[str, str]]:
-    """One row per scenario and method: error, undecided and Brier at each table mu_cut."""
+    """One row per scenario or vehicle and method: error, undecided and Brier at each mu_cut."""
     rows = []
-    for name, scenario in document['scenarios'].items():
+    for name, scenario in _sections(document).items():
         for method, by_demand in scenario['results'].items():
             row = {'scenario': name, 'method': method}
             for mu_cut in TABLE_MU_CUTS:
@@ -410,21 +528,27 @@ def write_accuracy_report(document: dict[str, Any], out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    styles = {'paper': '--', 'likelihood': '-', 'unlabelled': ':'}
-    for name, scenario in document['scenarios'].items():
-        colour = None
-        for method, by_demand in scenario['results'].items():
+    sections = _sections(document)
+    columns = min(len(sections), 3) or 1
+    rows = -(-len(sections) // columns) or 1
+    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.4 * rows), squeeze=False,
+                             sharey=True)
+    styles = {'paper': '--', 'likelihood': '-.', 'shape': '-', 'unlabelled': ':'}
+    for ax, (name, section) in zip(axes.flat, sections.items(), strict=False):
+        for method, by_demand in section['results'].items():
             demands = [d for d in DEMANDS
                        if by_demand.get(f'{d:g}', {}).get('error') is not None]
             errors = [100 * by_demand[f'{d:g}']['error'] for d in demands]
-            (line,) = ax.plot(demands, errors, styles.get(method, ':'), marker='o', ms=3,
-                              color=colour, label=f'{name}, {method}')
-            colour = line.get_color()
-    ax.set_xlabel('friction demand mu_cut')
-    ax.set_ylabel('misclassified among decided, %')
-    ax.set_title('Error against friction demand')
-    ax.legend(fontsize=7)
+            ax.plot(demands, errors, styles.get(method, ':'), marker='o', ms=3, label=method)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel('friction demand mu_cut')
+        ax.grid(alpha=0.3)
+    for ax in axes[:, 0]:
+        ax.set_ylabel('misclassified among decided, %')
+    for ax in list(axes.flat)[len(sections):]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle('Error against friction demand, per method')
     fig.tight_layout()
     path = out / 'error_vs_demand.png'
     fig.savefig(path, dpi=110)

@@ -11,6 +11,8 @@ import numpy as np
 from tirefriction_ros.core.classifier import (
     best_threshold,
     calibrate_classifier,
+    calibrate_shape,
+    calibrate_shape_unlabelled,
     calibrate_unlabelled,
 )
 from tirefriction_ros.core.errors import EstimationError
@@ -18,11 +20,12 @@ from tirefriction_ros.core.paramfile import write_parameter_file
 from tirefriction_ros.nodes.names import node_parameters
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Callable, Sequence
     from pathlib import Path
 
     from tirefriction_ros.core.estimator import EventEstimate
-    from tirefriction_ros.core.params import EstimatorConfig
+    from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
+    from tirefriction_ros.core.regression import CurvatureFit
     from tirefriction_ros.tools.evaluate import BagResult
 
 
@@ -39,8 +42,23 @@ def calibration_pairs(
     EstimationError
         If a bag carries no truth.
     """
+    slopes, truth, _ = calibration_events(results, mu_cut)
+    return slopes, truth
+
+
+def calibration_events(
+    results: Sequence[BagResult], mu_cut: float
+) -> tuple[np.ndarray, np.ndarray, list[CurvatureFit | None]]:
+    """As `calibration_pairs`, with each event's curvature fit (None where k_cut is NaN).
+
+    Raises
+    ------
+    EstimationError
+        If a bag carries no truth.
+    """
     slopes: list[float] = []
     truth: list[float] = []
+    shapes: list[CurvatureFit | None] = []
     for result in results:
         if not result.estimates:
             continue
@@ -53,8 +71,10 @@ def calibration_pairs(
             raise EstimationError(msg)
         reached = event.demand >= mu_cut and math.isfinite(event.k)
         slopes.append(event.k if reached else math.nan)
+        shapes.append(event.shape if reached else None)
         truth.append(mu_max)
-    return np.asarray(slopes, dtype=np.float64), np.asarray(truth, dtype=np.float64)
+    return (np.asarray(slopes, dtype=np.float64), np.asarray(truth, dtype=np.float64),
+            shapes)
 
 
 def calibrate(
@@ -68,10 +88,13 @@ def calibrate(
         If a class has too few usable events.
     """
     target = config.classifier.mu_cut
-    k, mu = calibration_pairs(results, target)
+    k, mu, shapes = calibration_events(results, target)
     fitted = calibrate_classifier(k, mu, config.classifier)
     nominal = np.asarray(config.classifier.mu_max)
     label = np.argmin(np.abs(mu[:, None] - nominal[None, :]), axis=1)
+    # the curvature statistics are learnt whatever the method, so that 'shape' can be chosen
+    # later; without enough fits (a method that never needs them) they keep their defaults
+    fitted = _with_shape(fitted, lambda template: calibrate_shape(shapes, label, template))
     lines = [f'calibrated on {int(np.isfinite(k).sum())} of {k.size} events at mu_cut {target:g}:']
     for i, name in enumerate(fitted.surfaces):
         lines.append(
@@ -95,8 +118,17 @@ def unlabelled_slopes(
     Truth is never read, even when the bags carry it. An event that never
     reached ``mu_cut`` gives NaN.
     """
+    slopes, spread, _ = unlabelled_events(results, mu_cut)
+    return slopes, spread
+
+
+def unlabelled_events(
+    results: Sequence[BagResult], mu_cut: float
+) -> tuple[np.ndarray, np.ndarray, list[CurvatureFit | None]]:
+    """As `unlabelled_slopes`, with each event's curvature fit (None where k_cut is NaN)."""
     slopes: list[float] = []
     spread: list[float] = []
+    shapes: list[CurvatureFit | None] = []
     for result in results:
         best: dict[str, EventEstimate] = {}
         for e in result.estimates:
@@ -106,7 +138,27 @@ def unlabelled_slopes(
             reached = event.demand >= mu_cut and math.isfinite(event.k)
             slopes.append(event.k if reached else math.nan)
             spread.append(event.k_std if reached else math.nan)
-    return np.asarray(slopes, dtype=np.float64), np.asarray(spread, dtype=np.float64)
+            shapes.append(event.shape if reached else None)
+    return (np.asarray(slopes, dtype=np.float64), np.asarray(spread, dtype=np.float64),
+            shapes)
+
+
+def _with_shape(
+    fitted: ClassifierParams, fit: Callable[[ClassifierParams], ClassifierParams]
+) -> ClassifierParams:
+    """``fit(fitted)``; when that fails, ``fitted`` itself unless the method needs the shape.
+
+    Raises
+    ------
+    EstimationError
+        If the curvature statistics cannot be learnt and ``classifier.method`` is 'shape'.
+    """
+    try:
+        return fit(fitted)
+    except EstimationError:
+        if fitted.method == 'shape':
+            raise
+        return fitted
 
 
 def calibrate_without_labels(
@@ -120,7 +172,7 @@ def calibrate_without_labels(
         If there are too few slopes, or the classes do not separate.
     """
     target = config.classifier.mu_cut
-    k, k_std = unlabelled_slopes(results, target)
+    k, k_std, shapes = unlabelled_events(results, target)
     fitted = calibrate_unlabelled(k, config.classifier, k_std)
     lines = [f'calibrated without labels on {int(np.isfinite(k).sum())} of {k.size} events '
              f'at mu_cut {target:g} (truth ignored):']
@@ -128,6 +180,7 @@ def calibrate_without_labels(
         lines.append(f'  {name:<12} k {fitted.k_mean[i]:.2f} +- {fitted.k_std[i]:.2f}  '
                      f'(mu_max {fitted.mu_max[i]:g}, nominal)')
     lines.append('  thresholds k = ' + ', '.join(f'{t:.2f}' for t in fitted.k_threshold))
+    fitted = _with_shape(fitted, lambda template: calibrate_shape_unlabelled(shapes, template))
     return dataclasses.replace(config, classifier=fitted), '\n'.join(lines)
 
 
