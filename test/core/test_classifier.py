@@ -180,14 +180,19 @@ def _shape_events(rng: np.random.Generator, n_low: int, n_high: int) -> tuple[li
 
 
 def test_shape_classifier_separates_classes_the_slope_alone_mixes() -> None:
-    from tirefriction_ros.core.classifier import ShapeClassifier, calibrate_shape
+    from tirefriction_ros.core.classifier import (
+        ShapeClassifier,
+        calibrate_shape,
+        calibrate_shape_unlabelled,
+    )
 
     rng = np.random.default_rng(11)
     train, truth = _shape_events(rng, 20, 30)
     test, test_truth = _shape_events(rng, 200, 300)
     template = ClassifierParams(mu_cut=0.4, min_probability=0.75)
     labelled = calibrate_shape(train, (truth > 0.8).astype(int), template)
-    for params in (labelled,):
+    unlabelled = calibrate_shape_unlabelled(train, template)
+    for params in (labelled, unlabelled):
         c = ShapeClassifier(params)
         decisions = [c.classify(1.0 / f.compliance, 0.5, shape=f).surface for f in test]
         decided = [(d, t) for d, t in zip(decisions, test_truth, strict=True) if d is not None]
@@ -222,4 +227,4 @@ def test_shape_statistics_must_be_a_covariance() -> None:
     with pytest.raises(ConfigError, match=r'classifier\.shape_cov'):
         ClassifierParams(shape_cov=(1e-5, 1e-3, 1e-5))
     with pytest.raises(ConfigError, match=r'classifier\.shape_mean'):
-        ClassifierParams(shape_mean=(0.04, 0.02))
+        ClassifierParams(shape_mean=(0.04, 0.02, 0.03))

@@ -165,11 +165,12 @@ def test_slope_std_counts_correlated_regressor_noise() -> None:
 
 
 def test_curvature_fit_recovers_the_brush_models_mu_max_whatever_its_stiffness() -> None:
-    """b/a of the second-order fit is 1/(3 mu_max) for the brush model (Eq. 8)."""
+    """b/a of the second-order fit tells mu_max, not the stiffness (brush model, Eq. 8)."""
     from tirefriction_ros.core.regression import fit_slip_curvature
     from tirefriction_ros.sim.tires import BrushTire, brush_slip
 
     mu_cut = 0.4
+    by_stiffness = []
     for stiffness in (25.0, 40.0, 80.0):
         ratios = []
         for mu_max in (0.6, 1.0):
@@ -182,8 +183,12 @@ def test_curvature_fit_recovers_the_brush_models_mu_max_whatever_its_stiffness()
             fit = fit_slip_curvature(mu[keep], s[keep], 0)
             ratios.append(fit.curvature / fit.compliance)
         wet, dry = ratios
-        # the third-order term and the slip definition leave a bias; the order is clear
-        assert 0.33 < wet < 0.75 and 0.2 < dry < 0.45 and wet > 1.4 * dry, (stiffness, ratios)
+        # up to mu_cut the higher-order terms add to b; 1/(3 mu_max) is the small-mu limit
+        assert 0.9 < wet < 1.4 and 0.3 < dry < 0.6 and wet > 2 * dry, (stiffness, ratios)
+        by_stiffness.append(ratios)
+    # a stiffer tyre of the same road bends the same: within 10 % over a 3.2x stiffness range
+    spread = np.ptp(by_stiffness, axis=0) / np.mean(by_stiffness, axis=0)
+    assert np.all(spread < 0.1), spread
 
 
 def test_curvature_fit_covariance_matches_the_spread_over_noise_draws() -> None:

@@ -620,9 +620,13 @@ def calibrate_shape_unlabelled(
 
     A mixture of ``len(template.surfaces)`` Gaussians with one shared
     covariance, fitted by expectation-maximisation to the events' (a, b).
-    Components are ordered by the compliance they predict at mu_cut,
-    :math:`a + b\,\mu_{cut}`, falling: the least compliant is the grippiest
-    road (slopes rise with mu_max).
+    The components start from the curvature that the compliance does not
+    explain (the residual of a line of b on a, split at its quantiles), so
+    that they part by :math:`b/a`, that is by mu_max, and not along the
+    stiffness that spreads :math:`a` within every class. They are ordered by
+    the compliance they predict at mu_cut, :math:`a + b\,\mu_{cut}`, falling:
+    the least compliant is the grippiest road (slopes rise with mu_max); that
+    order holds where the curvature is too noisy to tell.
 
     Parameters
     ----------
@@ -661,11 +665,12 @@ def calibrate_shape_unlabelled(
         msg = (f'unlabelled calibration needs at least {4 * n_class} curvature fits, '
                f'got {x.shape[0]}')
         raise EstimationError(msg)
-    # the compliance predicted at mu_cut, a + b mu_cut: the direction that orders the classes
-    direction = np.array([1.0, template.mu_cut])
-    projection = x @ direction
-    edges = np.quantile(projection, np.linspace(0.0, 1.0, n_class + 1))
-    share = np.clip(np.searchsorted(edges[1:-1], projection, side='right'), 0, n_class - 1)
+    # start from the curvature the compliance does not explain: the residual of b on a
+    # splits by b/a, that is by mu_max, and not by the stiffness that spreads a in every class
+    line = np.polynomial.polynomial.polyfit(x[:, 0], x[:, 1], 1)
+    residual = x[:, 1] - np.polynomial.polynomial.polyval(x[:, 0], line)
+    edges = np.quantile(-residual, np.linspace(0.0, 1.0, n_class + 1))
+    share = np.clip(np.searchsorted(edges[1:-1], -residual, side='right'), 0, n_class - 1)
     r = np.eye(n_class)[share]
     for _ in range(iterations):
         # M step
@@ -689,7 +694,8 @@ def calibrate_shape_unlabelled(
         log_p -= log_p.max(axis=1, keepdims=True)
         r = np.exp(log_p)
         r /= r.sum(axis=1, keepdims=True)
-    order = np.argsort(-(mean @ direction))
+    # the compliance predicted at mu_cut, a + b mu_cut, falls as mu_max rises (k rises)
+    order = np.argsort(-(mean @ np.array([1.0, template.mu_cut])))
     return dataclasses.replace(
         template,
         shape_mean=tuple(float(v) for m in mean[order] for v in m),
