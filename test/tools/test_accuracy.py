@@ -27,7 +27,8 @@ def document(tmp_path_factory: pytest.TempPathFactory) -> dict:
     out = tmp / 'a.json'
     assert main(['accuracy', '--campaign', str(campaign), '--seeds', '1', '--scenario', 'paper',
                  '--scenario', 'all_wheel_reference', '--json', str(out),
-                 '--report', str(tmp / 'report'), '--quiet', '--jobs', '1']) == 0
+                 '--report', str(tmp / 'report'), '--quiet', '--jobs', '1',
+                 '--vehicle', 'none']) == 0
     assert (tmp / 'report' / 'error_vs_demand.png').stat().st_size > 0
     assert 'all_wheel_reference' in (tmp / 'report' / 'accuracy.txt').read_text()
     return json.loads(out.read_text())
@@ -38,7 +39,7 @@ def test_every_method_at_every_table_demand(document: dict) -> None:
     assert document['calibration_seed'] == 1
     for name in ('paper', 'all_wheel_reference'):
         results = document['scenarios'][name]['results']
-        assert set(results) == {'paper', 'likelihood', 'unlabelled'}
+        assert set(results) == {'paper', 'likelihood', 'shape', 'unlabelled'}
         for method, by_cut in results.items():
             for cut in ('0.2', '0.3', '0.4'):
                 r = by_cut[cut]

@@ -413,11 +413,12 @@ def calibrate_classifier(
             raise EstimationError(msg)
         groups.append(slopes[members])
         mu_max.append(float(np.mean(truth[members])))
-    order = np.argsort([float(np.median(g)) for g in groups])
-    if list(order) != list(range(len(groups))):
+    medians = [float(np.median(g)) for g in groups]
+    means = [float(np.mean(g)) for g in groups]
+    if any(b <= a for values in (medians, means) for a, b in itertools.pairwise(values)):
         msg = (
             'calibration found slopes that do not rise with mu_max; medians by class: '
-            f'{[round(float(np.median(g)), 2) for g in groups]!r}'
+            f'{[round(m, 2) for m in medians]!r}, means {[round(m, 2) for m in means]!r}'
         )
         raise EstimationError(msg)
     thresholds = [best_threshold(lo, hi).threshold for lo, hi in itertools.pairwise(groups)]
