@@ -66,8 +66,7 @@ def test_the_fixed_default_thresholds_fail_on_the_stiff_tyre_vehicle(
     suv: dict[str, Any],
 ) -> None:
     """Uncalibrated, every SUV braking is steeper than the paper car's dry road: all 'dry'."""
-    fixed = suv['fixed_defaults']['paper']
-    assert fixed['undecided'] == 0.0
-    assert fixed['error'] >= 3 / 7 - 1e-9, fixed  # every soapy braking called dry
-    calibrated = suv['results']['paper']['0.4']
-    assert calibrated['error'] < fixed['error'], (calibrated, fixed)
+    for method in ('paper', 'shape'):
+        fixed = suv['fixed_defaults'][method]
+        # every braking decided, and every one of the 3 soapy brakings called dry
+        assert fixed['decided'] == 7 and fixed['wrong'] == 3, (method, fixed)
