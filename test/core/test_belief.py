@@ -10,7 +10,8 @@ from tirefriction_ros.core.estimator import EventEstimator
 from tirefriction_ros.core.events import SlipSample
 from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
 
-CONFIG = EstimatorConfig()
+# the belief fuses the likelihoods of k_cut; its decisions are those of that method
+CONFIG = EstimatorConfig(classifier=ClassifierParams(method='likelihood'))
 # the road of each braking: changes after 8, 16, 24, ... brakings
 ROADS = (['dry'] * 8 + ['lubricated'] * 8) * 4
 

@@ -108,7 +108,7 @@ def test_reconfigure_defers_segmentation_and_fit_values_until_the_live_event_end
     changed = dataclasses.replace(
         CONFIG,
         regression=RegressionParams(initial_covariance=1e9, forgetting=0.9),
-        classifier=ClassifierParams(k_threshold=(500.0,)),
+        classifier=ClassifierParams(method='paper', k_threshold=(500.0,)),
     )
     estimator.reconfigure(changed)
     assert estimator.pending_config == changed

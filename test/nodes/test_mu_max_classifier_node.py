@@ -182,8 +182,9 @@ def test_new_threshold_applies_to_a_live_event_and_decision_is_latched(
     rig.feed(points[:middle])
     assert rig.node.estimators[event.wheel].live
     # every dry slope lies below this boundary, so the event must come out lubricated
-    result = rig.node.set_parameters([Parameter('classifier.k_threshold', value=[500.0])])[0]
-    assert result.successful, result.reason
+    results = rig.node.set_parameters([Parameter('classifier.method', value='paper'),
+                                       Parameter('classifier.k_threshold', value=[500.0])])
+    assert all(r.successful for r in results), [r.reason for r in results]
     rig.feed(points[middle:])
     assert spin_until(rig.executor, lambda: len(rig.estimates) == 1)
     live = rig.live_values()[0]

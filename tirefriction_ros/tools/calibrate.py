@@ -107,7 +107,18 @@ def calibrate(
             f'  threshold k = {fitted.k_threshold[0]:.2f}: '
             f'{fit.errors}/{fit.n} training events misclassified ({100 * fit.error_rate:.1f}%)'
         )
+    lines.append(_shape_line(fitted))
     return dataclasses.replace(config, classifier=fitted), '\n'.join(lines)
+
+
+def _shape_line(fitted: ClassifierParams) -> str:
+    """The curvature statistics of method 'shape', as b/a of each class mean."""
+    means = np.asarray(fitted.shape_mean).reshape(-1, 2)
+    if means.shape[0] != len(fitted.surfaces):
+        return '  shape: no curvature statistics for these classes'
+    ratios = ', '.join(f'{name} {b / a:.2f}' for name, (a, b) in zip(fitted.surfaces, means,
+                                                                     strict=True))
+    return f'  shape: curvature / compliance b/a by class: {ratios}'
 
 
 def unlabelled_slopes(
@@ -181,6 +192,7 @@ def calibrate_without_labels(
                      f'(mu_max {fitted.mu_max[i]:g}, nominal)')
     lines.append('  thresholds k = ' + ', '.join(f'{t:.2f}' for t in fitted.k_threshold))
     fitted = _with_shape(fitted, lambda template: calibrate_shape_unlabelled(shapes, template))
+    lines.append(_shape_line(fitted))
     return dataclasses.replace(config, classifier=fitted), '\n'.join(lines)
 
 
