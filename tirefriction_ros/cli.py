@@ -11,11 +11,18 @@ from typing import TYPE_CHECKING, Any
 
 from tirefriction_ros.core.errors import TireFrictionError
 from tirefriction_ros.core.params import CLASSIFIER_METHODS
-from tirefriction_ros.resources import default_campaign_path, find_share, share_candidates
+from tirefriction_ros.resources import (
+    campaign_path,
+    default_campaign_path,
+    find_share,
+    share_candidates,
+)
 
 #: The scenarios of `tirefriction accuracy` (tools/accuracy.py), without importing it.
 ACCURACY_SCENARIOS = ('paper', 'all_wheel_reference', 'all_wheel_torque', 'observer_only',
                       'traction_fwd', 'surface_change')
+#: The further vehicles of `tirefriction accuracy`: config/campaign_NAME.yaml.
+ACCURACY_VEHICLES = ('suv', 'compact')
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -234,6 +241,8 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
 
     campaign = load_campaign(args.campaign or default_campaign_path())
     seeds = [campaign.seed + i for i in range(args.seeds)]
+    names = [v for v in (args.vehicle or ACCURACY_VEHICLES) if v != 'none']
+    vehicles = {name: load_campaign(campaign_path(name)) for name in dict.fromkeys(names)}
     scenarios = args.scenario or (*SCENARIOS, DRIVES)
     drives = None
     if DRIVES in scenarios:
@@ -241,6 +250,7 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
     document = _clean(accuracy(
         campaign, _config(args.params), seeds=seeds, scenarios=scenarios,
         methods=args.method or METHODS, jobs=args.jobs, quiet=args.quiet, drives=drives,
+        vehicles=vehicles,
         drive_seeds=None if drives is None else [drives.seed + i for i in range(args.seeds)],
     ))
     print(format_table(document['table']))
@@ -430,6 +440,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='surface-change campaign (default: config/campaign_surface_change.yaml)')
     p.add_argument('--method', action='append', choices=(*CLASSIFIER_METHODS, 'unlabelled'),
                    help='run only this method (repeatable; default all)')
+    p.add_argument('--vehicle', action='append', choices=(*ACCURACY_VEHICLES, 'none'),
+                   help='further vehicle under the paper protocol, config/campaign_NAME.yaml '
+                   "(repeatable; default all; 'none' for the paper vehicle alone)")
     p.add_argument('--params', type=Path, metavar='P.yaml')
     p.add_argument('--jobs', type=int)
     common(p)

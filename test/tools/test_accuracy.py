@@ -28,7 +28,8 @@ def document(tmp_path_factory: pytest.TempPathFactory) -> dict:
     assert main(['accuracy', '--campaign', str(campaign), '--seeds', '1', '--scenario', 'paper',
                  '--scenario', 'all_wheel_reference', '--scenario', 'traction_fwd',
                  '--json', str(out),
-                 '--report', str(tmp / 'report'), '--quiet', '--jobs', '1']) == 0
+                 '--report', str(tmp / 'report'), '--quiet', '--jobs', '1',
+                 '--vehicle', 'none']) == 0
     assert (tmp / 'report' / 'error_vs_demand.png').stat().st_size > 0
     text = (tmp / 'report' / 'accuracy.txt').read_text()
     assert 'all_wheel_reference' in text and 'traction_fwd' in text
@@ -41,7 +42,7 @@ def test_every_method_at_every_table_demand(document: dict) -> None:
     assert list(document['scenarios']) == ['paper', 'all_wheel_reference', 'traction_fwd']
     for name in ('paper', 'all_wheel_reference'):
         results = document['scenarios'][name]['results']
-        assert set(results) == {'paper', 'likelihood', 'unlabelled'}
+        assert set(results) == {'paper', 'likelihood', 'shape', 'unlabelled'}
         for method, by_cut in results.items():
             for cut in ('0.2', '0.3', '0.4'):
                 r = by_cut[cut]

@@ -28,9 +28,12 @@ from tirefriction_ros.core.classifier import (
 )
 from tirefriction_ros.core.events import BrakingEventDetector, EndReason, SlipSample
 from tirefriction_ros.core.regression import (
+    NO_CURVATURE,
+    CurvatureFit,
     KCutCurve,
     RecursiveSlipSlope,
     SlopeFit,
+    fit_slip_curvature,
     slip_slope_std,
 )
 from tirefriction_ros.interfaces import NS_PER_S
@@ -88,6 +91,9 @@ class EventEstimate:
         ``'braking'`` (mu and slip negative, decided at ``classifier.mu_cut``)
         or ``'traction'`` (the driven wheel accelerating: mu and slip
         positive, decided at ``traction.mu_cut``).
+    shape : CurvatureFit
+        Compliance and curvature of the slip curve behind ``k``
+        (`fit_slip_curvature`); `NO_CURVATURE` if no fit.
     """
 
     wheel: str
@@ -107,6 +113,7 @@ class EventEstimate:
     fused_surface: str | None = None
     fused_probability: float = 0.0
     kind: str = 'braking'
+    shape: CurvatureFit = NO_CURVATURE
 
     @property
     def t_start(self) -> float:
@@ -414,9 +421,10 @@ def close_event(
     chosen = final if final.mu_cut <= target else curve.fit_at(target)
     behind = fit_samples(samples, chosen.mu_cut)
     speed_std = max((x.speed_std_mps for x in behind), default=0.0)
-    k_std = slip_slope_std(
-        [x.mu for x in behind], [x.s for x in behind], config.observer.derivative_window,
-    )
+    lag = config.observer.derivative_window
+    behind_mu, behind_s = [x.mu for x in behind], [x.s for x in behind]
+    k_std = slip_slope_std(behind_mu, behind_s, lag)
+    shape = fit_slip_curvature(behind_mu, behind_s, lag)
     limit = config.observer.max_speed_std_mps
     if chosen.n < config.regression.min_points:
         decision = undecided('too few samples')
@@ -426,7 +434,7 @@ def close_event(
             f'observer.max_speed_std_mps {limit:g}'
         )
     else:
-        decision = classifier.classify(chosen.k, final.mu_cut, k_std)
+        decision = classifier.classify(chosen.k, final.mu_cut, k_std, shape)
     usable = (
         chosen.n >= config.regression.min_points and speed_std <= limit
         and final.mu_cut >= target and math.isfinite(chosen.k) and chosen.k > 0
@@ -454,6 +462,7 @@ def close_event(
         fused_surface=fused_surface,
         fused_probability=fused_probability,
         kind=kind,
+        shape=shape,
     )
 
 
