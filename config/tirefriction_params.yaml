@@ -79,6 +79,8 @@ mu_max_classifier_node:
     observer.min_speed_mps: 2.0
     observer.max_gap_s: 0.1
     observer.max_wheel_accel_radps2: 2000.0
+    observer.tone_ring_correction: false
+    observer.tone_ring_teeth: 50
     events.mu_start: 0.1
     events.mu_end: 0.03
     events.release_hold_s: 0.2

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from typing import TYPE_CHECKING
 
@@ -43,7 +44,11 @@ def test_the_fit_is_the_offline_unlabelled_calibration_of_the_newest_slopes() ->
     learnt = baseline.apply(TEMPLATE)
     assert learnt.k_mean[0] == pytest.approx(45, abs=3)
     assert learnt.k_mean[1] == pytest.approx(70, abs=4)
-    assert learnt.mu_cut == TEMPLATE.mu_cut and learnt.method == TEMPLATE.method
+    assert learnt.mu_cut == TEMPLATE.mu_cut
+    # slope classes are learnt: the default shape method decides by their likelihoods
+    assert TEMPLATE.method == 'shape' and learnt.method == 'likelihood'
+    paper = dataclasses.replace(TEMPLATE, method='paper')
+    assert baseline.apply(paper).method == 'paper'
     assert baseline.push(float('nan'), 1.0) is None and len(baseline.slopes) == 40
 
 

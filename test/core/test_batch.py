@@ -262,7 +262,7 @@ def test_segmentation_follows_the_detector() -> None:
     phase = np.sin(2.0 * np.pi * stamps / 3e9) * rng.uniform(0.3, 1.0, n // 400).repeat(400)
     mu = -0.6 * np.clip(phase, 0.0, None) + rng.normal(0.0, 0.01, n)
     s = mu / 25.0 + rng.normal(0.0, 0.01, n) - (rng.random(n) < 0.01) * 0.3
-    detector = BrakingEventDetector(params)
+    detector = BrakingEventDetector(params, -1)
     expected = []
     first = start = -1
     for i, (t, m, x) in enumerate(zip(stamps.tolist(), mu.tolist(), s.tolist(), strict=True)):

@@ -116,6 +116,6 @@ def test_traction_is_scored_at_its_own_demand_beside_braking(document: dict) -> 
     assert 4 <= r['events'] <= 8 and r['decided'] >= 4, r
     assert '0.4' not in traction['results']['paper'], 'not at the brakings\' demand'
     rows = {r['method']: r for r in document['traction_table']}
-    assert set(rows) == {'paper', 'likelihood', 'unlabelled'}
+    assert set(rows) == {'paper', 'likelihood', 'shape', 'unlabelled'}
     assert rows['paper']['braking (paper) at 0.4'].endswith('undecided')
     assert all(r['scenario'] != 'traction_fwd' for r in document['table'])

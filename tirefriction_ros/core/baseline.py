@@ -115,10 +115,18 @@ class OnlineBaseline:
         return fitted
 
     def apply(self, classifier: ClassifierParams) -> ClassifierParams:
-        """``classifier`` with the learnt class statistics, or as it is before a fit."""
+        """``classifier`` with the learnt class statistics, or as it is before a fit.
+
+        The baseline learns slope classes, so a ``shape`` classifier (whose
+        curvature classes it does not learn) decides by the learnt slope
+        likelihoods (``likelihood``) once there is a fit.
+        """
         if self.fitted is None or self.fitted.surfaces != classifier.surfaces:
             return classifier
-        return dataclasses.replace(classifier, **{f: getattr(self.fitted, f) for f in LEARNT})
+        learnt = {f: getattr(self.fitted, f) for f in LEARNT}
+        if classifier.method == 'shape':
+            learnt['method'] = 'likelihood'
+        return dataclasses.replace(classifier, **learnt)
 
     def state(self) -> dict[str, Any]:
         """The baseline as a JSON-ready document."""

@@ -572,17 +572,21 @@ class EventMasks(NamedTuple):
 
 def braking_masks(
     stamps_ns: NDArray[np.int64], mu: NDArray[np.float64], s: NDArray[np.float64],
-    params: EventParams,
+    params: EventParams, direction: int = -1,
 ) -> EventMasks:
     """The conditions of `BrakingEventDetector`, for every sample at once.
 
-    A start is abs(mu) above ``mu_start`` with abs(s) at most ``slip_lock``;
-    an end is a gap, a lock (abs(s) above ``slip_lock``) or a release
-    (abs(mu) below ``mu_end`` for ``release_hold_s``), in that precedence; a
-    quiet sample (abs(mu) below ``mu_end``) re-arms after a lock or a gap.
+    A start is ``direction * mu`` above ``mu_start`` (abs(mu) for direction
+    0) with abs(s) at most ``slip_lock``; an end is a gap, a lock (abs(s)
+    above ``slip_lock``), the force turning round (``direction * mu`` below
+    ``-mu_start``) or a release (abs(mu) below ``mu_end`` for
+    ``release_hold_s``), in that precedence; a quiet sample (abs(mu) below
+    ``mu_end``) re-arms after a lock or a gap. The default direction -1 is
+    a braking's.
     """
     n = stamps_ns.size
     demand = np.abs(mu)
+    pushed = direction * mu if direction else demand
     lock = np.abs(s) > params.slip_lock
     gap = np.zeros(n, dtype=bool)
     gap[1:] = np.diff(stamps_ns) > params.max_gap_s * NS_PER_S
@@ -591,10 +595,12 @@ def braking_masks(
     run_start = np.maximum.accumulate(
         np.where(quiet & ~np.concatenate(([False], quiet[:-1])), np.arange(n), 0))
     release = quiet & (stamps_ns - stamps_ns[run_start] >= params.release_hold_s * NS_PER_S)
+    if direction:
+        release |= direction * mu < -params.mu_start
     ends = np.flatnonzero(gap | lock | release)
     reasons = [EndReason.GAP if g else EndReason.LOCK if k else EndReason.RELEASE
                for g, k in zip(gap[ends].tolist(), lock[ends].tolist(), strict=True)]
-    return EventMasks(np.flatnonzero((demand > params.mu_start) & ~lock), ends, reasons,
+    return EventMasks(np.flatnonzero((pushed > params.mu_start) & ~lock), ends, reasons,
                       np.flatnonzero(quiet), np.flatnonzero(gap))
 
 

@@ -548,8 +548,9 @@ class EstimatorConfig:
 
         Classes, method and belief settings stay those of ``classifier``;
         the ``shape`` method's classes are calibrated on brakings at
-        ``classifier.mu_cut``, so traction events take the slope likelihoods
-        (``likelihood``) in its place.
+        ``classifier.mu_cut``, so traction events take the paper's threshold
+        on k_cut (``paper``) in its place: at a traction demand it decides
+        nearly every event, and with fewer errors than the slope likelihoods.
         """
         t = self.traction
         n = len(self.classifier.surfaces)
@@ -559,7 +560,7 @@ class EstimatorConfig:
                 f'and {n - 1} values for the classes {list(self.classifier.surfaces)!r}'
             )
             raise ConfigError(msg)
-        method = 'likelihood' if self.classifier.method == 'shape' else self.classifier.method
+        method = 'paper' if self.classifier.method == 'shape' else self.classifier.method
         return dataclasses.replace(
             self.classifier, mu_cut=t.mu_cut, k_mean=t.k_mean, k_std=t.k_std,
             k_threshold=t.k_threshold, k_noise_std=t.k_noise_std, method=method,
