@@ -119,3 +119,18 @@ def test_traction_is_scored_at_its_own_demand_beside_braking(document: dict) -> 
     assert set(rows) == {'paper', 'likelihood', 'shape', 'unlabelled'}
     assert rows['paper']['braking (paper) at 0.4'].endswith('undecided')
     assert all(r['scenario'] != 'traction_fwd' for r in document['table'])
+
+
+def test_a_calibration_out_of_the_schema_range_is_reported_not_raised(monkeypatch) -> None:
+    from tirefriction_ros.core.errors import ConfigError
+    from tirefriction_ros.core.params import EstimatorConfig
+    from tirefriction_ros.tools import accuracy
+
+    def refuse(*_args: object) -> None:
+        msg = 'classifier.k_std must lie in [1e-06, 10000.0], got (18.2, 17199.1)'
+        raise ConfigError(msg)
+
+    monkeypatch.setattr(accuracy, 'calibrated', refuse)
+    result = accuracy.evaluate_scenario([], {2003: []}, EstimatorConfig(), ['paper'], (0.4,))
+    assert result == {'paper': {'0.4': {'calibration': 'classifier.k_std must lie in '
+                                                     '[1e-06, 10000.0], got (18.2, 17199.1)'}}}

@@ -48,7 +48,7 @@ from tirefriction_ros.core.classifier import (
     calibrate_unlabelled,
     make_classifier,
 )
-from tirefriction_ros.core.errors import EstimationError
+from tirefriction_ros.core.errors import ConfigError, EstimationError
 from tirefriction_ros.core.estimator import fit_samples
 from tirefriction_ros.core.params import WheelParams
 from tirefriction_ros.core.pipeline import estimate_recording
@@ -347,7 +347,8 @@ def evaluate_scenario(
             key = f'{mu_cut:g}'
             try:
                 classifier = calibrated(method, calibration, config, mu_cut)
-            except EstimationError as err:
+            except (EstimationError, ConfigError) as err:
+                # e.g. a class spread past the schema's range from near-singular low-demand fits
                 by_demand[key] = {'calibration': str(err)}
                 continue
             pooled = score(classifier, pooled_events, config)
