@@ -116,6 +116,19 @@ def test_brakings_and_traction_of_a_wheel_feed_one_belief() -> None:
     assert braking.belief is estimators.traction['wheel_fl'].belief
     assert braking.belief.events == 2, 'both events were fused'
     assert estimators.traction['wheel_fr'].belief is not braking.belief
+    # the road belief topic reads every wheel's belief, the traction-only wheel's too
+    assert estimators.beliefs == {'wheel_fl': braking.belief,
+                                  'wheel_fr': estimators.traction['wheel_fr'].belief}
+
+
+def test_traction_events_do_not_teach_the_braking_baseline() -> None:
+    from tirefriction_ros.core.baseline import learnable
+
+    samples = ramp(1.0, 30.0, 0.5, np.random.default_rng(2))
+    (event,) = events(EventEstimator(FWD, 'wheel_fl', kind='traction'), samples)
+    assert event.demand >= FWD.classifier.mu_cut and event.k > 0
+    assert not learnable(event, FWD)
+    assert learnable(dataclasses.replace(event, kind='braking'), FWD)
 
 
 def test_reconfigure_adds_and_drops_traction_estimators() -> None:

@@ -49,9 +49,13 @@ LEARNT = ('k_mean', 'k_std', 'k_threshold', 'k_noise_std')
 
 
 def learnable(estimate: EventEstimate, config: EstimatorConfig) -> bool:
-    """Whether a braking's slope may teach the baseline: a fit at mu_cut on a known speed."""
+    """Whether a braking's slope may teach the baseline: a fit at mu_cut on a known speed.
+
+    Traction events are not: their slopes are taken at ``traction.mu_cut``.
+    """
     return (
-        estimate.demand >= config.classifier.mu_cut
+        estimate.kind == 'braking'
+        and estimate.demand >= config.classifier.mu_cut
         and math.isfinite(estimate.k) and estimate.k > 0
         and estimate.speed_std_mps <= config.observer.max_speed_std_mps
         and estimate.decision.reason != 'too few samples'

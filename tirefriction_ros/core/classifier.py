@@ -1,10 +1,13 @@
-"""Road-surface classification from the slip slope k_cut (Sec. 4.3 of [1]_).
+"""Road-surface classification from the slip curve below mu_cut (Sec. 4.3 of [1]_).
 
-A larger slope at a given friction demand means a higher mu_max. The
-classifier maps k_cut at the configured mu_cut to one of the calibrated
-surface classes by thresholds, and reports a confidence: the posterior
-probability of the chosen class under a Gaussian model of k_cut per class
-with equal priors.
+A larger slope at a given friction demand means a higher mu_max. Three
+methods (``classifier.method``): ``paper`` maps k_cut at the configured
+mu_cut to one of the calibrated surface classes by thresholds, and reports
+a confidence, the posterior of the chosen class under a Gaussian model of
+k_cut per class with equal priors; ``likelihood`` decides by those class
+likelihoods with the event's own slope uncertainty and abstains when
+unsure; ``shape``, the default, adds the curve's curvature below mu_cut
+(the secant effect) to its compliance in explicit class likelihoods.
 
 References
 ----------
@@ -193,21 +196,21 @@ def _psd(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
 class ShapeClassifier(LikelihoodClassifier):
     r"""Explicit class likelihoods of the slip curve's compliance and curvature below mu_cut.
 
-    Each braking's samples up to mu_cut give :math:`	heta = (a, b)` of
+    Each braking's samples up to mu_cut give :math:`\theta = (a, b)` of
     :math:`|s| = a|\mu| + b\mu^2 + \delta`
     (`tirefriction_ros.core.regression.fit_slip_curvature`), with their
     covariance :math:`\Sigma`. :math:`a` is the inverse of the tangent
     slope; :math:`b/a` grows as mu_max falls whatever the tyre's stiffness
     (the secant effect), so the pair separates the classes where the slope
     alone mixes a soft dry tyre with a stiff wet one. Each class c has
-    :math:`	heta \sim N(m_c, S)` across brakings (``classifier.shape_mean``,
+    :math:`\theta \sim N(m_c, S)` across brakings (``classifier.shape_mean``,
     ``classifier.shape_cov``, shared), and a fit poorer than the
     calibration's typical one (``classifier.shape_noise_cov``,
-    :math:`ar\Sigma`) widens the likelihoods:
+    :math:`\bar\Sigma`) widens the likelihoods:
 
     .. math::
-        p(	heta \mid c) = Nig(	heta;\, m_c,\, S + [\Sigma - ar\Sigma]_+ig),
-        \qquad P(c \mid 	heta) = rac{p(	heta \mid c)}{\sum_j p(	heta \mid j)}
+        p(\theta \mid c) = N\big(\theta;\, m_c,\, S + [\Sigma - \bar\Sigma]_+\big),
+        \qquad P(c \mid \theta) = \frac{p(\theta \mid c)}{\sum_j p(\theta \mid j)}
 
     with equal priors and :math:`[\cdot]_+` the positive semi-definite part.
     The event is undecided when the most probable class is below

@@ -518,6 +518,11 @@ class WheelEstimators(Mapping[str, EventEstimator]):
         return self._pairs
 
     @property
+    def beliefs(self) -> dict[str, RoadBelief]:
+        """The road belief of every wheel estimated, braked or driven (one per wheel)."""
+        return {w: e.belief for w, e in self._pairs}
+
+    @property
     def wheels(self) -> tuple[str, ...]:
         """Every wheel an estimator needs, braked wheels first."""
         return tuple(dict.fromkeys(w for w, _ in self._pairs))

@@ -416,10 +416,9 @@ class MuMaxClassifierNode(EstimatorNode):
         self.learn(estimate)
 
     def road_belief(self) -> RoadBeliefState:
-        """The fused road belief of the braked wheels' filters now."""
+        """The fused road belief of every estimated wheel's filter now (brakings and traction)."""
         return road_belief_state(
-            self.config.classifier.surfaces,
-            {w: e.belief for w, e in self.estimators.items()}, self.config.wheels.names,
+            self.config.classifier.surfaces, self.estimators.beliefs, self.config.wheels.names,
         )
 
     def publish_belief(self, stamp_ns: int) -> None:
