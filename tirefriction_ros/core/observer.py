@@ -401,7 +401,9 @@ class SlipCurveObserver:
         inertia = -p.wheel_inertia_kgm2
         fx = [inertia * x / r for x in omega_dot]
         braked = self._braked
-        drive_total = self._drive_total(sample, accel, v, rates[:4])
+        # Eq. (10), once: the braked wheels' total and the load model both take it
+        traction = _traction(accel, v, p)
+        drive_total = self._drive_total(sample, accel, v, rates[:4]) if self._driven else None
         if drive_total is not None:
             # accelerating: the driven wheels carry Eq. 10 less the free wheels' forces
             driven = self._driven
@@ -415,8 +417,7 @@ class SlipCurveObserver:
                 fx[i] = f
         else:
             # braked_wheel_force, Eq. (11): the total of Eq. (10) less the free wheels
-            braked_total = (_traction(accel, v, p)
-                            - _sum([inertia * omega_dot[i] / r for i in self._free]))
+            braked_total = traction - _sum([fx[i] for i in self._free])
             if len(braked) == 1:
                 fx[braked[0]] = braked_total
             else:
@@ -426,7 +427,7 @@ class SlipCurveObserver:
                 )
                 for i, f in zip(braked, forces.tolist(), strict=True):
                     fx[i] = f
-        nz = self.suspension.step(_traction(accel, v, p), dt_s)
+        nz = self.suspension.step(traction, dt_s)
         if v < self.config.observer.min_speed_mps:
             return None
         # slip, Eq. (4), of the wheel speeds r max(omega, 0), as np.maximum and np.where
