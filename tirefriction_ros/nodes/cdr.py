@@ -149,7 +149,6 @@ class JointStateWriter:
             offsets.append(len(head))
             head += bytes(8 * n)
         self._buffer = bytearray(CDR_LE) + head
-        self._n = n
         # writable views of the three arrays in the buffer
         self._arrays = [np.frombuffer(self._buffer, dtype='<f8', count=n, offset=4 + o)
                         for o in offsets]
