@@ -94,6 +94,10 @@ class EventEstimate:
     shape : CurvatureFit
         Compliance and curvature of the slip curve behind ``k``
         (`fit_slip_curvature`); `NO_CURVATURE` if no fit.
+    evidence : tuple of float
+        What this event told the road belief: the likelihood p(k | c) of each
+        class, normalised, in the order of ``classifier.surfaces``; empty
+        when it told nothing (no usable slope).
     """
 
     wheel: str
@@ -114,6 +118,7 @@ class EventEstimate:
     fused_probability: float = 0.0
     kind: str = 'braking'
     shape: CurvatureFit = NO_CURVATURE
+    evidence: tuple[float, ...] = ()
 
     @property
     def t_start(self) -> float:
@@ -463,6 +468,7 @@ def close_event(
         fused_probability=fused_probability,
         kind=kind,
         shape=shape,
+        evidence=() if likelihood is None else tuple(float(x) for x in likelihood),
     )
 
 

@@ -581,16 +581,22 @@ def drive_summary(document: dict[str, Any]) -> str:
     if not d:
         return ''
     delay = d['mean_delay']
+    known = d.get('known_change_accuracy')
+    reference = (f'; told where the road changes: {_pct(known)}'
+                 if known is not None else '')
+    if delay is not None and math.isfinite(delay):
+        detect = f'a change takes {delay:.2f} brakings to detect on average'
+        detect += (f", at most {d['max_delay']}" if d['max_delay'] is not None
+                   else f", {d['missed']} changes missed")
+    else:
+        detect = 'no change detected'
     return (
         f"surface-change drives (seeds {', '.join(map(str, d['seeds']))}, "
         f"{d['stretch_brakings']} brakings per stretch, hazard {d['change_hazard']:g}): "
         f"fused_surface right on {_pct(d['fused_accuracy'])} of the {d['settled']} brakings "
         f"not among the first {d['settle_brakings']} after a change "
-        f"(each braking alone: {_pct(d['single_accuracy'])});\n"
-        f"a change takes {delay:.2f} brakings to detect on average"
-        if delay is not None and math.isfinite(delay) else 'no change detected'
-    ) + (f", at most {d['max_delay']}" if d['max_delay'] is not None else
-         f", {d['missed']} changes missed") + '.'
+        f"(each braking alone: {_pct(d['single_accuracy'])}{reference});\n{detect}."
+    )
 
 
 def traction_setup(
@@ -739,6 +745,53 @@ def drive_campaign(campaign: Campaign, seed: int,
     return dataclasses.replace(campaign, seed=seed, surfaces=surfaces)
 
 
+def known_change_surfaces(
+    evidence: Sequence[Sequence[float]], first_of_stretch: Sequence[bool],
+    surfaces: Sequence[str],
+) -> list[str | None]:
+    r"""The surface a belief would name that knew where the road changes: the reference.
+
+    It fuses the same evidence as `tirefriction_ros.core.belief.RoadBelief`,
+    but from equal priors at the first braking of each stretch, and without
+    a hazard inside it: :math:`b_c \propto \prod_{i \in \text{stretch}} p(k_i \mid c)`.
+    No filter that must find the changes itself does better on average,
+    so it bounds what fusing these brakings can reach.
+
+    Parameters
+    ----------
+    evidence : sequence of sequence of float
+        Each braking's class likelihoods (`EventEstimate.evidence`); empty
+        when it gave none.
+    first_of_stretch : sequence of bool
+        Whether each braking is the first on a new stretch of road.
+    surfaces : sequence of str
+        The classes.
+
+    Returns
+    -------
+    list of str or None
+        After each braking, the most probable class; None while the stretch
+        has given no evidence.
+
+    Examples
+    --------
+    >>> known_change_surfaces([[0.2, 0.8], [0.6, 0.4], [], [0.9, 0.1]],
+    ...                       [True, False, True, False], ('soapy', 'dry'))
+    ['dry', 'dry', None, 'soapy']
+    """
+    out: list[str | None] = []
+    log_b = np.zeros(len(surfaces))
+    seen = False
+    for likelihood, first in zip(evidence, first_of_stretch, strict=True):
+        if first:
+            log_b, seen = np.zeros(len(surfaces)), False
+        if len(likelihood) == len(surfaces):
+            log_b = log_b + np.log(np.maximum(np.asarray(likelihood, dtype=np.float64), 1e-300))
+            seen = True
+        out.append(surfaces[int(np.argmax(log_b))] if seen else None)
+    return out
+
+
 def score_drive(
     estimates: Sequence[EventEstimate], labels: Sequence[dict[str, Any]],
     params: ClassifierParams, settle: int = SETTLE_BRAKINGS,
@@ -757,28 +810,44 @@ def score_drive(
     -------
     dict
         ``brakings``: per braking ``truth``, ``fused_surface``,
-        ``fused_probability``, ``surface`` (its own decision), ``settled``;
-        ``settled`` and ``settled_right``, counts; ``delays``, one per change.
+        ``fused_probability``, ``surface`` (its own decision, None when
+        undecided) and its ``confidence``, ``evidence`` (the probability its
+        own likelihoods give the true class, equal priors; None when it gave
+        the belief nothing), ``since_change`` (0 for the first braking of a
+        stretch), ``settled`` and ``known_change_surface``
+        (`known_change_surfaces`); ``settled``, ``settled_right``,
+        ``single_right`` and ``known_change_right``, counts; ``delays``, one
+        per change.
     """
     rows = []
+    evidence: list[tuple[float, ...]] = []
     stretch_index = 0
     for i, label in enumerate(labels):
         if i > 0 and label['surface'] != labels[i - 1]['surface']:
             stretch_index = 0
-        truth = params.surfaces[_truth_index(float(label['mu_max']), params)]
+        truth_index = _truth_index(float(label['mu_max']), params)
         overlap = [(min(e.t_end, label['t_end']) - max(e.t_start, label['t_start']), e)
                    for e in estimates]
         best = max(overlap, key=lambda o: o[0], default=(0.0, None))
         estimate = best[1] if best[0] > 0 else None
+        told = estimate.evidence if estimate else ()
+        evidence.append(told)
         rows.append({
-            'truth': truth,
+            'truth': params.surfaces[truth_index],
             'fused_surface': estimate.fused_surface if estimate else None,
             'fused_probability': estimate.fused_probability if estimate else 0.0,
             'surface': estimate.decision.surface if estimate else None,
+            'confidence': float(estimate.decision.confidence) if estimate else 0.0,
+            'evidence': float(told[truth_index]) if len(told) == len(params.surfaces) else None,
+            'since_change': stretch_index,
             'settled': stretch_index >= settle,
             'first_of_stretch': stretch_index == 0,
         })
         stretch_index += 1
+    known = known_change_surfaces(evidence, [r['first_of_stretch'] for r in rows],
+                                  params.surfaces)
+    for row, surface in zip(rows, known, strict=True):
+        row['known_change_surface'] = surface
     delays: list[int | None] = []
     for i, row in enumerate(rows):
         if i == 0 or not row['first_of_stretch']:
@@ -797,6 +866,7 @@ def score_drive(
         'settled': len(settled),
         'settled_right': sum(r['fused_surface'] == r['truth'] for r in settled),
         'single_right': sum(r['surface'] == r['truth'] for r in settled),
+        'known_change_right': sum(r['known_change_surface'] == r['truth'] for r in settled),
         'delays': delays,
     }
 
@@ -847,26 +917,30 @@ def score_drives(
     Returns
     -------
     dict
-        ``seeds``; ``by_seed``, each drive's `score_drive` with each braking's
-        ``fused`` surface instead of the rows; ``settled``, the brakings not
-        among the first ``SETTLE_BRAKINGS`` of a stretch; ``fused_accuracy``
-        of their ``fused_surface``, pooled; ``single_accuracy``, their own
-        decisions; ``delays``, every change's detection delay in brakings;
+        ``seeds``; ``by_seed``, each drive's `score_drive`, with each
+        braking's ``fused`` surface beside its rows; ``settled``, the
+        brakings not among the first ``SETTLE_BRAKINGS`` of a stretch;
+        ``fused_accuracy`` of their ``fused_surface``, pooled;
+        ``single_accuracy``, their own decisions; ``known_change_accuracy``,
+        a belief told where the road changes (`known_change_surfaces`), the
+        reference for the fused one; ``delays``, every change's detection
+        delay in brakings;
         ``mean_delay``, ``max_delay`` (None when a change was never
         detected) and ``missed`` changes.
     """
     by_seed: dict[str, Any] = {}
-    settled = right = single = 0
+    settled = right = single = known = 0
     delays: list[int | None] = []
     for events, seed in zip(drives, seeds, strict=True):
         drive = join_events(events, gap_s)
         estimates, _ = estimate_recording(drive.recording, config)
         result = score_drive(estimates, drive.labels, config.classifier)
-        by_seed[str(seed)] = {k: v for k, v in result.items() if k != 'brakings'}
-        by_seed[str(seed)]['fused'] = [r['fused_surface'] for r in result['brakings']]
+        by_seed[str(seed)] = {
+            **result, 'fused': [r['fused_surface'] for r in result['brakings']]}
         settled += result['settled']
         right += result['settled_right']
         single += result['single_right']
+        known += result['known_change_right']
         delays.extend(result['delays'])
     found = [d for d in delays if d is not None]
     return {
@@ -877,6 +951,7 @@ def score_drives(
         'settled': settled,
         'fused_accuracy': right / settled if settled else math.nan,
         'single_accuracy': single / settled if settled else math.nan,
+        'known_change_accuracy': known / settled if settled else math.nan,
         'delays': delays,
         'mean_delay': float(np.mean(found)) if found else math.nan,
         'max_delay': max(found) if found and len(found) == len(delays) else None,
