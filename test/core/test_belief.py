@@ -110,3 +110,30 @@ def test_every_record_carries_k_std_and_the_fused_belief() -> None:
     first = events[0]
     assert first.fused_surface == first.decision.surface
     assert first.fused_probability == pytest.approx(first.decision.confidence, abs=0.01)
+
+
+def gentle_braking(t0: int) -> list[SlipSample]:
+    """One braking that peaks at |mu| 0.3, below mu_cut 0.4: no usable slope."""
+    mu = np.concatenate([np.zeros(50), -np.linspace(0.0, 0.3, 150), np.zeros(60)])
+    return [SlipSample(t0 + i * 10_000_000, float(m), float(m / 30.0)) for i, m in enumerate(mu)]
+
+
+def test_the_fused_belief_is_the_filter_of_each_events_evidence() -> None:
+    samples = drive(3)[:6 * 360]
+    samples += gentle_braking(samples[-1].stamp_ns + 5 * 1_000_000_000)
+    events = run(CONFIG, samples)
+    assert len(events) == 7
+    assert events[-1].evidence == (), 'a braking below mu_cut tells the belief nothing'
+    belief = RoadBelief(CONFIG.classifier.surfaces, CONFIG.classifier.change_hazard)
+    for e in events:
+        if e.evidence:
+            assert len(e.evidence) == 2 and sum(e.evidence) == pytest.approx(1.0)
+        surface, p = belief.update(e.evidence or None)
+        assert surface == e.fused_surface
+        assert p == pytest.approx(e.fused_probability, rel=1e-12)
+    # the first braking's belief is its own evidence; one that tells nothing only predicts
+    assert events[0].fused_probability == pytest.approx(max(events[0].evidence), rel=1e-12)
+    h = CONFIG.classifier.change_hazard
+    before = events[-2].fused_probability
+    assert events[-1].fused_surface == events[-2].fused_surface
+    assert events[-1].fused_probability == pytest.approx((1 - h) * before + h * (1 - before))

@@ -60,6 +60,35 @@ def test_fused_belief_beats_each_braking_and_follows_each_change_within_two(
     assert 'at most 2' in summary
 
 
+def test_each_braking_is_reported_beside_a_belief_told_where_the_road_changes(
+    drive: list[SimulatedEvent],
+) -> None:
+    result = score_drives([drive], [SEED], CONFIG)
+    rows = result['by_seed'][str(SEED)]['brakings']
+    assert [r['since_change'] for r in rows] == [0, 1, 2, 3, 4] * 3
+    assert [r['settled'] for r in rows] == [False, False, True, True, True] * 3
+    assert all(0.0 < r['evidence'] < 1.0 for r in rows), 'every braking told the belief'
+    assert [r['truth'] for r in rows] == ['dry'] * 5 + ['lubricated'] * 5 + ['dry'] * 5
+    # told where the road changes, the same evidence is right on all 9 settled brakings
+    assert result['known_change_accuracy'] == result['fused_accuracy'] == 1.0
+    # on the first braking back on dry road, the fused belief still weighs the soapy stretch
+    assert rows[10]['evidence'] > 0.5
+    assert rows[10]['fused_surface'] == 'lubricated' != rows[10]['known_change_surface']
+    summary = drive_summary({DRIVES: {**result, 'stretch_brakings': 5}})
+    assert 'told where the road changes: 100.0%' in summary
+
+
+def test_the_summary_keeps_the_accuracy_when_no_change_was_detected() -> None:
+    document = {DRIVES: {
+        'seeds': [1], 'stretch_brakings': 5, 'change_hazard': 0.05, 'settled': 9,
+        'settle_brakings': 2, 'fused_accuracy': 6 / 9, 'single_accuracy': 5 / 9,
+        'mean_delay': float('nan'), 'max_delay': None, 'missed': 2,
+    }}
+    summary = drive_summary(document)
+    assert 'fused_surface right on 66.7% of the 9 brakings' in summary
+    assert summary.endswith('no change detected.')
+
+
 def test_a_bag_that_kept_only_the_brakings_seconds_apart_works(
     drive: list[SimulatedEvent],
 ) -> None:
