@@ -17,6 +17,7 @@ from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.scenario import SimulatedEvent, load_campaign
 from tirefriction_ros.tools.accuracy import (
     DRIVES,
+    drive_brakings,
     drive_summary,
     score_drives,
     simulate_drives,
@@ -101,3 +102,13 @@ def test_a_bag_that_kept_only_the_brakings_seconds_apart_works(
     assert cut['delays'] == [1, 2], 'each change is followed within two brakings'
     assert cut['fused_accuracy'] > cut['single_accuracy']
     assert fused[-3:] == ['dry'] * 3, 'the belief settles on the last stretch'
+
+
+def test_the_report_shows_each_drive_braking_by_braking(drive: list[SimulatedEvent]) -> None:
+    result = score_drives([drive], [SEED], CONFIG)
+    lines = drive_brakings({DRIVES: result})
+    assert lines[0] == f'{SEED} truth DDDDD LLLLL DDDDD'
+    assert [line.split()[0] for line in lines[1:]] == ['alone', 'fused', 'told']
+    fused = lines[2].split()[1:]
+    # wrong (lower case) only where the belief had not yet followed a change
+    assert fused == ['lDDDD', 'LLLLL', 'lDDDD'], lines

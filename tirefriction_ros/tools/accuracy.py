@@ -599,6 +599,42 @@ def drive_summary(document: dict[str, Any]) -> str:
     )
 
 
+def drive_brakings(document: dict[str, Any]) -> list[str]:
+    """Each surface-change drive braking by braking, one line per belief; [] without drives.
+
+    Each braking is the first letter of a class (``-`` for none), stretches
+    apart: the truth, the braking's own decision, the fused belief, and the
+    belief told where the road changes (`known_change_surfaces`). A letter
+    in lower case is wrong.
+
+    Examples
+    --------
+    >>> rows = [{'truth': t, 'surface': None, 'fused_surface': f, 'known_change_surface': t,
+    ...          'first_of_stretch': i in (0, 2)}
+    ...         for i, (t, f) in enumerate(zip('ddss', 'ddds'))]
+    >>> for line in drive_brakings({DRIVES: {'by_seed': {'7': {'brakings': rows}}}}):
+    ...     print(line)
+    7 truth DD SS
+      alone -- --
+      fused DD dS
+      told  DD SS
+    """
+    lines: list[str] = []
+    for seed, drive in document.get(DRIVES, {}).get('by_seed', {}).items():
+        rows = drive.get('brakings', [])
+        for name, key in (('truth', 'truth'), ('alone', 'surface'), ('fused', 'fused_surface'),
+                          ('told', 'known_change_surface')):
+            text = ''
+            for row in rows:
+                if row['first_of_stretch'] and text:
+                    text += ' '
+                value = row[key]
+                letter = value[0].upper() if value else '-'
+                text += letter if value is None or value == row['truth'] else letter.lower()
+            lines.append(f"{seed if name == 'truth' else '':{len(seed)}} {name:5} {text}".rstrip())
+    return lines
+
+
 def traction_setup(
     campaign: Campaign, config: EstimatorConfig
 ) -> tuple[Campaign, EstimatorConfig]:
@@ -728,7 +764,7 @@ def write_accuracy_report(document: dict[str, Any], out: Path) -> list[Path]:
         text += '\n' + format_table(document['traction_table']) + '\n'
     summary = drive_summary(document)
     if summary:
-        text += f'\n{summary}\n'
+        text += f'\n{summary}\n\n' + '\n'.join(drive_brakings(document)) + '\n'
     table.write_text(text)
     return [path, table]
 
