@@ -94,7 +94,8 @@ def test_no_usable_slope_only_lets_the_road_change() -> None:
 def test_hazard_is_checked() -> None:
     with pytest.raises(ValueError, match='hazard'):
         RoadBelief(('a', 'b'), 1.0)
-    # tuned on the simulated surface-change drives of seeds 100 to 111 (tools/accuracy.py)
+    # tuned on the simulated surface-change drives of seeds 100 to 111 (tools/accuracy.py);
+    # on seeds 100 to 229 no other hazard (0.02-0.3) is right on more settled brakings
     assert ClassifierParams().change_hazard == 0.05
 
 
