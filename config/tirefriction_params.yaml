@@ -102,9 +102,13 @@ mu_max_classifier_node:
     classifier.k_noise_std: 0.0
     classifier.change_hazard: 0.05
     classifier.min_probability: 0.6
-    classifier.shape_mean: [0.03985, 0.02144, 0.02975, 0.009645]
-    classifier.shape_cov: [9.571e-05, -0.000234, 0.000812]
-    classifier.shape_noise_cov: [7.153e-05, -0.0001931, 0.0005619]
+    classifier.shape_mean: [3.0368, 0.02796, 3.5066, 0.01144]
+    classifier.shape_cov: [0.01446, -0.0008476, 0.0006368]
+    classifier.shape_noise_cov: [0.00474, 0.0, 0.0005497]
+    classifier.shape_shrinkage: 0.0
+    classifier.prior: [0.5, 0.5]
+    classifier.unlabelled_gap_std: 0.1
+    classifier.max_undecided: 0.06
     baseline.learn: false
     baseline.state_file: ''
     baseline.min_brakings: 20

@@ -180,45 +180,135 @@ def _shape_events(rng: np.random.Generator, n_low: int, n_high: int) -> tuple[li
 
 
 def test_shape_classifier_separates_classes_the_slope_alone_mixes() -> None:
+    from tirefriction_ros.core.classifier import ShapeClassifier, calibrate_shape
+
+    rng = np.random.default_rng(11)
+    train, truth = _shape_events(rng, 20, 30)
+    test, test_truth = _shape_events(rng, 200, 300)
+    template = ClassifierParams(mu_cut=0.4, min_probability=0.75)
+    k_train = [1.0 / f.compliance for f in train]
+    labelled = calibrate_shape(train, (truth > 0.8).astype(int), template, k_train,
+                               np.full(len(train), 0.1))
+    # the curvature helps here, so the calibration keeps it
+    means = np.asarray(labelled.shape_mean).reshape(-1, 2)
+    assert means[0, 1] > means[1, 1]
+    c = ShapeClassifier(labelled)
+    decisions = [c.classify(1.0 / f.compliance, 0.5, 0.1, shape=f).surface for f in test]
+    decided = [(d, t) for d, t in zip(decisions, test_truth, strict=True) if d is not None]
+    wrong = sum(d != ('lubricated' if t < 0.8 else 'dry') for d, t in decided)
+    assert len(decided) >= 0.8 * len(test) and wrong <= 0.05 * len(decided), (
+        len(decided), wrong)
+    # the paper's threshold on the slope (1/a here) cannot: both classes share the stiffness
+    k = np.array([1.0 / f.compliance for f in test])
+    best = min(np.mean((k > t) != (test_truth > 0.8)) for t in np.linspace(20, 45, 251))
+    assert best > 0.3
+    # a braking below mu_cut is undecided; one without a curvature fit falls back to k
+    assert c.classify(30.0, 0.2, shape=test[0]).reason == 'demand below mu_cut'
+    assert c.classify(35.0, 0.5).surface == 'dry'
+
+
+def _slope_events(rng: np.random.Generator, n_low: int, n_high: int,
+                  noisy_curvature: bool = True) -> tuple[list, np.ndarray, np.ndarray]:
+    """Fits whose slope separates the classes (log-normal, a heavy tail of stiff dry
+    brakings) and whose curvature is noise: what ABS wheel speeds give today."""
+    from tirefriction_ros.core.regression import CurvatureFit
+
+    k = np.concatenate([22.0 * np.exp(rng.normal(0.0, 0.12, n_low)),
+                        32.0 * np.exp(rng.standard_t(4, n_high) * 0.12)])
+    b = rng.normal(0.02, 0.025 if noisy_curvature else 1e-4, k.size)
+    fits = [CurvatureFit(1.0 / v, w, (1e-6, 0.0, 6e-4), 80) for v, w in zip(k, b, strict=True)]
+    return fits, k, np.concatenate([np.zeros(n_low, int), np.ones(n_high, int)])
+
+
+def test_shape_never_does_much_worse_than_the_paper_rule_when_the_curvature_is_noise() -> None:
+    from tirefriction_ros.core.classifier import ShapeClassifier, calibrate_shape
+
+    rng = np.random.default_rng(5)
+    template = ClassifierParams()
+    test, k_test, y_test = _slope_events(rng, 400, 600)
+    for _ in range(5):
+        train, k, y = _slope_events(rng, 10, 18)
+        params = calibrate_shape(train, y, template, k, np.full(k.size, 1.0))
+        # 16-28 brakings: the noise curvature is left out, the slope decides
+        means = np.asarray(params.shape_mean).reshape(-1, 2)
+        c = ShapeClassifier(params)
+        posts = np.array([c.posterior(v, 1.0, f) for v, f in zip(k_test, test, strict=True)])
+        decided = posts.max(axis=1) >= params.min_probability
+        shape_error = np.mean(np.argmax(posts[decided], axis=1) != y_test[decided])
+        threshold = best_threshold(k[y == 0], k[y == 1]).threshold
+        paper_error = np.mean((k_test > threshold) != y_test)
+        assert shape_error <= paper_error + 0.02, (shape_error, paper_error, means)
+        assert 1.0 - decided.mean() <= 0.15
+
+
+def test_shrinkage_keeps_a_covariance_of_few_events_well_conditioned() -> None:
+    from tirefriction_ros.core.classifier import shrink_covariance, shrinkage_intensity
+
+    rng = np.random.default_rng(3)
+    # 16 independent events: the sample correlation is chance, so it is shrunk hard
+    few = rng.normal(size=(16, 2)) * [0.1, 0.02]
+    weight = shrinkage_intensity(few)
+    assert weight > 0.3
+    nearly_singular = np.array([[1.0, 0.9999], [0.9999, 1.0]])
+    assert np.linalg.cond(nearly_singular) > 1e4
+    assert np.linalg.cond(shrink_covariance(nearly_singular, weight)) < 10.0
+    # 500 strongly correlated events: the correlation is real, and it is kept
+    x = rng.normal(size=500)
+    many = np.column_stack([x, x + 0.1 * rng.normal(size=500)])
+    assert shrinkage_intensity(many) < 0.01
+    with pytest.raises(ValueError, match='weight'):
+        shrink_covariance(nearly_singular, 1.5)
+
+
+def test_unlabelled_shape_calibration_recovers_the_classes_despite_a_heavy_tail() -> None:
     from tirefriction_ros.core.classifier import (
         ShapeClassifier,
         calibrate_shape,
         calibrate_shape_unlabelled,
     )
 
-    rng = np.random.default_rng(11)
-    train, truth = _shape_events(rng, 20, 30)
-    test, test_truth = _shape_events(rng, 200, 300)
-    template = ClassifierParams(mu_cut=0.4, min_probability=0.75)
-    labelled = calibrate_shape(train, (truth > 0.8).astype(int), template)
-    unlabelled = calibrate_shape_unlabelled(train, template)
-    for params in (labelled, unlabelled):
-        c = ShapeClassifier(params)
-        decisions = [c.classify(1.0 / f.compliance, 0.5, shape=f).surface for f in test]
-        decided = [(d, t) for d, t in zip(decisions, test_truth, strict=True) if d is not None]
-        wrong = sum(d != ('lubricated' if t < 0.8 else 'dry') for d, t in decided)
-        assert len(decided) >= 0.8 * len(test) and wrong <= 0.05 * len(decided), (
-            len(decided), wrong)
-    # the paper's threshold on the slope (1/a here) cannot: both classes share the stiffness
-    k = np.array([1.0 / f.compliance for f in test])
-    best = min(np.mean((k > t) != (test_truth > 0.8)) for t in np.linspace(20, 45, 251))
-    assert best > 0.3
-    # a braking below mu_cut is undecided; one without a curvature fit falls back to k
-    assert ShapeClassifier(labelled).classify(30.0, 0.2, shape=test[0]).reason == (
-        'demand below mu_cut')
-    assert ShapeClassifier(labelled).classify(35.0, 0.5).surface == 'dry'
+    rng = np.random.default_rng(8)
+    template = ClassifierParams()
+    test, k_test, y_test = _slope_events(rng, 400, 600)
+    ratios = []
+    for _ in range(5):
+        train, k, y = _slope_events(rng, 10, 18)
+        # the vehicle is stiffer than the template's: only the classes' gap is a prior
+        k = 2.0 * k
+        train = [dataclasses.replace(f, compliance=f.compliance / 2.0) for f in train]
+        unlabelled = calibrate_shape_unlabelled(train, template, k, np.full(k.size, 2.0))
+        labelled = calibrate_shape(train, y, template, k, np.full(k.size, 2.0))
+        means = np.exp(np.asarray(unlabelled.shape_mean).reshape(-1, 2)[:, 0])
+        assert 36.0 < means[0] < 52.0 and 56.0 < means[1] < 76.0, means
+        errors = []
+        for params in (unlabelled, labelled):
+            c = ShapeClassifier(params)
+            d = [c.classify(2.0 * v, 0.5, 2.0, f) for v, f in zip(k_test, test, strict=True)]
+            pairs = [(x.surface == 'dry', t) for x, t in zip(d, y_test, strict=True)
+                     if x.decided]
+            errors.append(np.mean([p != t for p, t in pairs]))
+        ratios.append(errors[0] / max(errors[1], 1e-3))
+    assert np.mean(ratios) <= 1.5, ratios
 
 
-def test_a_poor_curvature_fit_is_less_sure() -> None:
+def test_a_poor_fit_is_less_sure() -> None:
+    import math
+
     from tirefriction_ros.core.classifier import ShapeClassifier
     from tirefriction_ros.core.regression import CurvatureFit
 
-    params = ClassifierParams(shape_mean=(0.04, 0.02, 0.03, 0.006), shape_cov=(1e-5, 0.0, 1e-5),
-                              shape_noise_cov=(1e-6, 0.0, 1e-6))
+    params = ClassifierParams(shape_mean=(math.log(22.0), 0.03, math.log(32.0), 0.01),
+                              shape_cov=(0.01, 0.0, 1e-4), shape_noise_cov=(1e-4, 0.0, 1e-5))
     c = ShapeClassifier(params)
-    good = c.shape_posterior(CurvatureFit(0.033, 0.009, (1e-6, 0.0, 1e-6), 80))
-    poor = c.shape_posterior(CurvatureFit(0.033, 0.009, (1e-4, 0.0, 1e-4), 80))
-    assert 0.5 < poor[1] < good[1]
+    good = c.shape_posterior(29.0, 0.3, CurvatureFit(0.034, 0.012, (1e-6, 0.0, 1e-5), 80))
+    poor_curve = c.shape_posterior(29.0, 0.3, CurvatureFit(0.034, 0.012, (1e-6, 0.0, 1e-2), 80))
+    poor_slope = c.shape_posterior(29.0, 6.0, CurvatureFit(0.034, 0.012, (1e-6, 0.0, 1e-5), 80))
+    assert 0.5 < poor_curve[1] < good[1]
+    assert 0.5 < poor_slope[1] < good[1]
+    # the priors weigh in: a dry prior of 0.9 is surer of dry
+    dry = ShapeClassifier(dataclasses.replace(params, prior=(0.1, 0.9)))
+    assert dry.shape_posterior(29.0, 0.3, CurvatureFit(0.034, 0.012, (1e-6, 0.0, 1e-5), 80))[
+        1] > good[1]
 
 
 def test_shape_statistics_must_be_a_covariance() -> None:

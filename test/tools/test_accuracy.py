@@ -48,7 +48,7 @@ def test_every_method_at_every_table_demand(document: dict) -> None:
                 r = by_cut[cut]
                 if name == 'paper' and method == 'unlabelled':
                     # 4 brakings are too few to learn two classes without labels
-                    assert 'at least 8 slopes' in r['calibration']
+                    assert 'needs at least 8' in r['calibration']
                     continue
                 assert {'error', 'undecided', 'brier', 'events', 'decided'} <= set(r), r
                 assert 0.0 <= r['undecided'] <= 1.0

@@ -7,7 +7,9 @@ a confidence, the posterior of the chosen class under a Gaussian model of
 k_cut per class with equal priors; ``likelihood`` decides by those class
 likelihoods with the event's own slope uncertainty and abstains when
 unsure; ``shape``, the default, adds the curve's curvature below mu_cut
-(the secant effect) to its compliance in explicit class likelihoods.
+(the secant effect) to log k_cut in explicit class likelihoods with
+calibrated priors, keeps the curvature only where it helps the calibration
+events, and abstains on at most a set share of them.
 
 References
 ----------
@@ -182,37 +184,68 @@ class LikelihoodClassifier(SurfaceClassifier):
 
 
 def _cov(values: Sequence[float]) -> NDArray[np.float64]:
-    """The 2x2 covariance of (var a, cov ab, var b)."""
+    """The 2x2 covariance of (var, cov, var)."""
     va, cab, vb = values
     return np.array([[va, cab], [cab, vb]], dtype=np.float64)
 
 
-def _psd(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The symmetric matrix with its negative eigenvalues set to 0."""
-    values, vectors = np.linalg.eigh((matrix + matrix.T) / 2)
-    return np.asarray((vectors * np.maximum(values, 0.0)) @ vectors.T, dtype=np.float64)
+def shape_features(
+    k: float, k_std: float, shape: CurvatureFit | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    r"""One braking's features of method 'shape' and their own variances.
+
+    :math:`\theta = (\log k_{cut}, b)`: the paper's statistic, on the log
+    scale where one class's spread is about the same share of the slope on
+    a soft or a stiff tyre, and the curvature :math:`b` of
+    `tirefriction_ros.core.regression.fit_slip_curvature` (the secant
+    effect). Their own variances are :math:`(\sigma_k/k)^2` (the delta
+    method) and the fit's :math:`\operatorname{var} b`.
+
+    Returns
+    -------
+    features : tuple of ndarray or None
+        ``(theta, variance)``, both shape (2,); None without a positive
+        finite slope or a valid curvature fit.
+    """
+    if shape is None or not shape.valid or not (math.isfinite(k) and k > 0):
+        return None
+    spread = (k_std / k) ** 2 if math.isfinite(k_std) and k_std >= 0 else 0.0
+    return (np.array([math.log(k), shape.curvature]),
+            np.array([spread, max(shape.cov[2], 0.0)]))
+
+
+def _log_posterior(
+    x: NDArray[np.float64], mean: NDArray[np.float64], cov: NDArray[np.float64],
+    log_prior: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The log P(c | x) of Gaussians N(mean_c, cov) (shared) with log priors, normalised."""
+    d = x[None, :] - mean
+    log_like = log_prior - 0.5 * np.einsum('ci,ci->c', d, np.linalg.solve(cov, d.T).T)
+    log_like -= np.max(log_like)
+    return np.asarray(log_like - np.log(np.sum(np.exp(np.maximum(log_like, -700.0)))),
+                      dtype=np.float64)
 
 
 class ShapeClassifier(LikelihoodClassifier):
-    r"""Explicit class likelihoods of the slip curve's compliance and curvature below mu_cut.
+    r"""Explicit class likelihoods of the slope k_cut and the slip curve's curvature below mu_cut.
 
-    Each braking's samples up to mu_cut give :math:`\theta = (a, b)` of
+    Each braking's samples up to mu_cut give :math:`\theta = (\log k_{cut},
+    b)` (`shape_features`): the paper's own statistic, so that the method
+    keeps what the paper's rule knows, and the curvature :math:`b` of
     :math:`|s| = a|\mu| + b\mu^2 + \delta`
-    (`tirefriction_ros.core.regression.fit_slip_curvature`), with their
-    covariance :math:`\Sigma`. :math:`a` is the inverse of the tangent
-    slope; :math:`b/a` grows as mu_max falls whatever the tyre's stiffness
-    (the secant effect), so the pair separates the classes where the slope
-    alone mixes a soft dry tyre with a stiff wet one. Each class c has
+    (`tirefriction_ros.core.regression.fit_slip_curvature`), which grows as
+    mu_max falls (the secant effect). Each class c has
     :math:`\theta \sim N(m_c, S)` across brakings (``classifier.shape_mean``,
-    ``classifier.shape_cov``, shared), and a fit poorer than the
-    calibration's typical one (``classifier.shape_noise_cov``,
-    :math:`\bar\Sigma`) widens the likelihoods:
+    ``classifier.shape_cov``, shared) and a prior :math:`\pi_c`
+    (``classifier.prior``). A braking whose own variances :math:`v`
+    exceed the calibration's typical ones :math:`\bar v`
+    (``classifier.shape_noise_cov``) gets wider likelihoods:
 
     .. math::
-        p(\theta \mid c) = N\big(\theta;\, m_c,\, S + [\Sigma - \bar\Sigma]_+\big),
-        \qquad P(c \mid \theta) = \frac{p(\theta \mid c)}{\sum_j p(\theta \mid j)}
+        p(\theta \mid c) = N\big(\theta;\, m_c,\, S + \operatorname{diag}[v - \bar v]_+\big),
+        \qquad P(c \mid \theta) = \frac{\pi_c\, p(\theta \mid c)}{\sum_j \pi_j\, p(\theta \mid j)}
 
-    with equal priors and :math:`[\cdot]_+` the positive semi-definite part.
+    so that a curvature too noisy to tell leaves the decision to the slope.
     The event is undecided when the most probable class is below
     ``classifier.min_probability``. Without a curvature fit (a caller that
     passes only k), or without two ``shape_mean`` values per class, it
@@ -221,56 +254,69 @@ class ShapeClassifier(LikelihoodClassifier):
     Parameters
     ----------
     params : ClassifierParams
-        Classes, their (a, b) statistics and ``min_probability``.
+        Classes, their (log k, b) statistics, priors and ``min_probability``.
 
     Examples
     --------
+    >>> import math
     >>> from tirefriction_ros.core.params import ClassifierParams
     >>> from tirefriction_ros.core.regression import CurvatureFit
-    >>> c = ShapeClassifier(ClassifierParams(shape_mean=(0.04, 0.02, 0.03, 0.006),
-    ...                                      shape_cov=(1e-5, 0.0, 1e-5)))
-    >>> wet = CurvatureFit(0.04, 0.02, (0.0, 0.0, 0.0), 80)
-    >>> c.classify(25.0, 0.5, shape=wet).surface
+    >>> c = ShapeClassifier(ClassifierParams(
+    ...     shape_mean=(math.log(22.0), 0.02, math.log(32.0), 0.006),
+    ...     shape_cov=(0.01, 0.0, 1e-4), shape_noise_cov=(0.0, 0.0, 0.0)))
+    >>> wet = CurvatureFit(0.045, 0.02, (0.0, 0.0, 1e-5), 80)
+    >>> c.classify(23.0, 0.5, 1.0, shape=wet).surface
     'lubricated'
     """
 
     def __init__(self, params: ClassifierParams) -> None:
         super().__init__(params, params.k_noise_std)
 
-    def shape_posterior(self, shape: CurvatureFit) -> NDArray[np.float64]:
-        """Posterior probability of each class given one braking's (a, b), equal priors."""
+    def _log_prior(self) -> NDArray[np.float64]:
+        n = len(self.params.surfaces)
+        prior = np.asarray(self.params.prior if len(self.params.prior) == n else np.ones(n),
+                           dtype=np.float64)
+        return np.asarray(np.log(prior / prior.sum()), dtype=np.float64)
+
+    def shape_posterior(self, k: float, k_std: float,
+                        shape: CurvatureFit) -> NDArray[np.float64]:
+        """Posterior probability of each class given one braking's (log k, b)."""
         p = self.params
-        mean = np.asarray(p.shape_mean, dtype=np.float64).reshape(-1, 2)
-        cov = _cov(p.shape_cov) + _psd(shape.covariance - _cov(p.shape_noise_cov))
+        features = shape_features(k, k_std, shape)
+        if features is None:
+            msg = 'shape_posterior needs a positive slope and a valid curvature fit'
+            raise ValueError(msg)
+        x, variance = features
+        noise = np.array([p.shape_noise_cov[0], p.shape_noise_cov[2]])
+        cov = _cov(p.shape_cov) + np.diag(np.maximum(variance - noise, 0.0))
         # a tiny ridge keeps a degenerate calibration solvable
         cov += np.eye(2) * 1e-12 * (1.0 + float(np.trace(cov)))
-        d = shape.vector[None, :] - mean
-        # log N(theta; m_c, C): the shared C makes the log-determinant cancel
-        log_like = -0.5 * np.einsum('ci,ci->c', d, np.linalg.solve(cov, d.T).T)
-        weights = np.exp(np.maximum(log_like - np.max(log_like), -700.0))
-        return np.asarray(weights / np.sum(weights), dtype=np.float64)
+        mean = np.asarray(p.shape_mean, dtype=np.float64).reshape(-1, 2)
+        return np.asarray(np.exp(_log_posterior(x, mean, cov, self._log_prior())),
+                          dtype=np.float64)
 
     def posterior(self, k: float, k_std: float = 0.0,
                   shape: CurvatureFit | None = None) -> NDArray[np.float64]:
-        """Posterior of each class: from (a, b) when given and finite, else from k."""
-        if self._uses(shape):
-            return self.shape_posterior(shape)
+        """Posterior of each class: from (log k, b) when there is a fit, else from k."""
+        if self._uses(shape, k):
+            return self.shape_posterior(k, k_std, shape)
         return super().posterior(k, k_std)
 
-    def _uses(self, shape: CurvatureFit | None) -> TypeGuard[CurvatureFit]:
-        """Whether ``shape`` is a fit and the classes have curvature statistics."""
+    def _uses(self, shape: CurvatureFit | None, k: float) -> TypeGuard[CurvatureFit]:
+        """Whether ``shape`` is a fit, k a slope, and the classes have shape statistics."""
         p = self.params
-        return shape is not None and shape.valid and len(p.shape_mean) == 2 * len(p.surfaces)
+        return (shape is not None and shape.valid and math.isfinite(k) and k > 0
+                and len(p.shape_mean) == 2 * len(p.surfaces))
 
     def classify(self, k: float, demand: float, k_std: float = 0.0,
                  shape: CurvatureFit | None = None) -> Decision:
         """The most probable class, or undecided when it is not probable enough."""
-        if not self._uses(shape):
+        if not self._uses(shape, k):
             return super().classify(k, demand, k_std)
         p = self.params
         if not demand >= p.mu_cut:
             return undecided('demand below mu_cut')
-        post = self.shape_posterior(shape)
+        post = self.shape_posterior(k, k_std, shape)
         index = int(np.argmax(post))
         if post[index] < p.min_probability:
             return undecided(
@@ -541,31 +587,179 @@ def calibrate_unlabelled(
 
 
 def _shape_arrays(
-    shape: Sequence[CurvatureFit | None], n: int
+    shape: Sequence[CurvatureFit | None], n: int, k: ArrayLike | None,
+    k_std: ArrayLike | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    """(a, b) and (var a, cov ab, var b) of each event, and which are usable."""
+    """Each event's (log k, b) and their own variances (`shape_features`), and which are usable."""
     if len(shape) != n:
         msg = f'shape must hold one fit per event ({n}), got {len(shape)}'
         raise ValueError(msg)
-    nan3 = (math.nan, math.nan, math.nan)
-    vectors = np.array([(f.compliance, f.curvature) if f is not None else (math.nan,) * 2
-                        for f in shape], dtype=np.float64).reshape(n, 2)
-    covs = np.array([f.cov if f is not None else nan3 for f in shape],
-                    dtype=np.float64).reshape(n, 3)
-    ok = np.all(np.isfinite(vectors), axis=1) & np.all(np.isfinite(covs), axis=1)
-    return vectors, covs, ok
+    if k is None:
+        # without the slopes, the fit's tangent slope 1/a stands in for k_cut
+        slopes = np.array([1.0 / f.compliance if f is not None and f.compliance > 0
+                           else math.nan for f in shape], dtype=np.float64)
+    else:
+        slopes = np.asarray(k, dtype=np.float64)
+    spread = (np.full(n, math.nan) if k_std is None
+              else np.asarray(k_std, dtype=np.float64))
+    if slopes.shape != (n,) or spread.shape != (n,):
+        msg = f'k and k_std must hold one value per event ({n})'
+        raise ValueError(msg)
+    vectors = np.full((n, 2), math.nan)
+    variance = np.full((n, 2), math.nan)
+    for i, fit in enumerate(shape):
+        features = shape_features(float(slopes[i]), float(spread[i]), fit)
+        if features is not None:
+            vectors[i], variance[i] = features
+    ok = np.all(np.isfinite(vectors), axis=1) & np.all(np.isfinite(variance), axis=1)
+    return vectors, variance, ok
 
 
 def _as_triple(cov: NDArray[np.float64]) -> tuple[float, float, float]:
     return float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
 
 
+def shrink_covariance(cov: ArrayLike, weight: float) -> NDArray[np.float64]:
+    r"""The covariance shrunk towards its diagonal, :math:`(1-\lambda) S + \lambda D`.
+
+    :math:`D = \mathrm{diag}(S)`.
+
+    A covariance from a few events is poorly conditioned: its correlation
+    is the least well known part. Shrinking it towards the diagonal keeps
+    the variances and bounds the correlation by :math:`1 - \lambda`, so the
+    condition number stays finite for any :math:`\lambda > 0`.
+
+    Parameters
+    ----------
+    cov : array_like, shape (d, d)
+        A symmetric positive semi-definite matrix.
+    weight : float
+        :math:`\lambda` in [0, 1].
+
+    Returns
+    -------
+    ndarray, shape (d, d)
+
+    Examples
+    --------
+    >>> float(shrink_covariance([[1.0, 0.999], [0.999, 1.0]], 0.5)[0, 1])
+    0.4995
+    """
+    matrix = np.asarray(cov, dtype=np.float64)
+    if not 0.0 <= weight <= 1.0:
+        msg = f'weight must lie in [0, 1], got {weight!r}'
+        raise ValueError(msg)
+    return np.asarray((1.0 - weight) * matrix + weight * np.diag(np.diag(matrix)),
+                      dtype=np.float64)
+
+
+def shrinkage_intensity(residual: ArrayLike) -> float:
+    r"""The data's own weight of the diagonal for `shrink_covariance` (Schaefer and Strimmer).
+
+    With :math:`w_{kij} = z_{ki} z_{kj}` of the standardised residuals
+    :math:`z`, the sample correlations :math:`r_{ij} = \bar w_{ij}` have
+    the estimated variance :math:`\widehat{\operatorname{Var}}(r_{ij}) =
+    \frac{n}{(n-1)^3}\sum_k (w_{kij} - \bar w_{ij})^2`, and the weight that
+    minimises the expected squared error of the shrunk correlations is
+
+    .. math::
+        \lambda^* = \frac{\sum_{i \ne j} \widehat{\operatorname{Var}}(r_{ij})}
+                         {\sum_{i \ne j} r_{ij}^2}, \quad \text{clipped to } [0, 1]:
+
+    large when the correlation is small against its own uncertainty, as it
+    is from a few brakings, small when many events show it clearly.
+
+    Parameters
+    ----------
+    residual : array_like, shape (n, d)
+        Each event's deviation from its class mean.
+
+    Returns
+    -------
+    float
+        :math:`\lambda^*`; 1 with fewer than 3 events or a zero correlation.
+    """
+    z = np.asarray(residual, dtype=np.float64)
+    n = z.shape[0]
+    if n < 3 or z.shape[1] < 2:
+        return 1.0
+    scale = z.std(axis=0, ddof=1)
+    if np.any(scale <= 0):
+        return 1.0
+    z = (z - z.mean(axis=0)) / scale
+    w = z[:, :, None] * z[:, None, :]
+    r = w.sum(axis=0) / (n - 1)
+    var = n / (n - 1) ** 3 * ((w - w.mean(axis=0)) ** 2).sum(axis=0)
+    off = ~np.eye(z.shape[1], dtype=bool)
+    denominator = float(np.sum(r[off] ** 2))
+    if denominator <= 0:
+        return 1.0
+    return float(np.clip(np.sum(var[off]) / denominator, 0.0, 1.0))
+
+
+def _pooled(x: NDArray[np.float64], r: NDArray[np.float64]) -> tuple[
+        NDArray[np.float64], NDArray[np.float64], float]:
+    """Class means, pooled covariance and `shrinkage_intensity`, as `_pooled_moments`, robust.
+
+    The moments of a Student t with `DOF` degrees of freedom (iteratively
+    reweighted: an event far from its class in the shared metric weighs
+    less), so that the heavy tail of a few very stiff or very noisy brakings
+    neither drags a class mean nor widens the classes for all.
+    """
+    u = np.ones(x.shape[0])
+    dim = x.shape[1]
+    mean, cov, intensity = _pooled_moments(x, r)
+    for _ in range(ROBUST_ITERATIONS):
+        mean, cov, intensity = _pooled_moments(x, r * u[:, None])
+        d = x - mean[np.argmax(r, axis=1)]
+        c = cov + np.eye(dim) * 1e-12 * (1.0 + float(np.trace(cov)))
+        maha = np.einsum('ni,ni->n', d, np.linalg.solve(c, d.T).T)
+        u = (DOF + dim) / (DOF + maha)
+    return mean, cov, intensity
+
+
+def _pooled_moments(x: NDArray[np.float64], r: NDArray[np.float64]) -> tuple[
+        NDArray[np.float64], NDArray[np.float64], float]:
+    """Class means, pooled covariance and `shrinkage_intensity` of ``x`` with weights ``r``.
+
+    The intensity is that of the residuals from each event's likeliest class.
+    """
+    total = r.sum(axis=0)
+    mean = (r.T @ x) / total[:, None]
+    scatter = np.zeros((x.shape[1], x.shape[1]))
+    for c in range(r.shape[1]):
+        d = x - mean[c]
+        scatter += (r[:, c, None] * d).T @ d
+    intensity = shrinkage_intensity(x - mean[np.argmax(r, axis=1)])
+    return mean, scatter / max(float(total.sum()) - r.shape[1], 1.0), intensity
+
+
+def _abstention_threshold(confidence: NDArray[np.float64], template: ClassifierParams) -> float:
+    """The largest min_probability up to the template's that leaves at most max_undecided."""
+    if confidence.size == 0:
+        return template.min_probability
+    # at most floor(max_undecided * n) events may fall below the threshold
+    allowed = math.floor(template.max_undecided * confidence.size + 1e-9)
+    ordered = np.sort(confidence)
+    limit = float(ordered[allowed]) if allowed < ordered.size else 1.0
+    return float(min(template.min_probability, max(0.5, limit)))
+
+
+def _regularised(cov: NDArray[np.float64], weight: float,
+                 floor: float) -> NDArray[np.float64]:
+    """The covariance shrunk with the larger of ``weight`` and ``floor``, and a tiny ridge."""
+    shrunk = shrink_covariance(cov, max(weight, floor))
+    return shrunk + np.eye(cov.shape[0]) * 1e-12 * (1.0 + float(np.trace(shrunk)))
+
+
 def calibrate_shape(
     shape: Sequence[CurvatureFit | None],
     label: ArrayLike,
     template: ClassifierParams,
+    k: ArrayLike | None = None,
+    k_std: ArrayLike | None = None,
 ) -> ClassifierParams:
-    """The (a, b) statistics of method 'shape' from labelled events.
+    """The (log k, b) statistics of method 'shape' from labelled events.
 
     Parameters
     ----------
@@ -575,14 +769,21 @@ def calibrate_shape(
     label : array_like of int, shape (n,)
         Each event's class index.
     template : ClassifierParams
-        Gives the classes.
+        Gives the classes, ``shape_shrinkage``, ``min_probability`` and
+        ``max_undecided``.
+    k, k_std : array_like, shape (n,), optional
+        Each event's k_cut and its standard deviation. Default: the fit's
+        tangent slope 1/a and no slope noise.
 
     Returns
     -------
     params : ClassifierParams
         ``shape_mean`` the class means, ``shape_cov`` the pooled within-class
-        covariance and ``shape_noise_cov`` the mean of the events' own
-        covariances.
+        covariance shrunk towards its diagonal (`shrink_covariance`),
+        ``shape_noise_cov`` the events' own mean variances, ``prior`` the
+        labelled share of each class, and ``min_probability`` lowered (never
+        raised) until at most ``max_undecided`` of the events, each judged by
+        the classes fitted to the others (leave one out), are undecided.
 
     Raises
     ------
@@ -590,47 +791,157 @@ def calibrate_shape(
         If a class has fewer than 2 events with a fit.
     """
     classes = np.asarray(label, dtype=np.int64)
-    vectors, covs, ok = _shape_arrays(shape, classes.size)
-    means = []
-    scatter = np.zeros((2, 2))
+    vectors, variance, ok = _shape_arrays(shape, classes.size, k, k_std)
+    n_class = len(template.surfaces)
     for index, name in enumerate(template.surfaces):
-        members = vectors[ok & (classes == index)]
-        if members.shape[0] < 2:
+        count = int(np.sum(ok & (classes == index)))
+        if count < 2:
             msg = (
                 f'calibration needs at least 2 events of surface {name!r} with a curvature '
-                f'fit, got {members.shape[0]}'
+                f'fit, got {count}'
             )
             raise EstimationError(msg)
-        mean = members.mean(axis=0)
-        means.append(mean)
-        scatter += (members - mean).T @ (members - mean)
-    # S = sum_c sum_i (theta_i - m_c)(theta_i - m_c)' / (n - C)   (pooled covariance)
-    pooled = scatter / max(int(ok.sum()) - len(means), 1)
+    x = vectors[ok]
+    r = np.eye(n_class)[classes[ok]]
+    noise = variance[ok].mean(axis=0)
+    floor = template.shape_shrinkage
+    confidence, score = _leave_one_out(x, r, variance[ok], noise, floor)
+    slope_confidence, slope_score = _leave_one_out(x[:, :1], r, variance[ok][:, :1],
+                                                   noise[:1], floor)
+    mean, pooled, intensity = _pooled(x, r)
+    cov = _regularised(pooled, intensity, floor)
+    if slope_score > score:
+        # the curvature does not help these classes: one mean for all, uncorrelated, so that
+        # it cancels from every likelihood ratio and the slope decides alone
+        mean[:, 1] = np.mean(x[:, 1])
+        cov[0, 1] = cov[1, 0] = 0.0
+        confidence = slope_confidence
+    prior = r.sum(axis=0) / r.shape[0]
     return dataclasses.replace(
         template,
-        shape_mean=tuple(float(v) for m in means for v in m),
-        shape_cov=_as_triple(pooled),
-        shape_noise_cov=tuple(float(v) for v in covs[ok].mean(axis=0)),
+        shape_mean=tuple(float(v) for m in mean for v in m),
+        shape_cov=_as_triple(cov),
+        shape_noise_cov=(float(noise[0]), 0.0, float(noise[1])),
+        prior=tuple(float(v) for v in prior),
+        min_probability=_abstention_threshold(confidence, template),
     )
+
+
+def _leave_one_out(
+    x: NDArray[np.float64], r: NDArray[np.float64], variance: NDArray[np.float64],
+    noise: NDArray[np.float64], floor: float,
+) -> tuple[NDArray[np.float64], float]:
+    """Each event judged by the classes fitted to the others (labels ``r``, one-hot).
+
+    Returns each event's confidence (its likeliest class's probability) and
+    the mean log probability of its true class (the log score).
+    """
+    confidence: list[float] = []
+    log_score: list[float] = []
+    for i in range(x.shape[0]):
+        keep = np.arange(x.shape[0]) != i
+        if np.any(r[keep].sum(axis=0) < 2):
+            continue
+        m_i, s_i, w_i = _pooled(x[keep], r[keep])
+        c_i = _regularised(s_i, w_i, floor) + np.diag(np.maximum(variance[i] - noise, 0.0))
+        log_prior = np.log(r[keep].sum(axis=0) / keep.sum())
+        log_post = _log_posterior(x[i], m_i, c_i, log_prior)
+        confidence.append(float(np.exp(log_post).max()))
+        log_score.append(float(log_post[int(np.argmax(r[i]))]))
+    return np.asarray(confidence), float(np.mean(log_score)) if log_score else -math.inf
+
+
+#: Reweighting steps of the robust class moments (0: the plain moments).
+ROBUST_ITERATIONS = 10
+#: Degrees of freedom of the Student-t components of the label-free slope mixture
+#: and of the robust class moments.
+DOF = 4.0
+
+
+def _equal_shares(score: NDArray[np.float64], n_class: int) -> NDArray[np.float64]:
+    """Responsibilities that split the events into equal shares of rising ``score``."""
+    rank = np.argsort(np.argsort(score))
+    return np.asarray(np.eye(n_class)[np.minimum(rank * n_class // score.size, n_class - 1)],
+                      dtype=np.float64)
+
+
+def _slope_mixture(
+    x: NDArray[np.float64], gap: NDArray[np.float64], gap_std: float, iterations: int
+) -> NDArray[np.float64]:
+    r"""Responsibilities of a mixture of log k_cut with a prior on the gaps between classes.
+
+    Student-t components (`DOF` degrees of freedom), so that a tail of very
+    stiff brakings weighs less, with one shared scale :math:`s^2`; class
+    means :math:`m_c` rising, their gaps
+    :math:`m_{c+1} - m_c \sim N(g_c, \tau^2)` a priori, and the weights
+    with a Dirichlet(2) prior, so that a class can neither swallow the
+    others nor shrink onto a tail. The M step maximises the posterior: the
+    means solve the linear system of
+
+    .. math::
+        \frac{n_c(\bar x_c - m_c)}{s^2} + \frac{m_{c+1} - m_c - g_c}{\tau^2}
+        - \frac{m_c - m_{c-1} - g_{c-1}}{\tau^2} = 0 .
+
+    Raises
+    ------
+    EstimationError
+        If a class loses its events.
+    """
+    n_class = gap.size + 1
+    r = _equal_shares(x, n_class)
+    u = np.ones((x.size, n_class))
+    for _ in range(iterations):
+        total = r.sum(axis=0)
+        r_w = r * u
+        if np.any(total < 1.0):
+            msg = 'unlabelled calibration: a class lost its events; the surfaces do not separate'
+            raise EstimationError(msg)
+        weight = (total + 1.0) / (x.size + n_class)
+        weighted = r_w.sum(axis=0)
+        centre = (r_w * x[:, None]).sum(axis=0) / weighted
+        variance = float(np.sum(r_w * (x[:, None] - centre) ** 2) / x.size) + 1e-12
+        # normal equations of the means: data terms n_c / s^2, gap terms 1 / tau^2
+        system = np.diag(weighted / variance)
+        rhs = weighted * centre / variance
+        for c in range(n_class - 1):
+            t = 1.0 / gap_std**2
+            system[c, c] += t
+            system[c + 1, c + 1] += t
+            system[c, c + 1] -= t
+            system[c + 1, c] -= t
+            rhs[c] -= t * gap[c]
+            rhs[c + 1] += t * gap[c]
+        mean = np.linalg.solve(system, rhs)
+        variance = float(np.sum(r_w * (x[:, None] - mean) ** 2) / x.size) + 1e-12
+        # Student t with DOF degrees of freedom: a far event weighs less (u < 1)
+        d2 = (x[:, None] - mean) ** 2 / variance
+        u = (DOF + 1.0) / (DOF + d2)
+        log_p = np.log(weight) - 0.5 * (DOF + 1.0) * np.log1p(d2 / DOF)
+        log_p -= log_p.max(axis=1, keepdims=True)
+        r = np.exp(log_p)
+        r /= r.sum(axis=1, keepdims=True)
+    return np.asarray(r, dtype=np.float64)
 
 
 def calibrate_shape_unlabelled(
     shape: Sequence[CurvatureFit | None],
     template: ClassifierParams,
+    k: ArrayLike | None = None,
+    k_std: ArrayLike | None = None,
     *,
     iterations: int = 300,
 ) -> ClassifierParams:
-    r"""The (a, b) statistics of method 'shape' from unlabelled events: a mixture fitted by EM.
+    r"""The (log k, b) statistics of method 'shape' from unlabelled events.
 
-    A mixture of ``len(template.surfaces)`` Gaussians with one shared
-    covariance, fitted by expectation-maximisation to the events' (a, b).
-    The components start from the curvature that the compliance does not
-    explain (the residual of a line of b on a, split at its quantiles), so
-    that they part by :math:`b/a`, that is by mu_max, and not along the
-    stiffness that spreads :math:`a` within every class. They are ordered by
-    the compliance they predict at mu_cut, :math:`a + b\,\mu_{cut}`, falling:
-    the least compliant is the grippiest road (slopes rise with mu_max); that
-    order holds where the curvature is too noisy to tell.
+    The classes are found by the paper's statistic: a mixture of Student-t
+    components in log k_cut (`_slope_mixture`), fitted by EM with a prior
+    on the gaps between the classes (centred on those of
+    ``template.k_mean``, ``classifier.unlabelled_gap_std`` wide) and on the
+    weights, so that a heavy tail of very stiff brakings cannot pass for a
+    class of its own and the classes cannot swap. Given the mixture's
+    responsibilities, the (log k, b) statistics are the weighted robust
+    moments of `calibrate_shape`. The curvature alone is too noisy, from
+    ABS wheel speeds, to find the classes without labels.
 
     Parameters
     ----------
@@ -638,7 +949,12 @@ def calibrate_shape_unlabelled(
         Each event's fit at ``template.mu_cut``; None or non-finite fits are
         left out.
     template : ClassifierParams
-        Gives the classes.
+        Gives the classes, ``k_mean`` (for the gaps' prior),
+        ``shape_shrinkage``, ``unlabelled_gap_std``, ``min_probability`` and
+        ``max_undecided``.
+    k, k_std : array_like, shape (n,), optional
+        Each event's k_cut and its standard deviation. Default: the fit's
+        tangent slope 1/a and no slope noise.
     iterations : int, optional
         EM iterations. Default 300.
 
@@ -646,7 +962,9 @@ def calibrate_shape_unlabelled(
     -------
     params : ClassifierParams
         ``shape_mean``, ``shape_cov`` and ``shape_noise_cov`` as
-        `calibrate_shape` gives them.
+        `calibrate_shape` gives them; ``prior`` the mixture weights, and
+        ``min_probability`` lowered until at most ``max_undecided`` of the
+        events are undecided under the mixture.
 
     Raises
     ------
@@ -655,54 +973,52 @@ def calibrate_shape_unlabelled(
 
     Notes
     -----
-    E step, responsibilities; M step, weighted moments with a shared covariance:
+    E step, responsibilities of the t components (:math:`\nu` = `DOF`,
+    shared scale :math:`s`) with weights :math:`w_c`:
 
     .. math::
-        r_{ic} = \frac{w_c N(\theta_i; m_c, S)}{\sum_j w_j N(\theta_i; m_j, S)}, \qquad
-        m_c = \frac{\sum_i r_{ic}\theta_i}{\sum_i r_{ic}}, \quad
-        S = \frac{1}{n}\sum_{i,c} r_{ic}(\theta_i - m_c)(\theta_i - m_c)^T
+        r_{ic} \propto w_c \Big(1 + \frac{(x_i - m_c)^2}{\nu s^2}\Big)^{-(\nu+1)/2},
+        \qquad u_{ic} = \frac{\nu + 1}{\nu + (x_i - m_c)^2 / s^2}
+
+    M step, the moments weighted by :math:`r_{ic} u_{ic}`, with the means
+    also drawn towards the prior gaps.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from tirefriction_ros.core.params import ClassifierParams
+    >>> from tirefriction_ros.core.regression import CurvatureFit
+    >>> rng = np.random.default_rng(0)
+    >>> k = np.concatenate([rng.normal(22, 2, 20), rng.normal(32, 3, 30)])
+    >>> fits = [CurvatureFit(1 / v, 0.01, (1e-6, 0.0, 1e-4), 80) for v in k]
+    >>> p = calibrate_shape_unlabelled(fits, ClassifierParams(), k)
+    >>> [round(float(np.exp(m))) for m in p.shape_mean[::2]]
+    [22, 33]
     """
-    vectors, covs, ok = _shape_arrays(shape, len(shape))
+    vectors, variance, ok = _shape_arrays(shape, len(shape), k, k_std)
     x = vectors[ok]
     n_class = len(template.surfaces)
     if x.shape[0] < 4 * n_class:
         msg = (f'unlabelled calibration needs at least {4 * n_class} curvature fits, '
                f'got {x.shape[0]}')
         raise EstimationError(msg)
-    # start from the curvature the compliance does not explain: the residual of b on a
-    # splits by b/a, that is by mu_max, and not by the stiffness that spreads a in every class
-    line = np.polynomial.polynomial.polyfit(x[:, 0], x[:, 1], 1)
-    residual = x[:, 1] - np.polynomial.polynomial.polyval(x[:, 0], line)
-    edges = np.quantile(-residual, np.linspace(0.0, 1.0, n_class + 1))
-    share = np.clip(np.searchsorted(edges[1:-1], -residual, side='right'), 0, n_class - 1)
-    r = np.eye(n_class)[share]
-    for _ in range(iterations):
-        # M step
-        total = r.sum(axis=0)
-        if np.any(total < 2.0):
-            msg = 'unlabelled calibration: a class lost its events; the surfaces do not separate'
-            raise EstimationError(msg)
-        weight = total / x.shape[0]
-        mean = (r.T @ x) / total[:, None]
-        scatter = np.zeros((2, 2))
-        for c in range(n_class):
-            d = x - mean[c]
-            scatter += (r[:, c, None] * d).T @ d
-        cov = scatter / x.shape[0] + np.eye(2) * 1e-12 * (1.0 + float(np.trace(scatter)))
-        # E step, in logs so that far tails cannot underflow to 0/0
-        d = x[:, None, :] - mean[None, :, :]
-        # (theta - m)' S^-1 (theta - m), by a solve rather than an inverse
-        solved = np.linalg.solve(cov, d.reshape(-1, 2).T).T.reshape(d.shape)
-        maha = np.einsum('nci,nci->nc', d, solved)
-        log_p = np.log(weight)[None, :] - 0.5 * maha
-        log_p -= log_p.max(axis=1, keepdims=True)
-        r = np.exp(log_p)
-        r /= r.sum(axis=1, keepdims=True)
-    # the compliance predicted at mu_cut, a + b mu_cut, falls as mu_max rises (k rises)
-    order = np.argsort(-(mean @ np.array([1.0, template.mu_cut])))
+    # the classes are found by the slope, the paper's statistic, in a mixture of log k_cut
+    # (slopes rise with mu_max); the curvature's statistics are then learnt given them
+    gap = np.diff(np.log(np.asarray(template.k_mean, dtype=np.float64)))
+    r = _slope_mixture(x[:, 0], gap, template.unlabelled_gap_std, iterations)
+    weight = (r.sum(axis=0) + 1.0) / (x.shape[0] + n_class)
+    mean, pooled, intensity = _pooled(x, r)
+    cov = _regularised(pooled, intensity, template.shape_shrinkage)
+    order = np.argsort(mean[:, 0])
+    mean, weight = mean[order], weight[order]
+    noise = variance[ok].mean(axis=0)
+    confidence = np.array([float(np.exp(_log_posterior(xi, mean, cov, np.log(weight))).max())
+                           for xi in x])
     return dataclasses.replace(
         template,
-        shape_mean=tuple(float(v) for m in mean[order] for v in m),
+        shape_mean=tuple(float(v) for m in mean for v in m),
         shape_cov=_as_triple(cov),
-        shape_noise_cov=tuple(float(v) for v in covs[ok].mean(axis=0)),
+        shape_noise_cov=(float(noise[0]), 0.0, float(noise[1])),
+        prior=tuple(float(v) for v in weight),
+        min_probability=_abstention_threshold(confidence, template),
     )

@@ -342,8 +342,8 @@ class ClassifierParams(ParamGroup):
     method: str = param(
         'shape', "Decision rule: 'paper' (k_cut against the thresholds, the paper's method), "
         "'likelihood' (class likelihoods of k_cut with its own k_std; abstains when unsure) "
-        "or 'shape' (class likelihoods of the slip curve's compliance and curvature below "
-        'mu_cut, with their own covariance; abstains when unsure).'
+        "or 'shape' (class likelihoods of the slope k_cut and the slip curve's curvature "
+        'below mu_cut, with their own uncertainty; abstains when unsure).'
     )
     k_noise_std: float = param(
         0.0, 'Typical slope standard deviation k_std of the calibration events (inside '
@@ -359,19 +359,42 @@ class ClassifierParams(ParamGroup):
     )
     # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4
     shape_mean: tuple[float, ...] = param(
-        (0.03985, 0.02144, 0.02975, 0.009645), "Mean (compliance a, curvature b) of |s| = a|mu| + "
-        "b mu^2 + delta in each class, two values per class (method 'shape'; without two per "
+        (3.0368, 0.02796, 3.5066, 0.01144), "Mean (log k_cut, curvature b of |s| = a|mu| + "
+        "b mu^2 + delta) in each class, two values per class (method 'shape'; without two per "
         "class, it decides from k as 'likelihood' does).",
         low=-1e3, high=1e3,
     )
     shape_cov: tuple[float, ...] = param(
-        (9.571e-05, -0.000234, 0.000812), "Covariance (var a, cov ab, var b) of the (a, b) of one "
-        "class around its mean, shared by the classes (method 'shape').", low=-1e3, high=1e3,
+        (0.01446, -0.0008476, 0.0006368), "Covariance (var log k, cov, var b) of one class's "
+        "(log k_cut, b) around its mean, shared by the classes and shrunk towards its diagonal "
+        "(method 'shape').", low=-1e3, high=1e3,
     )
     shape_noise_cov: tuple[float, ...] = param(
-        (7.153e-05, -0.0001931, 0.0005619), 'Typical covariance (var a, cov ab, var b) of '
-        "the calibration events' own fits (inside classifier.shape_cov); a poorer fit widens "
-        'the likelihoods.', low=-1e3, high=1e3,
+        (0.00474, 0.0, 0.0005497), "Typical variance (var log k, 0, var b) of the calibration "
+        "events' own (log k_cut, b), inside classifier.shape_cov; a poorer fit widens the "
+        'likelihoods.', low=-1e3, high=1e3,
+    )
+    shape_shrinkage: float = param(
+        0.0, "Calibration of method 'shape': the least weight of the diagonal in the shared "
+        'covariance (0 the sample covariance, 1 its diagonal); the data\'s own weight '
+        '(Schaefer-Strimmer) when larger, so that a few brakings give a well-conditioned one.',
+        low=0.0, high=1.0,
+    )
+    prior: tuple[float, ...] = param(
+        (0.5, 0.5), "Prior probability of each class (method 'shape'), from calibration: the "
+        'labelled share, or the mixture weight; equal priors when it does not hold one per '
+        'class.', low=1e-6, high=1.0,
+    )
+    unlabelled_gap_std: float = param(
+        0.1, "Label-free calibration of method 'shape': the standard deviation of the prior "
+        'on the gap in log k_cut between neighbouring classes, centred on the gap of the '
+        "classifier.k_mean it starts from (the shipped ones: the paper vehicle's).",
+        low=1e-3, high=10.0,
+    )
+    max_undecided: float = param(
+        0.06, "Calibration of method 'shape': classifier.min_probability is lowered until at "
+        'most this share of the calibration events, each judged by the classes of the '
+        'others, is undecided.', low=0.0, high=1.0,
     )
 
     def validate(self) -> None:
@@ -410,7 +433,7 @@ class ClassifierParams(ParamGroup):
             if len(getattr(self, key)) != 3 or not (va >= 0 and vb >= 0
                                                      and cab * cab <= va * vb):
                 msg = (
-                    f'classifier.{key} must be a covariance (var a, cov ab, var b), '
+                    f'classifier.{key} must be a covariance (var, cov, var), '
                     f'got {list(getattr(self, key))!r}'
                 )
                 raise ConfigError(msg)

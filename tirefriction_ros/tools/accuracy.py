@@ -268,13 +268,15 @@ def calibrated(
         method='shape' if method == 'unlabelled' else method,
     )
     if method == 'unlabelled':
-        params = calibrate_unlabelled(k, template, k_std)
-        params = calibrate_shape_unlabelled(shape, params)
+        # the shape's prior on the classes' gap comes from the template's k_mean
+        params = calibrate_shape_unlabelled(shape, template, k, k_std)
+        params = calibrate_unlabelled(k, params, k_std)
     else:
         truth = np.array([e.truth_mu_max for e in events])
         params = calibrate_classifier(k, truth, template, k_std=k_std)
         if params.method == 'shape':
-            params = calibrate_shape(shape, [_truth_index(t, params) for t in truth], params)
+            params = calibrate_shape(shape, [_truth_index(t, params) for t in truth], params,
+                                     k, k_std)
     return make_classifier(params)
 
 

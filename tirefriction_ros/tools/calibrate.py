@@ -43,14 +43,14 @@ def calibration_pairs(
     EstimationError
         If a bag carries no truth.
     """
-    slopes, truth, _ = calibration_events(results, mu_cut)
+    slopes, truth, _, _ = calibration_events(results, mu_cut)
     return slopes, truth
 
 
 def calibration_events(
     results: Sequence[BagResult], mu_cut: float
-) -> tuple[np.ndarray, np.ndarray, list[CurvatureFit | None]]:
-    """As `calibration_pairs`, with each event's curvature fit (None where k_cut is NaN).
+) -> tuple[np.ndarray, np.ndarray, list[CurvatureFit | None], np.ndarray]:
+    """As `calibration_pairs`, with each event's curvature fit and k_std (None, NaN: no k_cut).
 
     Raises
     ------
@@ -60,6 +60,7 @@ def calibration_events(
     slopes: list[float] = []
     truth: list[float] = []
     shapes: list[CurvatureFit | None] = []
+    spread: list[float] = []
     for result in results:
         brakings = [pair for pair in result.labelled() if pair[0].kind == 'braking']
         if not brakings:
@@ -74,9 +75,10 @@ def calibration_events(
         reached = event.demand >= mu_cut and math.isfinite(event.k)
         slopes.append(event.k if reached else math.nan)
         shapes.append(event.shape if reached else None)
+        spread.append(event.k_std if reached else math.nan)
         truth.append(mu_max)
     return (np.asarray(slopes, dtype=np.float64), np.asarray(truth, dtype=np.float64),
-            shapes)
+            shapes, np.asarray(spread, dtype=np.float64))
 
 
 def calibrate(
@@ -90,13 +92,14 @@ def calibrate(
         If a class has too few usable events.
     """
     target = config.classifier.mu_cut
-    k, mu, shapes = calibration_events(results, target)
+    k, mu, shapes, k_std = calibration_events(results, target)
     fitted = calibrate_classifier(k, mu, config.classifier)
     nominal = np.asarray(config.classifier.mu_max)
     label = np.argmin(np.abs(mu[:, None] - nominal[None, :]), axis=1)
     # the curvature statistics are learnt whatever the method, so that 'shape' can be chosen
     # later; without enough fits (a method that never needs them) they keep their defaults
-    fitted = _with_shape(fitted, lambda template: calibrate_shape(shapes, label, template))
+    fitted = _with_shape(fitted, lambda template: calibrate_shape(shapes, label, template,
+                                                                  k, k_std))
     lines = [f'calibrated on {int(np.isfinite(k).sum())} of {k.size} events at mu_cut {target:g}:']
     for i, name in enumerate(fitted.surfaces):
         lines.append(
@@ -114,13 +117,16 @@ def calibrate(
 
 
 def _shape_line(fitted: ClassifierParams) -> str:
-    """The curvature statistics of method 'shape', as b/a of each class mean."""
+    """The statistics of method 'shape': each class's mean k_cut and curvature b, its prior."""
     means = np.asarray(fitted.shape_mean).reshape(-1, 2)
     if means.shape[0] != len(fitted.surfaces):
         return '  shape: no curvature statistics for these classes'
-    ratios = ', '.join(f'{name} {b / a:.2f}' for name, (a, b) in zip(fitted.surfaces, means,
-                                                                     strict=True))
-    return f'  shape: curvature / compliance b/a by class: {ratios}'
+    classes = ', '.join(
+        f'{name} k {math.exp(logk):.2f} b {b:.4f} prior {prior:.2f}'
+        for name, (logk, b), prior in zip(fitted.surfaces, means, fitted.prior, strict=True))
+    used = ('' if abs(means[0, 1] - means[-1, 1]) > 0 else
+            ' (the curvature did not help these classes: the slope decides)')
+    return (f'  shape: {classes}; undecided below P = {fitted.min_probability:.2f}{used}')
 
 
 def unlabelled_slopes(
@@ -188,14 +194,16 @@ def calibrate_without_labels(
     """
     target = config.classifier.mu_cut
     k, k_std, shapes = unlabelled_events(results, target)
-    fitted = calibrate_unlabelled(k, config.classifier, k_std)
+    # the shape's prior on the classes' gap comes from the configured k_mean
+    fitted = _with_shape(config.classifier, lambda template: calibrate_shape_unlabelled(
+        shapes, template, k, k_std))
+    fitted = calibrate_unlabelled(k, fitted, k_std)
     lines = [f'calibrated without labels on {int(np.isfinite(k).sum())} of {k.size} events '
              f'at mu_cut {target:g} (truth ignored):']
     for i, name in enumerate(fitted.surfaces):
         lines.append(f'  {name:<12} k {fitted.k_mean[i]:.2f} +- {fitted.k_std[i]:.2f}  '
                      f'(mu_max {fitted.mu_max[i]:g}, nominal)')
     lines.append('  thresholds k = ' + ', '.join(f'{t:.2f}' for t in fitted.k_threshold))
-    fitted = _with_shape(fitted, lambda template: calibrate_shape_unlabelled(shapes, template))
     lines.append(_shape_line(fitted))
     return dataclasses.replace(config, classifier=fitted), '\n'.join(lines)
 
