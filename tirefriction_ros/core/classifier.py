@@ -940,8 +940,10 @@ def calibrate_shape_unlabelled(
     weights, so that a heavy tail of very stiff brakings cannot pass for a
     class of its own and the classes cannot swap. Given the mixture's
     responsibilities, the (log k, b) statistics are the weighted robust
-    moments of `calibrate_shape`. The curvature alone is too noisy, from
-    ABS wheel speeds, to find the classes without labels.
+    moments of `calibrate_shape`, with one curvature mean for all classes:
+    without labels nothing tells whether the curvature helps (from ABS
+    wheel speeds it mostly does not), and the classes found by the slope
+    would lend it a spurious gap.
 
     Parameters
     ----------
@@ -1009,6 +1011,10 @@ def calibrate_shape_unlabelled(
     weight = (r.sum(axis=0) + 1.0) / (x.shape[0] + n_class)
     mean, pooled, intensity = _pooled(x, r)
     cov = _regularised(pooled, intensity, template.shape_shrinkage)
+    # without labels nothing tells whether the curvature helps, and the classes found by the
+    # slope would lend it a spurious gap: one mean for all, uncorrelated, so that it cancels
+    mean[:, 1] = np.mean(x[:, 1])
+    cov[0, 1] = cov[1, 0] = 0.0
     order = np.argsort(mean[:, 0])
     mean, weight = mean[order], weight[order]
     noise = variance[ok].mean(axis=0)
