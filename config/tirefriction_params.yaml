@@ -102,8 +102,8 @@ mu_max_classifier_node:
     classifier.k_noise_std: 0.0
     classifier.change_hazard: 0.05
     classifier.min_probability: 0.6
-    classifier.shape_mean: [3.0368, 0.02796, 3.5066, 0.01144]
-    classifier.shape_cov: [0.01446, -0.0008476, 0.0006368]
+    classifier.shape_mean: [3.0368, 0.01334, 3.5066, 0.01334]
+    classifier.shape_cov: [0.01446, 0.0, 0.0006368]
     classifier.shape_noise_cov: [0.00474, 0.0, 0.0005497]
     classifier.shape_shrinkage: 0.0
     classifier.prior: [0.5, 0.5]

@@ -781,9 +781,13 @@ def calibrate_shape(
         ``shape_mean`` the class means, ``shape_cov`` the pooled within-class
         covariance shrunk towards its diagonal (`shrink_covariance`),
         ``shape_noise_cov`` the events' own mean variances, ``prior`` the
-        labelled share of each class, and ``min_probability`` lowered (never
-        raised) until at most ``max_undecided`` of the events, each judged by
-        the classes fitted to the others (leave one out), are undecided.
+        labelled share of each class shifted so that the probabilities of the
+        events, each judged by the classes fitted to the others (leave one
+        out), are calibrated (`_prior_offset`), and ``min_probability``
+        lowered (never raised) until at most ``max_undecided`` of them are
+        undecided. When the curvature does not raise the left-out events'
+        log score above the slope's alone, its class means are one and its
+        correlation 0: it cancels, and the slope decides.
 
     Raises
     ------
@@ -805,9 +809,9 @@ def calibrate_shape(
     r = np.eye(n_class)[classes[ok]]
     noise = variance[ok].mean(axis=0)
     floor = template.shape_shrinkage
-    confidence, score = _leave_one_out(x, r, variance[ok], noise, floor)
-    slope_confidence, slope_score = _leave_one_out(x[:, :1], r, variance[ok][:, :1],
-                                                   noise[:1], floor)
+    log_post, score = _leave_one_out(x, r, variance[ok], noise, floor)
+    slope_log_post, slope_score = _leave_one_out(x[:, :1], r, variance[ok][:, :1],
+                                                 noise[:1], floor)
     mean, pooled, intensity = _pooled(x, r)
     cov = _regularised(pooled, intensity, floor)
     if slope_score > score:
@@ -815,8 +819,14 @@ def calibrate_shape(
         # it cancels from every likelihood ratio and the slope decides alone
         mean[:, 1] = np.mean(x[:, 1])
         cov[0, 1] = cov[1, 0] = 0.0
-        confidence = slope_confidence
-    prior = r.sum(axis=0) / r.shape[0]
+        log_post = slope_log_post
+    # the labelled shares, shifted so that the left-out events' probabilities are calibrated
+    offset = _prior_offset(log_post, r)
+    log_prior = np.log(r.sum(axis=0) / r.shape[0]) + offset
+    log_post = log_post + offset
+    log_post -= np.log(np.exp(log_post).sum(axis=1, keepdims=True))
+    prior = np.exp(log_prior) / np.exp(log_prior).sum()
+    confidence = np.exp(log_post).max(axis=1)
     return dataclasses.replace(
         template,
         shape_mean=tuple(float(v) for m in mean for v in m),
@@ -827,28 +837,57 @@ def calibrate_shape(
     )
 
 
+#: Standard deviation of the Gaussian prior on the calibrated shift of the log priors.
+PRIOR_SHIFT_STD = 1.0
+
+
+def _prior_offset(log_post: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:
+    r"""The shift of the log priors that makes the left-out events' labels likeliest.
+
+    The intercept of Platt's calibration: :math:`\beta` (the first class's
+    held at 0) maximises
+    :math:`\sum_i \log P_{-i}(y_i \mid \theta_i; \beta) - |\beta|^2 / 2\sigma^2`,
+    with :math:`\sigma` = `PRIOR_SHIFT_STD`, so that the probabilities mean
+    what they say on events the classes were not fitted to.
+    """
+    # imported here: scipy.optimize is slow to import, and only calibration needs it
+    from scipy.optimize import minimize
+
+    labels = np.argmax(r, axis=1)
+
+    def loss(free: NDArray[np.float64]) -> float:
+        shift = np.concatenate([[0.0], free])
+        z = log_post + shift
+        z = z - np.log(np.exp(z).sum(axis=1, keepdims=True))
+        return float(-np.sum(z[np.arange(labels.size), labels])
+                     + 0.5 * np.sum(free**2) / PRIOR_SHIFT_STD**2)
+
+    result = minimize(loss, np.zeros(r.shape[1] - 1), method='BFGS')
+    return np.concatenate([[0.0], result.x])
+
+
 def _leave_one_out(
     x: NDArray[np.float64], r: NDArray[np.float64], variance: NDArray[np.float64],
     noise: NDArray[np.float64], floor: float,
 ) -> tuple[NDArray[np.float64], float]:
     """Each event judged by the classes fitted to the others (labels ``r``, one-hot).
 
-    Returns each event's confidence (its likeliest class's probability) and
+    Returns each event's log posterior of every class, shape (n, c), and
     the mean log probability of its true class (the log score).
     """
-    confidence: list[float] = []
-    log_score: list[float] = []
+    log_post = np.zeros(r.shape)
     for i in range(x.shape[0]):
         keep = np.arange(x.shape[0]) != i
         if np.any(r[keep].sum(axis=0) < 2):
+            # too few left in its class to fit it: the event counts as a sure one
+            log_post[i] = np.log(np.maximum(r[i], 1e-300))
             continue
         m_i, s_i, w_i = _pooled(x[keep], r[keep])
         c_i = _regularised(s_i, w_i, floor) + np.diag(np.maximum(variance[i] - noise, 0.0))
         log_prior = np.log(r[keep].sum(axis=0) / keep.sum())
-        log_post = _log_posterior(x[i], m_i, c_i, log_prior)
-        confidence.append(float(np.exp(log_post).max()))
-        log_score.append(float(log_post[int(np.argmax(r[i]))]))
-    return np.asarray(confidence), float(np.mean(log_score)) if log_score else -math.inf
+        log_post[i] = _log_posterior(x[i], m_i, c_i, log_prior)
+    labels = np.argmax(r, axis=1)
+    return log_post, float(np.mean(log_post[np.arange(labels.size), labels]))
 
 
 #: Reweighting steps of the robust class moments (0: the plain moments).

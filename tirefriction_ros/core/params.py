@@ -357,15 +357,16 @@ class ClassifierParams(ParamGroup):
         0.6, "With methods 'likelihood' and 'shape', a class less probable than this is "
         'undecided.', low=0.5, high=1.0,
     )
-    # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4
+    # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4, where the
+    # curvature does not help (its class means are one); the priors are left equal
     shape_mean: tuple[float, ...] = param(
-        (3.0368, 0.02796, 3.5066, 0.01144), "Mean (log k_cut, curvature b of |s| = a|mu| + "
+        (3.0368, 0.01334, 3.5066, 0.01334), "Mean (log k_cut, curvature b of |s| = a|mu| + "
         "b mu^2 + delta) in each class, two values per class (method 'shape'; without two per "
         "class, it decides from k as 'likelihood' does).",
         low=-1e3, high=1e3,
     )
     shape_cov: tuple[float, ...] = param(
-        (0.01446, -0.0008476, 0.0006368), "Covariance (var log k, cov, var b) of one class's "
+        (0.01446, 0.0, 0.0006368), "Covariance (var log k, cov, var b) of one class's "
         "(log k_cut, b) around its mean, shared by the classes and shrunk towards its diagonal "
         "(method 'shape').", low=-1e3, high=1e3,
     )
