@@ -107,6 +107,7 @@ mu_max_classifier_node:
     classifier.shape_noise_cov: [0.00474, 0.0, 0.0005497]
     classifier.shape_shrinkage: 0.0
     classifier.prior: [0.5, 0.5]
+    classifier.shape_sharpness: 1.0
     classifier.unlabelled_gap_std: 0.1
     classifier.max_undecided: 0.06
     baseline.learn: false

@@ -214,13 +214,32 @@ def shape_features(
             np.array([spread, max(shape.cov[2], 0.0)]))
 
 
+def _log_likelihood(
+    x: NDArray[np.float64], mean: NDArray[np.float64], cov: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The log N(x; mean_c, cov) of each class up to a shared constant (cov is shared)."""
+    d = x[None, :] - mean
+    return np.asarray(-0.5 * np.einsum('ci,ci->c', d, np.linalg.solve(cov, d.T).T),
+                      dtype=np.float64)
+
+
+def _normalised(log_weight: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Log probabilities from unnormalised log weights along the last axis."""
+    top = np.max(log_weight, axis=-1, keepdims=True)
+    shifted = np.maximum(log_weight - top, -700.0)
+    return np.asarray(shifted - np.log(np.sum(np.exp(shifted), axis=-1, keepdims=True)),
+                      dtype=np.float64)
+
+
 def _log_posterior(
     x: NDArray[np.float64], mean: NDArray[np.float64], cov: NDArray[np.float64],
-    log_prior: NDArray[np.float64],
+    log_prior: NDArray[np.float64], sharpness: float = 1.0,
 ) -> NDArray[np.float64]:
-    """The log P(c | x) of Gaussians N(mean_c, cov) (shared) with log priors, normalised."""
-    d = x[None, :] - mean
-    log_like = log_prior - 0.5 * np.einsum('ci,ci->c', d, np.linalg.solve(cov, d.T).T)
+    """The log P(c | x) of Gaussians N(mean_c, cov) (shared) with log priors, normalised.
+
+    ``sharpness`` multiplies the log-likelihoods (Platt's slope, `_platt`).
+    """
+    log_like = log_prior + sharpness * _log_likelihood(x, mean, cov)
     log_like -= np.max(log_like)
     return np.asarray(log_like - np.log(np.sum(np.exp(np.maximum(log_like, -700.0)))),
                       dtype=np.float64)
@@ -292,8 +311,8 @@ class ShapeClassifier(LikelihoodClassifier):
         # a tiny ridge keeps a degenerate calibration solvable
         cov += np.eye(2) * 1e-12 * (1.0 + float(np.trace(cov)))
         mean = np.asarray(p.shape_mean, dtype=np.float64).reshape(-1, 2)
-        return np.asarray(np.exp(_log_posterior(x, mean, cov, self._log_prior())),
-                          dtype=np.float64)
+        return np.asarray(np.exp(_log_posterior(x, mean, cov, self._log_prior(),
+                                                p.shape_sharpness)), dtype=np.float64)
 
     def posterior(self, k: float, k_std: float = 0.0,
                   shape: CurvatureFit | None = None) -> NDArray[np.float64]:
@@ -783,7 +802,8 @@ def calibrate_shape(
         ``shape_noise_cov`` the events' own mean variances, ``prior`` the
         labelled share of each class shifted so that the probabilities of the
         events, each judged by the classes fitted to the others (leave one
-        out), are calibrated (`_prior_offset`), and ``min_probability``
+        out), are calibrated (`_platt`), ``shape_sharpness`` the factor on
+        the log-likelihoods that calibrates them as well, and ``min_probability``
         lowered (never raised) until at most ``max_undecided`` of them are
         undecided. When the curvature does not raise the left-out events'
         log score above the slope's alone, its class means are one and its
@@ -809,85 +829,93 @@ def calibrate_shape(
     r = np.eye(n_class)[classes[ok]]
     noise = variance[ok].mean(axis=0)
     floor = template.shape_shrinkage
-    log_post, score = _leave_one_out(x, r, variance[ok], noise, floor)
-    slope_log_post, slope_score = _leave_one_out(x[:, :1], r, variance[ok][:, :1],
-                                                 noise[:1], floor)
+    log_like, log_prior, score = _leave_one_out(x, r, variance[ok], noise, floor)
+    slope = _leave_one_out(x[:, :1], r, variance[ok][:, :1], noise[:1], floor)
     mean, pooled, intensity = _pooled(x, r)
     cov = _regularised(pooled, intensity, floor)
-    if slope_score > score:
+    if slope[2] > score:
         # the curvature does not help these classes: one mean for all, uncorrelated, so that
         # it cancels from every likelihood ratio and the slope decides alone
         mean[:, 1] = np.mean(x[:, 1])
         cov[0, 1] = cov[1, 0] = 0.0
-        log_post = slope_log_post
-    # the labelled shares, shifted so that the left-out events' probabilities are calibrated
-    offset = _prior_offset(log_post, r)
-    log_prior = np.log(r.sum(axis=0) / r.shape[0]) + offset
-    log_post = log_post + offset
-    log_post -= np.log(np.exp(log_post).sum(axis=1, keepdims=True))
-    prior = np.exp(log_prior) / np.exp(log_prior).sum()
-    confidence = np.exp(log_post).max(axis=1)
+        log_like, log_prior = slope[0], slope[1]
+    # the labelled shares shifted, and the likelihoods sharpened or softened, so that the
+    # left-out events' probabilities are calibrated
+    offset, sharpness = _platt(log_like, log_prior, r)
+    prior = np.exp(_normalised(np.log(r.sum(axis=0) / r.shape[0]) + offset))
+    confidence = np.exp(_normalised(sharpness * log_like + log_prior + offset)).max(axis=1)
     return dataclasses.replace(
         template,
         shape_mean=tuple(float(v) for m in mean for v in m),
         shape_cov=_as_triple(cov),
         shape_noise_cov=(float(noise[0]), 0.0, float(noise[1])),
         prior=tuple(float(v) for v in prior),
+        shape_sharpness=sharpness,
         min_probability=_abstention_threshold(confidence, template),
     )
 
 
 #: Standard deviation of the Gaussian prior on the calibrated shift of the log priors.
 PRIOR_SHIFT_STD = 1.0
+#: Standard deviation of the Gaussian prior on the log of the calibrated sharpness.
+LOG_SHARPNESS_STD = 0.5
 
 
-def _prior_offset(log_post: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:
-    r"""The shift of the log priors that makes the left-out events' labels likeliest.
+def _platt(
+    log_like: NDArray[np.float64], log_prior: NDArray[np.float64], r: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], float]:
+    r"""The shift of the log priors and the sharpness that make the left-out labels likeliest.
 
-    The intercept of Platt's calibration: :math:`\beta` (the first class's
-    held at 0) maximises
-    :math:`\sum_i \log P_{-i}(y_i \mid \theta_i; \beta) - |\beta|^2 / 2\sigma^2`,
-    with :math:`\sigma` = `PRIOR_SHIFT_STD`, so that the probabilities mean
-    what they say on events the classes were not fitted to.
+    Platt's calibration of the class probabilities: the intercept
+    :math:`\beta` (the first class's held at 0) and the slope
+    :math:`\alpha` of :math:`P(c) \propto \exp(\alpha \ell_c + \log\pi_c
+    + \beta_c)`, with the left-out log-likelihoods :math:`\ell`, maximise
+    :math:`\sum_i \log P_{-i}(y_i) - |\beta|^2 / 2\sigma_\beta^2 -
+    (\log\alpha)^2 / 2\sigma_\alpha^2` (`PRIOR_SHIFT_STD`,
+    `LOG_SHARPNESS_STD`), so that the probabilities mean what they say on
+    events the classes were not fitted to.
     """
     # imported here: scipy.optimize is slow to import, and only calibration needs it
     from scipy.optimize import minimize
 
     labels = np.argmax(r, axis=1)
+    rows = np.arange(labels.size)
 
     def loss(free: NDArray[np.float64]) -> float:
-        shift = np.concatenate([[0.0], free])
-        z = log_post + shift
-        z = z - np.log(np.exp(z).sum(axis=1, keepdims=True))
-        return float(-np.sum(z[np.arange(labels.size), labels])
-                     + 0.5 * np.sum(free**2) / PRIOR_SHIFT_STD**2)
+        shift = np.concatenate([[0.0], free[1:]])
+        z = _normalised(math.exp(free[0]) * log_like + log_prior + shift)
+        return float(-np.sum(z[rows, labels]) + 0.5 * np.sum(free[1:] ** 2) / PRIOR_SHIFT_STD**2
+                     + 0.5 * free[0] ** 2 / LOG_SHARPNESS_STD**2)
 
-    result = minimize(loss, np.zeros(r.shape[1] - 1), method='BFGS')
-    return np.concatenate([[0.0], result.x])
+    result = minimize(loss, np.zeros(r.shape[1]), method='BFGS')
+    return np.concatenate([[0.0], result.x[1:]]), float(math.exp(result.x[0]))
 
 
 def _leave_one_out(
     x: NDArray[np.float64], r: NDArray[np.float64], variance: NDArray[np.float64],
     noise: NDArray[np.float64], floor: float,
-) -> tuple[NDArray[np.float64], float]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
     """Each event judged by the classes fitted to the others (labels ``r``, one-hot).
 
-    Returns each event's log posterior of every class, shape (n, c), and
-    the mean log probability of its true class (the log score).
+    Returns each event's log-likelihood of every class (up to a constant)
+    and log prior, both shape (n, c), and the mean log probability of its
+    true class (the log score).
     """
-    log_post = np.zeros(r.shape)
+    log_like = np.zeros(r.shape)
+    log_prior = np.zeros(r.shape)
     for i in range(x.shape[0]):
         keep = np.arange(x.shape[0]) != i
         if np.any(r[keep].sum(axis=0) < 2):
             # too few left in its class to fit it: the event counts as a sure one
-            log_post[i] = np.log(np.maximum(r[i], 1e-300))
+            log_prior[i] = np.log(np.maximum(r[i], 1e-300))
             continue
         m_i, s_i, w_i = _pooled(x[keep], r[keep])
         c_i = _regularised(s_i, w_i, floor) + np.diag(np.maximum(variance[i] - noise, 0.0))
-        log_prior = np.log(r[keep].sum(axis=0) / keep.sum())
-        log_post[i] = _log_posterior(x[i], m_i, c_i, log_prior)
+        log_prior[i] = np.log(r[keep].sum(axis=0) / keep.sum())
+        log_like[i] = _log_likelihood(x[i], m_i, c_i)
     labels = np.argmax(r, axis=1)
-    return log_post, float(np.mean(log_post[np.arange(labels.size), labels]))
+    log_post = _normalised(log_like + log_prior)
+    return log_like, log_prior, float(np.mean(log_post[np.arange(labels.size), labels]))
 
 
 #: Reweighting steps of the robust class moments (0: the plain moments).

@@ -358,7 +358,7 @@ class ClassifierParams(ParamGroup):
         'undecided.', low=0.5, high=1.0,
     )
     # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4, where the
-    # curvature does not help (its class means are one); the priors are left equal
+    # curvature does not help (its class means are one); priors and sharpness are left neutral
     shape_mean: tuple[float, ...] = param(
         (3.0368, 0.01334, 3.5066, 0.01334), "Mean (log k_cut, curvature b of |s| = a|mu| + "
         "b mu^2 + delta) in each class, two values per class (method 'shape'; without two per "
@@ -385,6 +385,11 @@ class ClassifierParams(ParamGroup):
         (0.5, 0.5), "Prior probability of each class (method 'shape'), from calibration: the "
         'labelled share, or the mixture weight; equal priors when it does not hold one per '
         'class.', low=1e-6, high=1.0,
+    )
+    shape_sharpness: float = param(
+        1.0, "Method 'shape': the factor on the class log-likelihoods (Platt's slope), from "
+        'calibration: below 1 where the Gaussian classes are surer than the left-out '
+        'calibration events bear out.', low=0.01, high=100.0,
     )
     unlabelled_gap_std: float = param(
         0.1, "Label-free calibration of method 'shape': the standard deviation of the prior "
