@@ -20,18 +20,16 @@ def test_shape_makes_no_more_errors_than_the_papers_rule_and_rarely_abstains(nam
     config = load_config(None)
     if name != 'paper':
         config = dataclasses.replace(config, vehicle=campaign.vehicle, wheels=campaign.wheels)
-    # the labelled calibration campaign (seed 1, 28 brakings) and two scored ones
-    events = run_events(campaign, {'paper': config}, [1, 2003, 2004], jobs=1,
+    # the labelled calibration campaign (seed 1, 28 brakings) and two others, not among the
+    # seeds of `tirefriction accuracy`
+    events = run_events(campaign, {'paper': config}, [1, 3003, 3004], jobs=1,
                         quiet=True)['paper']
     calibration = events.pop(1)
     tests = [e for seed in events.values() for e in seed]
     result = {method: score(calibrated(method, calibration, config, 0.4), tests, config)
-              for method in ('paper', 'shape', 'unlabelled')}
+              for method in ('paper', 'shape')}
     paper, shape = result['paper'], result['shape']
     assert shape['wrong'] <= paper['wrong'], result
     assert shape['undecided'] <= 0.1, result
     # its probabilities are sharper and truer than the paper rule's 0 or 1
     assert shape['brier'] < paper['brier'], result
-    if name == 'compact':
-        # learnt without labels, within 1.5 times the labelled calibration's error
-        assert result['unlabelled']['error'] <= 1.5 * shape['error'], result

@@ -262,9 +262,12 @@ class ShapeClassifier(LikelihoodClassifier):
 
     .. math::
         p(\theta \mid c) = N\big(\theta;\, m_c,\, S + \operatorname{diag}[v - \bar v]_+\big),
-        \qquad P(c \mid \theta) = \frac{\pi_c\, p(\theta \mid c)}{\sum_j \pi_j\, p(\theta \mid j)}
+        \qquad P(c \mid \theta) = \frac{\pi_c\, p(\theta \mid c)^\alpha}
+                                      {\sum_j \pi_j\, p(\theta \mid j)^\alpha}
 
-    so that a curvature too noisy to tell leaves the decision to the slope.
+    so that a curvature too noisy to tell leaves the decision to the slope;
+    :math:`\alpha` (``classifier.shape_sharpness``) and the priors are
+    calibrated on left-out calibration events (`calibrate_shape`).
     The event is undecided when the most probable class is below
     ``classifier.min_probability``. Without a curvature fit (a caller that
     passes only k), or without two ``shape_mean`` values per class, it
