@@ -246,11 +246,22 @@ def test_a_restart_inside_a_recording_falls_back_to_streaming() -> None:
     assert assert_equivalent(twice, EstimatorConfig(), vectorised=False)
 
 
-def test_the_tone_ring_correction_falls_back_to_streaming() -> None:
+@pytest.mark.parametrize('hostile_seed', [None, 2])
+def test_the_tone_ring_correction_runs_as_a_pre_pass(hostile_seed: int | None) -> None:
     config = EstimatorConfig()
     config = dataclasses.replace(
         config, observer=dataclasses.replace(config.observer, tone_ring_correction=True))
-    assert assert_equivalent(bag('paper/event_000_dry'), config, vectorised=False)
+    recording = bag('paper/event_000_dry')
+    if hostile_seed is not None:
+        recording = hostile(recording, hostile_seed)
+    assert assert_equivalent(recording, config)
+    # the correction changes the points
+    plain = dataclasses.replace(
+        config, observer=dataclasses.replace(config.observer, tone_ring_correction=False))
+    off = estimate_batch(recording, plain, keep_points=True)
+    on = estimate_batch(recording, config, keep_points=True)
+    assert off is not None and on is not None
+    assert not np.array_equal([p.slip for p in off[1]], [p.slip for p in on[1]])
 
 
 def test_segmentation_follows_the_detector() -> None:

@@ -14,7 +14,8 @@ from tirefriction_ros.core.tonering import ToneRingCorrector
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 from tirefriction_ros.sim.sensors import ToothWheel, abs_wheel_speed, edge_times
 
-TONE_RING = Path(__file__).resolve().parents[2] / 'config' / 'campaign_tone_ring.yaml'
+CONFIG = Path(__file__).resolve().parents[2] / 'config'
+TONE_RING = CONFIG / 'campaign_tone_ring.yaml'
 
 
 def ring_speeds(spacing_error: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -28,24 +29,74 @@ def ring_speeds(spacing_error: float) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return samples, measured, np.interp(samples, t, omega)
 
 
-@pytest.mark.parametrize('spacing_error', [0.005, 0.03])
-def test_the_speed_error_of_a_tone_ring_shrinks_once_learnt(spacing_error: float) -> None:
+def aligned_residual(learnt: np.ndarray, true: np.ndarray) -> float:
+    """Std of learnt minus true edge errors over the true std, at the best renaming of teeth."""
+    true = true - true.mean()
+    shift = max(range(true.size), key=lambda s: float(np.dot(np.roll(learnt, s), true)))
+    return float(np.std(np.roll(learnt, shift) - true) / np.std(true))
+
+
+# measured std ratios corrected / raw (rolling 1-2 s, braking 2-3 s): 0.27, 0.32 at 0.5%;
+# 0.26, 0.24 at 1%; 0.60, 0.78 at 3% (the linearised model is coarser there)
+@pytest.mark.parametrize(('spacing_error', 'rolling', 'braking'),
+                         [(0.005, 0.4, 0.45), (0.01, 0.4, 0.4), (0.03, 0.8, 0.95)])
+def test_the_speed_error_of_a_tone_ring_shrinks_once_learnt(
+        spacing_error: float, rolling: float, braking: float) -> None:
     samples, measured, truth = ring_speeds(spacing_error)
-    corrector = ToneRingCorrector(50, 1, 21, 0.5, 5.0)
+    corrector = ToneRingCorrector(50, 1, 5.0)
     corrected = np.array([corrector.push(t, np.array([w]))[0]
                           for t, w in zip(samples, measured, strict=True)])
     raw_error = measured / truth - 1.0
     error = corrected / truth - 1.0
-    late = slice(100, 300)  # after one second of learning: rolling, then braking
-    # measured: 0.0013 -> 0.0007 and 0.0080 -> 0.0048 while rolling
-    assert np.std(error[late]) < 0.75 * np.std(raw_error[late])
-    assert np.std(error[:20]) == pytest.approx(np.std(raw_error[:20]), rel=0.2), 'not yet learnt'
+
+    def ratio(part: slice) -> float:
+        return float(np.std(error[part]) / np.std(raw_error[part]))
+
+    assert ratio(slice(100, 200)) < rolling
+    assert ratio(slice(200, 300)) < braking
+    assert ratio(slice(0, 20)) > 0.75, 'not yet learnt'
     assert corrector.updates > 0
+
+
+@pytest.mark.parametrize('spacing_error', [0.005, 0.01])
+def test_the_learnt_errors_approach_the_ring(spacing_error: float) -> None:
+    # the ring's angle at the start (0.37 rad) is not told: only its own errors reveal it
+    ring = ToothWheel.random(50, spacing_error, np.random.default_rng(0))
+    samples, measured, _ = ring_speeds(spacing_error)
+    corrector = ToneRingCorrector(50, 1, 5.0)
+    assert aligned_residual(corrector.errors[0] + 1e-12, ring.spacing_error_rad) > 0.99
+    for t, w in zip(samples[:200], measured[:200], strict=True):  # two seconds rolling
+        corrector.push(t, np.array([w]))
+    # measured: 0.32 and 0.27 of the ring's own spread
+    assert aligned_residual(corrector.errors[0], ring.spacing_error_rad) < 0.45
+
+
+@pytest.mark.parametrize('name', ['paper', 'suv'])
+def test_the_coast_of_one_braking_teaches_the_rings(name: str) -> None:
+    campaign = load_campaign(CONFIG / f'campaign_{name}.yaml')
+    recording = simulate_event(campaign, campaign.events()[0]).recording
+    t = recording.wheel_stamps_ns / 1e9
+    coast = t < t[0] + campaign.coast_s
+    corrector = ToneRingCorrector(50, 4, 2.0 / campaign.vehicle.wheel_radius_m)
+    corrected = np.array([corrector.push(tk, w)
+                          for tk, w in zip(t[coast], recording.omega_radps[coast], strict=True)])
+    residual = [aligned_residual(corrector.errors[i], ring.spacing_error_rad)
+                for i, ring in enumerate(campaign.tone_rings())]
+    # measured: paper 0.42 0.13 0.51 0.08, suv 0.07 0.36 0.39 0.24
+    assert np.median(residual) < 0.4, residual
+    assert max(residual) < 0.6, residual
+    # the speed noise sample to sample (second differences) in the second half of the coast
+    late = t[coast] > t[0] + 0.5
+    raw = recording.omega_radps[coast][late]
+    ratio = (np.std(np.diff(corrected[late], 2, axis=0), axis=0)
+             / np.std(np.diff(raw, 2, axis=0), axis=0))
+    # measured: paper 0.85 0.35 0.76 0.33, suv 0.16 0.64 0.27 0.35
+    assert np.mean(ratio) < 0.7, ratio
 
 
 def test_a_gap_forgets_the_phase() -> None:
     samples, measured, _ = ring_speeds(0.03)
-    corrector = ToneRingCorrector(50, 1, 21, 0.5, 5.0)
+    corrector = ToneRingCorrector(50, 1, 5.0)
     for t, w in zip(samples[:150], measured[:150], strict=True):
         corrector.push(t, np.array([w]))
     assert np.any(corrector.errors != 0.0)
@@ -71,6 +122,7 @@ def test_slip_noise_and_k_std_shrink_on_the_tone_ring_campaign() -> None:
                              <= event.t_end_ns and abs(p.mu[0]) < 0.3])
             noise[name].append(np.std(np.diff(slip)))
     assert len(k_std['on']) == 4
-    # measured on these four brakings: mean k_std 8.77 -> 6.40, slip noise 4.8e-3 -> 3.6e-3
-    assert np.mean(k_std['on']) < 0.95 * np.mean(k_std['off']), k_std
-    assert np.mean(noise['on']) < 0.9 * np.mean(noise['off']), noise
+    # measured on these four brakings: mean k_std 8.34 -> 2.85, slip noise 4.8e-3 -> 2.6e-3
+    # (the NLMS corrector before: 8.77 -> 6.40 and 4.8e-3 -> 3.6e-3)
+    assert np.mean(k_std['on']) < 0.5 * np.mean(k_std['off']), k_std
+    assert np.mean(noise['on']) < 0.7 * np.mean(noise['off']), noise

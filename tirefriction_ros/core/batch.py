@@ -8,6 +8,10 @@ but across all samples with numpy:
   the stamps only where they do not plainly rise);
 * the observer's glitch and stuck-sensor rules become masks, and its resets
   (gaps, a stuck sensor) cut the accepted samples into filter segments;
+* with ``observer.tone_ring_correction``, the per-tooth errors are learnt
+  sample by sample, a recursion with no closed form: the streaming
+  `tirefriction_ros.core.tonering.ToneRingCorrector` runs over each
+  segment's wheel speeds first (`correct_speeds`), with the same pushes;
 * the Savitzky-Golay differentiator takes the ring buffer's product of the
   taps with each window, for every window of every segment in one stacked
   matrix product;
@@ -37,8 +41,6 @@ caller runs the streaming pipeline, so it never gives a different answer:
   recording, as a looping replay or a reset clock makes): the observer
   then follows rules for time running backwards that are not vectorised;
 * a differentiator window whose end stamps do not differ in floating point;
-* ``observer.tone_ring_correction``: the per-tooth errors are learnt sample
-  by sample (`tirefriction_ros.core.tonering`), a recursion with no closed form.
 * ``vehicle.driven_axle`` set: traction events, and the driven wheels' forces
   while they push the car, are left to the streaming path.
 
@@ -85,6 +87,7 @@ from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.core.regression import KCutCurve, RecursiveSlipSlope, SlopeFit
 from tirefriction_ros.core.slip import reference_speed, slip
 from tirefriction_ros.core.state import GroundSpeedFilter
+from tirefriction_ros.core.tonering import correct_speeds
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
@@ -223,6 +226,7 @@ class _Observed:
     rows: NDArray[np.intp]          # accepted-sample index of each window's middle
     stamps_ns: NDArray[np.int64]
     rates: NDArray[np.float64]      # (m, 4) wheel accelerations, rad/s^2
+    omega: NDArray[np.float64]      # (m, 4) wheel speeds (tone-ring corrected), rad/s
     speed: NDArray[np.float64]
     accel: NDArray[np.float64]
     speed_std: NDArray[np.float64]
@@ -272,6 +276,10 @@ def observe(
     taps = _taps(w, obs.derivative_polyorder)
     x = omega[appended]
     stamps_s = np.array([t / NS_PER_S for t in stamps_ns[appended].tolist()])
+    if obs.tone_ring_correction:
+        # the sequential pre-pass: the streaming corrector, reset where the observer resets
+        x = correct_speeds(stamps_s, x, segment, obs.tone_ring_teeth,
+                           obs.min_speed_mps / p.wheel_radius_m)
     lo = middle - half
     hi = middle + half
     dt_s = (stamps_s[hi] - stamps_s[lo]) / (w - 1)
@@ -314,7 +322,7 @@ def observe(
         speed = np.asarray(reference_speed(x[middle], r, reference), dtype=np.float64)
         accel = r * np.mean(rates[:, reference], axis=1) if m else np.zeros(0)
         _run_loads(p, speed, accel, step_dt, plausible, imu, states)
-    return _Observed(rows, point_stamps, rates, speed, accel, speed_std, states)
+    return _Observed(rows, point_stamps, rates, x[middle], speed, accel, speed_std, states)
 
 
 @functools.lru_cache(maxsize=8)
@@ -803,8 +811,6 @@ def estimate_batch(
     if missing:
         msg = f'wheels {missing!r} are not in the recording {list(recording.wheel_names)!r}'
         raise KeyError(msg)
-    if config.observer.tone_ring_correction:
-        return None  # a sequential learner: the streaming path runs it
     if config.vehicle.driven_columns:
         return None  # traction events: the streaming path cuts them
     rows = accepted_rows(recording, config)
@@ -828,7 +834,7 @@ def estimate_batch(
     braked = np.asarray(config.wheels.braked_index, dtype=np.intp)
     free = np.asarray(config.wheels.free_index, dtype=np.intp)
     rates = observed.rates
-    x = omega[observed.rows]
+    x = observed.omega
     v = observed.speed
     a = observed.accel
     m = observed.rows.size

@@ -50,10 +50,6 @@ MAX_IMU_ACCEL_MPS2 = 2.0 * GRAVITY_MPS2
 STUCK_SENSOR_S = 0.1
 #: Jumps in a row after which a new wheel-speed level is taken as real.
 GLITCH_RUN = 3
-#: Step size of the tone-ring correction's learning (`ToneRingCorrector`), measured best
-#: of 0.3, 0.5 and 1 on a simulated ring with 3% spacing errors.
-TONE_RING_GAIN = 0.5
-
 #: A brake torque above this on a braked wheel means the brakes are on, N m: no
 #: traction phase then, whatever the sign of the total force.
 BRAKES_ON_NM = 10.0
@@ -201,8 +197,8 @@ class SlipCurveObserver:
         )
         self._last_ref: tuple[int | None, float] | None = None
         self.tone_ring = ToneRingCorrector(
-            obs.tone_ring_teeth, len(config.wheels.names), obs.derivative_window,
-            TONE_RING_GAIN, obs.min_speed_mps / config.vehicle.wheel_radius_m,
+            obs.tone_ring_teeth, len(config.wheels.names),
+            obs.min_speed_mps / config.vehicle.wheel_radius_m,
         ) if obs.tone_ring_correction else None
 
     def _wheel_columns(self, config: EstimatorConfig) -> None:

@@ -7,46 +7,94 @@ tooth edge seen in the sample period over the time between them. Edge
 :math:`f` to edge :math:`l = f + n` the sample reads
 
 .. math::
-    \omega_k = \omega \frac{n p}{n p + e_l - e_f}, \qquad
-    \omega = \omega_k \left(1 + \frac{e_l - e_f}{n p}\right)
+    \omega_k = \bar\omega_k \frac{n p}{n p + e_l - e_f}, \qquad
+    \bar\omega_k = \omega_k \left(1 + \frac{e_l - e_f}{n p}\right)
 
-The errors :math:`e` are fixed by the ring, hence periodic in the wheel
-angle. `ToneRingCorrector` tracks each wheel's angle by integrating its
-corrected speed, takes the edges of a sample from the angle at the last
-sample (the first edge after it) and at this one (the last edge before it),
-and learns :math:`e` per tooth by normalised least mean squares: each
-sample's relative deviation from a local quadratic fit of the corrected
-speeds (the centred Savitzky-Golay smoother of the differentiator's window)
-is the measured :math:`(e_l - e_f)/(n p)`; a sample more than
-`MAX_LEARN_DEVIATION` off the fit (a lock, a bump) teaches nothing, and the
-learnt errors stay within `MAX_EDGE_ERROR` of the pitch. The angle origin is arbitrary: a
-constant shift only renames the teeth. After a gap in the samples the angle
-is lost, and learning starts again.
+with :math:`\bar\omega_k` the true mean speed between the two edges. The
+errors :math:`e` are fixed by the ring, hence periodic in the wheel angle.
+
+`ToneRingCorrector` estimates them jointly with the wheel's speed, by a
+Kalman filter per wheel whose state is the speed :math:`\bar\omega`, its
+rate :math:`\dot\omega` (a random walk: white jerk) and the :math:`N` edge
+errors (constant). The measurement, linearised about the sample itself, is
+
+.. math::
+    \omega_k = \bar\omega_k - \frac{\omega_k}{n p}\,(e_l - e_f) + v_k ,
+
+:math:`v_k` the capture timer's noise. The filter is exact recursive least
+squares for the errors, against the speed model as the reference, so the
+errors are learnt in a few revolutions of the coast. Under the brakes
+(the filtered rate above `HOLD_RATE_RADPS2`) they are held: the gain of the
+errors is set to 0, the covariance updated in Joseph form for that gain,
+and only the speed and its rate follow the samples; so too for a sample
+further than `MAX_INNOVATION_STD` from the prediction (a lock, a bump).
+Learnt under braking, the errors absorb some of the wheel's own dynamics:
+the slip noise falls further, but the slopes of dry and slippery roads
+separate less (on the paper campaign, seeds 2003-2005, the area under the
+ROC curve of k at mu_cut 0.4 was 0.84 learning always, 0.90 held).
+
+The teeth of each sample are counted exactly: the first edge of a sample is
+the one after the last edge of the previous sample, so only the last edge is
+found from the angle, the angle being tracked by integrating the filtered
+speed and held between the last edge and the next. Where the predicted angle
+lies near an edge, the last edge is the one of ``l - 1``, ``l``, ``l + 1``
+that the learnt errors explain best (its innovation's likelihood, times the
+prior probability of the angle lying there).
+
+The angle of the ring at the start of a recording is unknown, and nothing
+in ideal speed samples reveals it: only the ring's own error pattern does.
+So each wheel runs `PHASES` filters, started at angles spread evenly over one
+pitch, and each sample is corrected by the filter whose recent normalised
+innovations are smallest. A constant shift of the angle only renames the
+teeth. A sample period without two edges loses the count, and the wheel
+starts again; a sample lost in between (a glitch dropped) teaches nothing,
+and the count goes on from the tracked angle. After a gap the caller resets.
+
+References
+----------
+.. [1] S. Mueller, M. Uchanski, K. Hedrick, ASME JDSMC 125 (2003) 607.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import TYPE_CHECKING
 
 import numpy as np
-
-from tirefriction_ros.core.acceleration import savgol_taps
+from scipy.special import ndtr
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
 
-#: A sample further than this (relative) from the local fit teaches nothing: a lock, a
-#: glitch or a bump, not a tooth.
-MAX_LEARN_DEVIATION = 0.03
-#: The learnt edge errors are bounded by this share of the pitch.
-MAX_EDGE_ERROR = 0.1
+#: Above this wheel rate (|filtered rate|, about 0.15 g of a car's wheel) the errors are
+#: held, rad/s^2: learnt while rolling, not under the brakes; None learns always.
+HOLD_RATE_RADPS2: float | None = 5.0
+#: Filters per wheel, each started at another angle of the ring within one pitch.
+PHASES = 16
+#: Power spectral density of the wheel's jerk in the speed model, (rad/s^3)^2 s.
+JERK_PSD = 1.0e4
+#: Standard deviation of a sample's relative speed noise besides the ring (the timer).
+RELATIVE_NOISE = 1.0e-4
+#: Prior standard deviation of an edge error, as a share of the pitch.
+PRIOR_EDGE_ERROR = 0.03
+#: Prior standard deviation of the wheel's speed about its first sample, rad/s.
+PRIOR_SPEED_RADPS = 1.0
+#: Prior standard deviation of the wheel's rate at the start, rad/s^2.
+PRIOR_RATE_RADPS2 = 50.0
+#: Standard deviation of the tracked angle when choosing a sample's last edge, pitch share.
+ANGLE_STD = 0.05
+#: Time constant of the innovation score that picks the best filter of a wheel, s.
+SCORE_MEMORY_S = 0.5
+#: A sample whose normalised innovation exceeds this many standard deviations
+#: (a lock, a glitch, a bump, not a tooth) teaches nothing.
+MAX_INNOVATION_STD = 5.0
+#: A period longer than this many times the shortest seen has lost samples: the count is lost.
+MAX_PERIOD_RATIO = 1.5
 
 
 class ToneRingCorrector:
-    """Per-tooth correction of the ABS speeds of several wheels.
+    """Per-tooth correction of the ABS speeds of several wheels (module docstring).
 
     Parameters
     ----------
@@ -54,104 +102,219 @@ class ToneRingCorrector:
         Teeth per revolution of the tone rings.
     n_wheels : int
         Wheels (columns of the speed vector).
-    window : int
-        Samples of the centred quadratic fit the errors are learnt against; odd.
-    gain : float
-        Step size of the normalised LMS update, in (0, 1].
     min_speed_radps : float
-        Below this a wheel neither learns nor is corrected (an edge per
-        sample or fewer: the angle cannot be tracked).
+        Below this a wheel neither learns nor is corrected.
+    phases : int, optional
+        Filters per wheel, started at angles spread over one pitch. Default `PHASES`.
 
     Examples
     --------
-    >>> c = ToneRingCorrector(50, 1, 21, 0.5, 5.0)
+    >>> c = ToneRingCorrector(50, 1, 5.0)
     >>> c.push(0.01, np.array([60.0]))
     array([60.])
     """
 
-    def __init__(self, teeth: int, n_wheels: int, window: int, gain: float,
-                 min_speed_radps: float) -> None:
+    def __init__(self, teeth: int, n_wheels: int, min_speed_radps: float,
+                 phases: int = PHASES) -> None:
         self.teeth = int(teeth)
+        self.n_wheels = int(n_wheels)
+        self.phases = int(phases)
         self.pitch = 2.0 * math.pi / self.teeth
-        self.gain = float(gain)
         self.min_speed_radps = float(min_speed_radps)
-        self.window = int(window)
-        self.half = self.window // 2
-        # the centred value of a quadratic least-squares fit over the window
-        self._smoother = savgol_taps(self.window, 2, 0)
-        #: learnt edge errors per wheel and tooth, rad
-        self.errors: NDArray[np.float64] = np.zeros((n_wheels, self.teeth))
         self.updates = 0
         self.reset()
 
     def reset(self) -> None:
         """Forget the angles and the errors: after a gap the phase of the ring is lost."""
+        b, d = self.n_wheels * self.phases, self.teeth + 2
+        self._x = np.zeros((b, d))
+        self._p = np.zeros((b, d, d))
         self._angle: NDArray[np.float64] | None = None
+        self._last_edge = np.zeros(b, dtype=np.intp)
+        self._score = np.zeros(b)
+        self._locked = np.zeros(b, dtype=bool)
+        self._best = np.zeros(self.n_wheels, dtype=np.intp)
         self._last_s = 0.0
-        self._raw: deque[NDArray[np.float64]] = deque(maxlen=self.window)
-        self._corrected: deque[NDArray[np.float64]] = deque(maxlen=self.window)
-        self._edges: deque[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]] = (
-            deque(maxlen=self.window))
-        self.errors[:] = 0.0
+        self._period_s = math.inf
+
+    def _restart(self, rows: NDArray[np.bool_], raw: NDArray[np.float64]) -> None:
+        """Start the filters of ``rows`` afresh at speed ``raw``, angles over one pitch."""
+        e = np.arange(2, self.teeth + 2)
+        self._x[rows] = 0.0
+        self._x[rows, 0] = raw[rows]
+        self._p[rows] = 0.0
+        sel = np.flatnonzero(rows)
+        self._p[sel[:, None], e, e] = (PRIOR_EDGE_ERROR * self.pitch) ** 2
+        self._p[sel, 0, 0] = PRIOR_SPEED_RADPS ** 2
+        self._p[sel, 1, 1] = PRIOR_RATE_RADPS2 ** 2
+        assert self._angle is not None
+        offset = (np.arange(self.n_wheels * self.phases) % self.phases + 0.5) / self.phases
+        self._angle[sel] = offset[sel] * self.pitch
+        self._last_edge[sel] = 0
+        self._score[sel] = 0.0
+        self._locked[sel] = False
+
+    @property
+    def errors(self) -> NDArray[np.float64]:
+        """Learnt edge errors of each wheel's best filter, rad, mean 0; shape (wheels, teeth)."""
+        rows = np.arange(self.n_wheels) * self.phases + self._best
+        e = self._x[rows, 2:]
+        return np.asarray(e - e.mean(axis=1, keepdims=True), dtype=np.float64)
 
     def push(self, t_s: float, omega: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Correct one sample of wheel speeds (rad/s) at time ``t_s``; learn from the past."""
+        """Correct one sample of wheel speeds (rad/s) at time ``t_s``; learn from it.
+
+        Each sample is corrected with the errors learnt from the earlier ones,
+        then teaches the filters.
+        """
         omega = np.asarray(omega, dtype=np.float64)
-        if self._angle is None or self._angle.shape != omega.shape:
-            self._angle = np.zeros(omega.shape)
+        ph, n_teeth, p = self.phases, self.teeth, self.pitch
+        raw = np.repeat(omega, ph)
+        b = raw.size
+        rows = np.arange(b)
+        if self._angle is None:
+            self._angle = np.zeros(b)
             self._last_s = t_s
-            self._remember(omega, omega, None)
+            self._restart(np.ones(b, dtype=bool), raw)
             return omega
         dt = t_s - self._last_s
         self._last_s = t_s
-        before = self._angle
-        p = self.pitch
-        first_tooth = np.floor(before / p).astype(np.intp) + 1
-        last_tooth = np.floor((before + omega * dt) / p).astype(np.intp)
-        n = np.maximum(last_tooth - first_tooth, 1).astype(np.float64)
-        rows = np.arange(omega.size)
-        e_last = self.errors[rows, last_tooth % self.teeth]
-        e_first = self.errors[rows, first_tooth % self.teeth]
-        tracked = omega * dt > 1.5 * p
-        tracked &= omega > self.min_speed_radps
-        factor = np.where(tracked, 1.0 + (e_last - e_first) / (n * p), 1.0)
-        corrected = omega * factor
-        self._angle = before + corrected * dt
-        self._remember(omega, corrected, (first_tooth, last_tooth, np.where(tracked, n, 0.0)))
-        self._learn()
-        return corrected
+        skipped = dt > MAX_PERIOD_RATIO * self._period_s
+        if dt > 0.0:
+            self._period_s = min(self._period_s, dt)
+        # two edges at least in the period, and fast enough to count them
+        counted = (raw * dt > 1.5 * p) & (raw > self.min_speed_radps)
+        lost = ~counted & self._locked
+        if lost.any():
+            # the count of the edges is lost: the wheel starts again once it is fast enough
+            self._restart(lost, raw)
+        # a lost sample: its edges were not seen, the count goes on from the angle
+        tracked = counted & (not skipped)
+        x, cov = self._x, self._p
+        # predict: w' = w + wdot dt, wdot' = wdot + jerk; P = F P F^T + Q
+        x[:, 0] += x[:, 1] * dt
+        cov[:, 0, :] += dt * cov[:, 1, :]
+        cov[:, :, 0] += dt * cov[:, :, 1]
+        cov[:, 0, 0] += JERK_PSD * dt**3 / 3.0
+        cov[:, 0, 1] += JERK_PSD * dt**2 / 2.0
+        cov[:, 1, 0] += JERK_PSD * dt**2 / 2.0
+        cov[:, 1, 1] += JERK_PSD * dt
+        speed = np.where(self._locked, x[:, 0], raw)
+        theta = self._angle + speed * dt
+        first = self._last_edge + 1
+        fi = first % n_teeth + 2
+        noise = (RELATIVE_NOISE * raw) ** 2
+        predicted = np.floor(theta / p).astype(np.intp)
+        last = predicted.copy()
+        best_cost = np.full(b, np.inf)
+        sigma = ANGLE_STD * p
+        for candidate in (predicted - 1, predicted, predicted + 1):
+            cost = self._cost(candidate, first, fi, raw, noise, rows)
+            # prior: the true angle in [c p, (c + 1) p) given theta ~ N(theta, sigma^2)
+            prior = (ndtr(((candidate + 1) * p - theta) / sigma)
+                     - ndtr((candidate * p - theta) / sigma))
+            cost -= np.log(np.maximum(prior, 1e-300))
+            better = (candidate > first) & (cost < best_cost)
+            best_cost = np.where(better, cost, best_cost)
+            last = np.where(better, candidate, last)
+        last = np.maximum(last, first + 1)
+        n = (last - first).astype(np.float64)
+        li = last % n_teeth + 2
+        # Eq. of the module docstring: w_bar = w_k (1 + (e_l - e_f) / (n p))
+        de = x[rows, li] - x[rows, fi]
+        corrected = np.where(tracked, raw * (1.0 + de / (n * p)), raw)
+        # update with H = [1, 0, ..., -c at l, +c at f], c = w_k / (n p)
+        c = np.where(tracked, raw / (n * p), 0.0)
+        ph_col = cov[:, :, 0] - c[:, None] * cov[rows, :, li] + c[:, None] * cov[rows, :, fi]
+        s = ph_col[:, 0] - c * ph_col[rows, li] + c * ph_col[rows, fi] + noise
+        innovation = raw - (x[:, 0] - c * de)
+        nis = innovation * innovation / s
+        # the errors learn from a plausible sample while rolling; the speed follows every one
+        ok = tracked & (nis < MAX_INNOVATION_STD**2)
+        learn = ok
+        if HOLD_RATE_RADPS2 is not None:
+            learn = ok & (np.abs(x[:, 1]) <= HOLD_RATE_RADPS2)
+        gain = np.where(tracked[:, None], ph_col / s[:, None], 0.0)
+        held = tracked & ~learn
+        if held.any():
+            gain[held, 2:] = 0.0
+            # Joseph form, for a gain that leaves the errors alone:
+            # P = P - K (P H^T)^T - (P H^T) K^T + S K K^T
+            cov -= gain[:, :, None] * ph_col[:, None, :]
+            cov -= ph_col[:, :, None] * gain[:, None, :]
+            cov += s[:, None, None] * gain[:, :, None] * gain[:, None, :]
+        else:
+            # the optimal gain: P -= K (P H^T)^T
+            cov -= gain[:, :, None] * ph_col[:, None, :]
+        # x += K nu
+        x += gain * innovation[:, None]
+        # the angle advances by the filtered speed, and lies past the last edge counted
+        advance = np.where(tracked & self._locked, x[:, 0], corrected)
+        angle = self._angle + advance * dt
+        self._angle = np.where(tracked, np.clip(angle, (last + 1e-3) * p, (last + 1 - 1e-3) * p),
+                               angle)
+        self._last_edge = np.where(tracked, last, np.floor(angle / p).astype(np.intp))
+        self._locked |= learn
+        # each wheel's best filter: the smallest recent normalised innovations
+        a = math.exp(-dt / SCORE_MEMORY_S)
+        self._score = np.where(
+            tracked, a * self._score + (1.0 - a) * np.minimum(nis, MAX_INNOVATION_STD**2),
+            self._score)
+        self._best = np.argmin(self._score.reshape(self.n_wheels, ph), axis=1)
+        if learn.any():
+            self.updates += 1
+        return np.asarray(corrected[np.arange(self.n_wheels) * ph + self._best],
+                          dtype=np.float64)
 
-    def _remember(self, raw: NDArray[np.float64], corrected: NDArray[np.float64],
-                  edges: tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]] | None,
-                  ) -> None:
-        self._raw.append(raw)
-        self._corrected.append(corrected)
-        if edges is None:
-            zeros = np.zeros(raw.shape, dtype=np.intp)
-            edges = (zeros, zeros, np.zeros(raw.shape))
-        self._edges.append(edges)
+    def _cost(self, last: NDArray[np.intp], first: NDArray[np.intp], fi: NDArray[np.intp],
+              raw: NDArray[np.float64], noise: NDArray[np.float64], rows: NDArray[np.intp],
+              ) -> NDArray[np.float64]:
+        """Negative log-likelihood of the sample if ``last`` were its last edge."""
+        n = np.maximum(last - first, 1).astype(np.float64)
+        li = last % self.teeth + 2
+        x, cov = self._x, self._p
+        c = raw / (n * self.pitch)
+        ph_col = cov[:, :, 0] - c[:, None] * cov[rows, :, li] + c[:, None] * cov[rows, :, fi]
+        s = ph_col[:, 0] - c * ph_col[rows, li] + c * ph_col[rows, fi] + noise
+        innovation = raw - (x[:, 0] - c * (x[rows, li] - x[rows, fi]))
+        return np.asarray(0.5 * np.minimum(innovation * innovation / s, 50.0) + 0.5 * np.log(s),
+                          dtype=np.float64)
 
-    def _learn(self) -> None:
-        """NLMS step for the window's middle sample against the fit of its neighbours."""
-        if len(self._corrected) < self.window:
-            return
-        smooth = self._smoother @ np.asarray(self._corrected)
-        raw = self._raw[self.half]
-        first, last, n = self._edges[self.half]
-        deviation = np.divide(smooth, raw, out=np.full(raw.shape, np.inf), where=raw > 0) - 1.0
-        ok = (n > 0) & (np.abs(deviation) < MAX_LEARN_DEVIATION)
-        if not np.any(ok):
-            return
-        rows = np.flatnonzero(ok)
-        # measured e_l - e_f, rad, against the model's
-        target = deviation[rows] * n[rows] * self.pitch
-        li, fi = last[rows] % self.teeth, first[rows] % self.teeth
-        residual = target - (self.errors[rows, li] - self.errors[rows, fi])
-        step = 0.5 * self.gain * residual
-        np.add.at(self.errors, (rows, li), step)
-        np.subtract.at(self.errors, (rows, fi), step)
-        # the errors are defined up to a constant: keep their mean at 0
-        self.errors[rows] -= self.errors[rows].mean(axis=1, keepdims=True)
-        bound = MAX_EDGE_ERROR * self.pitch
-        np.clip(self.errors, -bound, bound, out=self.errors)
-        self.updates += 1
+
+def correct_speeds(
+    stamps_s: NDArray[np.float64], omega: NDArray[np.float64], segment: NDArray[np.intp],
+    teeth: int, min_speed_radps: float,
+) -> NDArray[np.float64]:
+    """Run `ToneRingCorrector` over the rows of a recording, afresh in each segment.
+
+    The sequential pre-pass of the vectorised estimator: the same pushes, in
+    the same order, as the streaming observer makes.
+
+    Parameters
+    ----------
+    stamps_s : ndarray, shape (n,)
+        Sample times, s.
+    omega : ndarray, shape (n, wheels)
+        Wheel speeds, rad/s.
+    segment : ndarray, shape (n,)
+        Filter segment of each row, non-decreasing; each starts a new corrector.
+    teeth : int
+        Teeth per revolution.
+    min_speed_radps : float
+        As `ToneRingCorrector`.
+
+    Returns
+    -------
+    corrected : ndarray, shape (n, wheels)
+        The corrected speeds, rad/s.
+    """
+    out = np.array(omega, dtype=np.float64, copy=True)
+    corrector = ToneRingCorrector(teeth, omega.shape[1], min_speed_radps)
+    previous = None
+    times = stamps_s.tolist()
+    for i in range(out.shape[0]):
+        if segment[i] != previous:
+            corrector.reset()
+            previous = segment[i]
+        out[i] = corrector.push(times[i], out[i])
+    return out
