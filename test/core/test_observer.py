@@ -121,9 +121,10 @@ def test_points_equal_the_vectorised_functions(recording, name: str, torque: boo
 
 
 def test_wheel_speeds_may_be_a_list() -> None:
-    observer = SlipCurveObserver(EstimatorConfig())
+    config = EstimatorConfig()
+    observer = SlipCurveObserver(config)
     # equal wheels (no slip), slowing down: a constant speed would read as stuck sensors
     points = [observer.push(WheelSample(i * 10_000_000, [60.0 - 0.01 * i] * 4))
-              for i in range(40)]
+              for i in range(2 * config.observer.derivative_window)]
     found = [p for p in points if p is not None]
     assert found and all(p.slip.tolist() == [0.0] * 4 for p in found)

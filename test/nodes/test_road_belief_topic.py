@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -104,7 +105,10 @@ def test_one_braked_wheel_gives_its_own_fused_belief_and_no_slippery_side(
         values = [{kv.key: kv.value for kv in a.status[0].values} for a in got]
         for value, event in zip(values, events, strict=True):
             assert value['fused_surface'] == event.fused_surface == 'lubricated'
-            assert float(value['fused_probability']) == event.fused_probability
+            # the topic fuses the wheels' beliefs, the event carries its wheel's own: one
+            # wheel, the same belief up to the order of the arithmetic
+            assert float(value['fused_probability']) == pytest.approx(
+                event.fused_probability, rel=1e-12)
             assert value['right_surface'] == '' and value['slippery_side'] == ''
         stamps = [a.header.stamp.sec * 1_000_000_000 + a.header.stamp.nanosec for a in got]
         assert stamps == [e.t_end_ns for e in events]

@@ -526,7 +526,8 @@ def measure_paired(names: Sequence[str], harness: Harness,
 
 
 def _warm_up(harness: Harness, key: str, omega: NDArray[np.float64]) -> bool:
-    sent = harness.send(100.0, omega[:40])
+    # twice the differentiator window: the first slip-curve point needs one whole window
+    sent = harness.send(100.0, omega[:2 * EstimatorConfig().observer.derivative_window])
     time.sleep(0.5)
     rows = harness.records()[key]
     return bool(rows.size and np.any(rows[:, 0] >= sent[0]))
