@@ -239,10 +239,7 @@ def _log_posterior(
 
     ``sharpness`` multiplies the log-likelihoods (Platt's slope, `_platt`).
     """
-    log_like = log_prior + sharpness * _log_likelihood(x, mean, cov)
-    log_like -= np.max(log_like)
-    return np.asarray(log_like - np.log(np.sum(np.exp(np.maximum(log_like, -700.0)))),
-                      dtype=np.float64)
+    return _normalised(log_prior + sharpness * _log_likelihood(x, mean, cov))
 
 
 class ShapeClassifier(LikelihoodClassifier):
