@@ -17,6 +17,8 @@ from rclpy.parameter import Parameter
 from ros_fixtures import spin_until
 from sensor_msgs.msg import Imu, JointState
 
+from tirefriction_ros.core.batch import imu_before
+from tirefriction_ros.core.observer import IMU_MAX_AGE_S, plausible_imu
 from tirefriction_ros.core.params import EstimatorConfig, ObserverParams
 from tirefriction_ros.core.pipeline import estimate_recording, latest_before
 from tirefriction_ros.nodes.common import PIPELINE_QOS, ns_to_stamp, stamp_to_ns
@@ -71,6 +73,25 @@ def test_aid_buffer_matches_latest_before() -> None:
     twice.add(5, 2.0)
     dup = latest_before(np.array([5, 5]), np.array([1.0, 2.0]), np.array([5]))
     assert twice.latest_before(5) == dup[0] == 2.0, 'equal stamps: the later arrival'
+
+
+def test_imu_buffer_drops_implausible_samples_as_imu_before_does() -> None:
+    rng = np.random.default_rng(5)
+    stamps = np.cumsum(rng.integers(5_000_000, 15_000_000, 300)).astype(np.int64)
+    values = rng.normal(-3.0, 1.0, 300)
+    values[rng.random(300) < 0.1] = np.nan
+    values[rng.random(300) < 0.05] = 156.9  # a saturated sensor
+    values[100:120] = np.nan  # a lost sensor: the last good sample goes stale
+    buffer = AidBuffer(max_age_s=IMU_MAX_AGE_S, usable=plausible_imu)
+    for stamp, value in zip(stamps.tolist(), values.tolist(), strict=True):
+        buffer.add(stamp, value)
+    at = np.concatenate([rng.integers(0, int(stamps[-1]) + 10**8, 500), stamps])
+    expected = imu_before(stamps, values, at)
+    got = [buffer.latest_before(int(t)) for t in at]
+    np.testing.assert_array_equal(got, expected, err_msg='live lookup differs from offline')
+    assert np.all(np.abs(expected[np.isfinite(expected)]) < 20.0), 'an implausible value is used'
+    assert math.isnan(buffer.latest_before(int(stamps[119]))), 'a lost IMU is held too long'
+    assert buffer.unusable == int(np.sum(~np.isfinite(values) | (np.abs(values) > 20.0)))
 
 
 def test_wheel_columns_are_found_by_name() -> None:

@@ -206,6 +206,19 @@ def test_imu_missing_mid_drive(catalogue: Catalogue, at: int, surface: int) -> N
     answer_drive(catalogue, events, evaluate(rec, IMU))
 
 
+@pytest.mark.parametrize('surface', [DRY, SOAPY])
+def test_flaky_imu_keeps_the_clean_decision(catalogue: Catalogue, surface: int) -> None:
+    # one sample in twenty NaN or saturated: the last good one stands in for it
+    rec = drive(surface)
+    accel = rec.imu_accel_mps2.copy()
+    bad = np.random.default_rng(11).random(accel.size) < 0.05
+    accel[bad] = np.where(np.arange(accel.size)[bad] % 2, math.nan, 156.9)
+    events = evaluate(replace(rec, imu_accel_mps2=accel), IMU)
+    clean = evaluate(rec, IMU)
+    assert [e.k for e in events] == pytest.approx([e.k for e in clean], rel=0.02)
+    answer_drive(catalogue, events, clean)
+
+
 # --- parameters and files --------------------------------------------------------------------
 
 @pytest.mark.parametrize(('changes', 'match'), [

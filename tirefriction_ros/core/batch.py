@@ -78,6 +78,7 @@ from tirefriction_ros.core.forces import (
 from tirefriction_ros.core.observer import (
     AID_MAX_AGE_S,
     GLITCH_RUN,
+    IMU_MAX_AGE_S,
     MAX_IMU_ACCEL_MPS2,
     STUCK_SENSOR_S,
     SlipCurvePoint,
@@ -119,6 +120,18 @@ def latest_before(
     out[index < 0] = math.nan
     out[at_ns - stamps_ns[clipped] > max_age_s * NS_PER_S] = math.nan
     return out
+
+
+def imu_before(
+    stamps_ns: NDArray[np.int64], accel_mps2: NDArray[np.float64], at_ns: NDArray[np.int64],
+) -> NDArray[np.float64]:
+    """For each stamp in ``at_ns``, the last plausible IMU acceleration; NaN if none.
+
+    An implausible sample (`plausible_imu`) counts as absent, and a sample
+    older than `IMU_MAX_AGE_S` as none.
+    """
+    keep = np.isfinite(accel_mps2) & (np.abs(accel_mps2) <= MAX_IMU_ACCEL_MPS2)
+    return latest_before(stamps_ns[keep], accel_mps2[keep], at_ns, IMU_MAX_AGE_S)
 
 
 # -- validation ------------------------------------------------------------------------------
@@ -820,7 +833,7 @@ def estimate_batch(
     names = list(recording.wheel_names)
     omega = recording.omega_radps[rows][:, [names.index(n) for n in config.wheels.names]]
     omega = np.ascontiguousarray(omega, dtype=np.float64)
-    accel = latest_before(recording.imu_stamps_ns, recording.imu_accel_mps2, stamps)
+    accel = imu_before(recording.imu_stamps_ns, recording.imu_accel_mps2, stamps)
     speed = latest_before(recording.ref_stamps_ns, recording.ref_speed_mps, stamps)
     ref_stamp: NDArray[np.int64] | None = None
     if recording.ref_stamps_ns.size:

@@ -42,6 +42,10 @@ if TYPE_CHECKING:
 #: An aid sample (IMU, reference speed) older than this is not used, s: a sensor
 #: that stops mid-drive must not leave its last value in force.
 AID_MAX_AGE_S = 0.5
+#: An IMU sample older than this is not used, s. Shorter than `AID_MAX_AGE_S`:
+#: a deceleration held through a lost IMU goes stale within a braking (at a
+#: jerk of 10 m/s^3, by 0.5 m/s^2 in 0.05 s), so the wheels take over sooner.
+IMU_MAX_AGE_S = 0.05
 #: A larger IMU acceleration is a saturated or broken sensor, not the vehicle,
 #: m/s^2 (2 g; tyres give at most about 1.5 g).
 MAX_IMU_ACCEL_MPS2 = 2.0 * GRAVITY_MPS2
@@ -77,7 +81,10 @@ def imu_to_acceleration(specific_force_mps2: float, pitch_rad: float) -> float:
 def plausible_imu(accel_mps2: float) -> bool:
     """Whether an IMU acceleration can be used: finite, at most `MAX_IMU_ACCEL_MPS2`.
 
-    Otherwise the observer falls back to the wheel-speed acceleration.
+    An implausible sample counts as absent: the last plausible one, if not
+    older than `IMU_MAX_AGE_S`, stands in for it, else the observer falls back
+    to the wheel-speed acceleration. So a flaky IMU does not switch the
+    acceleration source at every bad sample.
 
     Examples
     --------

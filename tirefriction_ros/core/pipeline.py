@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tirefriction_ros.core.batch import estimate_batch, latest_before
+from tirefriction_ros.core.batch import estimate_batch, imu_before, latest_before
 from tirefriction_ros.core.estimator import EventEstimate, WheelEstimators
 from tirefriction_ros.core.observer import SlipCurveObserver, SlipCurvePoint, WheelSample
 from tirefriction_ros.core.validation import WheelSpeedValidator
@@ -89,7 +89,7 @@ def wheel_samples(recording: VehicleRecording, config: EstimatorConfig) -> Itera
     validator = WheelSpeedValidator(config.wheels, ingestion)
     names = list(recording.wheel_names)
     stamps = recording.wheel_stamps_ns
-    accel = latest_before(recording.imu_stamps_ns, recording.imu_accel_mps2, stamps)
+    accel = imu_before(recording.imu_stamps_ns, recording.imu_accel_mps2, stamps)
     speed = latest_before(recording.ref_stamps_ns, recording.ref_speed_mps, stamps)
     ref_index = np.searchsorted(recording.ref_stamps_ns, stamps, side='right') - 1
     brake_index = np.searchsorted(recording.brake_stamps_ns, stamps, side='right') - 1

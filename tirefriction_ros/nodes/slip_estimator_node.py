@@ -4,8 +4,9 @@ Every wheel sample goes through one `SlipCurveObserver`, the class the
 offline evaluation runs, so a recording gives the same points live and
 offline. The optional IMU acceleration and reference speed of a sample are
 the last ones stamped at or before the wheel stamp among those received so
-far (the rule of `tirefriction_ros.core.pipeline.latest_before`); an aid
-that arrives after its wheel sample is not used for it.
+far (the rule of `tirefriction_ros.core.batch.latest_before`); an aid that
+arrives after its wheel sample is not used for it. An implausible IMU
+sample counts as absent (`tirefriction_ros.core.batch.imu_before`).
 
 Topics
 ------
@@ -43,7 +44,13 @@ import numpy as np
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from sensor_msgs.msg import Imu, JointState
 
-from tirefriction_ros.core.observer import AID_MAX_AGE_S, SlipCurveObserver, WheelSample
+from tirefriction_ros.core.observer import (
+    AID_MAX_AGE_S,
+    IMU_MAX_AGE_S,
+    SlipCurveObserver,
+    WheelSample,
+    plausible_imu,
+)
 from tirefriction_ros.interfaces import (
     ACCELERATION_TOPIC,
     BRAKE_TORQUE_TOPIC,
@@ -73,7 +80,7 @@ from tirefriction_ros.nodes.common import (
 from tirefriction_ros.nodes.names import SLIP_ESTIMATOR_NODE
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping, Sequence
+    from collections.abc import Callable, Mapping, Sequence
 
     from numpy.typing import NDArray
 
@@ -93,33 +100,47 @@ class AidBuffer:
 
     A sample stamped more than `RESTART_BACK_S` before the newest one starts
     a new stream (a looping replay): the buffer is cleared first. A lookup
-    finds nothing (NaN) when the last sample is older than `AID_MAX_AGE_S`,
-    as `tirefriction_ros.core.pipeline.latest_before` does offline.
+    finds nothing (NaN) when the last sample is older than ``max_age_s``, as
+    `tirefriction_ros.core.batch.latest_before` does offline.
 
     Parameters
     ----------
     maxlen : int, optional
         Samples kept; the oldest go first. Default 1000 (10 s at 100 Hz).
+    max_age_s : float, optional
+        Age limit of a lookup, s. Default `AID_MAX_AGE_S`.
+    usable : callable, optional
+        Whether a value counts; one that does not is counted and dropped, as
+        if it had not come (`tirefriction_ros.core.batch.imu_before` offline).
+        Default: every value counts, a non-finite one included (a lookup then
+        finds NaN and the observer falls back, as offline).
 
     Attributes
     ----------
-    received, restarts, non_finite : int
-        Samples added; clears by a backward stamp; non-finite values among them.
+    received, restarts, non_finite, unusable : int
+        Samples added; clears by a backward stamp; non-finite values among
+        them; values dropped by ``usable``.
     """
 
-    def __init__(self, maxlen: int = 1000) -> None:
+    def __init__(self, maxlen: int = 1000, max_age_s: float = AID_MAX_AGE_S,
+                 usable: Callable[[float], bool] | None = None) -> None:
         self.maxlen = maxlen
+        self.max_age_s = max_age_s
+        self.usable = usable
         self._stamps: list[int] = []
         self._values: list[float] = []
         self.received = 0
         self.restarts = 0
         self.non_finite = 0
+        self.unusable = 0
 
     def add(self, stamp_ns: int, value: float) -> None:
         """Insert a sample in stamp order; equal stamps keep their arrival order."""
         self.received += 1
-        # kept: a lookup then finds NaN and the observer falls back, as offline
         self.non_finite += not math.isfinite(value)
+        if self.usable is not None and not self.usable(value):
+            self.unusable += 1
+            return
         if self._stamps and stamp_ns < self._stamps[-1] - RESTART_BACK_S * NS_PER_S:
             self.restarts += 1
             self.clear()
@@ -132,7 +153,7 @@ class AidBuffer:
     def latest_before(self, at_ns: int) -> float:
         """The last value stamped at or before ``at_ns`` and not older than the limit; NaN."""
         index = bisect.bisect_right(self._stamps, at_ns) - 1
-        if index < 0 or at_ns - self._stamps[index] > AID_MAX_AGE_S * NS_PER_S:
+        if index < 0 or at_ns - self._stamps[index] > self.max_age_s * NS_PER_S:
             return math.nan
         return self._values[index]
 
@@ -190,7 +211,7 @@ class SlipEstimatorNode(EstimatorNode):
         super().__init__(**kwargs)
         self.downstream: SlipCurveSink | None = None
         self.observer = SlipCurveObserver(self.config)
-        self.imu = AidBuffer()
+        self.imu = AidBuffer(max_age_s=IMU_MAX_AGE_S, usable=plausible_imu)
         self.reference = AidBuffer()
         self.wheel_rate = RateMeter()
         self.point_rate = RateMeter()
@@ -346,6 +367,7 @@ class SlipEstimatorNode(EstimatorNode):
             'use_imu': obs.use_imu,
             'imu_messages': self.imu.received,
             'imu_non_finite': self.imu.non_finite,
+            'imu_implausible': self.imu.unusable,
             'samples_with_imu': self.with_imu,
             'use_reference_speed': obs.use_reference_speed,
             'reference_messages': self.reference.received,
