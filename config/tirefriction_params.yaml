@@ -32,7 +32,7 @@ slip_estimator_node:
     wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]
     wheels.braked: [wheel_fl]
     wheels.reference: [wheel_rl, wheel_rr]
-    observer.derivative_window: 21
+    observer.derivative_window: 41
     observer.derivative_polyorder: 2
     observer.use_imu: false
     observer.use_reference_speed: false
@@ -67,7 +67,7 @@ mu_max_classifier_node:
     wheels.names: [wheel_fl, wheel_fr, wheel_rl, wheel_rr]
     wheels.braked: [wheel_fl]
     wheels.reference: [wheel_rl, wheel_rr]
-    observer.derivative_window: 21
+    observer.derivative_window: 41
     observer.derivative_polyorder: 2
     observer.use_imu: false
     observer.use_reference_speed: false
@@ -95,16 +95,16 @@ mu_max_classifier_node:
     classifier.mu_cut: 0.4
     classifier.surfaces: [lubricated, dry]
     classifier.mu_max: [0.6, 1.0]
-    classifier.k_mean: [22.2, 32.4]
-    classifier.k_std: [2.9, 4.5]
-    classifier.k_threshold: [27.3]
+    classifier.k_mean: [20.7, 30.4]
+    classifier.k_std: [2.5, 3.8]
+    classifier.k_threshold: [22.8]
     classifier.method: shape
     classifier.k_noise_std: 0.0
     classifier.change_hazard: 0.05
     classifier.min_probability: 0.6
-    classifier.shape_mean: [3.0368, 0.01334, 3.5066, 0.01334]
-    classifier.shape_cov: [0.01446, 0.0, 0.0006368]
-    classifier.shape_noise_cov: [0.00474, 0.0, 0.0005497]
+    classifier.shape_mean: [3.0200, 0.02868, 3.4358, 0.01085]
+    classifier.shape_cov: [0.01195, 0.0, 0.0003646]
+    classifier.shape_noise_cov: [0.001695, 0.0, 0.0001968]
     classifier.shape_shrinkage: 0.0
     classifier.prior: [0.5, 0.5]
     classifier.shape_sharpness: 1.0

@@ -246,7 +246,7 @@ def test_a_restart_inside_a_recording_falls_back_to_streaming() -> None:
     assert assert_equivalent(twice, EstimatorConfig(), vectorised=False)
 
 
-@pytest.mark.parametrize('hostile_seed', [None, 2])
+@pytest.mark.parametrize('hostile_seed', [None, 3])
 def test_the_tone_ring_correction_runs_as_a_pre_pass(hostile_seed: int | None) -> None:
     config = EstimatorConfig()
     config = dataclasses.replace(

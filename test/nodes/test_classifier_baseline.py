@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from rclpy.context import Context
 
 NAMES = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
-#: A stiff-tyred car: every slope lies above the default threshold 27.3
+#: A stiff-tyred car: every slope lies above the default threshold 22.8
 SLIPPERY_K, DRY_K = 45.0, 70.0
 
 
@@ -82,7 +82,7 @@ def test_learns_the_classes_saves_them_and_reloads_them_after_a_restart(
         learnt = node.effective_config().classifier
         assert learnt.k_mean[0] == pytest.approx(SLIPPERY_K, abs=3.0)
         assert learnt.k_mean[1] == pytest.approx(DRY_K, abs=4.0)
-        assert node.config.classifier.k_mean == (22.2, 32.4), 'the parameters stay as set'
+        assert node.config.classifier.k_mean == (20.7, 30.4), 'the parameters stay as set'
         saved = json.loads(state.read_text())
         assert len(saved['slopes']) == 12 and node.baseline_saved == 12
         assert 'learnt from 12 brakings' in node.health()[2]['baseline']

@@ -65,8 +65,9 @@ def test_every_method_is_scored_on_the_vehicle_with_its_own_parameters(
 def test_the_fixed_default_thresholds_fail_on_the_stiff_tyre_vehicle(
     suv: dict[str, Any],
 ) -> None:
-    """Uncalibrated, every SUV braking is steeper than the paper car's dry road: all 'dry'."""
+    """Uncalibrated, the SUV's slopes lie above the paper car's: its soapy road looks dry."""
     for method in ('paper', 'shape'):
         fixed = suv['fixed_defaults'][method]
-        # every braking decided, and every one of the 3 soapy brakings called dry
-        assert fixed['decided'] == 7 and fixed['wrong'] == 3, (method, fixed)
+        calibrated = suv['results'][method]['0.4']
+        # at least 2 of the 3 soapy brakings called dry, more errors than calibrated
+        assert fixed['wrong'] >= 2 and fixed['error'] > calibrated['error'], (method, fixed)

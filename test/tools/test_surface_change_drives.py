@@ -70,8 +70,10 @@ def test_each_braking_is_reported_beside_a_belief_told_where_the_road_changes(
     assert [r['settled'] for r in rows] == [False, False, True, True, True] * 3
     assert all(0.0 < r['evidence'] < 1.0 for r in rows), 'every braking told the belief'
     assert [r['truth'] for r in rows] == ['dry'] * 5 + ['lubricated'] * 5 + ['dry'] * 5
-    # told where the road changes, the same evidence is right on all 9 settled brakings
-    assert result['known_change_accuracy'] == result['fused_accuracy'] == 1.0
+    # told where the road changes, the same evidence is right on all 9 settled brakings,
+    # where the belief that must find the changes misses one
+    assert result['known_change_accuracy'] == 1.0
+    assert result['fused_accuracy'] == pytest.approx(8 / 9)
     # on the first braking back on dry road, the fused belief still weighs the soapy stretch
     assert rows[10]['evidence'] > 0.5
     assert rows[10]['fused_surface'] == 'lubricated' != rows[10]['known_change_surface']
@@ -111,5 +113,6 @@ def test_the_report_shows_each_drive_braking_by_braking(drive: list[SimulatedEve
     assert lines[0] == f'{SEED} truth DDDDD LLLLL DDDDD'
     assert [line.split()[0] for line in lines[1:]] == ['alone', 'fused', 'told']
     fused = lines[2].split()[1:]
-    # wrong (lower case) only where the belief had not yet followed a change
-    assert fused == ['lDDDD', 'LLLLL', 'lDDDD'], lines
+    # wrong (lower case) where the belief had not yet followed a change, and on the soapy
+    # stretch once, after two brakings that alone look dry
+    assert fused == ['lDDDD', 'LLLdL', 'lDDDD'], lines

@@ -202,7 +202,7 @@ class ObserverParams(ParamGroup):
     prefix: ClassVar[str] = 'observer'
 
     derivative_window: int = param(
-        21, 'Savitzky-Golay differentiator window, samples (odd).', low=3, high=201, integer=True
+        41, 'Savitzky-Golay differentiator window, samples (odd).', low=3, high=201, integer=True
     )
     derivative_polyorder: int = param(
         2, 'Savitzky-Golay polynomial order.', low=1, high=6, integer=True
@@ -331,13 +331,13 @@ class ClassifierParams(ParamGroup):
     # defaults: `tirefriction calibrate` on the simulated paper vehicle (campaign seed 1);
     # slopes differ between vehicles and tyres, so calibrate for each real one
     k_mean: tuple[float, ...] = param(
-        (22.2, 32.4), 'Mean k_cut of each class, from calibration.', low=0.1, high=1e4
+        (20.7, 30.4), 'Mean k_cut of each class, from calibration.', low=0.1, high=1e4
     )
     k_std: tuple[float, ...] = param(
-        (2.9, 4.5), 'Standard deviation of k_cut in each class.', low=1e-6, high=1e4
+        (2.5, 3.8), 'Standard deviation of k_cut in each class.', low=1e-6, high=1e4
     )
     k_threshold: tuple[float, ...] = param(
-        (27.3,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
+        (22.8,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
     )
     method: str = param(
         'shape', "Decision rule: 'paper' (k_cut against the thresholds, the paper's method), "
@@ -357,21 +357,21 @@ class ClassifierParams(ParamGroup):
         0.6, "With methods 'likelihood' and 'shape', a class less probable than this is "
         'undecided.', low=0.5, high=1.0,
     )
-    # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4, where the
-    # curvature does not help (its class means are one); priors and sharpness are left neutral
+    # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4; priors and
+    # sharpness are left neutral
     shape_mean: tuple[float, ...] = param(
-        (3.0368, 0.01334, 3.5066, 0.01334), "Mean (log k_cut, curvature b of |s| = a|mu| + "
+        (3.0200, 0.02868, 3.4358, 0.01085), "Mean (log k_cut, curvature b of |s| = a|mu| + "
         "b mu^2 + delta) in each class, two values per class (method 'shape'; without two per "
         "class, it decides from k as 'likelihood' does).",
         low=-1e3, high=1e3,
     )
     shape_cov: tuple[float, ...] = param(
-        (0.01446, 0.0, 0.0006368), "Covariance (var log k, cov, var b) of one class's "
+        (0.01195, 0.0, 0.0003646), "Covariance (var log k, cov, var b) of one class's "
         "(log k_cut, b) around its mean, shared by the classes and shrunk towards its diagonal "
         "(method 'shape').", low=-1e3, high=1e3,
     )
     shape_noise_cov: tuple[float, ...] = param(
-        (0.00474, 0.0, 0.0005497), "Typical variance (var log k, 0, var b) of the calibration "
+        (0.001695, 0.0, 0.0001968), "Typical variance (var log k, 0, var b) of the calibration "
         "events' own (log k_cut, b), inside classifier.shape_cov; a poorer fit widens the "
         'likelihoods.', low=-1e3, high=1e3,
     )
