@@ -67,13 +67,16 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
 
-#: Above this wheel rate (|filtered rate|, about 0.15 g of a car's wheel) the errors are
-#: held, rad/s^2: learnt while rolling, not under the brakes; None learns always.
-HOLD_RATE_RADPS2: float | None = 5.0
+#: Above this wheel rate (|smoothed rate|, about 0.06 g of a car's wheel; a coast's drag
+#: is below 1) the errors are held, rad/s^2: learnt while rolling, not under the brakes;
+#: None learns always.
+HOLD_RATE_RADPS2: float | None = None
+#: Time constant of the smoothed wheel rate that holds the errors under the brakes, s.
+RATE_MEMORY_S = 0.2
 #: Filters per wheel, each started at another angle of the ring within one pitch.
 PHASES = 16
 #: Power spectral density of the wheel's jerk in the speed model, (rad/s^3)^2 s.
-JERK_PSD = 1.0e4
+JERK_PSD = 1.0e3
 #: Standard deviation of a sample's relative speed noise besides the ring (the timer).
 RELATIVE_NOISE = 1.0e-4
 #: Prior standard deviation of an edge error, as a share of the pitch.
@@ -84,6 +87,12 @@ PRIOR_SPEED_RADPS = 1.0
 PRIOR_RATE_RADPS2 = 50.0
 #: Standard deviation of the tracked angle when choosing a sample's last edge, pitch share.
 ANGLE_STD = 0.05
+#: Slack of the lower bound on a sample's count, pitches: the ring's errors of the two
+#: pitches outside the edges' span.
+LEAST_SLACK = 0.1
+#: Scale of a filter's timing misfit in its score (how far the time since a sample's last
+#: edge falls outside the pitch after it, when the errors chose that edge), pitch share.
+EXCESS_STD = 0.02
 #: Time constant of the innovation score that picks the best filter of a wheel, s.
 SCORE_MEMORY_S = 0.5
 #: A sample whose normalised innovation exceeds this many standard deviations
@@ -129,9 +138,10 @@ class ToneRingCorrector:
         b, d = self.n_wheels * self.phases, self.teeth + 2
         self._x = np.zeros((b, d))
         self._p = np.zeros((b, d, d))
-        self._angle: NDArray[np.float64] | None = None
+        self._since: NDArray[np.float64] | None = None
         self._last_edge = np.zeros(b, dtype=np.intp)
         self._score = np.zeros(b)
+        self._rate = np.zeros(b)
         self._locked = np.zeros(b, dtype=bool)
         self._best = np.zeros(self.n_wheels, dtype=np.intp)
         self._last_s = 0.0
@@ -147,11 +157,12 @@ class ToneRingCorrector:
         self._p[sel[:, None], e, e] = (PRIOR_EDGE_ERROR * self.pitch) ** 2
         self._p[sel, 0, 0] = PRIOR_SPEED_RADPS ** 2
         self._p[sel, 1, 1] = PRIOR_RATE_RADPS2 ** 2
-        assert self._angle is not None
+        assert self._since is not None
         offset = (np.arange(self.n_wheels * self.phases) % self.phases + 0.5) / self.phases
-        self._angle[sel] = offset[sel] * self.pitch
+        self._since[sel] = offset[sel] * self.pitch / np.maximum(raw[sel], 1e-9)
         self._last_edge[sel] = 0
         self._score[sel] = 0.0
+        self._rate[sel] = 0.0
         self._locked[sel] = False
 
     @property
@@ -172,8 +183,8 @@ class ToneRingCorrector:
         raw = np.repeat(omega, ph)
         b = raw.size
         rows = np.arange(b)
-        if self._angle is None:
-            self._angle = np.zeros(b)
+        if self._since is None:
+            self._since = np.zeros(b)
             self._last_s = t_s
             self._restart(np.ones(b, dtype=bool), raw)
             return omega
@@ -199,10 +210,24 @@ class ToneRingCorrector:
         cov[:, 0, 1] += JERK_PSD * dt**2 / 2.0
         cov[:, 1, 0] += JERK_PSD * dt**2 / 2.0
         cov[:, 1, 1] += JERK_PSD * dt
-        speed = np.where(self._locked, x[:, 0], raw)
-        theta = self._angle + speed * dt
         first = self._last_edge + 1
         fi = first % n_teeth + 2
+        # the sensor's position past the first edge, re-anchored on the samples: the time
+        # since the last edge counted, plus the period, less the pitch between that edge
+        # and the first of this sample (its learnt errors), at this sample's speed
+        since = self._since
+        assert since is not None
+        speed = np.maximum(raw, 1e-9)
+        lpi = self._last_edge % n_teeth + 2
+        # that pitch passed half a period before the span's mean speed: at the rate's speed
+        gap_speed = np.maximum(speed - np.where(self._locked, x[:, 1], 0.0) * 0.5 * dt, 1e-9)
+        gap = (p + x[rows, fi] - x[rows, lpi]) / gap_speed
+        theta = first * p + (since + dt - gap) * speed
+        # N pitches over the edges' span, at most the period (and a timer tick): a bound
+        most = first + np.floor(raw * dt / p + 1e-3).astype(np.intp)
+        # and the time outside the span, before its first edge and after its last, is at
+        # most two pitches (with their errors): so the count is one of two
+        least = first + np.ceil(raw * dt / p - 2.0 - LEAST_SLACK).astype(np.intp)
         noise = (RELATIVE_NOISE * raw) ** 2
         predicted = np.floor(theta / p).astype(np.intp)
         last = predicted.copy()
@@ -214,10 +239,10 @@ class ToneRingCorrector:
             prior = (ndtr(((candidate + 1) * p - theta) / sigma)
                      - ndtr((candidate * p - theta) / sigma))
             cost -= np.log(np.maximum(prior, 1e-300))
-            better = (candidate > first) & (cost < best_cost)
+            better = (candidate > first) & (candidate <= most) & (cost < best_cost)
             best_cost = np.where(better, cost, best_cost)
             last = np.where(better, candidate, last)
-        last = np.maximum(last, first + 1)
+        last = np.clip(last, np.maximum(least, first + 1), np.maximum(most, first + 1))
         n = (last - first).astype(np.float64)
         li = last % n_teeth + 2
         # Eq. of the module docstring: w_bar = w_k (1 + (e_l - e_f) / (n p))
@@ -233,7 +258,7 @@ class ToneRingCorrector:
         ok = tracked & (nis < MAX_INNOVATION_STD**2)
         learn = ok
         if HOLD_RATE_RADPS2 is not None:
-            learn = ok & (np.abs(x[:, 1]) <= HOLD_RATE_RADPS2)
+            learn = ok & (np.abs(self._rate) <= HOLD_RATE_RADPS2)
         gain = np.where(tracked[:, None], ph_col / s[:, None], 0.0)
         held = tracked & ~learn
         if held.any():
@@ -248,18 +273,28 @@ class ToneRingCorrector:
             cov -= gain[:, :, None] * ph_col[:, None, :]
         # x += K nu
         x += gain * innovation[:, None]
-        # the angle advances by the filtered speed, and lies past the last edge counted
-        advance = np.where(tracked & self._locked, x[:, 0], corrected)
-        angle = self._angle + advance * dt
-        self._angle = np.where(tracked, np.clip(angle, (last + 1e-3) * p, (last + 1 - 1e-3) * p),
-                               angle)
-        self._last_edge = np.where(tracked, last, np.floor(angle / p).astype(np.intp))
+        # the smoothed rate: first-order low pass of the filtered one
+        r = math.exp(-dt / RATE_MEMORY_S)
+        self._rate = np.where(tracked, r * self._rate + (1.0 - r) * x[:, 1], self._rate)
+        # the time since the last edge: the period less the edges' span (exact: n p / w_k)
+        # and the gaps before it; it lies within one pitch of that edge
+        li_next = (last + 1) % n_teeth + 2
+        window = (p + x[rows, li_next] - x[rows, li]) / speed
+        after = since + dt - gap - n * p / speed
+        # an edge chosen by the errors, not by the timing: the time is re-anchored to it,
+        # and the filter scored by how far (a share of the pitch) its timing was out
+        excess = (np.maximum(-after, 0.0) + np.maximum(after - window, 0.0)) * speed / p
+        after = np.clip(after, 1e-3 * window, (1.0 - 1e-3) * window)
+        # a sample not counted: the count goes on from the time since the last edge
+        drift = np.floor(theta / p).astype(np.intp)
+        self._since = np.where(tracked, after, theta - drift * p) / np.where(tracked, 1.0, speed)
+        self._last_edge = np.where(tracked, last, drift)
         self._locked |= learn
-        # each wheel's best filter: the smallest recent normalised innovations
+        # each wheel's best filter: the smallest recent normalised innovations and timing misfits
         a = math.exp(-dt / SCORE_MEMORY_S)
-        self._score = np.where(
-            tracked, a * self._score + (1.0 - a) * np.minimum(nis, MAX_INNOVATION_STD**2),
-            self._score)
+        misfit = (np.minimum(nis, MAX_INNOVATION_STD**2)
+                  + np.minimum(excess / EXCESS_STD, MAX_INNOVATION_STD) ** 2)
+        self._score = np.where(tracked, a * self._score + (1.0 - a) * misfit, self._score)
         self._best = np.argmin(self._score.reshape(self.n_wheels, ph), axis=1)
         if learn.any():
             self.updates += 1
@@ -277,8 +312,7 @@ class ToneRingCorrector:
         ph_col = cov[:, :, 0] - c[:, None] * cov[rows, :, li] + c[:, None] * cov[rows, :, fi]
         s = ph_col[:, 0] - c * ph_col[rows, li] + c * ph_col[rows, fi] + noise
         innovation = raw - (x[:, 0] - c * (x[rows, li] - x[rows, fi]))
-        return np.asarray(0.5 * np.minimum(innovation * innovation / s, 50.0) + 0.5 * np.log(s),
-                          dtype=np.float64)
+        return np.asarray(0.5 * np.minimum(innovation * innovation / s, 50.0), dtype=np.float64)
 
 
 def correct_speeds(
