@@ -77,8 +77,9 @@ RATE_MEMORY_S = 0.2
 PHASES = 16
 #: Power spectral density of the wheel's jerk in the speed model, (rad/s^3)^2 s.
 JERK_PSD = 1.0e3
-#: Standard deviation of a sample's relative speed noise besides the ring (the timer).
-RELATIVE_NOISE = 1.0e-4
+#: Standard deviation of a sample's relative speed noise besides the ring: the timer, and the
+#: linearised model's own error under a coarse ring (1e-4 would be the timer alone).
+RELATIVE_NOISE = 1.0e-3
 #: Prior standard deviation of an edge error, as a share of the pitch.
 PRIOR_EDGE_ERROR = 0.03
 #: Prior standard deviation of the wheel's speed about its first sample, rad/s.
