@@ -24,28 +24,41 @@ errors (constant). The measurement, linearised about the sample itself, is
 :math:`v_k` the capture timer's noise. The filter is exact recursive least
 squares for the errors, against the speed model as the reference, so the
 errors are learnt in a few revolutions of the coast. Under the brakes
-(the filtered rate above `HOLD_RATE_RADPS2`) they are held: the gain of the
+(the rate, smoothed over `RATE_MEMORY_S`, above `HOLD_RATE_RADPS2`, where
+set) they are held: the gain of the
 errors is set to 0, the covariance updated in Joseph form for that gain,
 and only the speed and its rate follow the samples; so too for a sample
 further than `MAX_INNOVATION_STD` from the prediction (a lock, a bump).
 Learnt under braking, the errors absorb some of the wheel's own dynamics:
 the slip noise falls further, but the slopes of dry and slippery roads
 separate less (on the paper campaign, seeds 2003-2005, the area under the
-ROC curve of k at mu_cut 0.4 was 0.84 learning always, 0.90 held).
+ROC curve of k at mu_cut 0.4 was 0.84 learning always, 0.90 held, when the
+teeth were counted from the integrated speed). Counted from the timing, the
+errors learnt always keep k nearer its ring-free value than held at
+2 rad/s^2 (paper campaign, rms of k from ring-free, seed 2003: 0.93 against
+1.24; 2006: 1.26 against 1.94; at a relative noise of 1e-4), so none is held
+by default.
 
-The teeth of each sample are counted exactly: the first edge of a sample is
-the one after the last edge of the previous sample, so only the last edge is
-found from the angle, the angle being tracked by integrating the filtered
-speed and held between the last edge and the next. Where the predicted angle
-lies near an edge, the last edge is the one of ``l - 1``, ``l``, ``l + 1``
-that the learnt errors explain best (its innovation's likelihood, times the
-prior probability of the angle lying there).
+The teeth of each sample are counted from the samples' own timing: the
+first edge of a sample is the one after the last edge of the previous
+sample, and the time from that last edge to the sample time is tracked
+without integrating any speed. The edges' span of a sample is exactly
+:math:`n p / \omega_k` (the nominal pitches over the sample), so the time
+since the last edge is the previous one plus the period, less the pitch
+before the first edge (at the sample's speed, with its learnt errors) and
+less the span; the count is the one that puts it within the pitch after the
+last edge. It is bounded as well: the span is at most the period, and the
+time outside it (before the first edge and after the last) at most two
+pitches. Where the position lies near an edge, the last edge is the one of
+``l - 1``, ``l``, ``l + 1`` that the learnt errors explain best (its
+innovation, plus the prior probability of the position lying there); an
+edge so chosen re-anchors the time to it.
 
 The angle of the ring at the start of a recording is unknown, and nothing
 in ideal speed samples reveals it: only the ring's own error pattern does.
 So each wheel runs `PHASES` filters, started at angles spread evenly over one
 pitch, and each sample is corrected by the filter whose recent normalised
-innovations are smallest. A constant shift of the angle only renames the
+innovations (and timing misfits) are smallest. A constant shift of the angle only renames the
 teeth. A sample period without two edges loses the count, and the wheel
 starts again; a sample lost in between (a glitch dropped) teaches nothing,
 and the count goes on from the tracked angle. After a gap the caller resets.
