@@ -36,8 +36,9 @@ def aligned_residual(learnt: np.ndarray, true: np.ndarray) -> float:
     return float(np.std(np.roll(learnt, shift) - true) / np.std(true))
 
 
-# measured std ratios corrected / raw (rolling 1-2 s, braking 2-3 s): 0.27, 0.32 at 0.5%;
-# 0.26, 0.24 at 1%; 0.60, 0.78 at 3% (the linearised model is coarser there)
+# measured std ratios corrected / raw (rolling 1-2 s, braking 2-3 s): 0.13, 0.16 at 0.5%;
+# 0.11, 0.10 at 1%; 0.40, 0.21 at 3% (counted from the integrated speed before: 0.27, 0.32;
+# 0.26, 0.24; 0.60, 0.78)
 @pytest.mark.parametrize(('spacing_error', 'rolling', 'braking'),
                          [(0.005, 0.4, 0.45), (0.01, 0.4, 0.4), (0.03, 0.8, 0.95)])
 def test_the_speed_error_of_a_tone_ring_shrinks_once_learnt(
@@ -67,7 +68,7 @@ def test_the_learnt_errors_approach_the_ring(spacing_error: float) -> None:
     assert aligned_residual(corrector.errors[0] + 1e-12, ring.spacing_error_rad) > 0.99
     for t, w in zip(samples[:200], measured[:200], strict=True):  # two seconds rolling
         corrector.push(t, np.array([w]))
-    # measured: 0.32 and 0.27 of the ring's own spread
+    # measured: 0.12 and 0.09 of the ring's own spread (0.32 and 0.27 before)
     assert aligned_residual(corrector.errors[0], ring.spacing_error_rad) < 0.45
 
 
@@ -82,7 +83,7 @@ def test_the_coast_of_one_braking_teaches_the_rings(name: str) -> None:
                           for tk, w in zip(t[coast], recording.omega_radps[coast], strict=True)])
     residual = [aligned_residual(corrector.errors[i], ring.spacing_error_rad)
                 for i, ring in enumerate(campaign.tone_rings())]
-    # measured: paper 0.42 0.13 0.51 0.08, suv 0.07 0.36 0.39 0.24
+    # measured: paper 0.31 0.08 0.29 0.09, suv 0.03 0.03 0.20 0.25
     assert np.median(residual) < 0.4, residual
     assert max(residual) < 0.6, residual
     # the speed noise sample to sample (second differences) in the second half of the coast
@@ -90,7 +91,7 @@ def test_the_coast_of_one_braking_teaches_the_rings(name: str) -> None:
     raw = recording.omega_radps[coast][late]
     ratio = (np.std(np.diff(corrected[late], 2, axis=0), axis=0)
              / np.std(np.diff(raw, 2, axis=0), axis=0))
-    # measured: paper 0.85 0.35 0.76 0.33, suv 0.16 0.64 0.27 0.35
+    # measured: paper 0.61 0.35 0.51 0.34, suv 0.12 0.29 0.26 0.35
     assert np.mean(ratio) < 0.7, ratio
 
 
@@ -125,7 +126,8 @@ def test_slip_noise_and_k_std_shrink_on_the_tone_ring_campaign() -> None:
                              <= event.t_end_ns and abs(p.mu[0]) < 0.3])
             noise[name].append(np.std(np.diff(slip)))
     assert len(k_std['on']) == 4
-    # measured on these four brakings: mean k_std 8.34 -> 2.85, slip noise 4.8e-3 -> 2.6e-3
-    # (the NLMS corrector before: 8.77 -> 6.40 and 4.8e-3 -> 3.6e-3)
+    # measured on these four brakings: mean k_std 8.34 -> 2.40, slip noise 4.8e-3 -> 1.8e-3
+    # (counted from the integrated speed: 8.34 -> 2.85, 4.8e-3 -> 2.6e-3; the NLMS corrector
+    # before: 8.77 -> 6.40 and 4.8e-3 -> 3.6e-3)
     assert np.mean(k_std['on']) < 0.5 * np.mean(k_std['off']), k_std
     assert np.mean(noise['on']) < 0.7 * np.mean(noise['off']), noise
