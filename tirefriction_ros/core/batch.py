@@ -122,15 +122,20 @@ def latest_before(
     return out
 
 
+def plausible_imus(accel_mps2: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """`tirefriction_ros.core.observer.plausible_imu` of each IMU acceleration."""
+    return np.isfinite(accel_mps2) & (np.abs(accel_mps2) <= MAX_IMU_ACCEL_MPS2)
+
+
 def imu_before(
     stamps_ns: NDArray[np.int64], accel_mps2: NDArray[np.float64], at_ns: NDArray[np.int64],
 ) -> NDArray[np.float64]:
     """For each stamp in ``at_ns``, the last plausible IMU acceleration; NaN if none.
 
-    An implausible sample (`plausible_imu`) counts as absent, and a sample
+    An implausible sample (`plausible_imus`) counts as absent, and a sample
     older than `IMU_MAX_AGE_S` as none.
     """
-    keep = np.isfinite(accel_mps2) & (np.abs(accel_mps2) <= MAX_IMU_ACCEL_MPS2)
+    keep = plausible_imus(accel_mps2)
     return latest_before(stamps_ns[keep], accel_mps2[keep], at_ns, IMU_MAX_AGE_S)
 
 
@@ -314,10 +319,7 @@ def observe(
     speed_std = np.zeros(m)
     imu = accel_mps2[rows]
     use_imu = obs.use_imu
-    if use_imu:
-        plausible = np.isfinite(imu) & (np.abs(imu) <= MAX_IMU_ACCEL_MPS2)
-    else:
-        plausible = np.zeros(m, dtype=bool)
+    plausible = plausible_imus(imu) if use_imu else np.zeros(m, dtype=bool)
     # load-model steps: dt from the last complete window of the same segment; 0 after a reset
     point_segment = segment[middle]
     step_dt = np.zeros(m)
