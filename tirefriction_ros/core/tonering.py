@@ -264,9 +264,7 @@ class ToneRingCorrector:
         corrected = np.where(tracked, raw * (1.0 + de / (n * p)), raw)
         # update with H = [1, 0, ..., -c at l, +c at f], c = w_k / (n p)
         c = np.where(tracked, raw / (n * p), 0.0)
-        ph_col = cov[:, :, 0] - c[:, None] * cov[rows, :, li] + c[:, None] * cov[rows, :, fi]
-        s = ph_col[:, 0] - c * ph_col[rows, li] + c * ph_col[rows, fi] + noise
-        innovation = raw - (x[:, 0] - c * de)
+        ph_col, s, innovation = self._innovation(c, li, fi, raw, noise, rows)
         nis = innovation * innovation / s
         # the errors learn from a plausible sample while rolling; the speed follows every one
         ok = tracked & (nis < MAX_INNOVATION_STD**2)
@@ -321,12 +319,19 @@ class ToneRingCorrector:
         """Negative log-likelihood of the sample if ``last`` were its last edge."""
         n = np.maximum(last - first, 1).astype(np.float64)
         li = last % self.teeth + 2
+        _, s, innovation = self._innovation(raw / (n * self.pitch), li, fi, raw, noise, rows)
+        return np.asarray(0.5 * np.minimum(innovation * innovation / s, 50.0), dtype=np.float64)
+
+    def _innovation(
+        self, c: NDArray[np.float64], li: NDArray[np.intp], fi: NDArray[np.intp],
+        raw: NDArray[np.float64], noise: NDArray[np.float64], rows: NDArray[np.intp],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """P H^T, the innovation's variance and the innovation, for H = [1, 0, .., -c, .., c]."""
         x, cov = self._x, self._p
-        c = raw / (n * self.pitch)
         ph_col = cov[:, :, 0] - c[:, None] * cov[rows, :, li] + c[:, None] * cov[rows, :, fi]
         s = ph_col[:, 0] - c * ph_col[rows, li] + c * ph_col[rows, fi] + noise
         innovation = raw - (x[:, 0] - c * (x[rows, li] - x[rows, fi]))
-        return np.asarray(0.5 * np.minimum(innovation * innovation / s, 50.0), dtype=np.float64)
+        return ph_col, s, innovation
 
 
 def correct_speeds(
