@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from tirefriction_ros.core.params import EstimatorConfig
-from tirefriction_ros.core.pipeline import estimate_recording
-from tirefriction_ros.core.tonering import ToneRingCorrector
+from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
+from tirefriction_ros.core.tonering import RingMemory, ToneRingCorrector
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 from tirefriction_ros.sim.sensors import ToothWheel, abs_wheel_speed, edge_times
 
@@ -18,12 +18,13 @@ CONFIG = Path(__file__).resolve().parents[2] / 'config'
 TONE_RING = CONFIG / 'campaign_tone_ring.yaml'
 
 
-def ring_speeds(spacing_error: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def ring_speeds(spacing_error: float, start_rad: float = 0.37, ring_seed: int = 0,
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """ABS speeds of a wheel rolling at 20 m/s for 2 s, then braking at 5 m/s^2."""
-    ring = ToothWheel.random(50, spacing_error, np.random.default_rng(0))
+    ring = ToothWheel.random(50, spacing_error, np.random.default_rng(ring_seed))
     t = np.arange(0.0, 4.0, 1e-4)
     omega = np.where(t < 2.0, 20.0, 20.0 - 5.0 * (t - 2.0)) / 0.31
-    angle = np.cumsum(omega) * 1e-4 + 0.37
+    angle = np.cumsum(omega) * 1e-4 + start_rad
     samples = np.arange(0.01, 4.0, 0.01)
     measured = abs_wheel_speed(edge_times(t, angle, ring, 1e-6), samples, ring.pitch_rad)
     return samples, measured, np.interp(samples, t, omega)
@@ -131,3 +132,63 @@ def test_slip_noise_and_k_std_shrink_on_the_tone_ring_campaign() -> None:
     # before: 8.77 -> 6.40 and 4.8e-3 -> 3.6e-3)
     assert np.mean(k_std['on']) < 0.5 * np.mean(k_std['off']), k_std
     assert np.mean(noise['on']) < 0.7 * np.mean(noise['off']), noise
+
+
+def learn(corrector: ToneRingCorrector, samples: np.ndarray, measured: np.ndarray) -> np.ndarray:
+    """Push the samples of one wheel; return the corrected speeds."""
+    return np.array([corrector.push(t, np.array([w]))[0]
+                     for t, w in zip(samples, measured, strict=True)])
+
+
+def test_a_remembered_ring_is_placed_again_after_a_restart() -> None:
+    ring = ToothWheel.random(50, 0.005, np.random.default_rng(0))
+    memory = RingMemory(50, 1)
+    first = ToneRingCorrector(50, 1, 5.0, memory=memory)
+    learn(first, *ring_speeds(0.005)[:2])
+    assert not memory.known[0]
+    first.fold()
+    assert memory.known[0], 'nothing folded into the memory'
+    # the ring learnt over 2 s of rolling, in the memory's numbering (measured: 0.19)
+    assert aligned_residual(memory.errors_rad[0], ring.spacing_error_rad) < 0.3
+    # the same ring at another angle, 13 teeth and a bit further: only 0.4 s of rolling
+    samples, measured, _ = ring_speeds(0.005, start_rad=0.37 + 13.4 * ring.pitch_rad)
+    told = ToneRingCorrector(50, 1, 5.0, memory=memory.copy())
+    fresh = ToneRingCorrector(50, 1, 5.0)
+    learn(told, samples[:40], measured[:40])
+    learn(fresh, samples[:40], measured[:40])
+    assert told.memory.matches[0] >= 1
+    # measured: 0.19 with the memory, 0.66 without
+    assert aligned_residual(told.errors[0], ring.spacing_error_rad) < 0.3
+    assert aligned_residual(fresh.errors[0], ring.spacing_error_rad) > 0.45
+
+
+def test_the_memory_of_another_ring_is_never_placed() -> None:
+    memory = RingMemory(50, 1)
+    other = ToneRingCorrector(50, 1, 5.0, memory=memory)
+    learn(other, *ring_speeds(0.005, ring_seed=1)[:2])
+    other.fold()
+    assert memory.known[0]
+    samples, measured, _ = ring_speeds(0.005)
+    told = ToneRingCorrector(50, 1, 5.0, memory=memory)
+    corrected = learn(told, samples, measured)
+    assert memory.matches[0] == 0
+    np.testing.assert_array_equal(corrected, learn(ToneRingCorrector(50, 1, 5.0),
+                                                   samples, measured))
+
+
+def test_the_ring_memory_carries_alike_through_batch_and_stream() -> None:
+    campaign = load_campaign(TONE_RING)
+    config = EstimatorConfig()
+    config = config.replace(observer=dataclasses.replace(config.observer,
+                                                         tone_ring_correction=True))
+    batch, stream = RingMemory(50, 4), RingMemory(50, 4)
+    for spec in campaign.events()[:3]:
+        recording = simulate_event(campaign, spec).recording
+        events, _ = estimate_recording(recording, config, ring_memory=batch)
+        streamed, _ = estimate_streaming(recording, config, ring_memory=stream)
+        assert [e.curve.fit_at(0.3).k for e in events if e.demand >= 0.3] == [
+            e.curve.fit_at(0.3).k for e in streamed if e.demand >= 0.3]
+    np.testing.assert_array_equal(batch.errors_rad, stream.errors_rad)
+    np.testing.assert_array_equal(batch.folds, stream.folds)
+    assert np.all(batch.folds >= 3)
+    assert np.all(batch.matches >= 1), batch.matches

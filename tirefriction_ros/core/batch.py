@@ -88,7 +88,7 @@ from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.core.regression import KCutCurve, RecursiveSlipSlope, SlopeFit
 from tirefriction_ros.core.slip import reference_speed, slip
 from tirefriction_ros.core.state import GroundSpeedFilter
-from tirefriction_ros.core.tonering import correct_speeds
+from tirefriction_ros.core.tonering import RingMemory, correct_speeds
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
@@ -258,13 +258,15 @@ def observe(
     accel_mps2: NDArray[np.float64],
     ref_speed_mps: NDArray[np.float64],
     ref_stamp_ns: NDArray[np.int64] | None,
+    ring_memory: RingMemory | None = None,
 ) -> _Observed | None:
     """Run the `SlipCurveObserver` stages up to the loads over accepted samples.
 
     ``stamps_ns`` must rise strictly. None where a window's spacing is not
     positive in floating point (the caller then streams). ``ref_stamp_ns`` holds the stamp of
     each sample's reference speed (`NO_STAMP` for none), or is None when the
-    recording has no reference stamps.
+    recording has no reference stamps. ``ring_memory`` is the tone-ring corrector's
+    (`tirefriction_ros.core.tonering.correct_speeds`), updated in place.
     """
     obs = config.observer
     p = config.vehicle
@@ -297,7 +299,7 @@ def observe(
     if obs.tone_ring_correction:
         # the sequential pre-pass: the streaming corrector, reset where the observer resets
         x = correct_speeds(stamps_s, x, segment, obs.tone_ring_teeth,
-                           obs.min_speed_mps / p.wheel_radius_m)
+                           obs.min_speed_mps / p.wheel_radius_m, ring_memory)
     lo = middle - half
     hi = middle + half
     dt_s = (stamps_s[hi] - stamps_s[lo]) / (w - 1)
@@ -793,7 +795,8 @@ def _wheel_events(
 # -- the whole recording ---------------------------------------------------------------------
 
 def estimate_batch(
-    recording: VehicleRecording, config: EstimatorConfig, *, keep_points: bool = False
+    recording: VehicleRecording, config: EstimatorConfig, *, keep_points: bool = False,
+    ring_memory: RingMemory | None = None,
 ) -> tuple[list[EventEstimate], list[SlipCurvePoint]] | None:
     """Events and (optionally) points of a recording, vectorised; None where unsupported.
 
@@ -810,6 +813,9 @@ def estimate_batch(
         The configuration.
     keep_points : bool, optional
         Also return every slip-curve point. Default False.
+    ring_memory : RingMemory, optional
+        As `tirefriction_ros.core.pipeline.estimate_recording`; left in a
+        partial state where this returns None.
 
     Returns
     -------
@@ -842,7 +848,7 @@ def estimate_batch(
         ref_index = np.searchsorted(recording.ref_stamps_ns, stamps, side='right') - 1
         ref_stamp = np.where(ref_index >= 0, recording.ref_stamps_ns[np.clip(ref_index, 0, None)],
                              NO_STAMP)
-    observed = observe(config, stamps, omega, accel, speed, ref_stamp)
+    observed = observe(config, stamps, omega, accel, speed, ref_stamp, ring_memory)
     if observed is None:
         return None
     p = config.vehicle

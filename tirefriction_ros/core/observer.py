@@ -31,7 +31,7 @@ from tirefriction_ros.core.forces import (
 )
 from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.core.state import GroundSpeedFilter, SpeedEstimate
-from tirefriction_ros.core.tonering import ToneRingCorrector
+from tirefriction_ros.core.tonering import RingMemory, ToneRingCorrector
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
@@ -175,12 +175,19 @@ class SlipCurveObserver:
     ----------
     config : EstimatorConfig
         Uses the ``vehicle``, ``wheels`` and ``observer`` groups.
+    ring_memory : RingMemory, optional
+        With ``observer.tone_ring_correction``: the tone rings as known from
+        earlier recordings of the vehicle, updated in place as the corrector
+        learns (at each restart and at `finish`).
     """
 
-    def __init__(self, config: EstimatorConfig) -> None:
+    def __init__(self, config: EstimatorConfig, *,
+                 ring_memory: RingMemory | None = None) -> None:
         self.config = config
         self.glitches = 0
         self.stuck_samples = 0
+        self.tone_ring: ToneRingCorrector | None = None
+        self._ring_memory = ring_memory
         self._new_filters(config)
         self.suspension = SuspensionModel(config.vehicle)
         self._wheel_columns(config)
@@ -203,10 +210,17 @@ class SlipCurveObserver:
             obs.reference_timeout_s,
         )
         self._last_ref: tuple[int | None, float] | None = None
+        if self.tone_ring is not None:
+            self.tone_ring.fold()
+        memory = self._ring_memory
+        if memory is not None and not memory.fits(obs.tone_ring_teeth, len(config.wheels.names)):
+            memory = None  # other rings: what was learnt does not apply
         self.tone_ring = ToneRingCorrector(
             obs.tone_ring_teeth, len(config.wheels.names),
-            obs.min_speed_mps / config.vehicle.wheel_radius_m,
+            obs.min_speed_mps / config.vehicle.wheel_radius_m, memory=memory,
         ) if obs.tone_ring_correction else None
+        if self.tone_ring is not None:
+            self._ring_memory = self.tone_ring.memory
 
     def _wheel_columns(self, config: EstimatorConfig) -> None:
         self._braked = list(config.wheels.braked_index)
@@ -240,6 +254,11 @@ class SlipCurveObserver:
         if config.vehicle != old.vehicle:
             self.suspension = SuspensionModel(config.vehicle)
         self._wheel_columns(config)
+
+    def finish(self) -> None:
+        """End of the stream: what the tone-ring corrector learnt goes into its memory."""
+        if self.tone_ring is not None:
+            self.tone_ring.fold()
 
     def reset(self) -> None:
         """Forget the sample history (the load model keeps its state)."""

@@ -25,6 +25,7 @@ if TYPE_CHECKING:
 
     from tirefriction_ros.core.params import EstimatorConfig
     from tirefriction_ros.core.recording import VehicleRecording
+    from tirefriction_ros.core.tonering import RingMemory
 
 
 class FrictionPipeline:
@@ -36,11 +37,14 @@ class FrictionPipeline:
         The validated configuration.
     keep_samples : bool, optional
         Keep each event's (mu, s) pairs in the estimates. Default True.
+    ring_memory : RingMemory, optional
+        As `SlipCurveObserver`.
     """
 
-    def __init__(self, config: EstimatorConfig, *, keep_samples: bool = True) -> None:
+    def __init__(self, config: EstimatorConfig, *, keep_samples: bool = True,
+                 ring_memory: RingMemory | None = None) -> None:
         self.config = config
-        self.observer = SlipCurveObserver(config)
+        self.observer = SlipCurveObserver(config, ring_memory=ring_memory)
         self.estimators = WheelEstimators(config, keep_samples=keep_samples)
         self.points: list[SlipCurvePoint] = []
         self._column = {name: i for i, name in enumerate(config.wheels.names)}
@@ -66,6 +70,7 @@ class FrictionPipeline:
 
     def finish(self) -> list[EventEstimate]:
         """End the stream; return the events still running."""
+        self.observer.finish()
         return self.estimators.finish()
 
 
@@ -110,7 +115,8 @@ def wheel_samples(recording: VehicleRecording, config: EstimatorConfig) -> Itera
 
 
 def estimate_recording(
-    recording: VehicleRecording, config: EstimatorConfig, *, keep_points: bool = False
+    recording: VehicleRecording, config: EstimatorConfig, *, keep_points: bool = False,
+    ring_memory: RingMemory | None = None,
 ) -> tuple[list[EventEstimate], list[SlipCurvePoint]]:
     """Run the estimator over a recording; return its events and, optionally, all points.
 
@@ -126,6 +132,9 @@ def estimate_recording(
         The configuration.
     keep_points : bool, optional
         Also return every slip-curve point. Default False.
+    ring_memory : RingMemory, optional
+        With ``observer.tone_ring_correction``: the vehicle's tone rings as
+        learnt from its earlier recordings; updated in place with this one's.
 
     Returns
     -------
@@ -139,17 +148,23 @@ def estimate_recording(
     KeyError
         If a configured wheel is not in the recording.
     """
-    result = estimate_batch(recording, config, keep_points=keep_points)
+    # the batch path may hand over to the streaming one: it learns on a copy
+    trial = None if ring_memory is None else ring_memory.copy()
+    result = estimate_batch(recording, config, keep_points=keep_points, ring_memory=trial)
     if result is not None:
+        if ring_memory is not None and trial is not None:
+            ring_memory.assign(trial)
         return result
-    return estimate_streaming(recording, config, keep_points=keep_points)
+    return estimate_streaming(recording, config, keep_points=keep_points,
+                              ring_memory=ring_memory)
 
 
 def estimate_streaming(
-    recording: VehicleRecording, config: EstimatorConfig, *, keep_points: bool = False
+    recording: VehicleRecording, config: EstimatorConfig, *, keep_points: bool = False,
+    ring_memory: RingMemory | None = None,
 ) -> tuple[list[EventEstimate], list[SlipCurvePoint]]:
     """`estimate_recording` sample by sample, through the live nodes' `FrictionPipeline`."""
-    pipeline = FrictionPipeline(config)
+    pipeline = FrictionPipeline(config, ring_memory=ring_memory)
     events: list[EventEstimate] = []
     points: list[SlipCurvePoint] = []
     for sample in wheel_samples(recording, config):
