@@ -58,6 +58,7 @@ from tirefriction_ros.core.regression import (
     fit_slip_curvature,
     slip_slope_std,
 )
+from tirefriction_ros.core.tonering import RingMemory
 from tirefriction_ros.sim.drive import join_events
 from tirefriction_ros.sim.scenario import Campaign, EventSpec, SimulatedEvent, simulate_event
 from tirefriction_ros.tools.progress import Progress
@@ -188,6 +189,7 @@ def strip_recording(recording: VehicleRecording, name: str) -> VehicleRecording:
 
 def _run_one(
     args: tuple[Campaign, EventSpec, dict[str, EstimatorConfig]],
+    rings: dict[str, RingMemory] | None = None,
 ) -> dict[str, list[WheelEvent]]:
     campaign, spec, configs = args
     simulated = simulate_event(campaign, spec)
@@ -195,7 +197,10 @@ def _run_one(
     out: dict[str, list[WheelEvent]] = {}
     kind = 'traction' if campaign.manoeuvre == 'traction' else 'braking'
     for name, config in configs.items():
-        estimates, _ = estimate_recording(strip_recording(simulated.recording, name), config)
+        memory = None if rings is None else rings.setdefault(
+            name, RingMemory(config.observer.tone_ring_teeth, len(config.wheels.names)))
+        estimates, _ = estimate_recording(strip_recording(simulated.recording, name), config,
+                                          ring_memory=memory)
         best: dict[str, EventEstimate] = {}
         for e in estimates:
             if e.kind != kind:
@@ -207,14 +212,29 @@ def _run_one(
     return out
 
 
+def _run_seed(
+    args: tuple[Campaign, list[EventSpec], dict[str, EstimatorConfig]],
+) -> list[dict[str, list[WheelEvent]]]:
+    """A campaign's events in order, each scenario's tone-ring memory carried to the next."""
+    campaign, specs, configs = args
+    rings: dict[str, RingMemory] = {}
+    return [_run_one((campaign, spec, configs), rings) for spec in specs]
+
+
 def run_events(
     campaign: Campaign, configs: dict[str, EstimatorConfig], seeds: Sequence[int], *,
     jobs: int | None = None, label: str = 'accuracy', quiet: bool = False,
 ) -> dict[str, dict[int, list[WheelEvent]]]:
     """Simulate the campaign at each seed once, and estimate it with each scenario's config.
 
+    Where a config corrects the tone rings, each seed's events run in order,
+    one after the other, and the rings learnt from a braking carry to the
+    next (a vehicle keeps its rings); otherwise every event runs on its own.
+
     Returns ``{scenario: {seed: events}}``, every braked wheel's main event.
     """
+    if any(c.observer.tone_ring_correction for c in configs.values()):
+        return _run_chains(campaign, configs, seeds, jobs=jobs, label=label, quiet=quiet)
     tasks = []
     for seed in seeds:
         seeded = dataclasses.replace(campaign, seed=seed)
@@ -239,6 +259,30 @@ def run_events(
         with ProcessPoolExecutor(workers) as pool:
             for task, events in zip(tasks, pool.map(_run_one, tasks), strict=True):
                 collect(events, task[1].name)
+    return out
+
+
+def _run_chains(
+    campaign: Campaign, configs: dict[str, EstimatorConfig], seeds: Sequence[int], *,
+    jobs: int | None, label: str, quiet: bool,
+) -> dict[str, dict[int, list[WheelEvent]]]:
+    """`run_events` with each seed's events in order, in one task per seed."""
+    tasks = []
+    for seed in seeds:
+        seeded = dataclasses.replace(campaign, seed=seed)
+        tasks.append((seeded, seeded.events(), configs))
+    bar = None if quiet else Progress(label, len(tasks))
+    out: dict[str, dict[int, list[WheelEvent]]] = {
+        name: {seed: [] for seed in seeds} for name in configs
+    }
+    workers = min(jobs or os.cpu_count() or 1, len(tasks))
+    with ProcessPoolExecutor(workers) if workers > 1 else _Serial() as pool:
+        for task, chain in zip(tasks, pool.map(_run_seed, tasks), strict=True):
+            for events in chain:
+                for scenario, wheel_events in events.items():
+                    out[scenario][task[0].seed].extend(wheel_events)
+            if bar is not None:
+                bar.advance(f'seed {task[0].seed}')
     return out
 
 
