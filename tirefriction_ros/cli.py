@@ -282,7 +282,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     events = len(campaign.events())
     print(f'live: vehicle_sim_node plays the paper campaign ({events} brakings) at '
           f'{args.rate:g}x real time into tirefriction_pipeline; bag_recorder_node records')
-    document, result = demo(out, config, events, args.rate)
+    document, result = demo(out, config, events, args.rate, args.params)
     document = _clean(document)
     _write_json(out / 'evaluation.json', document)
     plots = write_report([result], config.classifier, out / 'report')

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from tirefriction_ros.core.errors import ConfigError
-from tirefriction_ros.tools.demo import MARKER, child_environment, prepare
+from tirefriction_ros.tools.demo import MARKER, child_environment, pipeline_argv, prepare
 
 
 def test_prepare_replaces_a_demo_output_but_refuses_other_folders(tmp_path: Path) -> None:
@@ -49,3 +49,13 @@ def test_child_environment_stays_on_this_machine(monkeypatch: pytest.MonkeyPatch
     env = child_environment()
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
     assert env['ROS_DOMAIN_ID'] == '42'
+
+
+def test_the_live_pipeline_gets_the_parameter_file_the_offline_check_uses(
+        tmp_path: Path) -> None:
+    params = tmp_path / 'p.yaml'
+    argv = pipeline_argv(params)
+    assert argv[0].endswith('tirefriction_pipeline')
+    at = argv.index('--params-file')
+    assert argv[at + 1] == str(params) and argv.index('--ros-args') < at
+    assert '--params-file' not in pipeline_argv(None)

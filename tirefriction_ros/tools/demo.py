@@ -143,8 +143,20 @@ class Processes:
                 proc.wait()
 
 
-def run_live(out: Path, events: int, rate: float) -> Path:
-    """Play the campaign through the live pipeline; return the recorded bag."""
+def pipeline_argv(params_file: Path | None) -> list[str]:
+    """The composed pipeline's command line: sim time, lossless inputs, the parameter file."""
+    return [
+        executable('tirefriction_pipeline'), *_ros_args(use_sim_time=True),
+        *(['--params-file', str(params_file)] if params_file is not None else []),
+        *_lossless('subscription'),
+    ]
+
+
+def run_live(out: Path, events: int, rate: float, params_file: Path | None = None) -> Path:
+    """Play the campaign through the live pipeline; return the recorded bag.
+
+    ``params_file``, a ROS 2 parameter file, configures the pipeline's nodes.
+    """
     logs = out / 'logs'
     logs.mkdir()
     bag = out / 'recording'
@@ -157,10 +169,7 @@ def run_live(out: Path, events: int, rate: float) -> Path:
             *_ros_args(output=bag, use_sim_time=True),
             '-p', f"topics:=[{','.join(RECORDED)}]",
         ], env)
-        pipeline = procs.start('tirefriction_pipeline', [
-            executable('tirefriction_pipeline'), *_ros_args(use_sim_time=True),
-            *_lossless('subscription'),
-        ], env)
+        pipeline = procs.start('tirefriction_pipeline', pipeline_argv(params_file), env)
         vehicle = procs.start('vehicle_sim_node', [
             executable('vehicle_sim_node'),
             *_ros_args(rate=rate, publish_clock=True, exit_when_done=True,
@@ -204,14 +213,15 @@ def compare(live: Sequence[dict[str, str]], result: BagResult) -> tuple[int, int
     return agree, max(len(live), len(result.estimates))
 
 
-def demo(out: Path, config: EstimatorConfig, events: int,
-         rate: float) -> tuple[dict[str, Any], BagResult]:
+def demo(out: Path, config: EstimatorConfig, events: int, rate: float,
+         params_file: Path | None = None) -> tuple[dict[str, Any], BagResult]:
     """The live run, then the offline evaluation of its bag.
 
-    Returns the evaluation document, with the live-versus-offline comparison
-    in its summary, and the offline result.
+    ``config`` must be what ``params_file`` gives the live nodes (the defaults
+    without one). Returns the evaluation document, with the
+    live-versus-offline comparison in its summary, and the offline result.
     """
-    bag = run_live(out, events, rate)
+    bag = run_live(out, events, rate, params_file)
     (result,) = evaluate_bags([bag], config, quiet=True)
     live = read_road_estimates(bag)
     agree, total = compare(live, result)
