@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tirefriction_ros.core import tonering
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
 from tirefriction_ros.core.tonering import RingMemory, ToneRingCorrector
@@ -160,6 +161,16 @@ def test_a_remembered_ring_is_placed_again_after_a_restart() -> None:
     # measured: 0.19 with the memory, 0.66 without
     assert aligned_residual(told.errors[0], ring.spacing_error_rad) < 0.3
     assert aligned_residual(fresh.errors[0], ring.spacing_error_rad) > 0.45
+    # the speed error while braking (measured: 0.15 of the raw error, pruned or not) ...
+    corrected = learn(told, samples[40:], measured[40:])
+    _, _, truth = ring_speeds(0.005, start_rad=0.37 + 13.4 * ring.pitch_rad)
+    raw_error = measured[200:300] / truth[200:300] - 1.0
+    assert np.std(corrected[160:260] / truth[200:300] - 1.0) < 0.3 * np.std(raw_error)
+    # ... with only the best phases kept once settled (a gap brings them all back)
+    assert told.phases == tonering.SETTLED_PHASES
+    assert fresh.phases == told.full_phases
+    told.reset()
+    assert told.phases == told.full_phases
 
 
 def test_the_memory_of_another_ring_is_never_placed() -> None:

@@ -76,8 +76,14 @@ from other samples. At each restart and at the end of a recording
 (`ToneRingCorrector.fold`), the best filter as it last rolled freely gives
 its errors back. On the paper campaign (seed 2003, 28 brakings in order),
 the corrected speeds' error from the ring-free ones while braking falls
-from 5.7e-4 to 3.2e-4 (relative std); with the true errors given it is
+from 5.7e-4 to 3.4e-4 (relative std); with the true errors given it is
 1.8e-4, and 2.1e-3 uncorrected.
+
+Once every wheel's best filter has settled (`SETTLED_MATCHED_SAMPLES`
+learnt after a match, `SETTLED_SAMPLES` without), each wheel keeps only
+its `SETTLED_PHASES` best filters, until its count is lost and it starts
+again with all of them: that halves the CPU per sample
+(``bench/tonering.py``), for 3.4e-4 against 3.2e-4 above.
 
 References
 ----------
@@ -141,6 +147,13 @@ MATCH_MARGIN = 0.25
 #: rolled freely (|smoothed rate| at most this, rad/s^2): under the brakes the errors absorb
 #: some of the wheel's own dynamics.
 ROLLING_RATE_RADPS2 = 2.0
+#: Once every wheel's best filter has settled, each wheel keeps only this many of its filters
+#: (the best by score) until its count is lost again: the bank's cost falls with it.
+SETTLED_PHASES = 4
+#: A filter has settled after learning this many samples, once matched to the memory...
+SETTLED_MATCHED_SAMPLES = 50
+#: ... and this many without.
+SETTLED_SAMPLES = 200
 #: Least standard deviation of a remembered edge error, pitch share: the memory stays open
 #: to a ring that was miscounted once.
 MEMORY_FLOOR = 0.002
@@ -226,7 +239,8 @@ class ToneRingCorrector:
                  phases: int = PHASES, memory: RingMemory | None = None) -> None:
         self.teeth = int(teeth)
         self.n_wheels = int(n_wheels)
-        self.phases = int(phases)
+        self.full_phases = int(phases)
+        self.phases = self.full_phases
         self.pitch = 2.0 * math.pi / self.teeth
         self.min_speed_radps = float(min_speed_radps)
         self.updates = 0
@@ -242,6 +256,7 @@ class ToneRingCorrector:
         """Forget the angles: after a gap the phase of the ring is lost (`memory` keeps it)."""
         if self._x.shape[0]:
             self.fold()
+        self.phases = self.full_phases
         b, d = self.n_wheels * self.phases, self.teeth + 2
         self._x = np.zeros((b, d))
         self._p = np.zeros((b, d, d))
@@ -253,8 +268,11 @@ class ToneRingCorrector:
         self._best = np.zeros(self.n_wheels, dtype=np.intp)
         self._learnt = np.zeros(b, dtype=np.intp)
         self._rotation = np.full(b, -1, dtype=np.intp)
-        # each wheel's best filter as it last rolled freely: its row, centred errors, variances
+        # each wheel's best filter as it last rolled freely: whether there is one, its row
+        # (-1 once the bank no longer holds it), rotation, centred errors and variances
+        self._has_rolled = np.zeros(self.n_wheels, dtype=bool)
         self._rolled = np.full(self.n_wheels, -1, dtype=np.intp)
+        self._rolled_rotation = np.full(self.n_wheels, -1, dtype=np.intp)
         self._rolled_e = np.zeros((self.n_wheels, self.teeth))
         self._rolled_v = np.zeros((self.n_wheels, self.teeth))
         self._last_s = 0.0
@@ -279,7 +297,7 @@ class ToneRingCorrector:
         self._locked[sel] = False
         self._learnt[sel] = 0
         self._rotation[sel] = -1
-        self._rolled[np.unique(sel // self.phases)] = -1
+        self._has_rolled[np.unique(sel // self.phases)] = False
 
     @property
     def errors(self) -> NDArray[np.float64]:
@@ -295,16 +313,22 @@ class ToneRingCorrector:
         then teaches the filters.
         """
         omega = np.asarray(omega, dtype=np.float64)
-        ph, n_teeth, p = self.phases, self.teeth, self.pitch
+        if self._since is None:
+            raw = np.repeat(omega, self.phases)
+            self._since = np.zeros(raw.size)
+            self._last_s = t_s
+            self._restart(np.ones(raw.size, dtype=bool), raw)
+            return omega
+        p = self.pitch
+        dt = t_s - self._last_s
+        if self.phases < self.full_phases:
+            counting = (omega * dt > 1.5 * p) & (omega > self.min_speed_radps)
+            if np.any(~counting & self._locked.reshape(self.n_wheels, -1).any(axis=1)):
+                self._expand()  # a wheel starts again: all its phases
+        ph, n_teeth = self.phases, self.teeth
         raw = np.repeat(omega, ph)
         b = raw.size
         rows = np.arange(b)
-        if self._since is None:
-            self._since = np.zeros(b)
-            self._last_s = t_s
-            self._restart(np.ones(b, dtype=bool), raw)
-            return omega
-        dt = t_s - self._last_s
         self._last_s = t_s
         skipped = dt > MAX_PERIOD_RATIO * self._period_s
         if dt > 0.0:
@@ -423,12 +447,44 @@ class ToneRingCorrector:
                        & (self._learnt[best] >= MATCH_SAMPLES)]
         if rolling.size:
             wheels = rolling // ph
+            self._has_rolled[wheels] = True
             self._rolled[wheels] = rolling
+            self._rolled_rotation[wheels] = self._rotation[rolling]
             self._rolled_e[wheels], self._rolled_v[wheels] = self._centred(rolling)
         if learn.any():
             self.updates += 1
-        return np.asarray(corrected[np.arange(self.n_wheels) * ph + self._best],
-                          dtype=np.float64)
+        out = np.asarray(corrected[best], dtype=np.float64)
+        if ph > SETTLED_PHASES and np.all(np.where(
+                self._rotation[best] >= 0, self._learnt[best] >= SETTLED_MATCHED_SAMPLES,
+                self._learnt[best] >= SETTLED_SAMPLES)):
+            self._prune()
+        return out
+
+    def _prune(self) -> None:
+        """Keep each wheel's `SETTLED_PHASES` best filters, the best first."""
+        scores = self._score.reshape(self.n_wheels, self.phases)
+        order = np.argsort(scores, axis=1, kind='stable')[:, :SETTLED_PHASES]
+        self._keep(order + (np.arange(self.n_wheels) * self.phases)[:, None])
+
+    def _expand(self) -> None:
+        """Back to `full_phases` filters per wheel: the kept ones, then copies of the best."""
+        fill = np.repeat(self._best[:, None], self.full_phases - self.phases, axis=1)
+        own = np.arange(self.n_wheels)[:, None] * self.phases
+        self._keep(np.concatenate([own + np.arange(self.phases), own + fill], axis=1))
+
+    def _keep(self, rows: NDArray[np.intp]) -> None:
+        """Rebuild the bank from ``rows`` (wheels by phases, rows of the present bank)."""
+        flat = rows.reshape(-1)
+        for name in ('_x', '_p', '_since', '_last_edge', '_score', '_rate', '_locked',
+                     '_learnt', '_rotation'):
+            setattr(self, name, getattr(self, name)[flat])
+        # each wheel's rolling snapshot names its row: the first copy of it
+        rolled = self._rolled
+        for w in np.flatnonzero(self._has_rolled & (rolled >= 0)):
+            at = np.flatnonzero(rows[w] == rolled[w])
+            rolled[w] = w * rows.shape[1] + at[0] if at.size else -1
+        self.phases = rows.shape[1]
+        self._best = np.argmin(self._score.reshape(self.n_wheels, self.phases), axis=1)
 
     def fold(self, wheels: NDArray[np.bool_] | None = None) -> None:
         """Put what each wheel's best filter had learnt into `memory` (all wheels by default).
@@ -442,14 +498,18 @@ class ToneRingCorrector:
         """
         mem, n_teeth = self.memory, self.teeth
         chosen = np.ones(self.n_wheels, dtype=bool) if wheels is None else wheels
-        for w in np.flatnonzero(chosen & (self._rolled >= 0)):
-            row = self._rolled[w]
-            if self._rotation[row] < 0:
+        for w in np.flatnonzero(chosen & self._has_rolled):
+            row, rotation = self._rolled[w], self._rolled_rotation[w]
+            if rotation < 0 and row >= 0:
+                rotation = self._rotation[row]  # matched since: its numbering is the same
+            if rotation < 0:
                 if mem.known[w]:
                     continue
-                self._rotation[row] = 0
+                rotation = 0
+                if row >= 0:
+                    self._rotation[row] = 0
             # filter tooth j is the memory's tooth j + rotation
-            at = (np.arange(n_teeth) + self._rotation[row]) % n_teeth
+            at = (np.arange(n_teeth) + rotation) % n_teeth
             mem.errors_rad[w, at] = self._rolled_e[w]
             mem.variance_rad2[w, at] = np.maximum(self._rolled_v[w],
                                                   (MEMORY_FLOOR * self.pitch) ** 2)

@@ -1,0 +1,80 @@
+"""CPU of the tone-ring corrector per four-wheel sample: the full bank against a settled one.
+
+The paper campaign's brakings (seed 2003) run through `correct_speeds` in
+order, sharing one `RingMemory`, as `tirefriction accuracy` runs them with the
+correction on. Each wheel's bank either keeps all its phases throughout, or
+keeps only its `SETTLED_PHASES` best once settled (the shipped behaviour).
+The two alternate in one run, and the first braking (nothing to remember
+yet) is left out of the timing.
+
+    python bench/tonering.py [--events 8] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tirefriction_ros.core import tonering
+from tirefriction_ros.core.tonering import RingMemory, correct_speeds
+from tirefriction_ros.interfaces import NS_PER_S
+from tirefriction_ros.sim.scenario import load_campaign, simulate_event
+
+CAMPAIGN = Path(__file__).resolve().parents[1] / 'config' / 'campaign_paper.yaml'
+
+
+def cpu_model() -> str:
+    """The CPU model from /proc/cpuinfo, or the platform's processor string."""
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                return line.split(':', 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or 'unknown'
+
+
+def run(recordings: list, settled_phases: int) -> tuple[float, int]:
+    """CPU seconds per sample after the first recording, and the wheels' matches."""
+    tonering.SETTLED_PHASES = settled_phases
+    memory = RingMemory(50, 4)
+    spent, samples = 0.0, 0
+    for i, recording in enumerate(recordings):
+        t = recording.wheel_stamps_ns / NS_PER_S
+        start = time.process_time()
+        correct_speeds(t, recording.omega_radps, np.zeros(t.size, np.intp), 50, 5.0, memory)
+        if i:
+            spent += time.process_time() - start
+            samples += t.size
+    return spent / samples, int(memory.matches.sum())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--events', type=int, default=8)
+    parser.add_argument('--repeats', type=int, default=3)
+    args = parser.parse_args()
+    campaign = dataclasses.replace(load_campaign(CAMPAIGN), seed=2003)
+    recordings = [simulate_event(campaign, spec).recording
+                  for spec in campaign.events()[:args.events]]
+    shipped = tonering.SETTLED_PHASES
+    full, settled = [], []
+    for _ in range(args.repeats):
+        full.append(run(recordings, tonering.PHASES)[0])
+        settled.append(run(recordings, shipped)[0])
+    tonering.SETTLED_PHASES = shipped
+    a, b = min(full), min(settled)
+    print(f'machine: {cpu_model()}; {args.events} brakings in order, best of {args.repeats}')
+    print('bank                            ms per 4-wheel sample')
+    print(f'full ({tonering.PHASES} phases throughout)     {1e3 * a:.3f}')
+    print(f'settled ({shipped} phases once settled)   {1e3 * b:.3f}')
+    print(f'ratio full / settled: {a / b:.2f}')
+
+
+if __name__ == '__main__':
+    main()
