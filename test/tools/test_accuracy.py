@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -10,6 +11,11 @@ import pytest
 import yaml
 
 from tirefriction_ros.cli import main
+from tirefriction_ros.core.params import EstimatorConfig
+from tirefriction_ros.core.pipeline import estimate_recording
+from tirefriction_ros.core.tonering import RingMemory
+from tirefriction_ros.sim.scenario import load_campaign, simulate_event
+from tirefriction_ros.tools.accuracy import run_events
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / 'config' / 'campaign_paper.yaml'
@@ -134,3 +140,25 @@ def test_a_calibration_out_of_the_schema_range_is_reported_not_raised(monkeypatc
     result = accuracy.evaluate_scenario([], {2003: []}, EstimatorConfig(), ['paper'], (0.4,))
     assert result == {'paper': {'0.4': {'calibration': 'classifier.k_std must lie in '
                                                      '[1e-06, 10000.0], got (18.2, 17199.1)'}}}
+
+
+def test_with_the_tone_ring_correction_each_seed_carries_its_ring_memory() -> None:
+    campaign = load_campaign(ROOT / 'config' / 'campaign_tone_ring.yaml')
+    base = EstimatorConfig()
+    config = base.replace(observer=dataclasses.replace(base.observer,
+                                                       tone_ring_correction=True))
+    # three dry brakings, in order
+    campaign = dataclasses.replace(
+        campaign, surfaces=(dataclasses.replace(campaign.surfaces[0], count=3),))
+    specs = campaign.events()
+    chained = run_events(campaign, {'paper': config}, [campaign.seed], jobs=1, quiet=True)
+    by_bag = {e.bag: e.estimate.k for e in chained['paper'][campaign.seed]}
+    memory = RingMemory(50, 4)
+    for i, spec in enumerate(specs):
+        recording = simulate_event(campaign, spec).recording
+        alone = max(estimate_recording(recording, config)[0], key=lambda e: e.demand)
+        carried = max(estimate_recording(recording, config, ring_memory=memory)[0],
+                      key=lambda e: e.demand)
+        assert by_bag[spec.name] == carried.k
+        if i:
+            assert alone.k != carried.k, 'the memory changed nothing'
