@@ -150,6 +150,7 @@ def _evaluate(args: argparse.Namespace, config: EstimatorConfig) -> FleetEvaluat
         expand_bags(args.bags), config, labels=_labels(args.labels), quiet=args.quiet,
         strict=args.strict, wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
         workers=args.workers or default_workers(), scheduler=args.scheduler,
+        carry_rings=args.carry_rings,
     )
     for failure in fleet.failures:
         print(f'tirefriction: {failure.line()}', file=sys.stderr)
@@ -404,6 +405,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--scheduler', metavar='ADDRESS',
                        help='evaluate on the workers of this Dask distributed scheduler, e.g. '
                        'tcp://host:8786 (bag paths as the workers see them; docs/FLEET.md)')
+        p.add_argument('--carry-rings', action='store_true',
+                       help="the bags are one vehicle's, in order: with "
+                       'observer.tone_ring_correction its tone rings learnt from each bag '
+                       'carry to the next (one process)')
         common(p)
         if name == 'evaluate':
             p.add_argument('--json', type=Path, metavar='OUT')

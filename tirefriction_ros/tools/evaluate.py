@@ -16,6 +16,7 @@ import numpy as np
 from tirefriction_ros.bagio import BagFormatError, read_recording, resolve_bag
 from tirefriction_ros.core.errors import ConfigError, TireFrictionError
 from tirefriction_ros.core.pipeline import estimate_recording
+from tirefriction_ros.core.tonering import RingMemory
 from tirefriction_ros.tools.progress import Progress
 
 if TYPE_CHECKING:
@@ -104,6 +105,7 @@ def evaluate_bag(
     labels: Mapping[str, Mapping[str, Any]] | None = None,
     wheel_topic: str | None = None,
     imu_topic: str | None = None,
+    ring_memory: RingMemory | None = None,
 ) -> BagResult | BagFailure:
     """Run the estimator on one bag; a bad bag is a `BagFailure`, not an exception.
 
@@ -122,6 +124,9 @@ def evaluate_bag(
     wheel_topic, imu_topic : str, optional
         The wheel-speed and IMU topics; None by default: found by type in
         the bag (see `tirefriction_ros.bagio.resolve_topics`).
+    ring_memory : RingMemory, optional
+        With ``observer.tone_ring_correction``: the vehicle's tone rings as
+        learnt from its earlier bags, updated in place with this one's.
 
     Returns
     -------
@@ -133,7 +138,7 @@ def evaluate_bag(
     try:
         recording = read_recording(resolve_bag(path), config.wheels.names,
                                    wheel_topic=wheel_topic, imu_topic=imu_topic)
-        estimates, _ = estimate_recording(recording, config)
+        estimates, _ = estimate_recording(recording, config, ring_memory=ring_memory)
     except ConfigError:
         raise  # the configuration is shared by every bag: not this bag's fault
     except Exception as err:  # any damage of one bag is that bag's failure alone
@@ -245,6 +250,20 @@ class _BagWork:
                             wheel_topic=self.wheel_topic, imu_topic=self.imu_topic)
 
 
+class _CarriedRingWork:
+    """`_BagWork` over one vehicle's bags in order, its tone rings carried from bag to bag."""
+
+    def __init__(self, work: _BagWork) -> None:
+        self.work = work
+        obs = work.config.observer
+        self.memory = RingMemory(obs.tone_ring_teeth, len(work.config.wheels.names))
+
+    def __call__(self, path: Path) -> BagResult | BagFailure:
+        w = self.work
+        return evaluate_bag(Path(path), w.config, labels=w.labels, wheel_topic=w.wheel_topic,
+                            imu_topic=w.imu_topic, ring_memory=self.memory)
+
+
 def evaluate_fleet(
     paths: Sequence[Path],
     config: EstimatorConfig,
@@ -256,6 +275,7 @@ def evaluate_fleet(
     imu_topic: str | None = None,
     workers: int = 1,
     scheduler: str | None = None,
+    carry_rings: bool = False,
 ) -> FleetEvaluation:
     """Run the estimator on each bag, skipping the bad ones.
 
@@ -280,6 +300,12 @@ def evaluate_fleet(
         Address of a Dask distributed scheduler (``tcp://host:8786``) whose
         workers evaluate the bags instead; None by default. The paths must
         name the bags as the workers see them (see docs/FLEET.md).
+    carry_rings : bool, optional
+        The bags are one vehicle's: with ``observer.tone_ring_correction``, its
+        tone rings as learnt from each bag carry to the next, in the order of
+        ``paths``, in this process (`tirefriction_ros.core.tonering.RingMemory`,
+        as a live node keeps them over a drive). False by default: each bag
+        starts afresh.
 
     Returns
     -------
@@ -296,12 +322,19 @@ def evaluate_fleet(
     if workers < 1:
         msg = f'workers must be at least 1, got {workers}'
         raise ConfigError(msg)
-    work = _BagWork(config, labels, wheel_topic, imu_topic)
+    carry = carry_rings and config.observer.tone_ring_correction
+    work: Callable[[Path], BagResult | BagFailure] = _BagWork(
+        config, labels, wheel_topic, imu_topic)
+    if carry:
+        work = _CarriedRingWork(_BagWork(config, labels, wheel_topic, imu_topic))
     bar = None if quiet or len(paths) < 2 else Progress('evaluate', len(paths))
     fleet = FleetEvaluation([], [])
-    if scheduler is not None:
+    if carry:
+        # one bag after the other: each needs what the ones before it taught
         source: contextlib.AbstractContextManager[Iterator[BagResult | BagFailure]] = (
-            _outcomes_dask(paths, work, scheduler))
+            contextlib.nullcontext(_outcomes_serial(paths, work)))
+    elif scheduler is not None:
+        source = _outcomes_dask(paths, work, scheduler)
     elif min(workers, len(paths)) > 1:
         source = _outcomes_pool(paths, work, min(workers, len(paths)))
     else:
