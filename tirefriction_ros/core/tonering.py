@@ -165,7 +165,7 @@ class RingMemory:
     The edge errors of each wheel's ring (mean 0) and their variances, in the
     memory's own numbering of the teeth. A ring is physical: it stays with the
     car, but where it stood when a recording started does not. So a corrector
-    matches its learnt errors to the memory's rotations (`MATCH_MARGIN`), takes
+    matches its learnt errors to the memory's rotations (`MATCH_CORRELATION`), takes
     the memory in as a measurement of its errors once one rotation fits, and
     gives back what it learnt (`ToneRingCorrector.fold`).
 
