@@ -212,12 +212,17 @@ def _run_one(
     return out
 
 
-def _run_seed(
+def _corrects_rings(configs: dict[str, EstimatorConfig]) -> bool:
+    """Whether any scenario corrects the tone rings (and so keeps a ring memory)."""
+    return any(c.observer.tone_ring_correction for c in configs.values())
+
+
+def _run_events(
     args: tuple[Campaign, list[EventSpec], dict[str, EstimatorConfig]],
 ) -> list[dict[str, list[WheelEvent]]]:
-    """A campaign's events in order, each scenario's tone-ring memory carried to the next."""
+    """Some of a campaign's events in order; each scenario's tone-ring memory carries along."""
     campaign, specs, configs = args
-    rings: dict[str, RingMemory] = {}
+    rings: dict[str, RingMemory] | None = {} if _corrects_rings(configs) else None
     return [_run_one((campaign, spec, configs), rings) for spec in specs]
 
 
@@ -228,61 +233,32 @@ def run_events(
     """Simulate the campaign at each seed once, and estimate it with each scenario's config.
 
     Where a config corrects the tone rings, each seed's events run in order,
-    one after the other, and the rings learnt from a braking carry to the
-    next (a vehicle keeps its rings); otherwise every event runs on its own.
+    in one task, and the rings learnt from a braking carry to the next (a
+    vehicle keeps its rings); otherwise every event is a task of its own.
 
     Returns ``{scenario: {seed: events}}``, every braked wheel's main event.
     """
-    if any(c.observer.tone_ring_correction for c in configs.values()):
-        return _run_chains(campaign, configs, seeds, jobs=jobs, label=label, quiet=quiet)
+    chained = _corrects_rings(configs)
     tasks = []
     for seed in seeds:
         seeded = dataclasses.replace(campaign, seed=seed)
-        tasks.extend((seeded, spec, configs) for spec in seeded.events())
-    bar = None if quiet else Progress(label, len(tasks))
-    out: dict[str, dict[int, list[WheelEvent]]] = {
-        name: {seed: [] for seed in seeds} for name in configs
-    }
-    workers = min(jobs or os.cpu_count() or 1, len(tasks))
-
-    def collect(events: dict[str, list[WheelEvent]], name: str) -> None:
-        for scenario, wheel_events in events.items():
-            for event in wheel_events:
-                out[scenario][event.seed].append(event)
-        if bar is not None:
-            bar.advance(name)
-
-    if workers <= 1:
-        for task in tasks:
-            collect(_run_one(task), task[1].name)
-    else:
-        with ProcessPoolExecutor(workers) as pool:
-            for task, events in zip(tasks, pool.map(_run_one, tasks), strict=True):
-                collect(events, task[1].name)
-    return out
-
-
-def _run_chains(
-    campaign: Campaign, configs: dict[str, EstimatorConfig], seeds: Sequence[int], *,
-    jobs: int | None, label: str, quiet: bool,
-) -> dict[str, dict[int, list[WheelEvent]]]:
-    """`run_events` with each seed's events in order, in one task per seed."""
-    tasks = []
-    for seed in seeds:
-        seeded = dataclasses.replace(campaign, seed=seed)
-        tasks.append((seeded, seeded.events(), configs))
+        if chained:
+            tasks.append((seeded, seeded.events(), configs))
+        else:
+            tasks.extend((seeded, [spec], configs) for spec in seeded.events())
     bar = None if quiet else Progress(label, len(tasks))
     out: dict[str, dict[int, list[WheelEvent]]] = {
         name: {seed: [] for seed in seeds} for name in configs
     }
     workers = min(jobs or os.cpu_count() or 1, len(tasks))
     with ProcessPoolExecutor(workers) if workers > 1 else _Serial() as pool:
-        for task, chain in zip(tasks, pool.map(_run_seed, tasks), strict=True):
-            for events in chain:
+        for (seeded, specs, _), results in zip(tasks, pool.map(_run_events, tasks),
+                                               strict=True):
+            for events in results:
                 for scenario, wheel_events in events.items():
-                    out[scenario][task[0].seed].extend(wheel_events)
+                    out[scenario][seeded.seed].extend(wheel_events)
             if bar is not None:
-                bar.advance(f'seed {task[0].seed}')
+                bar.advance(f'seed {seeded.seed}' if chained else specs[0].name)
     return out
 
 
