@@ -323,10 +323,9 @@ def evaluate_fleet(
         msg = f'workers must be at least 1, got {workers}'
         raise ConfigError(msg)
     carry = carry_rings and config.observer.tone_ring_correction
-    work: Callable[[Path], BagResult | BagFailure] = _BagWork(
-        config, labels, wheel_topic, imu_topic)
-    if carry:
-        work = _CarriedRingWork(_BagWork(config, labels, wheel_topic, imu_topic))
+    bag_work = _BagWork(config, labels, wheel_topic, imu_topic)
+    work: Callable[[Path], BagResult | BagFailure] = (
+        _CarriedRingWork(bag_work) if carry else bag_work)
     bar = None if quiet or len(paths) < 2 else Progress('evaluate', len(paths))
     fleet = FleetEvaluation([], [])
     if carry:
