@@ -45,6 +45,7 @@ slip_estimator_node:
     observer.max_gap_s: 0.1
     observer.max_wheel_accel_radps2: 2000.0
     observer.tone_ring_correction: false
+    observer.tone_ring_state_file: ''
     observer.tone_ring_teeth: 50
 mu_max_classifier_node:
   ros__parameters:
@@ -80,6 +81,7 @@ mu_max_classifier_node:
     observer.max_gap_s: 0.1
     observer.max_wheel_accel_radps2: 2000.0
     observer.tone_ring_correction: false
+    observer.tone_ring_state_file: ''
     observer.tone_ring_teeth: 50
     events.mu_start: 0.1
     events.mu_end: 0.03

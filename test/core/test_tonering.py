@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 from tirefriction_ros.core import tonering
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
-from tirefriction_ros.core.tonering import RingMemory, ToneRingCorrector
+from tirefriction_ros.core.tonering import RingMemory, RingStateError, ToneRingCorrector
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 from tirefriction_ros.sim.sensors import ToothWheel, abs_wheel_speed, edge_times
 
@@ -203,3 +204,26 @@ def test_the_ring_memory_carries_alike_through_batch_and_stream() -> None:
     np.testing.assert_array_equal(batch.folds, stream.folds)
     assert np.all(batch.folds >= 3)
     assert np.all(batch.matches >= 1), batch.matches
+
+
+def test_a_ring_memory_survives_its_state_document() -> None:
+    memory = RingMemory(50, 2)
+    first = ToneRingCorrector(50, 1, 5.0)
+    learn(first, *ring_speeds(0.005)[:2])
+    first.fold()
+    memory.errors_rad[1] = first.memory.errors_rad[0]
+    memory.variance_rad2[1] = first.memory.variance_rad2[0]
+    memory.known[1] = True
+    memory.folds[1] = 3
+    state = json.loads(json.dumps(memory.to_state()))
+    back = RingMemory.from_state(state, 50, 2)
+    np.testing.assert_array_equal(back.errors_rad, memory.errors_rad)
+    np.testing.assert_array_equal(back.variance_rad2, memory.variance_rad2)
+    assert back.known.tolist() == [False, True] and back.folds.tolist() == [0, 3]
+    with pytest.raises(RingStateError, match='expected 4 of 50'):
+        RingMemory.from_state(state, 50, 4)
+    state['variance_rad2'][1][7] = -1.0
+    with pytest.raises(RingStateError, match='wheel 1'):
+        RingMemory.from_state(state, 50, 2)
+    with pytest.raises(RingStateError, match='malformed'):
+        RingMemory.from_state({'teeth': 50, 'wheels': 2}, 50, 2)

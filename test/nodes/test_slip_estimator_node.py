@@ -230,3 +230,32 @@ def test_invalid_window_is_refused_and_valid_change_reconfigures(rig: Rig) -> No
     assert result.successful, result.reason
     assert rig.node.observer.differentiator is differentiator, 'the filter state is kept'
     assert rig.node.observer.config.observer.min_speed_mps == 3.0
+
+
+def test_the_learnt_tone_rings_outlive_the_node(ros_context: Context, tmp_path: Path) -> None:
+    state = tmp_path / 'rings' / 'state.json'
+    overrides = [Parameter('observer.tone_ring_correction', value=True),
+                 Parameter('observer.tone_ring_state_file', value=str(state))]
+    rec = recording()
+    node = SlipEstimatorNode(context=ros_context, parameter_overrides=overrides)
+    try:
+        assert node.ring_memory is not None and not node.ring_memory.known.any()
+        for stamp, omega in zip(rec.wheel_stamps_ns.tolist(), rec.omega_radps, strict=True):
+            node.push_wheel_speeds(stamp, omega)
+        assert state.exists(), 'nothing written once the braked wheel locked'
+        learnt = node.ring_memory.errors_rad.copy()
+    finally:
+        node.destroy_node()
+    again = SlipEstimatorNode(context=ros_context, parameter_overrides=overrides)
+    try:
+        assert again.ring_memory is not None and again.ring_memory.known.any()
+        known = again.ring_memory.known
+        np.testing.assert_array_equal(again.ring_memory.errors_rad[known], learnt[known])
+    finally:
+        again.destroy_node()
+    state.write_text('{"teeth": 50, "wheels": 4}')
+    fresh = SlipEstimatorNode(context=ros_context, parameter_overrides=overrides)
+    try:
+        assert fresh.ring_memory is not None and not fresh.ring_memory.known.any()
+    finally:
+        fresh.destroy_node()

@@ -196,8 +196,8 @@ def save_state(path: str | os.PathLike[str], state: dict[str, Any]) -> None:
         raise
 
 
-def load_state(path: str | os.PathLike[str]) -> dict[str, Any] | None:
-    """Read a state document; None if there is no file.
+def load_state(path: str | os.PathLike[str], what: str = 'baseline') -> dict[str, Any] | None:
+    """Read a state document (of ``what``, for the messages); None if there is no file.
 
     Raises
     ------
@@ -217,6 +217,6 @@ def load_state(path: str | os.PathLike[str]) -> dict[str, Any] | None:
         msg = f'{str(path)!r} is not JSON: {err}'
         raise BaselineStateError(msg) from None
     if not isinstance(state, dict):
-        msg = f'{str(path)!r} holds no baseline state object'
+        msg = f'{str(path)!r} holds no {what} state object'
         raise BaselineStateError(msg)
     return state

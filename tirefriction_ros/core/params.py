@@ -246,6 +246,11 @@ class ObserverParams(ParamGroup):
         False, 'Learn the tooth-spacing errors of each tone ring online and cancel them '
         '(core/tonering.py): they are periodic in wheel angle.',
     )
+    tone_ring_state_file: str = param(
+        '', 'File that keeps the learnt tone rings across restarts of the slip estimator '
+        'node, written atomically when they change and reloaded at start; empty keeps them '
+        'in memory only.', read_only=True,
+    )
     tone_ring_teeth: int = param(
         50, 'Teeth per revolution of the ABS tone rings, for the tone-ring correction.',
         low=4, high=1000, integer=True,

@@ -93,12 +93,16 @@ References
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.special import ndtr
 
+from tirefriction_ros.core.errors import TireFrictionError
+
 if TYPE_CHECKING:
+    from collections.abc import Mapping
+
     from numpy.typing import NDArray
 
 
@@ -159,6 +163,10 @@ SETTLED_SAMPLES = 200
 MEMORY_FLOOR = 0.002
 
 
+class RingStateError(TireFrictionError):
+    """A ring-memory state that cannot be used: of other rings, or not the right numbers."""
+
+
 class RingMemory:
     """What a vehicle's tone rings are known to be, carried from one recording to the next.
 
@@ -200,6 +208,52 @@ class RingMemory:
         """An independent copy."""
         out = RingMemory(self.errors_rad.shape[1], self.errors_rad.shape[0])
         out.assign(self)
+        return out
+
+    def to_state(self) -> dict[str, Any]:
+        """A JSON-ready document of the memory (`from_state` reads it back)."""
+        def rows(values: NDArray[np.float64]) -> list[list[float] | None]:
+            return [v.tolist() if known else None
+                    for v, known in zip(values, self.known, strict=True)]
+        return {
+            'teeth': int(self.errors_rad.shape[1]), 'wheels': int(self.errors_rad.shape[0]),
+            'errors_rad': rows(self.errors_rad), 'variance_rad2': rows(self.variance_rad2),
+            'folds': self.folds.tolist(), 'matches': self.matches.tolist(),
+        }
+
+    @classmethod
+    def from_state(cls, state: Mapping[str, Any], teeth: int, n_wheels: int) -> RingMemory:
+        """The memory a `to_state` document holds, for ``n_wheels`` rings of ``teeth`` teeth.
+
+        Raises
+        ------
+        RingStateError
+            If the document is of other rings, or its numbers are not finite
+            (the variances positive).
+        """
+        if state.get('teeth') != teeth or state.get('wheels') != n_wheels:
+            msg = (f"ring state of {state.get('wheels')!r} rings of {state.get('teeth')!r} "
+                   f'teeth, expected {n_wheels} of {teeth}')
+            raise RingStateError(msg)
+        out = cls(teeth, n_wheels)
+        try:
+            for w, (e, v) in enumerate(zip(state['errors_rad'], state['variance_rad2'],
+                                           strict=True)):
+                if e is None and v is None:
+                    continue
+                errors = np.asarray(e, dtype=np.float64)
+                variance = np.asarray(v, dtype=np.float64)
+                if (errors.shape != (teeth,) or variance.shape != (teeth,)
+                        or not np.all(np.isfinite(errors)) or not np.all(variance > 0)
+                        or not np.all(np.isfinite(variance))):
+                    msg = f'ring state of wheel {w} is not {teeth} finite errors and variances'
+                    raise RingStateError(msg)
+                out.errors_rad[w], out.variance_rad2[w], out.known[w] = errors, variance, True
+            out.folds[:] = np.asarray(state['folds'], dtype=np.intp)
+            out.matches[:] = np.asarray(state['matches'], dtype=np.intp)
+        except (KeyError, TypeError, ValueError) as err:
+            msg = f'ring state is malformed: {err}'
+            raise RingStateError(msg) from None
         return out
 
     def assign(self, other: RingMemory) -> None:

@@ -44,6 +44,7 @@ import numpy as np
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from sensor_msgs.msg import Imu, JointState
 
+from tirefriction_ros.core.baseline import BaselineStateError, load_state, save_state
 from tirefriction_ros.core.observer import (
     AID_MAX_AGE_S,
     IMU_MAX_AGE_S,
@@ -51,6 +52,7 @@ from tirefriction_ros.core.observer import (
     WheelSample,
     plausible_imu,
 )
+from tirefriction_ros.core.tonering import RingMemory, RingStateError
 from tirefriction_ros.interfaces import (
     ACCELERATION_TOPIC,
     BRAKE_TORQUE_TOPIC,
@@ -210,7 +212,9 @@ class SlipEstimatorNode(EstimatorNode):
     def __init__(self, *, upstream: bool = True, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.downstream: SlipCurveSink | None = None
-        self.observer = SlipCurveObserver(self.config)
+        self.ring_memory = self._load_rings()
+        self._saved_folds = self._folds()
+        self.observer = SlipCurveObserver(self.config, ring_memory=self.ring_memory)
         self.imu = AidBuffer(max_age_s=IMU_MAX_AGE_S, usable=plausible_imu)
         self.reference = AidBuffer()
         self.wheel_rate = RateMeter()
@@ -249,9 +253,50 @@ class SlipEstimatorNode(EstimatorNode):
         """Hand every point to ``downstream`` in this process, not through DDS."""
         self.downstream = downstream
 
+    def _load_rings(self) -> RingMemory | None:
+        """The tone rings kept in ``observer.tone_ring_state_file``; None without that file."""
+        obs = self.config.observer
+        path = obs.tone_ring_state_file
+        if not (obs.tone_ring_correction and path):
+            return None
+        teeth, wheels = obs.tone_ring_teeth, len(self.config.wheels.names)
+        try:
+            state = load_state(path, 'tone-ring')
+            if state is not None:
+                memory = RingMemory.from_state(state, teeth, wheels)
+                known = int(memory.known.sum())
+                self.get_logger().info(
+                    f'tone rings reloaded from {path!r}: {known} of {wheels} wheels known')
+                return memory
+            self.get_logger().info(f'no tone-ring state in {path!r} yet: learning afresh')
+        except (BaselineStateError, RingStateError) as err:
+            self.get_logger().warning(f'tone-ring state ignored, learning afresh: {err}')
+        return RingMemory(teeth, wheels)
+
+    def _folds(self) -> int:
+        return -1 if self.ring_memory is None else int(self.ring_memory.folds.sum())
+
+    def _save_rings(self) -> None:
+        """Write the ring memory to its state file once it has learnt something new."""
+        folds = self._folds()
+        if folds == self._saved_folds or self.ring_memory is None:
+            return
+        self._saved_folds = folds
+        path = self.config.observer.tone_ring_state_file
+        try:
+            save_state(path, self.ring_memory.to_state())
+        except OSError as err:
+            self.get_logger().warning(f'tone-ring state not saved to {path!r}: {err}')
+
+    def _new_stream(self) -> None:
+        """A fresh observer; what the old one learnt of the rings goes into the memory first."""
+        self.observer.finish()
+        self.observer = SlipCurveObserver(self.config, ring_memory=self.ring_memory)
+        self._save_rings()
+
     def reset(self) -> None:
         """Start a new stream: a fresh observer and no aid samples, as for a new bag."""
-        self.observer = SlipCurveObserver(self.config)
+        self._new_stream()
         self.imu.clear()
         self.reference.clear()
         self.brake_nm = None
@@ -305,7 +350,7 @@ class SlipEstimatorNode(EstimatorNode):
             return
         if last_ns is not None and stamp_ns < last_ns:
             # upstream restarted (a looping replay): a new stream from this sample on
-            self.observer = SlipCurveObserver(self.config)
+            self._new_stream()
             self.imu.drop_after(stamp_ns)
             self.reference.drop_after(stamp_ns)
             self.brake_nm = None
@@ -321,6 +366,8 @@ class SlipEstimatorNode(EstimatorNode):
         self.with_imu += math.isfinite(sample.accel_mps2)
         self.with_reference += math.isfinite(sample.ref_speed_mps)
         point = self.observer.push(sample)
+        if self.ring_memory is not None:
+            self._save_rings()
         if point is not None:
             self.publish_point(point)
 
