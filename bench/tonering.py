@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import platform
 import time
 from pathlib import Path
 
@@ -24,19 +23,9 @@ from tirefriction_ros.core import tonering
 from tirefriction_ros.core.tonering import RingMemory, correct_speeds
 from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
+from tirefriction_ros.tools.bench import cpu_model
 
 CAMPAIGN = Path(__file__).resolve().parents[1] / 'config' / 'campaign_paper.yaml'
-
-
-def cpu_model() -> str:
-    """The CPU model from /proc/cpuinfo, or the platform's processor string."""
-    try:
-        for line in Path('/proc/cpuinfo').read_text().splitlines():
-            if line.startswith('model name'):
-                return line.split(':', 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or 'unknown'
 
 
 def run(recordings: list, settled_phases: int) -> tuple[float, int]:
