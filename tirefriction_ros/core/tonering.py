@@ -163,6 +163,24 @@ SETTLED_SAMPLES = 200
 MEMORY_FLOOR = 0.002
 
 
+#: The last-edge candidates around the predicted one, and the bounds of their pitches.
+_NEIGHBOURS = np.array([-1, 0, 1], dtype=np.intp)[:, None]
+_BOUNDS = np.array([-1, 0, 1, 2], dtype=np.intp)[:, None]
+
+
+def _centred(e: NDArray[np.float64], pe: NDArray[np.float64],
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Edge errors ``e`` (..., N) less their mean, and those differences' variances.
+
+    ``pe`` (..., N, N) is the errors' covariance. Only differences of the
+    errors are measured: their mean carries the prior's variance, which a
+    pattern to be matched must not.
+    """
+    var = (np.einsum('...jj->...j', pe) - 2.0 * pe.mean(axis=-1)
+           + pe.mean(axis=(-2, -1))[..., None])
+    return e - e.mean(axis=-1, keepdims=True), np.maximum(var, 0.0)
+
+
 class RingStateError(TireFrictionError):
     """A ring-memory state that cannot be used: of other rings, or not the right numbers."""
 
@@ -304,6 +322,8 @@ class ToneRingCorrector:
                    f'expected {(self.n_wheels, self.teeth)}')
             raise ValueError(msg)
         self._x = np.zeros((0, self.teeth + 2))
+        # rotation r of the teeth: row r holds (j + r) mod N
+        self._turn = (np.arange(self.teeth)[None, :] + np.arange(self.teeth)[:, None]) % self.teeth
         self.reset()
 
     def reset(self) -> None:
@@ -327,8 +347,8 @@ class ToneRingCorrector:
         self._has_rolled = np.zeros(self.n_wheels, dtype=bool)
         self._rolled = np.full(self.n_wheels, -1, dtype=np.intp)
         self._rolled_rotation = np.full(self.n_wheels, -1, dtype=np.intp)
-        self._rolled_e = np.zeros((self.n_wheels, self.teeth))
-        self._rolled_v = np.zeros((self.n_wheels, self.teeth))
+        self._rolled_x = np.zeros((self.n_wheels, self.teeth))
+        self._rolled_p = np.zeros((self.n_wheels, self.teeth, self.teeth))
         self._last_s = 0.0
         self._period_s = math.inf
 
@@ -402,10 +422,7 @@ class ToneRingCorrector:
         x[:, 0] += x[:, 1] * dt
         cov[:, 0, :] += dt * cov[:, 1, :]
         cov[:, :, 0] += dt * cov[:, :, 1]
-        cov[:, 0, 0] += JERK_PSD * dt**3 / 3.0
-        cov[:, 0, 1] += JERK_PSD * dt**2 / 2.0
-        cov[:, 1, 0] += JERK_PSD * dt**2 / 2.0
-        cov[:, 1, 1] += JERK_PSD * dt
+        cov[:, :2, :2] += JERK_PSD * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
         first = self._last_edge + 1
         fi = first % n_teeth + 2
         # the sensor's position past the first edge, re-anchored on the samples: the time
@@ -420,25 +437,24 @@ class ToneRingCorrector:
         gap = (p + x[rows, fi] - x[rows, lpi]) / gap_speed
         theta = first * p + (since + dt - gap) * speed
         # N pitches over the edges' span, at most the period (and a timer tick): a bound
-        most = first + np.floor(raw * dt / p + 1e-3).astype(np.intp)
+        pitches = raw * dt / p
+        most = first + np.floor(pitches + 1e-3).astype(np.intp)
         # and the time outside the span, before its first edge and after its last, is at
         # most two pitches (with their errors): so the count is one of two
-        least = first + np.ceil(raw * dt / p - 2.0 - LEAST_SLACK).astype(np.intp)
+        least = first + np.ceil(pitches - 2.0 - LEAST_SLACK).astype(np.intp)
         noise = (RELATIVE_NOISE * raw) ** 2
         predicted = np.floor(theta / p).astype(np.intp)
-        last = predicted.copy()
-        best_cost = np.full(b, np.inf)
-        sigma = ANGLE_STD * p
-        for candidate in (predicted - 1, predicted, predicted + 1):
-            cost = self._cost(candidate, first, fi, raw, noise, rows)
-            # prior: the true angle in [c p, (c + 1) p) given theta ~ N(theta, sigma^2)
-            prior = (ndtr(((candidate + 1) * p - theta) / sigma)
-                     - ndtr((candidate * p - theta) / sigma))
-            cost -= np.log(np.maximum(prior, 1e-300))
-            better = (candidate > first) & (candidate <= most) & (cost < best_cost)
-            best_cost = np.where(better, cost, best_cost)
-            last = np.where(better, candidate, last)
-        last = np.clip(last, np.maximum(least, first + 1), np.maximum(most, first + 1))
+        # the last edge: one of three around the predicted one, by its innovation and the
+        # prior that the true angle lies in its pitch, given theta ~ N(theta, sigma^2)
+        candidates = predicted + _NEIGHBOURS
+        cost = self._cost(candidates, first, fi, raw, noise, rows)
+        below = ndtr(((predicted + _BOUNDS) * p - theta) / (ANGLE_STD * p))
+        cost -= np.log(np.maximum(below[1:] - below[:-1], 1e-300))
+        cost[(candidates <= first) | (candidates > most)] = np.inf
+        pick = np.argmin(cost, axis=0)
+        last = np.where(np.isfinite(cost[pick, rows]), candidates[pick, rows], predicted)
+        last = np.minimum(np.maximum(last, least, out=last), most)
+        last = np.maximum(last, first + 1, out=last)
         n = (last - first).astype(np.float64)
         li = last % n_teeth + 2
         # Eq. of the module docstring: w_bar = w_k (1 + (e_l - e_f) / (n p))
@@ -464,7 +480,7 @@ class ToneRingCorrector:
             cov += s[:, None, None] * gain[:, :, None] * gain[:, None, :]
         else:
             # the optimal gain: P -= K (P H^T)^T
-            cov -= gain[:, :, None] * ph_col[:, None, :]
+            np.subtract(cov, np.einsum('bi,bj->bij', gain, ph_col), out=cov)
         # x += K nu
         x += gain * innovation[:, None]
         # the smoothed rate: first-order low pass of the filtered one
@@ -478,10 +494,10 @@ class ToneRingCorrector:
         # an edge chosen by the errors, not by the timing: the time is re-anchored to it,
         # and the filter scored by how far (a share of the pitch) its timing was out
         excess = (np.maximum(-after, 0.0) + np.maximum(after - window, 0.0)) * speed / p
-        after = np.clip(after, 1e-3 * window, (1.0 - 1e-3) * window)
+        after = np.minimum(np.maximum(after, 1e-3 * window), (1.0 - 1e-3) * window)
         # a sample not counted: the count goes on from the time since the last edge
         drift = np.floor(theta / p).astype(np.intp)
-        self._since = np.where(tracked, after, theta - drift * p) / np.where(tracked, 1.0, speed)
+        self._since = np.where(tracked, after, (theta - drift * p) / speed)
         self._last_edge = np.where(tracked, last, drift)
         self._locked |= learn
         self._learnt += learn
@@ -500,11 +516,13 @@ class ToneRingCorrector:
         rolling = best[tracked[best] & (np.abs(self._rate[best]) <= ROLLING_RATE_RADPS2)
                        & (self._learnt[best] >= MATCH_SAMPLES)]
         if rolling.size:
+            # its state is kept as it is; centred only when folded
             wheels = rolling // ph
             self._has_rolled[wheels] = True
             self._rolled[wheels] = rolling
             self._rolled_rotation[wheels] = self._rotation[rolling]
-            self._rolled_e[wheels], self._rolled_v[wheels] = self._centred(rolling)
+            self._rolled_x[wheels] = x[rolling, 2:]
+            self._rolled_p[wheels] = cov[rolling, 2:, 2:]
         if learn.any():
             self.updates += 1
         out = np.asarray(corrected[best], dtype=np.float64)
@@ -564,23 +582,11 @@ class ToneRingCorrector:
                     self._rotation[row] = 0
             # filter tooth j is the memory's tooth j + rotation
             at = (np.arange(n_teeth) + rotation) % n_teeth
-            mem.errors_rad[w, at] = self._rolled_e[w]
-            mem.variance_rad2[w, at] = np.maximum(self._rolled_v[w],
-                                                  (MEMORY_FLOOR * self.pitch) ** 2)
+            e, v = _centred(self._rolled_x[w], self._rolled_p[w])
+            mem.errors_rad[w, at] = e
+            mem.variance_rad2[w, at] = np.maximum(v, (MEMORY_FLOOR * self.pitch) ** 2)
             mem.known[w] = True
             mem.folds[w] += 1
-
-    def _centred(self, sel: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The edge errors of rows ``sel`` less their mean, and those differences' variances.
-
-        Only differences of the errors are measured: their mean carries the
-        prior's variance, which a pattern to be matched must not.
-        """
-        e = self._x[sel, 2:]
-        pe = self._p[sel, 2:, 2:]
-        var = (np.einsum('njj->nj', pe) - 2.0 * pe.mean(axis=2)
-               + pe.mean(axis=(1, 2))[:, None])
-        return e - e.mean(axis=1, keepdims=True), np.maximum(var, 0.0)
 
     def _match(self, sel: NDArray[np.intp]) -> None:
         """Find the memory's rotation for the filters ``sel``; where one fits, take it in.
@@ -591,16 +597,16 @@ class ToneRingCorrector:
         """
         mem, n_teeth = self.memory, self.teeth
         wheel = sel // self.phases
-        e, v = self._centred(sel)
+        e, v = _centred(self._x[sel, 2:], self._p[sel, 2:, 2:])
         # rotation r: the filter's tooth j is the memory's tooth (j + r) mod N
-        turn = (np.arange(n_teeth)[None, :] + np.arange(n_teeth)[:, None]) % n_teeth
-        m = mem.errors_rad[wheel][:, turn]
-        mv = mem.variance_rad2[wheel][:, turn]
+        m = mem.errors_rad[wheel][:, self._turn]
+        mv = mem.variance_rad2[wheel][:, self._turn]
         # the filter's own variances overstate its doubt (its prior is wide): the pattern's
         # correlation, weighted by both, decides
-        weight = 1.0 / (v[:, None, :] + mv)
-        correlation = ((weight * e[:, None, :] * m).sum(axis=2) / np.sqrt(
-            (weight * e[:, None, :] ** 2).sum(axis=2) * (weight * m * m).sum(axis=2) + 1e-300))
+        weight = np.reciprocal(np.add(v[:, None, :], mv, out=mv), out=mv)
+        wm = weight * m
+        correlation = np.einsum('nrj,nj->nr', wm, e) / np.sqrt(
+            np.einsum('nrj,nj->nr', weight, e * e) * np.einsum('nrj,nrj->nr', wm, m) + 1e-300)
         order = np.argsort(-correlation, axis=1)
         best = order[:, 0]
         k = np.arange(sel.size)
@@ -609,7 +615,9 @@ class ToneRingCorrector:
         if not fits.any():
             return
         sel, k, best = sel[fits], k[fits], best[fits]
-        z, r = m[k, best], mv[k, best]
+        at = (np.arange(n_teeth) + best[:, None]) % n_teeth
+        z = m[k, best]
+        r = mem.variance_rad2[wheel[fits][:, None], at]
         cov = self._p[sel]
         # H = [0, 0, I - 1 1^T / N]: the centred errors
         ph_t = cov[:, :, 2:] - cov[:, :, 2:].mean(axis=2, keepdims=True)
@@ -626,10 +634,21 @@ class ToneRingCorrector:
     def _cost(self, last: NDArray[np.intp], first: NDArray[np.intp], fi: NDArray[np.intp],
               raw: NDArray[np.float64], noise: NDArray[np.float64], rows: NDArray[np.intp],
               ) -> NDArray[np.float64]:
-        """Negative log-likelihood of the sample if ``last`` were its last edge."""
-        n = np.maximum(last - first, 1).astype(np.float64)
+        """Negative log-likelihood of the sample if ``last`` were its last edge.
+
+        ``last`` holds candidates by rows (any leading shape over the bank).
+
+        Only the innovation's variance is needed, not the whole of P H^T: three
+        entries of each row, in the order `_innovation` sums them.
+        """
+        x, cov = self._x, self._p
+        c = raw / (np.maximum(last - first, 1) * self.pitch)
         li = last % self.teeth + 2
-        _, s, innovation = self._innovation(raw / (n * self.pitch), li, fi, raw, noise, rows)
+        h0 = cov[:, 0, 0] - c * cov[rows, 0, li] + c * cov[rows, 0, fi]
+        hl = cov[rows, li, 0] - c * cov[rows, li, li] + c * cov[rows, li, fi]
+        hf = cov[rows, fi, 0] - c * cov[rows, fi, li] + c * cov[rows, fi, fi]
+        s = h0 - c * hl + c * hf + noise
+        innovation = raw - (x[:, 0] - c * (x[rows, li] - x[rows, fi]))
         return np.asarray(0.5 * np.minimum(innovation * innovation / s, 50.0), dtype=np.float64)
 
     def _innovation(
