@@ -44,7 +44,7 @@ slip_estimator_node:
     observer.min_speed_mps: 2.0
     observer.max_gap_s: 0.1
     observer.max_wheel_accel_radps2: 2000.0
-    observer.tone_ring_correction: true
+    observer.tone_ring_correction: false
     observer.tone_ring_state_file: ''
     observer.tone_ring_teeth: 50
 mu_max_classifier_node:
@@ -80,7 +80,7 @@ mu_max_classifier_node:
     observer.min_speed_mps: 2.0
     observer.max_gap_s: 0.1
     observer.max_wheel_accel_radps2: 2000.0
-    observer.tone_ring_correction: true
+    observer.tone_ring_correction: false
     observer.tone_ring_state_file: ''
     observer.tone_ring_teeth: 50
     events.mu_start: 0.1
@@ -97,16 +97,16 @@ mu_max_classifier_node:
     classifier.mu_cut: 0.4
     classifier.surfaces: [lubricated, dry]
     classifier.mu_max: [0.6, 1.0]
-    classifier.k_mean: [20.7, 29.7]
-    classifier.k_std: [2.1, 3.6]
-    classifier.k_threshold: [22.6]
+    classifier.k_mean: [20.7, 30.4]
+    classifier.k_std: [2.5, 3.8]
+    classifier.k_threshold: [22.8]
     classifier.method: shape
     classifier.k_noise_std: 0.0
     classifier.change_hazard: 0.05
     classifier.min_probability: 0.6
-    classifier.shape_mean: [3.0268, 0.03013, 3.3969, 0.007781]
-    classifier.shape_cov: [0.01097, 0.0, 5.742e-05]
-    classifier.shape_noise_cov: [0.0004903, 0.0, 2.313e-05]
+    classifier.shape_mean: [3.0200, 0.02868, 3.4358, 0.01085]
+    classifier.shape_cov: [0.01195, 0.0, 0.0003646]
+    classifier.shape_noise_cov: [0.001695, 0.0, 0.0001968]
     classifier.shape_shrinkage: 0.0
     classifier.prior: [0.5, 0.5]
     classifier.shape_sharpness: 1.0

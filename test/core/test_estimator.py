@@ -45,7 +45,7 @@ def test_event_slope_at_mu_cut_equals_the_batch_fit_of_its_samples() -> None:
 
 def test_whole_k_cut_curve_equals_batch_fits() -> None:
     estimator = EventEstimator(CONFIG, 'wheel_fl')
-    (event,) = run(estimator, braking(np.random.default_rng(2), k=18.0))
+    (event,) = run(estimator, braking(np.random.default_rng(2), k=22.0))
     mu = np.array([x.mu for x in event.samples])
     s = np.array([x.s for x in event.samples])
     for cut in (0.15, 0.25, 0.4, 0.6):

@@ -33,8 +33,6 @@ if TYPE_CHECKING:
 
     from conftest import Catalogue
 
-    from tirefriction_ros.core.recording import VehicleRecording
-
 #: Bounded, reproducible property tests: the same examples on every run.
 BOUNDED = settings(max_examples=8, derandomize=True, deadline=None, database=None,
                    suppress_health_check=[HealthCheck.function_scoped_fixture,
@@ -123,22 +121,14 @@ def test_dropout_of_seconds(catalogue: Catalogue, at: int, seconds: float,
 
 @pytest.mark.parametrize('hours', [1.0, 30.0, 24 * 365.0])
 def test_stamps_jump_forward_by_hours(catalogue: Catalogue, hours: float) -> None:
-    """The jump is a gap: the filters restart, and the braking after it is decided.
-
-    It is the same gap as one of a second: the tone rings' angles are lost
-    with either, and what the rings taught is kept by both.
-    """
+    """The jump is a gap: the filters restart, and the braking after it is decided."""
     rec = drive(DRY)
-
-    def jumped(seconds: float) -> VehicleRecording:
-        stamps = rec.wheel_stamps_ns.copy()
-        stamps[CRUISE // 2:] += int(seconds * 1e9)
-        imu = rec.imu_stamps_ns.copy()
-        imu[CRUISE // 2:] += int(seconds * 1e9)
-        return replace(rec, wheel_stamps_ns=stamps, imu_stamps_ns=imu)
-
-    events = evaluate(jumped(hours * 3600.0))
-    clean = evaluate(jumped(1.0))
+    stamps = rec.wheel_stamps_ns.copy()
+    stamps[CRUISE // 2:] += int(hours * 3600e9)
+    imu = rec.imu_stamps_ns.copy()
+    imu[CRUISE // 2:] += int(hours * 3600e9)
+    events = evaluate(replace(rec, wheel_stamps_ns=stamps, imu_stamps_ns=imu))
+    clean = evaluate(rec)
     assert [e.decision.surface for e in events] == [e.decision.surface for e in clean]
     # epoch-sized stamps round differently in float seconds: equal to 1e-9
     np.testing.assert_allclose([e.k for e in events], [e.k for e in clean], rtol=1e-9)

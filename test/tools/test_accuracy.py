@@ -56,11 +56,6 @@ def test_every_method_at_every_table_demand(document: dict) -> None:
                     # 4 brakings are too few to learn two classes without labels
                     assert 'needs at least 8' in r['calibration']
                     continue
-                if method == 'unlabelled' and cut != '0.4' and 'calibration' in r:
-                    # 16 slopes, two of them far above the rest: at low demand those two
-                    # alone can make a class
-                    assert 'do not separate' in r['calibration'], r
-                    continue
                 assert {'error', 'undecided', 'brier', 'events', 'decided'} <= set(r), r
                 assert 0.0 <= r['undecided'] <= 1.0
     rows = {(r['scenario'], r['method']): r for r in document['table']}

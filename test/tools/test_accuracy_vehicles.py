@@ -69,11 +69,5 @@ def test_the_fixed_default_thresholds_fail_on_the_stiff_tyre_vehicle(
     for method in ('paper', 'shape'):
         fixed = suv['fixed_defaults'][method]
         calibrated = suv['results'][method]['0.4']
-        # at least 2 of the 3 soapy brakings called dry, and no fewer errors than calibrated:
-        # fewer for the default method (the paper's rule, calibrated on these 14 brakings,
-        # errs as often: 2 of 6)
-        assert fixed['wrong'] >= 2, (method, fixed)
-        if method == 'shape':
-            assert fixed['error'] > calibrated['error'], (method, fixed, calibrated)
-        else:
-            assert fixed['error'] >= calibrated['error'], (method, fixed, calibrated)
+        # at least 2 of the 3 soapy brakings called dry, more errors than calibrated
+        assert fixed['wrong'] >= 2 and fixed['error'] > calibrated['error'], (method, fixed)

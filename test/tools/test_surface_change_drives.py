@@ -53,8 +53,8 @@ def test_fused_belief_beats_each_braking_and_follows_each_change_within_two(
     assert result['settled'] == 9
     # right on at least 8 of the 9 brakings that are not among the first two of a stretch ...
     assert result['fused_accuracy'] >= 8 / 9, result['by_seed']
-    # ... where the brakings alone are right on 7
-    assert result['fused_accuracy'] > result['single_accuracy']
+    # ... where the brakings alone are right on 6
+    assert result['fused_accuracy'] > result['single_accuracy'] + 0.2
     assert result['delays'] == [1, 2], 'each change is followed within two brakings'
     summary = drive_summary({DRIVES: {**result, 'stretch_brakings': 5}})
     assert 'of the 9 brakings not among the first 2 after a change' in summary
@@ -71,14 +71,12 @@ def test_each_braking_is_reported_beside_a_belief_told_where_the_road_changes(
     assert all(0.0 < r['evidence'] < 1.0 for r in rows), 'every braking told the belief'
     assert [r['truth'] for r in rows] == ['dry'] * 5 + ['lubricated'] * 5 + ['dry'] * 5
     # told where the road changes, the same evidence is right on all 9 settled brakings,
-    # where the belief that must find the changes misses one: a soapy braking that looks dry
+    # where the belief that must find the changes misses one
     assert result['known_change_accuracy'] == 1.0
     assert result['fused_accuracy'] == pytest.approx(8 / 9)
-    assert rows[8]['fused_surface'] == 'dry' != rows[8]['known_change_surface']
-    assert rows[8]['evidence'] < 0.5, 'the evidence for the true road'
-    # on the first braking back on dry road, the fused belief still weighs the soapy stretch,
-    # though that braking alone is right
-    assert rows[10]['fused_surface'] == 'lubricated' != rows[10]['surface']
+    # on the first braking back on dry road, the fused belief still weighs the soapy stretch
+    assert rows[10]['evidence'] > 0.5
+    assert rows[10]['fused_surface'] == 'lubricated' != rows[10]['known_change_surface']
     summary = drive_summary({DRIVES: {**result, 'stretch_brakings': 5}})
     assert 'told where the road changes: 100.0%' in summary
 
@@ -115,6 +113,6 @@ def test_the_report_shows_each_drive_braking_by_braking(drive: list[SimulatedEve
     assert lines[0] == f'{SEED} truth DDDDD LLLLL DDDDD'
     assert [line.split()[0] for line in lines[1:]] == ['alone', 'fused', 'told']
     fused = lines[2].split()[1:]
-    # wrong (lower case) where the belief had not yet followed the change back to dry, and
-    # on the soapy stretch once, on a braking that alone looks dry
-    assert fused == ['DDDDD', 'LLLdL', 'lDDDD'], lines
+    # wrong (lower case) where the belief had not yet followed a change, and on the soapy
+    # stretch once, after two brakings that alone look dry
+    assert fused == ['lDDDD', 'LLLdL', 'lDDDD'], lines

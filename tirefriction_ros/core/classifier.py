@@ -147,7 +147,7 @@ class LikelihoodClassifier(SurfaceClassifier):
     --------
     >>> from tirefriction_ros.core.params import ClassifierParams
     >>> c = LikelihoodClassifier(ClassifierParams(method='likelihood'))
-    >>> c.classify(36.0, 0.5).surface, c.classify(24.5, 0.5).reason[:6]
+    >>> c.classify(36.0, 0.5).surface, c.classify(25.0, 0.5).reason[:6]
     ('dry', 'unsure')
     """
 

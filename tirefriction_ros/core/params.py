@@ -243,9 +243,8 @@ class ObserverParams(ParamGroup):
         low=10.0, high=1e6,
     )
     tone_ring_correction: bool = param(
-        True, 'Learn the tooth-spacing errors of each tone ring online and cancel them '
-        "(core/tonering.py): they are periodic in wheel angle. Most of the estimator's CPU "
-        '(python bench/tonering.py): off where throughput matters more than accuracy.',
+        False, 'Learn the tooth-spacing errors of each tone ring online and cancel them '
+        '(core/tonering.py): they are periodic in wheel angle.',
     )
     tone_ring_state_file: str = param(
         '', 'File that keeps the learnt tone rings across restarts of the slip estimator '
@@ -337,13 +336,13 @@ class ClassifierParams(ParamGroup):
     # defaults: `tirefriction calibrate` on the simulated paper vehicle (campaign seed 1);
     # slopes differ between vehicles and tyres, so calibrate for each real one
     k_mean: tuple[float, ...] = param(
-        (20.7, 29.7), 'Mean k_cut of each class, from calibration.', low=0.1, high=1e4
+        (20.7, 30.4), 'Mean k_cut of each class, from calibration.', low=0.1, high=1e4
     )
     k_std: tuple[float, ...] = param(
-        (2.1, 3.6), 'Standard deviation of k_cut in each class.', low=1e-6, high=1e4
+        (2.5, 3.8), 'Standard deviation of k_cut in each class.', low=1e-6, high=1e4
     )
     k_threshold: tuple[float, ...] = param(
-        (22.6,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
+        (22.8,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
     )
     method: str = param(
         'shape', "Decision rule: 'paper' (k_cut against the thresholds, the paper's method), "
@@ -363,21 +362,21 @@ class ClassifierParams(ParamGroup):
         0.6, "With methods 'likelihood' and 'shape', a class less probable than this is "
         'undecided.', low=0.5, high=1.0,
     )
-    # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4, its tone rings
-    # corrected and remembered from braking to braking; priors and sharpness are left neutral
+    # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4; priors and
+    # sharpness are left neutral
     shape_mean: tuple[float, ...] = param(
-        (3.0268, 0.03013, 3.3969, 0.007781), "Mean (log k_cut, curvature b of |s| = a|mu| + "
+        (3.0200, 0.02868, 3.4358, 0.01085), "Mean (log k_cut, curvature b of |s| = a|mu| + "
         "b mu^2 + delta) in each class, two values per class (method 'shape'; without two per "
         "class, it decides from k as 'likelihood' does).",
         low=-1e3, high=1e3,
     )
     shape_cov: tuple[float, ...] = param(
-        (0.01097, 0.0, 5.742e-05), "Covariance (var log k, cov, var b) of one class's "
+        (0.01195, 0.0, 0.0003646), "Covariance (var log k, cov, var b) of one class's "
         "(log k_cut, b) around its mean, shared by the classes and shrunk towards its diagonal "
         "(method 'shape').", low=-1e3, high=1e3,
     )
     shape_noise_cov: tuple[float, ...] = param(
-        (0.0004903, 0.0, 2.313e-05), "Typical variance (var log k, 0, var b) of the calibration "
+        (0.001695, 0.0, 0.0001968), "Typical variance (var log k, 0, var b) of the calibration "
         "events' own (log k_cut, b), inside classifier.shape_cov; a poorer fit widens the "
         'likelihoods.', low=-1e3, high=1e3,
     )
