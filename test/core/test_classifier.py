@@ -160,6 +160,21 @@ def test_unlabelled_calibration_is_within_1_5x_of_the_labelled_one() -> None:
     assert float(np.mean((2.0 * k_test > template.k_threshold[0]) != (truth_test > 0.8))) > 0.3
 
 
+def test_unlabelled_calibration_keeps_a_few_stiff_brakings_in_the_stiffer_class() -> None:
+    from tirefriction_ros.core.classifier import calibrate_unlabelled
+
+    # 16 slopes of four all-wheel brakings, two far above the rest: in a Gaussian mixture
+    # with free variances those two alone became a class, and the other shrank to nothing
+    k = np.array([23.87, 24.28, 25.14, 26.34, 29.9, 30.25, 33.21, 34.67, 35.56, 35.84,
+                  36.13, 36.78, 38.59, 39.87, 51.46, 52.76])
+    params = calibrate_unlabelled(k, ClassifierParams())
+    low, high = params.k_mean
+    assert low < 28.0 < high < 45.0, params.k_mean
+    threshold = params.k_threshold[0]
+    assert np.sum(k > threshold) >= 10, 'the stiff ones are not a class of two'
+    assert np.all(k[-2:] > threshold)
+
+
 def test_unlabelled_calibration_needs_enough_slopes() -> None:
     from tirefriction_ros.core.classifier import calibrate_unlabelled
 

@@ -507,44 +507,54 @@ def calibrate_unlabelled(
     template: ClassifierParams,
     k_std: ArrayLike | None = None,
     *,
-    iterations: int = 200,
+    iterations: int = 300,
 ) -> ClassifierParams:
-    r"""Learn the classes from unlabelled slopes: a Gaussian mixture fitted by EM.
+    r"""Learn the classes from unlabelled slopes: a robust mixture of log k_cut, fitted by EM.
 
     A vehicle's ordinary brakings on mixed, unknown surfaces give slopes
-    from several classes at once. A mixture of ``len(template.surfaces)``
-    Gaussians, fitted by expectation-maximisation, finds them; the class of
-    the lowest mean is the first surface (slopes rise with mu_max).
+    from several classes at once. The mixture of `_slope_mixture` finds
+    them, the one `calibrate_shape_unlabelled` uses: Student-t components
+    in log k_cut with one shared scale, a prior on the gaps between the
+    classes (centred on those of ``template.k_mean``,
+    ``classifier.unlabelled_gap_std`` wide, so the same on a tyre twice as
+    stiff) and on the weights. A few very stiff brakings therefore cannot
+    pass for a class of their own, as they could in a Gaussian mixture with
+    free variances. The class of the lowest mean is the first surface
+    (slopes rise with mu_max).
 
     Parameters
     ----------
     k : array_like, shape (n,)
-        k_cut of each braking at ``template.mu_cut``; NaN ones are left out.
+        k_cut of each braking at ``template.mu_cut``; NaN and non-positive
+        ones are left out.
     template : ClassifierParams
-        Gives the classes and their nominal mu_max, which the mixture cannot
-        learn and keeps.
+        Gives the classes, ``k_mean`` (for the gaps' prior),
+        ``unlabelled_gap_std`` and their nominal mu_max, which the mixture
+        cannot learn and keeps.
     k_std : array_like, shape (n,), optional
         Each slope's standard deviation; their RMS becomes ``k_noise_std``.
     iterations : int, optional
-        EM iterations. Default 200.
+        EM iterations. Default 300.
 
     Returns
     -------
     params : ClassifierParams
-        ``k_mean`` and ``k_std`` of the components, and each threshold where
-        neighbouring weighted components are equally likely.
+        ``k_mean`` and ``k_std``: each class's moments of k_cut, weighted by
+        the mixture's responsibilities; each threshold where neighbouring
+        classes, as Gaussians of those moments weighted by their shares, are
+        equally likely.
 
     Raises
     ------
     EstimationError
-        If there are fewer than 4 slopes per class, or the components merge.
+        If there are fewer than 4 slopes per class, or a class loses its slopes.
 
     Notes
     -----
-    E step, responsibilities; M step, weighted moments:
+    With responsibilities :math:`r_{ic}` (`_slope_mixture`):
 
     .. math::
-        r_{ic} = \frac{w_c N(k_i; m_c, s_c^2)}{\sum_j w_j N(k_i; m_j, s_j^2)}, \qquad
+        w_c = \frac{1 + \sum_i r_{ic}}{n + C}, \qquad
         m_c = \frac{\sum_i r_{ic} k_i}{\sum_i r_{ic}}, \quad
         s_c^2 = \frac{\sum_i r_{ic} (k_i - m_c)^2}{\sum_i r_{ic}}
 
@@ -556,34 +566,32 @@ def calibrate_unlabelled(
     >>> k = np.concatenate([rng.normal(22, 2, 40), rng.normal(33, 3, 60)])
     >>> p = calibrate_unlabelled(k, ClassifierParams())
     >>> [round(m) for m in p.k_mean], 25 < p.k_threshold[0] < 28
-    ([22, 33], True)
+    ([22, 34], True)
+
+    Two stiff outliers stay in the stiffer class:
+
+    >>> k = [23.9, 24.3, 25.1, 26.3, 29.9, 30.3, 33.2, 34.7, 35.6, 35.8, 36.1, 36.8,
+    ...      38.6, 39.9, 51.5, 52.8]
+    >>> [round(m) for m in calibrate_unlabelled(k, ClassifierParams()).k_mean]
+    [26, 38]
     """
     slopes = np.asarray(k, dtype=np.float64)
-    ok = np.isfinite(slopes)
+    ok = np.isfinite(slopes) & (slopes > 0.0)
     x = slopes[ok]
     n_class = len(template.surfaces)
     if x.size < 4 * n_class:
         msg = f'unlabelled calibration needs at least {4 * n_class} slopes, got {x.size}'
         raise EstimationError(msg)
-    # start from the quantiles: one component per equal share of the sorted slopes
-    mean = np.quantile(x, (np.arange(n_class) + 0.5) / n_class)
-    std = np.full(n_class, float(np.std(x)) / n_class)
-    weight = np.full(n_class, 1.0 / n_class)
+    gap = np.diff(np.log(np.asarray(template.k_mean, dtype=np.float64)))
+    r = _slope_mixture(np.log(x), gap, template.unlabelled_gap_std, iterations)
+    total = r.sum(axis=0)
+    if np.any(total < 2.0):
+        msg = 'unlabelled calibration: a class lost its slopes; the surfaces do not separate'
+        raise EstimationError(msg)
+    weight = (total + 1.0) / (x.size + n_class)
+    mean = (r * x[:, None]).sum(axis=0) / total
     floor = 1e-3 * float(np.std(x)) + 1e-9
-    for _ in range(iterations):
-        # E step, in logs so that far tails cannot underflow to 0/0
-        log_p = (np.log(weight) - np.log(std) - 0.5 * ((x[:, None] - mean) / std) ** 2)
-        log_p -= log_p.max(axis=1, keepdims=True)
-        r = np.exp(log_p)
-        r /= r.sum(axis=1, keepdims=True)
-        # M step
-        total = r.sum(axis=0)
-        if np.any(total < 2.0):
-            msg = 'unlabelled calibration: a class lost its slopes; the surfaces do not separate'
-            raise EstimationError(msg)
-        weight = total / x.size
-        mean = (r * x[:, None]).sum(axis=0) / total
-        std = np.maximum(np.sqrt((r * (x[:, None] - mean) ** 2).sum(axis=0) / total), floor)
+    std = np.maximum(np.sqrt((r * (x[:, None] - mean) ** 2).sum(axis=0) / total), floor)
     order = np.argsort(mean)
     mean, std, weight = mean[order], std[order], weight[order]
     thresholds = []
