@@ -238,30 +238,22 @@ def _dask_result(future: Any, path: Path) -> BagResult | BagFailure:
 
 @dataclass(frozen=True)
 class _BagWork:
-    """`evaluate_bag` with every argument but the path bound: picklable, for any worker."""
+    """`evaluate_bag` with every argument but the path bound: picklable, for any worker.
+
+    With a ``ring_memory`` the bags are one vehicle's, evaluated in order in
+    this process: the memory carries its tone rings from bag to bag.
+    """
 
     config: EstimatorConfig
     labels: Mapping[str, Mapping[str, Any]] | None
     wheel_topic: str | None
     imu_topic: str | None
+    ring_memory: RingMemory | None = None
 
     def __call__(self, path: Path) -> BagResult | BagFailure:
         return evaluate_bag(Path(path), self.config, labels=self.labels,
-                            wheel_topic=self.wheel_topic, imu_topic=self.imu_topic)
-
-
-class _CarriedRingWork:
-    """`_BagWork` over one vehicle's bags in order, its tone rings carried from bag to bag."""
-
-    def __init__(self, work: _BagWork) -> None:
-        self.work = work
-        obs = work.config.observer
-        self.memory = RingMemory(obs.tone_ring_teeth, len(work.config.wheels.names))
-
-    def __call__(self, path: Path) -> BagResult | BagFailure:
-        w = self.work
-        return evaluate_bag(Path(path), w.config, labels=w.labels, wheel_topic=w.wheel_topic,
-                            imu_topic=w.imu_topic, ring_memory=self.memory)
+                            wheel_topic=self.wheel_topic, imu_topic=self.imu_topic,
+                            ring_memory=self.ring_memory)
 
 
 def evaluate_fleet(
@@ -323,9 +315,9 @@ def evaluate_fleet(
         msg = f'workers must be at least 1, got {workers}'
         raise ConfigError(msg)
     carry = carry_rings and config.observer.tone_ring_correction
-    bag_work = _BagWork(config, labels, wheel_topic, imu_topic)
-    work: Callable[[Path], BagResult | BagFailure] = (
-        _CarriedRingWork(bag_work) if carry else bag_work)
+    obs = config.observer
+    memory = RingMemory(obs.tone_ring_teeth, len(config.wheels.names)) if carry else None
+    work = _BagWork(config, labels, wheel_topic, imu_topic, memory)
     bar = None if quiet or len(paths) < 2 else Progress('evaluate', len(paths))
     fleet = FleetEvaluation([], [])
     if carry:
