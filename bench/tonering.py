@@ -1,11 +1,18 @@
-"""CPU of the tone-ring corrector: per four-wheel sample, and in the whole offline estimator.
+"""CPU and accuracy of the tone-ring corrector, and its cost in the whole offline estimator.
 
-The paper campaign's brakings (seed 2003) run through `correct_speeds` in
+The paper campaign's brakings (seed 2003) run through the corrector in
 order, sharing one `RingMemory`, as `tirefriction accuracy` runs them with the
-correction on. Each wheel's bank either keeps all its phases throughout, or
-keeps only its `SETTLED_PHASES` best once settled (the shipped behaviour).
-The two alternate in one run, and the first braking (nothing to remember
-yet) is left out of the timing.
+correction on. Two correctors alternate in one run:
+
+* the shipped `ToneRingCorrector`: each braking places the remembered ring
+  and tracks one position per wheel;
+* its learning bank alone, on every braking (the bank of Kalman filters that
+  corrected every sample before): what the tracker saves.
+
+The first braking (nothing to remember yet, the bank in both) is left out.
+Besides the CPU per four-wheel sample, each gives the corrected speeds'
+relative error from the same brakings simulated with a perfect ring, while
+braking.
 
 Then the whole vectorised estimator (`estimate_recording`, as `evaluate`
 runs it) on the same brakings, with the correction off and on, alternating:
@@ -20,43 +27,68 @@ import argparse
 import dataclasses
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tirefriction_ros.core import tonering
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording
-from tirefriction_ros.core.tonering import RingMemory, correct_speeds
+from tirefriction_ros.core.tonering import RingMemory, ToneRingCorrector
 from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 from tirefriction_ros.tools.bench import cpu_model
 
+if TYPE_CHECKING:
+    from tirefriction_ros.core.recording import VehicleRecording
+
 CAMPAIGN = Path(__file__).resolve().parents[1] / 'config' / 'campaign_paper.yaml'
+#: Minimum wheel speed of the correction, rad/s.
+MIN_SPEED_RADPS = 5.0
+#: The span scored, from the end of the coast, s.
+BRAKING_S = 1.5
 
 
-def run(recordings: list, settled_phases: int) -> tuple[float, int]:
-    """CPU seconds per sample after the first recording, and the wheels' matches."""
-    tonering.SETTLED_PHASES = settled_phases
+def braking(t_s: np.ndarray, coast_s: float) -> np.ndarray:
+    """The samples of the braking's first `BRAKING_S`, after the coast."""
+    return (t_s >= t_s[0] + coast_s) & (t_s < t_s[0] + coast_s + BRAKING_S)
+
+
+def speed_error(omega: np.ndarray, perfect: VehicleRecording, coast_s: float) -> float:
+    """Mean over wheels of the relative speed error's standard deviation while braking."""
+    scored = braking(perfect.wheel_stamps_ns / NS_PER_S, coast_s)
+    return float(np.mean(np.std(omega[scored] / perfect.omega_radps[scored] - 1.0, axis=0)))
+
+
+def run(recordings: list[tuple[VehicleRecording, VehicleRecording]], coast_s: float,
+        corrector: type[ToneRingCorrector] | type[tonering._LearningBank],
+        ) -> tuple[float, float]:
+    """CPU seconds per sample after the first recording, and the relative speed error."""
     memory = RingMemory(50, 4)
-    spent, samples = 0.0, 0
-    for i, recording in enumerate(recordings):
+    spent, samples, errors = 0.0, 0, []
+    for i, (recording, perfect) in enumerate(recordings):
         t = recording.wheel_stamps_ns / NS_PER_S
+        c = corrector(50, 4, MIN_SPEED_RADPS, memory=memory)
         start = time.process_time()
-        correct_speeds(t, recording.omega_radps, np.zeros(t.size, np.intp), 50, 5.0, memory)
+        out = np.array([c.push(tk, w) for tk, w in zip(t.tolist(), recording.omega_radps,
+                                                          strict=True)])
+        c.fold()
         if i:
             spent += time.process_time() - start
             samples += t.size
-    return spent / samples, int(memory.matches.sum())
+            errors.append(speed_error(out, perfect, coast_s))
+    return spent / samples, float(np.mean(errors))
 
 
-def run_estimator(recordings: list, correction: bool) -> float:
+def run_estimator(recordings: list[tuple[VehicleRecording, VehicleRecording]],
+                  correction: bool) -> float:
     """CPU seconds per sample of `estimate_recording`, the rings carried as in `run`."""
     config = EstimatorConfig()
     config = config.replace(observer=dataclasses.replace(config.observer,
                                                          tone_ring_correction=correction))
     memory = RingMemory(50, 4)
     spent, samples = 0.0, 0
-    for i, recording in enumerate(recordings):
+    for i, (recording, _) in enumerate(recordings):
         start = time.process_time()
         estimate_recording(recording, config, ring_memory=memory)
         if i:
@@ -71,29 +103,30 @@ def main() -> None:
     parser.add_argument('--repeats', type=int, default=3)
     args = parser.parse_args()
     campaign = dataclasses.replace(load_campaign(CAMPAIGN), seed=2003)
-    recordings = [simulate_event(campaign, spec).recording
+    perfect = dataclasses.replace(campaign, sensors=dataclasses.replace(campaign.sensors,
+                                                                        spacing_error=0.0))
+    recordings = [(simulate_event(campaign, spec).recording,
+                   simulate_event(perfect, spec).recording)
                   for spec in campaign.events()[:args.events]]
-    shipped = tonering.SETTLED_PHASES
-    full, settled = [], []
+    shipped, bank = [], []
     for _ in range(args.repeats):
-        full.append(run(recordings, tonering.PHASES)[0])
-        settled.append(run(recordings, shipped)[0])
-    tonering.SETTLED_PHASES = shipped
+        shipped.append(run(recordings, campaign.coast_s, ToneRingCorrector))
+        bank.append(run(recordings, campaign.coast_s, tonering._LearningBank))
     off, on = [], []
     for _ in range(args.repeats):
         off.append(run_estimator(recordings, False))
         on.append(run_estimator(recordings, True))
-    a, b = min(full), min(settled)
+    a, b = min(s[0] for s in shipped), min(s[0] for s in bank)
     print(f'machine: {cpu_model()}; {args.events} brakings in order, best of {args.repeats}')
-    rows = [('corrector alone, ms per 4-wheel sample', None),
-            (f'full bank ({tonering.PHASES} phases throughout)', a),
-            (f'settled bank ({shipped} phases once settled)', b),
-            ('estimate_recording, ms per sample', None),
-            ('correction off', min(off)),
-            ('correction on', min(on))]
-    for name, value in rows:
-        print(name if value is None else f'  {name:<40} {1e3 * value:.3f}')
-    print(f'ratio full / settled: {a / b:.2f}; estimator on / off: {min(on) / min(off):.1f}')
+    print('corrector alone               ms per 4-wheel sample   relative speed error')
+    print(f'  shipped (placed, tracked)   {1e3 * a:>10.3f}             {shipped[0][1]:.2e}')
+    print(f'  learning bank throughout    {1e3 * b:>10.3f}             {bank[0][1]:.2e}')
+    raw = np.mean([speed_error(r.omega_radps, p, campaign.coast_s) for r, p in recordings[1:]])
+    print(f'  uncorrected                                          {raw:.2e}')
+    print('estimate_recording, ms per sample')
+    print(f'  correction off              {1e3 * min(off):>10.3f}')
+    print(f'  correction on               {1e3 * min(on):>10.3f}')
+    print(f'ratio bank / shipped: {b / a:.2f}; estimator on / off: {min(on) / min(off):.1f}')
 
 
 if __name__ == '__main__':

@@ -39,9 +39,10 @@ def aligned_residual(learnt: np.ndarray, true: np.ndarray) -> float:
     return float(np.std(np.roll(learnt, shift) - true) / np.std(true))
 
 
-# measured std ratios corrected / raw (rolling 1-2 s, braking 2-3 s): 0.13, 0.16 at 0.5%;
-# 0.11, 0.10 at 1%; 0.40, 0.21 at 3% (counted from the integrated speed before: 0.27, 0.32;
-# 0.26, 0.24; 0.60, 0.78)
+# measured std ratios corrected / raw (rolling 1-2 s, braking 2-3 s): 0.13, 0.43 at 0.5%;
+# 0.11, 0.08 at 1%; 0.40, 0.26 at 3%. The learning bank hands the wheel to the tracker as
+# the braking starts; at 0.5% its first quarter second is corrected least well (0.76).
+# (The bank throughout: 0.13, 0.16; 0.11, 0.10; 0.40, 0.21.)
 @pytest.mark.parametrize(('spacing_error', 'rolling', 'braking'),
                          [(0.005, 0.4, 0.45), (0.01, 0.4, 0.4), (0.03, 0.8, 0.95)])
 def test_the_speed_error_of_a_tone_ring_shrinks_once_learnt(
@@ -150,7 +151,7 @@ def test_a_remembered_ring_is_placed_again_after_a_restart() -> None:
     assert not memory.known[0]
     first.fold()
     assert memory.known[0], 'nothing folded into the memory'
-    # the ring learnt over 2 s of rolling, in the memory's numbering (measured: 0.19)
+    # the ring learnt over 2 s of rolling, in the memory's numbering (measured: 0.13)
     assert aligned_residual(memory.errors_rad[0], ring.spacing_error_rad) < 0.3
     # the same ring at another angle, 13 teeth and a bit further: only 0.4 s of rolling
     samples, measured, _ = ring_speeds(0.005, start_rad=0.37 + 13.4 * ring.pitch_rad)
@@ -159,33 +160,46 @@ def test_a_remembered_ring_is_placed_again_after_a_restart() -> None:
     learn(told, samples[:40], measured[:40])
     learn(fresh, samples[:40], measured[:40])
     assert told.memory.matches[0] >= 1
-    # measured: 0.19 with the memory, 0.66 without
+    # measured: 0.13 with the memory, 0.66 without
     assert aligned_residual(told.errors[0], ring.spacing_error_rad) < 0.3
     assert aligned_residual(fresh.errors[0], ring.spacing_error_rad) > 0.45
-    # the speed error while braking (measured: 0.15 of the raw error, pruned or not) ...
+    # placed, the wheel is tracked at one position; without the memory, the bank still
+    # learns it
+    assert told.tracking.tolist() == [True]
+    assert fresh.tracking.tolist() == [False]
+    # the speed error while braking (measured: 0.25 of the raw error)
     corrected = learn(told, samples[40:], measured[40:])
     _, _, truth = ring_speeds(0.005, start_rad=0.37 + 13.4 * ring.pitch_rad)
     raw_error = measured[200:300] / truth[200:300] - 1.0
-    assert np.std(corrected[160:260] / truth[200:300] - 1.0) < 0.3 * np.std(raw_error)
-    # ... with only the best phases kept once settled (a gap brings them all back)
-    assert told.phases == tonering.SETTLED_PHASES
-    assert fresh.phases == told.full_phases
+    assert np.std(corrected[160:260] / truth[200:300] - 1.0) < 0.35 * np.std(raw_error)
+    # a gap loses the angle: the ring is placed again
     told.reset()
-    assert told.phases == told.full_phases
+    assert told.tracking.tolist() == [False]
 
 
-def test_the_memory_of_another_ring_is_never_placed() -> None:
+def test_the_memory_of_another_ring_is_never_placed_and_is_replaced() -> None:
     memory = RingMemory(50, 1)
     other = ToneRingCorrector(50, 1, 5.0, memory=memory)
     learn(other, *ring_speeds(0.005, ring_seed=1)[:2])
     other.fold()
     assert memory.known[0]
-    samples, measured, _ = ring_speeds(0.005)
+    samples, measured, truth = ring_speeds(0.005)
     told = ToneRingCorrector(50, 1, 5.0, memory=memory)
     corrected = learn(told, samples, measured)
     assert memory.matches[0] == 0
-    np.testing.assert_array_equal(corrected, learn(ToneRingCorrector(50, 1, 5.0),
-                                                   samples, measured))
+    # while no rotation of the memory fits, the speeds go uncorrected; then the ring is
+    # learnt afresh, as well as without the memory (measured, braking: 0.41 of the raw
+    # error, and 0.43 without)
+    np.testing.assert_array_equal(corrected[:tonering.ACQUIRE_FREE],
+                                  measured[:tonering.ACQUIRE_FREE])
+    fresh = learn(ToneRingCorrector(50, 1, 5.0), samples, measured)
+    raw_error = np.std(measured[200:300] / truth[200:300] - 1.0)
+    assert np.std(corrected[200:300] / truth[200:300] - 1.0) < 0.6 * raw_error
+    assert np.std(fresh[200:300] / truth[200:300] - 1.0) < 0.6 * raw_error
+    # and it takes the memory's place (measured: 0.34 of the ring's own spread)
+    told.fold()
+    ring = ToothWheel.random(50, 0.005, np.random.default_rng(0))
+    assert aligned_residual(memory.errors_rad[0], ring.spacing_error_rad) < 0.5
 
 
 def test_the_ring_memory_carries_alike_through_batch_and_stream() -> None:

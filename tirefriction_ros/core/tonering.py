@@ -12,78 +12,85 @@ tooth edge seen in the sample period over the time between them. Edge
 
 with :math:`\bar\omega_k` the true mean speed between the two edges. The
 errors :math:`e` are fixed by the ring, hence periodic in the wheel angle.
-
-`ToneRingCorrector` estimates them jointly with the wheel's speed, by a
-Kalman filter per wheel whose state is the speed :math:`\bar\omega`, its
-rate :math:`\dot\omega` (a random walk: white jerk) and the :math:`N` edge
-errors (constant). The measurement, linearised about the sample itself, is
+Linearised about the sample itself, each sample is one linear measurement
+of two of them,
 
 .. math::
-    \omega_k = \bar\omega_k - \frac{\omega_k}{n p}\,(e_l - e_f) + v_k ,
+    \omega_k = \bar\omega_k - c_k\,(e_l - e_f) + v_k, \qquad c_k = \frac{\omega_k}{n p},
 
-:math:`v_k` the capture timer's noise. The filter is exact recursive least
-squares for the errors, against the speed model as the reference, so the
-errors are learnt in a few revolutions of the coast. Under the brakes
-(the rate, smoothed over `RATE_MEMORY_S`, above `HOLD_RATE_RADPS2`, where
-set) they are held: the gain of the
-errors is set to 0, the covariance updated in Joseph form for that gain,
-and only the speed and its rate follow the samples; so too for a sample
-further than `MAX_INNOVATION_STD` from the prediction (a lock, a bump).
-Learnt under braking, the errors absorb some of the wheel's own dynamics:
-the slip noise falls further, but the slopes of dry and slippery roads
-separate less (on the paper campaign, seeds 2003-2005, the area under the
-ROC curve of k at mu_cut 0.4 was 0.84 learning always, 0.90 held, when the
-teeth were counted from the integrated speed). Counted from the timing, the
-errors learnt always keep k nearer its ring-free value than held at
-2 rad/s^2 (paper campaign, rms of k from ring-free, seed 2003: 0.93 against
-1.24; 2006: 1.26 against 1.94; at a relative noise of 1e-4), so none is held
-by default.
+:math:`v_k` the capture timer's noise.
 
-The teeth of each sample are counted from the samples' own timing: the
-first edge of a sample is the one after the last edge of the previous
-sample, and the time from that last edge to the sample time is tracked
-without integrating any speed. The edges' span of a sample is exactly
-:math:`n p / \omega_k` (the nominal pitches over the sample), so the time
-since the last edge is the previous one plus the period, less the pitch
-before the first edge (at the sample's speed, with its learnt errors) and
+**Counting the teeth.** The teeth of each sample are counted from the
+samples' own timing: the first edge of a sample is the one after the last
+edge of the previous sample, and the time from that last edge to the sample
+time is tracked without integrating any speed. The edges' span of a sample
+is exactly :math:`n p / \omega_k` (the nominal pitches over the sample), so
+the time since the last edge is the previous one plus the period, less the
+pitch before the first edge (at the sample's speed, with its errors) and
 less the span; the count is the one that puts it within the pitch after the
-last edge. It is bounded as well: the span is at most the period, and the
-time outside it (before the first edge and after the last) at most two
-pitches. Where the position lies near an edge, the last edge is the one of
-``l - 1``, ``l``, ``l + 1`` that the learnt errors explain best (its
-innovation, plus the prior probability of the position lying there); an
+last edge, bounded by the period (the span is at most the period, the time
+outside it at most two pitches). Where the position lies near an edge, the
+last edge is the one of ``l - 1``, ``l``, ``l + 1`` that the errors explain
+best: its innovation against a two-state speed filter (speed and rate, white
+jerk) plus the prior that the position lies in its pitch (`TRACK_ANGLE_STD`). An
 edge so chosen re-anchors the time to it.
 
-The angle of the ring at the start of a recording is unknown, and nothing
-in ideal speed samples reveals it: only the ring's own error pattern does.
-So each wheel runs `PHASES` filters, started at angles spread evenly over one
-pitch, and each sample is corrected by the filter whose recent normalised
-innovations (and timing misfits) are smallest. A constant shift of the angle only renames the
-teeth. A sample period without two edges loses the count, and the wheel
+**Learning a ring afresh.** Nothing in ideal speed samples reveals the
+ring's angle at the start of a recording: only its error pattern does. A
+wheel with no memory of its ring is learnt by a bank of `PHASES` Kalman
+filters, started at angles spread evenly over one pitch, whose state is the
+speed, its rate and the :math:`N` edge errors (constant): exact recursive
+least squares for the errors, against the speed model as the reference, so
+a coast of a second learns the ring to about a third of its spread. The last
+edge of each filter's sample is chosen as above (with `ANGLE_STD`), and each
+sample is corrected by the filter whose recent normalised innovations and
+timing misfits are smallest (`SCORE_MEMORY_S`). A sample further than
+`MAX_INNOVATION_STD` from the prediction (a lock, a bump) teaches nothing.
+Once the wheel's best filter has learnt `SETTLED_SAMPLES` samples (or
+`SETTLED_MATCHED_SAMPLES` after matching the memory, as below), its state
+(position, speed, errors and their covariance, whose inverse is their
+information) goes to the tracker, and the bank stops once no wheel needs it.
+
+**Placing a remembered ring.** A `RingMemory` keeps each wheel's errors from
+one restart (and one recording) to the next, since the ring stays with its
+wheel. After a restart a wheel with a memory counts at `PHASES` positions
+spread over one pitch, by the timing alone. After `ACQUIRE` samples, and
+every `ACQUIRE_EVERY` after, the last `TRY_SAMPLES` samples of every position
+test every rotation of the remembered errors: the truncated chi-square
+(`CLIP`) of the corrected speeds about a quadratic in time. A rotation is
+taken when it beats every other but its two neighbours (a rotation by one
+tooth is a position one pitch on) by `ROTATION_MARGIN`, and fits within
+`ROTATION_CHI2` per sample given the memory's own doubt; the memory is then
+the prior of the errors, an exact measurement of them from other samples.
+With no rotation fitting after `ACQUIRE_FREE` samples (the ring changed, or
+the memory is poor), the bank learns the ring afresh, and what it learns
+replaces the memory at the fold. The positions that explain the samples
+equally well (`TIE_CHI2`) count the same edges for now, but not for ever: up
+to `RACE` of them, spread over that interval, run on for `RACE_SAMPLES`
+samples, each sample corrected by the best scored; then only it remains.
+
+**Tracking.** Once placed (or learnt), a wheel is tracked at one position:
+the errors are known, and each sample costs a few dozen floating-point
+operations in plain Python (numpy's call overhead would be most of the cost
+of arrays this small). Every `WINDOW` samples the wheel adds them to the
+errors' information: weighted least squares against a quadratic speed over
+the window, the speed eliminated, so only the ring's pattern is learnt; the
+errors are solved again, exact least squares of all seen since the restart.
+The count is lost in a sample period without two edges, and the wheel
 starts again; a sample lost in between (a glitch dropped) teaches nothing,
 and the count goes on from the tracked angle. After a gap the caller resets.
 
-A ring stays with its wheel, so what was learnt need not be lost with the
-count: a `RingMemory` keeps each wheel's errors from one restart (and one
-recording) to the next. One coast of a second shows each tooth to only a
-few samples (each gives one difference of two edges), and learns the ring
-to about a third of its spread; the memory sums all the coasts seen. After a
-restart, a filter that has learnt `MATCH_SAMPLES` samples correlates its
-errors with the memory's 50 rotations (the ring's angle is unknown again);
-once one fits (`MATCH_CORRELATION`, `MATCH_MARGIN`), the memory enters as a
-measurement of its errors, an exact Kalman update since the memory comes
-from other samples. At each restart and at the end of a recording
-(`ToneRingCorrector.fold`), the best filter as it last rolled freely gives
-its errors back. On the paper campaign (seed 2003, 28 brakings in order),
-the corrected speeds' error from the ring-free ones while braking falls
-from 5.7e-4 to 3.4e-4 (relative std); with the true errors given it is
-1.8e-4, and 2.1e-3 uncorrected.
+At each restart and at the end of a recording (`ToneRingCorrector.fold`) the
+errors as they stood when the wheel last rolled freely (`ROLLING_RATE_RADPS2`;
+under the brakes they absorb some of the wheel's own dynamics) go back into
+the memory.
 
-Once every wheel's best filter has settled (`SETTLED_MATCHED_SAMPLES`
-learnt after a match, `SETTLED_SAMPLES` without), each wheel keeps only
-its `SETTLED_PHASES` best filters, until its count is lost and it starts
-again with all of them: that halves the CPU per sample
-(``bench/tonering.py``), for 3.4e-4 against 3.2e-4 above.
+On the paper campaign (seeds 2003-2005, 16 brakings in order, one memory),
+the corrected speeds' relative error from the ring-free ones while braking
+is 1.80e-4, against 2.25e-4 when the bank corrected every braking
+(2.19e-4 against 2.54e-4 on the SUV, 1.89e-4 against 2.02e-4 on the
+compact); uncorrected it is 1.9e-3. Past the first braking, it costs a sixth
+of the bank's CPU per sample (``bench/tonering.py``).
 
 References
 ----------
@@ -106,15 +113,9 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
 
-#: Above this wheel rate (|smoothed rate|, about 0.06 g of a car's wheel; a coast's drag
-#: is below 1) the errors are held, rad/s^2: learnt while rolling, not under the brakes;
-#: None learns always.
-HOLD_RATE_RADPS2: float | None = None
-#: Time constant of the smoothed wheel rate that holds the errors under the brakes, s.
-RATE_MEMORY_S = 0.2
-#: Filters per wheel, each started at another angle of the ring within one pitch.
+#: Positions per wheel, spread over one pitch, that count after a restart.
 PHASES = 16
-#: Power spectral density of the wheel's jerk in the speed model, (rad/s^3)^2 s.
+#: Power spectral density of the wheel's jerk in the speed filter, (rad/s^3)^2 s.
 JERK_PSD = 1.0e3
 #: Standard deviation of a sample's relative speed noise besides the ring: the timer, and the
 #: linearised model's own error under a coarse ring (1e-4 would be the timer alone).
@@ -125,47 +126,87 @@ PRIOR_EDGE_ERROR = 0.03
 PRIOR_SPEED_RADPS = 1.0
 #: Prior standard deviation of the wheel's rate at the start, rad/s^2.
 PRIOR_RATE_RADPS2 = 50.0
-#: Standard deviation of the tracked angle when choosing a sample's last edge, pitch share.
+#: Standard deviation of the tracked angle when choosing a sample's last edge, pitch share:
+#: in the learning bank, whose positions are as many as its filters ...
 ANGLE_STD = 0.05
+#: ... and once the errors are known, where one position is left.
+TRACK_ANGLE_STD = 0.25
 #: Slack of the lower bound on a sample's count, pitches: the ring's errors of the two
 #: pitches outside the edges' span.
 LEAST_SLACK = 0.1
-#: Scale of a filter's timing misfit in its score (how far the time since a sample's last
+#: Scale of a position's timing misfit in its score (how far the time since a sample's last
 #: edge falls outside the pitch after it, when the errors chose that edge), pitch share.
 EXCESS_STD = 0.02
-#: Time constant of the innovation score that picks the best filter of a wheel, s.
+#: Time constant of the score that picks the best of a wheel's racing positions, s.
 SCORE_MEMORY_S = 0.5
+#: Time constant of the smoothed wheel rate that tells rolling from braking, s.
+RATE_MEMORY_S = 0.2
 #: A sample whose normalised innovation exceeds this many standard deviations
 #: (a lock, a glitch, a bump, not a tooth) teaches nothing.
 MAX_INNOVATION_STD = 5.0
 #: A period longer than this many times the shortest seen has lost samples: the count is lost.
 MAX_PERIOD_RATIO = 1.5
-#: Samples a filter learns before its errors are matched to the ring memory, and between tries.
-MATCH_SAMPLES = 10
-#: A rotation of the ring memory is taken once the learnt errors correlate with it at least
-#: this well (of 50 teeth, a wrong rotation's correlation has a standard deviation of 0.14)
-MATCH_CORRELATION = 0.6
-#: ... and this much better than with any other rotation.
-MATCH_MARGIN = 0.25
-#: What a wheel's best filter learnt goes into the memory as it stood when that wheel last
-#: rolled freely (|smoothed rate| at most this, rad/s^2): under the brakes the errors absorb
-#: some of the wheel's own dynamics.
+#: Samples a wheel counts at every position before the memory's rotations are tried, and the
+#: recent samples that try them.
+ACQUIRE = 30
+#: Samples between tries.
+ACQUIRE_EVERY = 10
+#: The most recent samples that try them.
+TRY_SAMPLES = 60
+#: Samples after which, without a fitting rotation, the errors are fitted afresh.
+ACQUIRE_FREE = 100
+#: Most truncated chi-square per sample of the rotation taken.
+ROTATION_CHI2 = 1.0
+#: Least chi-square by which it beats every rotation but its two neighbours.
+ROTATION_MARGIN = 25.0
+#: Normalised residual beyond which a sample is an outlier in these fits.
+CLIP = 3.0
+#: Positions whose chi-square is within this of the best explain the samples as well.
+TIE_CHI2 = 1.0
+#: At most this many of them race ...
+RACE = 4
+#: ... for this many samples.
+RACE_SAMPLES = 50
+#: Samples per learning window.
+WINDOW = 40
+#: What a wheel learnt goes into the memory as it stood when that wheel last rolled freely
+#: (|smoothed rate| at most this, rad/s^2): under the brakes the errors absorb some of the
+#: wheel's own dynamics.
 ROLLING_RATE_RADPS2 = 2.0
-#: Once every wheel's best filter has settled, each wheel keeps only this many of its filters
-#: (the best by score) until its count is lost again: the bank's cost falls with it.
-SETTLED_PHASES = 4
-#: A filter has settled after learning this many samples, once matched to the memory...
-SETTLED_MATCHED_SAMPLES = 50
-#: ... and this many without.
-SETTLED_SAMPLES = 200
 #: Least standard deviation of a remembered edge error, pitch share: the memory stays open
 #: to a ring that was miscounted once.
 MEMORY_FLOOR = 0.002
-
+#: Above this wheel rate (|smoothed rate|, about 0.06 g of a car's wheel; a coast's drag
+#: is below 1) the learning bank holds its errors, rad/s^2: learnt while rolling, not under
+#: the brakes; None learns always.
+HOLD_RATE_RADPS2: float | None = None
+#: Samples a bank's filter learns before its errors are matched to the ring memory, and
+#: between tries.
+MATCH_SAMPLES = 10
+#: A rotation of the ring memory is taken by a bank's filter once its learnt errors
+#: correlate with it at least this well (of 50 teeth, a wrong rotation's correlation has a
+#: standard deviation of 0.14) ...
+MATCH_CORRELATION = 0.6
+#: ... and this much better than with any other rotation.
+MATCH_MARGIN = 0.25
+#: Once every wheel's best filter has settled, the bank keeps only this many filters per
+#: wheel (the best by score) until a count is lost again: the bank's cost falls with it.
+SETTLED_PHASES = 4
+#: A bank's filter has settled after learning this many samples, once matched to the
+#: memory, and hands its wheel to the tracker ...
+SETTLED_MATCHED_SAMPLES = 50
+#: ... and this many without.
+SETTLED_SAMPLES = 200
 
 #: The last-edge candidates around the predicted one, and the bounds of their pitches.
 _NEIGHBOURS = np.array([-1, 0, 1], dtype=np.intp)[:, None]
 _BOUNDS = np.array([-1, 0, 1, 2], dtype=np.intp)[:, None]
+
+_SQRT2 = math.sqrt(2.0)
+# what a wheel's corrector is doing: counting at every position, a rotation of the memory
+# still to be found; learning its ring afresh in the bank; tracking one position
+_COUNTING, _LEARNING, _TRACKING = 0, 1, 2
+_MAX_NIS = MAX_INNOVATION_STD**2
 
 
 def _centred(e: NDArray[np.float64], pe: NDArray[np.float64],
@@ -283,8 +324,10 @@ class RingMemory:
         self.matches = other.matches.copy()
 
 
-class ToneRingCorrector:
-    """Per-tooth correction of the ABS speeds of several wheels (module docstring).
+
+
+class _LearningBank:
+    """Edge errors learnt from nothing: a bank of Kalman filters per wheel (module docstring).
 
     Parameters
     ----------
@@ -302,7 +345,7 @@ class ToneRingCorrector:
 
     Examples
     --------
-    >>> c = ToneRingCorrector(50, 1, 5.0)
+    >>> c = _LearningBank(50, 1, 5.0)
     >>> c.push(0.01, np.array([60.0]))
     array([60.])
     """
@@ -661,6 +704,531 @@ class ToneRingCorrector:
         s = ph_col[:, 0] - c * ph_col[rows, li] + c * ph_col[rows, fi] + noise
         innovation = raw - (x[:, 0] - c * (x[rows, li] - x[rows, fi]))
         return ph_col, s, innovation
+
+
+
+def _tied_run(chi2: NDArray[np.float64], tol: float) -> NDArray[np.intp]:
+    """The positions (on the circle of one pitch) within ``tol`` of the best, as one run.
+
+    The run starts after the largest gap of the circle, so that a run that
+    wraps past the last position stays in order; all positions tied give the
+    best alone.
+    """
+    ph = chi2.size
+    tied = np.flatnonzero(chi2 <= chi2.min() + tol)
+    if tied.size == ph:
+        return np.array([int(np.argmin(chi2))], dtype=np.intp)
+    gaps = np.diff(np.concatenate([tied, tied[:1] + ph]))
+    start = (int(np.argmax(gaps)) + 1) % tied.size
+    return np.asarray(np.concatenate([tied[start:], tied[:start] + ph]) % ph, dtype=np.intp)
+
+
+class _Position:
+    """One hypothesis of where a wheel's sensor stands: its count, speed filter and score."""
+
+    __slots__ = ('last', 'locked', 'p00', 'p01', 'p11', 'rate', 'samples', 'score', 'since',
+                 'w', 'wd')
+
+    def __init__(self, since_s: float, raw: float) -> None:
+        #: Time from the last edge counted to the last sample, s; that edge's number.
+        self.since = since_s
+        self.last = 0
+        #: The speed filter: speed, rate and their covariance.
+        self.w = raw
+        self.wd = 0.0
+        self.p00 = PRIOR_SPEED_RADPS ** 2
+        self.p01 = 0.0
+        self.p11 = PRIOR_RATE_RADPS2 ** 2
+        #: The rate smoothed over `RATE_MEMORY_S`; whether a sample was counted yet.
+        self.rate = 0.0
+        self.locked = False
+        #: The samples to learn from: time, speed, c_k, last and first edge (mod N).
+        self.samples: list[tuple[float, float, float, int, int]] = []
+        self.score = 0.0
+
+
+class ToneRingCorrector:
+    """Per-tooth correction of the ABS speeds of several wheels (module docstring).
+
+    Parameters
+    ----------
+    teeth : int
+        Teeth per revolution of the tone rings.
+    n_wheels : int
+        Wheels (columns of the speed vector).
+    min_speed_radps : float
+        Below this a wheel neither learns nor is corrected.
+    phases : int, optional
+        Positions per wheel counted after a restart. Default `PHASES`.
+    memory : RingMemory, optional
+        The rings as known from earlier recordings; updated in place as this
+        corrector learns (`fold`). Default: a new, empty one.
+
+    Examples
+    --------
+    >>> c = ToneRingCorrector(50, 1, 5.0)
+    >>> c.push(0.01, np.array([60.0]))
+    array([60.])
+    """
+
+    def __init__(self, teeth: int, n_wheels: int, min_speed_radps: float,
+                 phases: int = PHASES, memory: RingMemory | None = None) -> None:
+        self.teeth = int(teeth)
+        self.n_wheels = int(n_wheels)
+        self.phases = int(phases)
+        self.pitch = 2.0 * math.pi / self.teeth
+        self.min_speed_radps = float(min_speed_radps)
+        self.memory = RingMemory(self.teeth, self.n_wheels) if memory is None else memory
+        if not self.memory.fits(self.teeth, self.n_wheels):
+            msg = (f'ring memory of shape {self.memory.errors_rad.shape}, '
+                   f'expected {(self.n_wheels, self.teeth)}')
+            raise ValueError(msg)
+        # rotation r of the teeth: row r holds (j + r) mod N
+        self._turn = (np.arange(self.teeth)[None, :] + np.arange(self.teeth)[:, None]) % self.teeth
+        self._started = False
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the angles: after a gap the phase of the ring is lost (`memory` keeps it)."""
+        if self._started:
+            self.fold()
+        self._started = False
+        n, w = self.teeth, self.n_wheels
+        self._mode = [_COUNTING] * w
+        self._positions: list[list[_Position]] = [[] for _ in range(w)]
+        self._race = [0] * w
+        self._counted = [0] * w
+        # the errors (lists, for indexing in the per-sample loop), their variances, and
+        # their information and information vector, in each wheel's own numbering
+        self._e = [[0.0] * n for _ in range(w)]
+        self._v = [[0.0] * n for _ in range(w)]
+        self._info = [np.zeros((n, n)) for _ in range(w)]
+        self._eta = [np.zeros(n) for _ in range(w)]
+        # the memory's tooth of a wheel's tooth j is (j + rotation) mod N; -1: not matched
+        self._rotation = [-1] * w
+        # the errors, their variances and rotation as the wheel last rolled freely
+        self._rolled: list[tuple[NDArray[np.float64], NDArray[np.float64], int] | None] = (
+            [None] * w)
+        self._bank: _LearningBank | None = None
+        self._windows = 0
+        self._bank_updates = 0
+        self._last_s = 0.0
+        self._period_s = math.inf
+
+    @property
+    def updates(self) -> int:
+        """Samples the learning bank learnt from, and windows the tracker learnt from."""
+        return self._windows + self._bank_updates + (self._bank.updates if self._bank else 0)
+
+    @property
+    def tracking(self) -> NDArray[np.bool_]:
+        """Whether each wheel's ring is placed, and the wheel tracked at its own cost."""
+        return np.asarray(np.array(self._mode) == _TRACKING, dtype=bool)
+
+    @property
+    def errors(self) -> NDArray[np.float64]:
+        """Learnt edge errors of each wheel, rad, mean 0; shape (wheels, teeth)."""
+        e = np.array(self._e)
+        if self._bank is not None:
+            learning = np.array(self._mode) == _LEARNING
+            e[learning] = self._bank.errors[learning]
+        return np.asarray(e - e.mean(axis=1, keepdims=True), dtype=np.float64)
+
+    def _restart(self, w: int, raw: float) -> None:
+        """Start wheel ``w`` afresh at speed ``raw``: the prior errors, its ring to be found.
+
+        With a memory of its ring, the wheel counts at every position until a
+        rotation fits; without, the learning bank learns it.
+        """
+        ph, p = self.phases, self.pitch
+        prior = (PRIOR_EDGE_ERROR * p) ** 2
+        self._e[w] = [0.0] * self.teeth
+        self._v[w] = [prior] * self.teeth
+        self._info[w] = np.eye(self.teeth) / prior
+        self._eta[w] = np.zeros(self.teeth)
+        self._rotation[w] = -1
+        self._rolled[w] = None
+        self._race[w] = 0
+        self._counted[w] = 0
+        if self.memory.known[w]:
+            speed = max(raw, 1e-9)
+            self._positions[w] = [_Position((i + 0.5) / ph * p / speed, raw)
+                                  for i in range(ph)]
+            self._mode[w] = _COUNTING
+        else:
+            self._learn_afresh(w)
+
+    def _learn_afresh(self, w: int) -> None:
+        """Hand wheel ``w`` to the learning bank; start one if none runs."""
+        self._positions[w] = []
+        self._mode[w] = _LEARNING
+        if self._bank is None:
+            # its folds go to a copy: what it learnt comes back through this corrector's
+            self._bank = _LearningBank(self.teeth, self.n_wheels, self.min_speed_radps,
+                                       phases=self.phases, memory=self.memory.copy())
+
+    def _locked(self, w: int) -> bool:
+        """Whether wheel ``w`` has counted since its restart."""
+        if self._mode[w] == _LEARNING:
+            bank = self._bank
+            return bank is not None and bool(
+                bank._locked[w * bank.phases:(w + 1) * bank.phases].any())
+        return self._positions[w][0].locked
+
+    def push(self, t_s: float, omega: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Correct one sample of wheel speeds (rad/s) at time ``t_s``; learn from it.
+
+        Each sample is corrected with the errors learnt from the earlier ones.
+        """
+        omega = np.asarray(omega, dtype=np.float64)
+        raws: list[float] = omega.tolist()
+        if not self._started:
+            self._started = True
+            self._last_s = t_s
+            for w, raw in enumerate(raws):
+                self._restart(w, raw)
+            if self._bank is not None:
+                self._bank.push(t_s, omega)
+            return omega
+        dt = t_s - self._last_s
+        self._last_s = t_s
+        # a lost sample: its edges were not seen, the count goes on from the angle
+        tracked = not dt > MAX_PERIOD_RATIO * self._period_s
+        if dt > 0.0:
+            self._period_s = min(self._period_s, dt)
+        steps = (dt, JERK_PSD * dt**3 / 3.0, JERK_PSD * dt**2 / 2.0, JERK_PSD * dt,
+                 math.exp(-dt / RATE_MEMORY_S), math.exp(-dt / SCORE_MEMORY_S))
+        out = list(raws)
+        for w, raw in enumerate(raws):
+            mode = self._mode[w]
+            if not (raw * dt > 1.5 * self.pitch and raw > self.min_speed_radps):
+                # two edges at least in the period, and fast enough to count them; else the
+                # count is lost, and the wheel starts again (what it learnt folded first)
+                if self._locked(w):
+                    self.fold(np.arange(self.n_wheels) == w)
+                    self._restart(w, raw)
+                continue
+            if mode == _LEARNING:
+                continue
+            positions = self._positions[w]
+            if mode == _COUNTING:
+                for position in positions:
+                    self._step(position, w, t_s, raw, tracked, steps, False)
+                self._counted[w] += 1
+                self._acquire(w)
+                continue
+            if len(positions) == 1:
+                best = positions[0]
+                out[w] = self._step(best, w, t_s, raw, tracked, steps, True)
+            else:
+                values = [self._step(position, w, t_s, raw, tracked, steps, True)
+                          for position in positions]
+                at = min(range(len(positions)), key=lambda i: positions[i].score)
+                out[w], best = values[at], positions[at]
+                self._race[w] -= 1
+                if self._race[w] <= 0:
+                    self._positions[w] = [best]
+            if len(best.samples) >= WINDOW:
+                self._learn(w, best)
+        if self._bank is not None:
+            self._push_bank(t_s, omega, out)
+        return np.array(out)
+
+    def _push_bank(self, t_s: float, omega: NDArray[np.float64], out: list[float]) -> None:
+        """Run the learning bank; its wheels take its speeds, until each has settled."""
+        bank = self._bank
+        assert bank is not None
+        corrected = bank.push(t_s, omega).tolist()
+        learning = False
+        for w in range(self.n_wheels):
+            if self._mode[w] != _LEARNING:
+                continue
+            out[w] = corrected[w]
+            row = w * bank.phases + int(bank._best[w])
+            settled = (SETTLED_MATCHED_SAMPLES if bank._rotation[row] >= 0
+                       else SETTLED_SAMPLES)
+            if bank._learnt[row] >= settled:
+                self._take_over(w)
+            else:
+                learning = True
+        if not learning:
+            self._bank_updates += bank.updates
+            self._bank = None
+
+    def _take_over(self, w: int) -> None:
+        """Track wheel ``w`` from its best filter in the learning bank, as it stands."""
+        bank = self._bank
+        assert bank is not None
+        # the bank is this corrector's own: its state is read as it is
+        row = w * bank.phases + int(bank._best[w])
+        since = bank._since
+        assert since is not None
+        x, cov = bank._x[row], bank._p[row]
+        position = _Position(float(since[row]), float(x[0]))
+        position.last = int(bank._last_edge[row])
+        position.wd = float(x[1])
+        position.p00, position.p01, position.p11 = (float(cov[0, 0]), float(cov[0, 1]),
+                                                    float(cov[1, 1]))
+        position.rate = float(bank._rate[row])
+        position.locked = bool(bank._locked[row])
+        e, pe = x[2:], cov[2:, 2:]
+        info = np.linalg.inv(pe)
+        self._info[w] = 0.5 * (info + info.T)
+        self._eta[w] = self._info[w] @ e
+        self._e[w] = e.tolist()
+        self._v[w] = _centred(e, pe)[1].tolist()
+        self._rotation[w] = int(bank._rotation[row])
+        self._rolled[w] = None
+        if bank._has_rolled[w]:
+            rolled = bank._rolled[w]
+            rotation = int(bank._rolled_rotation[w])
+            if rotation < 0 and rolled >= 0:
+                rotation = int(bank._rotation[rolled])
+            self._rolled[w] = (*_centred(bank._rolled_x[w], bank._rolled_p[w]),
+                               rotation)
+        self._positions[w] = [position]
+        self._mode[w] = _TRACKING
+        self._race[w] = 0
+
+    def _step(self, pos: _Position, w: int, t_s: float, raw: float, tracked: bool,
+              steps: tuple[float, ...], choose: bool) -> float:
+        """Count one sample at ``pos``; return the speed corrected by the wheel's errors.
+
+        Without ``choose`` the last edge is the one the timing predicts (the
+        errors are not known yet); with it, the one of three the errors
+        explain best.
+        """
+        dt, q3, q2, q1, rate_decay, score_decay = steps
+        p, n_teeth = self.pitch, self.teeth
+        e, v = self._e[w], self._v[w]
+        # predict the speed filter: w' = w + wdot dt, P = F P F^T + Q
+        wd = pos.wd
+        pos.w += wd * dt
+        p01, p11 = pos.p01, pos.p11
+        p00 = pos.p00 + dt * (2.0 * p01 + dt * p11) + q3
+        p01 += dt * p11 + q2
+        p11 += q1
+        first = pos.last + 1
+        fi = first % n_teeth
+        speed = max(raw, 1e-9)
+        # the pitch before the first edge passed half a period before the span's mean speed
+        gap_speed = max(speed - wd * 0.5 * dt, 1e-9) if pos.locked else speed
+        gap = (p + e[fi] - e[pos.last % n_teeth]) / gap_speed
+        theta = first * p + (pos.since + dt - gap) * speed
+        if not tracked:
+            drift = math.floor(theta / p)
+            pos.since = (theta - drift * p) / speed
+            pos.last = drift
+            pos.p00, pos.p01, pos.p11 = p00, p01, p11
+            return raw
+        pitches = raw * dt / p
+        most = first + math.floor(pitches + 1e-3)
+        noise = (RELATIVE_NOISE * raw) ** 2
+        predicted = math.floor(theta / p)
+        last = predicted
+        if choose:
+            # innovation of each candidate, plus the prior that the position lies in its
+            # pitch, theta ~ N(theta, ANGLE_STD p): erfc differences are twice those odds
+            ef, vf, w_pred = e[fi], v[fi], pos.w
+            scale = _SQRT2 * TRACK_ANGLE_STD * p
+            x = (predicted - 1) * p - theta
+            b0 = math.erfc(-x / scale)
+            b1 = math.erfc(-(x + p) / scale)
+            b2 = math.erfc(-(x + 2.0 * p) / scale)
+            b3 = math.erfc(-(x + 3.0 * p) / scale)
+            cost_least = math.inf
+            for candidate, odds in ((predicted - 1, b1 - b0), (predicted, b2 - b1),
+                                    (predicted + 1, b3 - b2)):
+                if candidate <= first or candidate > most or odds <= 1e-300:
+                    continue
+                c = raw / ((candidate - first) * p)
+                li = candidate % n_teeth
+                nu = raw - w_pred + c * (e[li] - ef)
+                chi2 = nu * nu / (p00 + c * c * (v[li] + vf) + noise)
+                cost = 0.5 * (chi2 if chi2 < 50.0 else 50.0) - math.log(0.5 * odds)
+                if cost < cost_least:
+                    cost_least, last = cost, candidate
+        least = first + math.ceil(pitches - 2.0 - LEAST_SLACK)
+        if last < least:
+            last = least
+        if last > most:
+            last = most
+        if last <= first:
+            last = first + 1
+        n = last - first
+        li = last % n_teeth
+        c = raw / (n * p)
+        # Eq. of the module docstring: w_bar = w_k (1 + (e_l - e_f) / (n p))
+        corrected = raw + c * (e[li] - e[fi])
+        # the speed filter follows the corrected sample (H = [1, 0]), as uncertain as the
+        # errors that corrected it
+        s = p00 + noise + c * c * (v[li] + v[fi])
+        nu = corrected - pos.w
+        k0, k1 = p00 / s, p01 / s
+        pos.w += k0 * nu
+        pos.wd = wd + k1 * nu
+        pos.p00, pos.p01, pos.p11 = p00 - k0 * p00, p01 - k0 * p01, p11 - k1 * p01
+        pos.rate = rate_decay * pos.rate + (1.0 - rate_decay) * pos.wd
+        # the time since the last edge: the period less the edges' span (exact: n p / w_k)
+        # and the gap before it; it lies within the pitch after that edge
+        window = (p + e[(last + 1) % n_teeth] - e[li]) / speed
+        after = pos.since + dt - gap - n * p / speed
+        # where the errors, not the timing, chose the edge: re-anchored to it, and the
+        # position scored by how far (a share of the pitch) its timing was out
+        if after < 1e-3 * window:
+            excess = -after * speed / p if after < 0.0 else 0.0
+            pos.since = 1e-3 * window
+        elif after > (1.0 - 1e-3) * window:
+            excess = (after - window) * speed / p if after > window else 0.0
+            pos.since = (1.0 - 1e-3) * window
+        else:
+            excess = 0.0
+            pos.since = after
+        pos.last = last
+        pos.locked = True
+        excess = min(excess / EXCESS_STD, MAX_INNOVATION_STD)
+        nis = nu * nu / s
+        if nis < _MAX_NIS:
+            pos.samples.append((t_s, raw, c, li, fi))
+        else:
+            nis = _MAX_NIS
+        pos.score = score_decay * pos.score + (1.0 - score_decay) * (nis + excess * excess)
+        return corrected
+
+    # -- the errors, by least squares over windows -----------------------------------------
+
+    def _design(self, samples: NDArray[np.float64],
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The whitened design of the errors and the observations, the speed eliminated.
+
+        ``samples`` holds rows (time, speed, c, last edge, first edge). The
+        speed over them is a quadratic in time; projecting its columns out of
+        the weighted least squares leaves what only the errors explain.
+        """
+        t, raw, c = samples[:, 0], samples[:, 1], samples[:, 2]
+        li, fi = samples[:, 3].astype(np.intp), samples[:, 4].astype(np.intp)
+        sigma = RELATIVE_NOISE * raw
+        tau = (t - t.mean()) / max(float(np.ptp(t)), 1e-9)
+        q, _ = np.linalg.qr(np.vander(tau, 3, increasing=True) / sigma[:, None])
+        rows = np.arange(raw.size)
+        d = np.zeros((raw.size, self.teeth))
+        # omega_k = w_bar - c (e_l - e_f): the errors' columns, whitened
+        d[rows, li] -= c / sigma
+        d[rows, fi] += c / sigma
+        y = raw / sigma
+        return d - q @ (q.T @ d), y - q @ (q.T @ y)
+
+    def _add(self, w: int, d: NDArray[np.float64], y: NDArray[np.float64]) -> None:
+        """Add a design's information to wheel ``w``'s, and solve for its errors."""
+        self._info[w] += d.T @ d
+        self._eta[w] += d.T @ y
+        cov = np.asarray(np.linalg.inv(self._info[w]), dtype=np.float64)
+        e = cov @ self._eta[w]
+        self._e[w] = e.tolist()
+        self._v[w] = _centred(e, cov)[1].tolist()
+
+    def _learn(self, w: int, best: _Position) -> None:
+        """Learn from the window of ``best``, the wheel's best position."""
+        self._add(w, *self._design(np.array(best.samples)))
+        for position in self._positions[w]:
+            position.samples = []
+        self._windows += 1
+        if abs(best.rate) <= ROLLING_RATE_RADPS2:
+            self._rolled[w] = (np.array(self._e[w]), np.array(self._v[w]), self._rotation[w])
+
+    def _acquire(self, w: int) -> None:
+        """Once enough samples are counted, find the ring's rotation, or fit it afresh."""
+        counted = self._counted[w]
+        if (self.memory.known[w] and counted >= ACQUIRE and counted % ACQUIRE_EVERY == 0
+                and self._match(w)):
+            return
+        if counted >= ACQUIRE_FREE:
+            self._learn_afresh(w)
+
+    def _match(self, w: int) -> bool:
+        """Try every rotation of the memory at every position; take one that fits."""
+        mem, n_teeth = self.memory, self.teeth
+        positions = self._positions[w]
+        # rotation r: the wheel's tooth j is the memory's tooth (j + r) mod N
+        rotated = mem.errors_rad[w][self._turn].T
+        doubt = mem.variance_rad2[w][self._turn].T
+        chi2_rows, fit, designs = [], [], []
+        for position in positions:
+            samples = np.array(position.samples[-TRY_SAMPLES:])
+            d, y = self._design(samples)
+            designs.append((d, y))
+            # corrected speeds w_bar = omega + c (e_l - e_f): the residual y - D e
+            r2 = (y[:, None] - d @ rotated) ** 2
+            chi2_rows.append(np.minimum(r2, CLIP**2).sum(axis=0))
+            # ... as uncertain as the remembered errors too, for how well it fits
+            li, fi = samples[:, 3].astype(np.intp), samples[:, 4].astype(np.intp)
+            c = samples[:, 2] / (RELATIVE_NOISE * samples[:, 1])
+            spread = 1.0 + (c * c)[:, None] * (doubt[li] + doubt[fi])
+            fit.append(np.minimum(r2 / spread, CLIP**2).mean(axis=0))
+        chi2 = np.array(chi2_rows)
+        per_rotation = chi2.min(axis=0)
+        best = int(np.argmin(per_rotation))
+        # a rotation by one tooth is a position one pitch on: the neighbours do not compete
+        others = np.delete(per_rotation, [best, (best + 1) % n_teeth, (best - 1) % n_teeth])
+        at_best = int(np.argmin(chi2[:, best]))
+        if (others.min() - per_rotation[best] < ROTATION_MARGIN
+                or fit[at_best][best] > ROTATION_CHI2):
+            return False
+        at = (np.arange(n_teeth) + best) % n_teeth
+        variance = mem.variance_rad2[w, at]
+        # the memory is a measurement of the errors, independent of these samples
+        self._info[w] += np.diag(1.0 / variance)
+        self._eta[w] += mem.errors_rad[w, at] / variance
+        run = _tied_run(chi2[:, best], TIE_CHI2)
+        self._track(w, run, designs[int(run[run.size // 2])], best)
+        mem.matches[w] += 1
+        return True
+
+    def _track(self, w: int, run: NDArray[np.intp], design: tuple[NDArray[np.float64],
+               NDArray[np.float64]], rotation: int) -> None:
+        """Learn from the middle of ``run`` and race up to `RACE` positions spread over it."""
+        positions = self._positions[w]
+        middle = positions[int(run[run.size // 2])]
+        if run.size > RACE:
+            run = run[np.round(np.linspace(0, run.size - 1, RACE)).astype(np.intp)]
+        # positions counting other edges now are numbered otherwise: they do not race
+        racing = [positions[i] for i in run if positions[i].last == middle.last]
+        for position in racing:
+            position.samples = []
+            position.score = 0.0
+        self._positions[w] = [position]
+        self._mode[w] = _TRACKING
+        self._race[w] = 0
+        self._rotation[w] = rotation
+        self._add(w, *design)
+        if abs(middle.rate) <= ROLLING_RATE_RADPS2:
+            self._rolled[w] = (np.array(self._e[w]), np.array(self._v[w]), rotation)
+
+    def fold(self, wheels: NDArray[np.bool_] | None = None) -> None:
+        """Put what each wheel had learnt into `memory` (all wheels by default).
+
+        The errors are taken as they stood when the wheel last rolled freely
+        (`ROLLING_RATE_RADPS2`). A wheel matched to the memory holds it already,
+        fused with this recording's samples: its errors replace the memory's.
+        A wheel that learnt its ring afresh gives it in its own numbering, and
+        replaces the memory (none, or one that did not fit).
+        """
+        mem, n_teeth = self.memory, self.teeth
+        chosen = np.ones(self.n_wheels, dtype=bool) if wheels is None else wheels
+        for w in np.flatnonzero(chosen).tolist():
+            if self._mode[w] == _LEARNING and self._bank is not None:
+                self._take_over(w)
+            rolled = self._rolled[w]
+            if rolled is None:
+                continue
+            e, v, rotation = rolled
+            # the wheel's tooth j is the memory's tooth j + rotation
+            at = (np.arange(n_teeth) + max(rotation, 0)) % n_teeth
+            mem.errors_rad[w, at] = e - e.mean()
+            mem.variance_rad2[w, at] = np.maximum(v, (MEMORY_FLOOR * self.pitch) ** 2)
+            mem.known[w] = True
+            mem.folds[w] += 1
+            self._rolled[w] = None
 
 
 def correct_speeds(
