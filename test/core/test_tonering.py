@@ -41,7 +41,7 @@ def aligned_residual(learnt: np.ndarray, true: np.ndarray) -> float:
 
 # measured std ratios corrected / raw (rolling 1-2 s, braking 2-3 s): 0.13, 0.43 at 0.5%;
 # 0.11, 0.08 at 1%; 0.40, 0.26 at 3%. The learning bank hands the wheel to the tracker as
-# the braking starts; at 0.5% its first quarter second is corrected least well (0.76).
+# the braking starts; at 0.5% its first quarter second is corrected least well (0.56).
 # (The bank throughout: 0.13, 0.16; 0.11, 0.10; 0.40, 0.21.)
 @pytest.mark.parametrize(('spacing_error', 'rolling', 'braking'),
                          [(0.005, 0.4, 0.45), (0.01, 0.4, 0.4), (0.03, 0.8, 0.95)])
@@ -241,3 +241,21 @@ def test_a_ring_memory_survives_its_state_document() -> None:
         RingMemory.from_state(state, 50, 2)
     with pytest.raises(RingStateError, match='malformed'):
         RingMemory.from_state({'teeth': 50, 'wheels': 2}, 50, 2)
+
+
+def test_a_wheel_that_teaches_nothing_is_never_placed() -> None:
+    # a remembered ring, then a stream whose second sample came 2 ms after the first: every
+    # later period looks like lost samples, so no sample teaches, and none is placed
+    memory = RingMemory(50, 1)
+    first = ToneRingCorrector(50, 1, 5.0, memory=memory)
+    learn(first, *ring_speeds(0.005)[:2])
+    first.fold()
+    samples, measured, _ = ring_speeds(0.005)
+    samples = np.concatenate([[samples[0] - 0.002], samples])
+    measured = np.concatenate([[measured[0]], measured])
+    told = ToneRingCorrector(50, 1, 5.0, memory=memory)
+    corrected = learn(told, samples, measured)
+    assert memory.matches[0] == 0
+    assert np.all(np.isfinite(corrected))
+    np.testing.assert_array_equal(corrected[:tonering.ACQUIRE_FREE],
+                                  measured[:tonering.ACQUIRE_FREE])

@@ -49,7 +49,9 @@ timing misfits are smallest (`SCORE_MEMORY_S`). A sample further than
 Once the wheel's best filter has learnt `SETTLED_SAMPLES` samples (or
 `SETTLED_MATCHED_SAMPLES` after matching the memory, as below), its state
 (position, speed, errors and their covariance, whose inverse is their
-information) goes to the tracker, and the bank stops once no wheel needs it.
+information) goes to the tracker, its `RACE` best filters that count the
+same edges racing on as positions (as below), and the bank stops once no
+wheel needs it.
 
 **Placing a remembered ring.** A `RingMemory` keeps each wheel's errors from
 one restart (and one recording) to the next, since the ring stays with its
@@ -956,7 +958,7 @@ class ToneRingCorrector:
             self._bank = None
 
     def _take_over(self, w: int) -> None:
-        """Track wheel ``w`` from its best filter in the learning bank, as it stands."""
+        """Track wheel ``w`` from its best filters in the learning bank, as they stand."""
         bank = self._bank
         assert bank is not None
         # the bank is this corrector's own: its state is read as it is
@@ -964,13 +966,19 @@ class ToneRingCorrector:
         since = bank._since
         assert since is not None
         x, cov = bank._x[row], bank._p[row]
-        position = _Position(float(since[row]), float(x[0]))
-        position.last = int(bank._last_edge[row])
-        position.wd = float(x[1])
-        position.p00, position.p01, position.p11 = (float(cov[0, 0]), float(cov[0, 1]),
-                                                    float(cov[1, 1]))
-        position.rate = float(bank._rate[row])
-        position.locked = bool(bank._locked[row])
+        # its best filters race on, those that count the same edges as the best
+        rows = w * bank.phases + np.argsort(
+            bank._score[w * bank.phases:(w + 1) * bank.phases], kind='stable')[:RACE]
+        racing = []
+        for r in rows[bank._last_edge[rows] == bank._last_edge[row]].tolist():
+            position = _Position(float(since[r]), float(bank._x[r, 0]))
+            position.last = int(bank._last_edge[r])
+            position.wd = float(bank._x[r, 1])
+            position.p00, position.p01, position.p11 = (
+                float(bank._p[r, 0, 0]), float(bank._p[r, 0, 1]), float(bank._p[r, 1, 1]))
+            position.rate = float(bank._rate[r])
+            position.locked = bool(bank._locked[r])
+            racing.append(position)
         e, pe = x[2:], cov[2:, 2:]
         info = np.linalg.inv(pe)
         self._info[w] = 0.5 * (info + info.T)
@@ -986,9 +994,9 @@ class ToneRingCorrector:
                 rotation = int(bank._rotation[rolled])
             self._rolled[w] = (*_centred(bank._rolled_x[w], bank._rolled_p[w]),
                                rotation)
-        self._positions[w] = [position]
+        self._positions[w] = racing
         self._mode[w] = _TRACKING
-        self._race[w] = 0
+        self._race[w] = RACE_SAMPLES
 
     def _step(self, pos: _Position, w: int, t_s: float, raw: float, tracked: bool,
               steps: tuple[float, ...], choose: bool) -> float:
@@ -1152,8 +1160,11 @@ class ToneRingCorrector:
         # rotation r: the wheel's tooth j is the memory's tooth (j + r) mod N
         rotated = mem.errors_rad[w][self._turn].T
         doubt = mem.variance_rad2[w][self._turn].T
-        chi2_rows, fit, designs = [], [], []
-        for position in positions:
+        tried, chi2_rows, fit, designs = [], [], [], []
+        for i, position in enumerate(positions):
+            if not position.samples:
+                continue  # every sample lost, or none plausible
+            tried.append(i)
             samples = np.array(position.samples[-TRY_SAMPLES:])
             d, y = self._design(samples)
             designs.append((d, y))
@@ -1165,6 +1176,8 @@ class ToneRingCorrector:
             c = samples[:, 2] / (RELATIVE_NOISE * samples[:, 1])
             spread = 1.0 + (c * c)[:, None] * (doubt[li] + doubt[fi])
             fit.append(np.minimum(r2 / spread, CLIP**2).mean(axis=0))
+        if not tried:
+            return False
         chi2 = np.array(chi2_rows)
         per_rotation = chi2.min(axis=0)
         best = int(np.argmin(per_rotation))
@@ -1180,7 +1193,7 @@ class ToneRingCorrector:
         self._info[w] += np.diag(1.0 / variance)
         self._eta[w] += mem.errors_rad[w, at] / variance
         run = _tied_run(chi2[:, best], TIE_CHI2)
-        self._track(w, run, designs[int(run[run.size // 2])], best)
+        self._track(w, np.array(tried)[run], designs[int(run[run.size // 2])], best)
         mem.matches[w] += 1
         return True
 
@@ -1196,9 +1209,9 @@ class ToneRingCorrector:
         for position in racing:
             position.samples = []
             position.score = 0.0
-        self._positions[w] = [position]
+        self._positions[w] = racing
         self._mode[w] = _TRACKING
-        self._race[w] = 0
+        self._race[w] = RACE_SAMPLES
         self._rotation[w] = rotation
         self._add(w, *design)
         if abs(middle.rate) <= ROLLING_RATE_RADPS2:
