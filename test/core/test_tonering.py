@@ -243,19 +243,25 @@ def test_a_ring_memory_survives_its_state_document() -> None:
         RingMemory.from_state({'teeth': 50, 'wheels': 2}, 50, 2)
 
 
-def test_a_wheel_that_teaches_nothing_is_never_placed() -> None:
-    # a remembered ring, then a stream whose second sample came 2 ms after the first: every
-    # later period looks like lost samples, so no sample teaches, and none is placed
+def test_a_burst_of_samples_does_not_make_every_later_one_look_lost() -> None:
+    # a remembered ring, then a stream whose second sample came 2 ms after the first: the
+    # usual period is the median of the recent ones, so the later periods lost nothing and
+    # the ring is placed and corrected as on a regular stream
     memory = RingMemory(50, 1)
     first = ToneRingCorrector(50, 1, 5.0, memory=memory)
     learn(first, *ring_speeds(0.005)[:2])
     first.fold()
-    samples, measured, _ = ring_speeds(0.005)
-    samples = np.concatenate([[samples[0] - 0.002], samples])
-    measured = np.concatenate([[measured[0]], measured])
-    told = ToneRingCorrector(50, 1, 5.0, memory=memory)
-    corrected = learn(told, samples, measured)
-    assert memory.matches[0] == 0
-    assert np.all(np.isfinite(corrected))
-    np.testing.assert_array_equal(corrected[:tonering.ACQUIRE_FREE],
-                                  measured[:tonering.ACQUIRE_FREE])
+    samples, measured, truth = ring_speeds(0.005)
+    regular = learn(ToneRingCorrector(50, 1, 5.0, memory=memory.copy()), samples, measured)
+    burst = ToneRingCorrector(50, 1, 5.0, memory=memory)
+    corrected = learn(burst, np.concatenate([[samples[0] - 0.002], samples]),
+                      np.concatenate([[measured[0]], measured]))[1:]
+    assert memory.matches[0] == 1 and burst.tracking.tolist() == [True]
+
+    def ratio(speeds: np.ndarray, part: slice) -> float:
+        return float(np.std(speeds[part] / truth[part] - 1.0)
+                     / np.std(measured[part] / truth[part] - 1.0))
+
+    # measured: 0.06 of the raw error rolling, 0.52 braking, as the regular stream
+    assert ratio(corrected, slice(100, 200)) < 0.2
+    assert ratio(corrected, slice(200, 300)) < 1.05 * ratio(regular, slice(200, 300))

@@ -79,8 +79,10 @@ errors' information: weighted least squares against a quadratic speed over
 the window, the speed eliminated, so only the ring's pattern is learnt; the
 errors are solved again, exact least squares of all seen since the restart.
 The count is lost in a sample period without two edges, and the wheel
-starts again; a sample lost in between (a glitch dropped) teaches nothing,
-and the count goes on from the tracked angle. After a gap the caller resets.
+starts again; a sample lost in between (a glitch dropped: a period longer
+than `MAX_PERIOD_RATIO` times the median of the last `PERIOD_MEMORY`) teaches
+nothing, and the count goes on from the tracked angle. After a gap the caller
+resets.
 
 At each restart and at the end of a recording (`ToneRingCorrector.fold`) the
 errors as they stood when the wheel last rolled freely (`ROLLING_RATE_RADPS2`;
@@ -102,6 +104,7 @@ References
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -146,8 +149,12 @@ RATE_MEMORY_S = 0.2
 #: A sample whose normalised innovation exceeds this many standard deviations
 #: (a lock, a glitch, a bump, not a tooth) teaches nothing.
 MAX_INNOVATION_STD = 5.0
-#: A period longer than this many times the shortest seen has lost samples: the count is lost.
+#: A period longer than this many times the usual one has lost samples: the count goes on
+#: from the tracked angle.
 MAX_PERIOD_RATIO = 1.5
+#: The usual period is the median of this many recent ones: a burst of samples close
+#: together, or a late one, does not move it.
+PERIOD_MEMORY = 9
 #: Samples a wheel counts at every position before the memory's rotations are tried, and the
 #: recent samples that try them.
 ACQUIRE = 30
@@ -222,6 +229,28 @@ def _centred(e: NDArray[np.float64], pe: NDArray[np.float64],
     var = (np.einsum('...jj->...j', pe) - 2.0 * pe.mean(axis=-1)
            + pe.mean(axis=(-2, -1))[..., None])
     return e - e.mean(axis=-1, keepdims=True), np.maximum(var, 0.0)
+
+
+class _Period:
+    """The usual sample period, by which a longer one has lost samples (`MAX_PERIOD_RATIO`).
+
+    Examples
+    --------
+    >>> period = _Period()
+    >>> [period.lost(dt) for dt in (0.01, 0.002, 0.01, 0.01, 0.025, 0.01)]
+    [False, False, False, False, True, False]
+    """
+
+    def __init__(self) -> None:
+        self._recent: deque[float] = deque(maxlen=PERIOD_MEMORY)
+
+    def lost(self, dt_s: float) -> bool:
+        """Whether a period of ``dt_s`` lost samples; it then joins the recent ones."""
+        recent = sorted(self._recent)
+        lost = bool(recent) and dt_s > MAX_PERIOD_RATIO * recent[len(recent) // 2]
+        if dt_s > 0.0:
+            self._recent.append(dt_s)
+        return lost
 
 
 class RingStateError(TireFrictionError):
@@ -395,7 +424,7 @@ class _LearningBank:
         self._rolled_x = np.zeros((self.n_wheels, self.teeth))
         self._rolled_p = np.zeros((self.n_wheels, self.teeth, self.teeth))
         self._last_s = 0.0
-        self._period_s = math.inf
+        self._period = _Period()
 
     def _restart(self, rows: NDArray[np.bool_], raw: NDArray[np.float64]) -> None:
         """Start the filters of ``rows`` afresh at speed ``raw``, angles over one pitch."""
@@ -449,9 +478,7 @@ class _LearningBank:
         b = raw.size
         rows = np.arange(b)
         self._last_s = t_s
-        skipped = dt > MAX_PERIOD_RATIO * self._period_s
-        if dt > 0.0:
-            self._period_s = min(self._period_s, dt)
+        skipped = self._period.lost(dt)
         # two edges at least in the period, and fast enough to count them
         counted = (raw * dt > 1.5 * p) & (raw > self.min_speed_radps)
         lost = ~counted & self._locked
@@ -815,7 +842,7 @@ class ToneRingCorrector:
         self._windows = 0
         self._bank_updates = 0
         self._last_s = 0.0
-        self._period_s = math.inf
+        self._period = _Period()
 
     @property
     def updates(self) -> int:
@@ -895,9 +922,7 @@ class ToneRingCorrector:
         dt = t_s - self._last_s
         self._last_s = t_s
         # a lost sample: its edges were not seen, the count goes on from the angle
-        tracked = not dt > MAX_PERIOD_RATIO * self._period_s
-        if dt > 0.0:
-            self._period_s = min(self._period_s, dt)
+        tracked = not self._period.lost(dt)
         steps = (dt, JERK_PSD * dt**3 / 3.0, JERK_PSD * dt**2 / 2.0, JERK_PSD * dt,
                  math.exp(-dt / RATE_MEMORY_S), math.exp(-dt / SCORE_MEMORY_S))
         out = list(raws)
