@@ -93,7 +93,7 @@ On the paper campaign (seeds 2003-2005, 16 brakings in order, one memory),
 the corrected speeds' relative error from the ring-free ones while braking
 is 1.80e-4, against 2.25e-4 when the bank corrected every braking
 (2.19e-4 against 2.54e-4 on the SUV, 1.89e-4 against 2.02e-4 on the
-compact); uncorrected it is 1.9e-3. Past the first braking, it costs a sixth
+compact); uncorrected it is 1.9e-3. Past the first braking, it costs a seventh
 of the bank's CPU per sample (``bench/tonering.py``).
 
 References
@@ -212,6 +212,11 @@ _NEIGHBOURS = np.array([-1, 0, 1], dtype=np.intp)[:, None]
 _BOUNDS = np.array([-1, 0, 1, 2], dtype=np.intp)[:, None]
 
 _SQRT2 = math.sqrt(2.0)
+# the per-sample loop's functions, looked up once, and the constants its steps share: dt,
+# the speed filter's process noise, the decays of the rate and of the score, the pitch,
+# the teeth, and the scale of the angle's prior
+_Steps = tuple[float, float, float, float, float, float, float, int, float]
+_ceil, _erfc, _floor, _log, _INF = math.ceil, math.erfc, math.floor, math.log, math.inf
 # what a wheel's corrector is doing: counting at every position, a rotation of the memory
 # still to be found; learning its ring afresh in the bank; tracking one position
 _COUNTING, _LEARNING, _TRACKING = 0, 1, 2
@@ -923,8 +928,10 @@ class ToneRingCorrector:
         self._last_s = t_s
         # a lost sample: its edges were not seen, the count goes on from the angle
         tracked = not self._period.lost(dt)
+        # what every wheel's step shares: the speed filter's, and the counting's constants
         steps = (dt, JERK_PSD * dt**3 / 3.0, JERK_PSD * dt**2 / 2.0, JERK_PSD * dt,
-                 math.exp(-dt / RATE_MEMORY_S), math.exp(-dt / SCORE_MEMORY_S))
+                 math.exp(-dt / RATE_MEMORY_S), math.exp(-dt / SCORE_MEMORY_S),
+                 self.pitch, self.teeth, _SQRT2 * TRACK_ANGLE_STD * self.pitch)
         out = list(raws)
         for w, raw in enumerate(raws):
             mode = self._mode[w]
@@ -1024,15 +1031,14 @@ class ToneRingCorrector:
         self._race[w] = RACE_SAMPLES
 
     def _step(self, pos: _Position, w: int, t_s: float, raw: float, tracked: bool,
-              steps: tuple[float, ...], choose: bool) -> float:
+              steps: _Steps, choose: bool) -> float:
         """Count one sample at ``pos``; return the speed corrected by the wheel's errors.
 
         Without ``choose`` the last edge is the one the timing predicts (the
         errors are not known yet); with it, the one of three the errors
         explain best.
         """
-        dt, q3, q2, q1, rate_decay, score_decay = steps
-        p, n_teeth = self.pitch, self.teeth
+        dt, q3, q2, q1, rate_decay, score_decay, p, n_teeth, scale = steps
         e, v = self._e[w], self._v[w]
         # predict the speed filter: w' = w + wdot dt, P = F P F^T + Q
         wd = pos.wd
@@ -1043,33 +1049,34 @@ class ToneRingCorrector:
         p11 += q1
         first = pos.last + 1
         fi = first % n_teeth
-        speed = max(raw, 1e-9)
+        speed = raw if raw > 1e-9 else 1e-9
         # the pitch before the first edge passed half a period before the span's mean speed
-        gap_speed = max(speed - wd * 0.5 * dt, 1e-9) if pos.locked else speed
+        gap_speed = speed - wd * 0.5 * dt if pos.locked else speed
+        if gap_speed < 1e-9:
+            gap_speed = 1e-9
         gap = (p + e[fi] - e[pos.last % n_teeth]) / gap_speed
         theta = first * p + (pos.since + dt - gap) * speed
         if not tracked:
-            drift = math.floor(theta / p)
+            drift = _floor(theta / p)
             pos.since = (theta - drift * p) / speed
             pos.last = drift
             pos.p00, pos.p01, pos.p11 = p00, p01, p11
             return raw
         pitches = raw * dt / p
-        most = first + math.floor(pitches + 1e-3)
+        most = first + _floor(pitches + 1e-3)
         noise = (RELATIVE_NOISE * raw) ** 2
-        predicted = math.floor(theta / p)
+        predicted = _floor(theta / p)
         last = predicted
         if choose:
             # innovation of each candidate, plus the prior that the position lies in its
             # pitch, theta ~ N(theta, ANGLE_STD p): erfc differences are twice those odds
             ef, vf, w_pred = e[fi], v[fi], pos.w
-            scale = _SQRT2 * TRACK_ANGLE_STD * p
             x = (predicted - 1) * p - theta
-            b0 = math.erfc(-x / scale)
-            b1 = math.erfc(-(x + p) / scale)
-            b2 = math.erfc(-(x + 2.0 * p) / scale)
-            b3 = math.erfc(-(x + 3.0 * p) / scale)
-            cost_least = math.inf
+            b0 = _erfc(-x / scale)
+            b1 = _erfc(-(x + p) / scale)
+            b2 = _erfc(-(x + 2.0 * p) / scale)
+            b3 = _erfc(-(x + 3.0 * p) / scale)
+            cost_least = _INF
             for candidate, odds in ((predicted - 1, b1 - b0), (predicted, b2 - b1),
                                     (predicted + 1, b3 - b2)):
                 if candidate <= first or candidate > most or odds <= 1e-300:
@@ -1078,10 +1085,10 @@ class ToneRingCorrector:
                 li = candidate % n_teeth
                 nu = raw - w_pred + c * (e[li] - ef)
                 chi2 = nu * nu / (p00 + c * c * (v[li] + vf) + noise)
-                cost = 0.5 * (chi2 if chi2 < 50.0 else 50.0) - math.log(0.5 * odds)
+                cost = 0.5 * (chi2 if chi2 < 50.0 else 50.0) - _log(0.5 * odds)
                 if cost < cost_least:
                     cost_least, last = cost, candidate
-        least = first + math.ceil(pitches - 2.0 - LEAST_SLACK)
+        least = first + _ceil(pitches - 2.0 - LEAST_SLACK)
         if last < least:
             last = least
         if last > most:
@@ -1130,19 +1137,28 @@ class ToneRingCorrector:
 
     # -- the errors, by least squares over windows -----------------------------------------
 
-    def _design(self, samples: NDArray[np.float64],
+    @staticmethod
+    def _speed_basis(samples: NDArray[np.float64]) -> NDArray[np.float64]:
+        """An orthonormal basis of the whitened quadratics in time over ``samples``' rows."""
+        t, sigma = samples[:, 0], RELATIVE_NOISE * samples[:, 1]
+        tau = (t - t.mean()) / max(float(np.ptp(t)), 1e-9)
+        q, _ = np.linalg.qr(np.vander(tau, 3, increasing=True) / sigma[:, None])
+        return np.asarray(q, dtype=np.float64)
+
+    def _design(self, samples: NDArray[np.float64], q: NDArray[np.float64] | None = None,
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The whitened design of the errors and the observations, the speed eliminated.
 
         ``samples`` holds rows (time, speed, c, last edge, first edge). The
-        speed over them is a quadratic in time; projecting its columns out of
-        the weighted least squares leaves what only the errors explain.
+        speed over them is a quadratic in time (``q``, its `_speed_basis`);
+        projecting its columns out of the weighted least squares leaves what
+        only the errors explain.
         """
-        t, raw, c = samples[:, 0], samples[:, 1], samples[:, 2]
+        if q is None:
+            q = self._speed_basis(samples)
+        raw, c = samples[:, 1], samples[:, 2]
         li, fi = samples[:, 3].astype(np.intp), samples[:, 4].astype(np.intp)
         sigma = RELATIVE_NOISE * raw
-        tau = (t - t.mean()) / max(float(np.ptp(t)), 1e-9)
-        q, _ = np.linalg.qr(np.vander(tau, 3, increasing=True) / sigma[:, None])
         rows = np.arange(raw.size)
         d = np.zeros((raw.size, self.teeth))
         # omega_k = w_bar - c (e_l - e_f): the errors' columns, whitened
@@ -1186,12 +1202,16 @@ class ToneRingCorrector:
         rotated = mem.errors_rad[w][self._turn].T
         doubt = mem.variance_rad2[w][self._turn].T
         tried, chi2_rows, fit, designs = [], [], [], []
+        basis: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         for i, position in enumerate(positions):
             if not position.samples:
                 continue  # every sample lost, or none plausible
             tried.append(i)
             samples = np.array(position.samples[-TRY_SAMPLES:])
-            d, y = self._design(samples)
+            # the positions mostly keep the same samples: their speed basis is one
+            if basis is None or not np.array_equal(basis[0], samples[:, :2]):
+                basis = (samples[:, :2], self._speed_basis(samples))
+            d, y = self._design(samples, basis[1])
             designs.append((d, y))
             # corrected speeds w_bar = omega + c (e_l - e_f): the residual y - D e
             r2 = (y[:, None] - d @ rotated) ** 2
