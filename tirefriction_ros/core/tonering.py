@@ -362,6 +362,20 @@ class RingMemory:
 
 
 
+def _memory_of(memory: RingMemory | None, teeth: int, n_wheels: int) -> RingMemory:
+    """``memory`` (a new, empty one if None), checked to be of ``n_wheels`` rings of ``teeth``."""
+    out = RingMemory(teeth, n_wheels) if memory is None else memory
+    if not out.fits(teeth, n_wheels):
+        msg = f'ring memory of shape {out.errors_rad.shape}, expected {(n_wheels, teeth)}'
+        raise ValueError(msg)
+    return out
+
+
+def _rotations(teeth: int) -> NDArray[np.intp]:
+    """The rotations of a ring's teeth: row r holds (j + r) mod N."""
+    return (np.arange(teeth)[None, :] + np.arange(teeth)[:, None]) % teeth
+
+
 class _LearningBank:
     """Edge errors learnt from nothing: a bank of Kalman filters per wheel (module docstring).
 
@@ -395,14 +409,9 @@ class _LearningBank:
         self.pitch = 2.0 * math.pi / self.teeth
         self.min_speed_radps = float(min_speed_radps)
         self.updates = 0
-        self.memory = RingMemory(self.teeth, self.n_wheels) if memory is None else memory
-        if not self.memory.fits(self.teeth, self.n_wheels):
-            msg = (f'ring memory of shape {self.memory.errors_rad.shape}, '
-                   f'expected {(self.n_wheels, self.teeth)}')
-            raise ValueError(msg)
+        self.memory = _memory_of(memory, self.teeth, self.n_wheels)
         self._x = np.zeros((0, self.teeth + 2))
-        # rotation r of the teeth: row r holds (j + r) mod N
-        self._turn = (np.arange(self.teeth)[None, :] + np.arange(self.teeth)[:, None]) % self.teeth
+        self._turn = _rotations(self.teeth)
         self.reset()
 
     def reset(self) -> None:
@@ -603,11 +612,17 @@ class _LearningBank:
         if learn.any():
             self.updates += 1
         out = np.asarray(corrected[best], dtype=np.float64)
-        if ph > SETTLED_PHASES and np.all(np.where(
-                self._rotation[best] >= 0, self._learnt[best] >= SETTLED_MATCHED_SAMPLES,
-                self._learnt[best] >= SETTLED_SAMPLES)):
+        if ph > SETTLED_PHASES and self.settled.all():
             self._prune()
         return out
+
+    @property
+    def settled(self) -> NDArray[np.bool_]:
+        """Whether each wheel's best filter has settled (`SETTLED_SAMPLES`)."""
+        best = np.arange(self.n_wheels) * self.phases + self._best
+        return np.asarray(np.where(self._rotation[best] >= 0,
+                                   self._learnt[best] >= SETTLED_MATCHED_SAMPLES,
+                                   self._learnt[best] >= SETTLED_SAMPLES), dtype=bool)
 
     def _prune(self) -> None:
         """Keep each wheel's `SETTLED_PHASES` best filters, the best first."""
@@ -812,13 +827,8 @@ class ToneRingCorrector:
         self.phases = int(phases)
         self.pitch = 2.0 * math.pi / self.teeth
         self.min_speed_radps = float(min_speed_radps)
-        self.memory = RingMemory(self.teeth, self.n_wheels) if memory is None else memory
-        if not self.memory.fits(self.teeth, self.n_wheels):
-            msg = (f'ring memory of shape {self.memory.errors_rad.shape}, '
-                   f'expected {(self.n_wheels, self.teeth)}')
-            raise ValueError(msg)
-        # rotation r of the teeth: row r holds (j + r) mod N
-        self._turn = (np.arange(self.teeth)[None, :] + np.arange(self.teeth)[:, None]) % self.teeth
+        self.memory = _memory_of(memory, self.teeth, self.n_wheels)
+        self._turn = _rotations(self.teeth)
         self._started = False
         self.reset()
 
@@ -973,15 +983,13 @@ class ToneRingCorrector:
         bank = self._bank
         assert bank is not None
         corrected = bank.push(t_s, omega).tolist()
+        settled = bank.settled.tolist()
         learning = False
         for w in range(self.n_wheels):
             if self._mode[w] != _LEARNING:
                 continue
             out[w] = corrected[w]
-            row = w * bank.phases + int(bank._best[w])
-            settled = (SETTLED_MATCHED_SAMPLES if bank._rotation[row] >= 0
-                       else SETTLED_SAMPLES)
-            if bank._learnt[row] >= settled:
+            if settled[w]:
                 self._take_over(w)
             else:
                 learning = True
