@@ -306,6 +306,72 @@ def test_unlabelled_shape_calibration_recovers_the_classes_despite_a_heavy_tail(
     assert np.mean(ratios) <= 1.5, ratios
 
 
+def _secant_events(rng: np.random.Generator, n_low: int,
+                   n_high: int) -> tuple[list, np.ndarray, np.ndarray]:
+    """Fits whose curvature follows the brush model's secant effect, b = beta rho_c / k,
+    under noise, and whose slopes overlap more than `_slope_events`'s."""
+    from tirefriction_ros.core.regression import CurvatureFit, secant_curvature
+
+    rho = secant_curvature((0.6, 1.0), 0.4)
+    k = np.concatenate([22.0 * np.exp(rng.normal(0.0, 0.2, n_low)),
+                        32.0 * np.exp(rng.standard_t(4, n_high) * 0.2)])
+    y = np.concatenate([np.zeros(n_low, int), np.ones(n_high, int)])
+    b = 0.5 * rho[y] / k + rng.normal(0.0, 0.012, k.size)
+    fits = [CurvatureFit(1.0 / v, w, (1e-6, 0.0, 1e-4), 80) for v, w in zip(k, b, strict=True)]
+    return fits, k, y
+
+
+def _error(params: ClassifierParams, fits: list, k: np.ndarray, y: np.ndarray) -> float:
+    from tirefriction_ros.core.classifier import make_classifier
+
+    c = make_classifier(params)
+    d = [c.classify(v, 0.5, 1.0, f) for v, f in zip(k, fits, strict=True)]
+    return float(np.mean([(x.surface == 'dry') != t for x, t in zip(d, y, strict=True)
+                          if x.decided]))
+
+
+def test_unlabelled_shape_calibration_learns_the_curvature_of_the_secant_effect() -> None:
+    from tirefriction_ros.core.classifier import calibrate_shape_unlabelled
+
+    rng = np.random.default_rng(11)
+    template = ClassifierParams()
+    test, k_test, y_test = _secant_events(rng, 400, 600)
+    unlabelled, slope_only = [], []
+    for _ in range(5):
+        train, k, y = _secant_events(rng, 10, 18)
+        params = calibrate_shape_unlabelled(train, template, k, np.full(k.size, 1.0))
+        # b k of each class: 0.5 rho = 0.68 and 0.25, in the brush model's ratio 2.68
+        b = np.asarray(params.shape_mean).reshape(-1, 2)
+        relative = b[:, 1] * np.exp(b[:, 0])
+        assert 0.45 < relative[0] < 0.9 and 2.0 < relative[0] / relative[1] < 4.5, relative
+        unlabelled.append(_error(params, test, k_test, y_test))
+        labelled = calibrate_classifier(k, np.where(y == 1, 1.0, 0.6),
+                                        dataclasses.replace(template, method='likelihood'))
+        slope_only.append(_error(labelled, test, k_test, y_test))
+    # without labels the curvature still beats the labelled slope alone
+    assert np.mean(unlabelled) < 0.8 * np.mean(slope_only), (unlabelled, slope_only)
+
+
+def test_a_curvature_that_is_noise_costs_the_unlabelled_classes_little() -> None:
+    from tirefriction_ros.core.classifier import calibrate_shape_unlabelled, calibrate_unlabelled
+
+    rng = np.random.default_rng(12)
+    template = ClassifierParams()
+    test, k_test, y_test = _slope_events(rng, 400, 600)
+    shape, slope, cancelled = [], [], 0
+    for _ in range(8):
+        train, k, _ = _slope_events(rng, 10, 18)
+        params = calibrate_shape_unlabelled(train, template, k, np.full(k.size, 2.0))
+        means = np.asarray(params.shape_mean).reshape(-1, 2)
+        cancelled += int(means[0, 1] == means[1, 1] and params.shape_cov[1] == 0.0)
+        shape.append(_error(params, test, k_test, y_test))
+        slopes = calibrate_unlabelled(k, dataclasses.replace(template, method='likelihood'))
+        slope.append(_error(slopes, test, k_test, y_test))
+    # the brush model explains such a curvature no better than one mean: mostly left out
+    assert cancelled >= 5, cancelled
+    assert np.mean(shape) <= 1.1 * np.mean(slope), (shape, slope)
+
+
 def test_a_poor_fit_is_less_sure() -> None:
     import math
 

@@ -450,6 +450,60 @@ class CurvatureFit:
 NO_CURVATURE = CurvatureFit(math.nan, math.nan, (math.nan, math.nan, math.nan), 0)
 
 
+def secant_curvature(mu_max: ArrayLike, mu_cut: float) -> NDArray[np.float64]:
+    r"""The relative curvature b/a of the brush model's slip curve (Eq. 8) below mu_cut.
+
+    `fit_slip_curvature` of the noise-free brush curve
+
+    .. math::
+        \mu = \mu_{max}\big(1 - (1 - \sigma)^3\big), \qquad
+        |s| \propto 3\mu_{max}\sigma, \quad 0 \le \sigma \le 1,
+
+    for each ``mu_max``, with mu spread evenly over [0, mu_cut] as a crescendo
+    braking spreads it. To first order b/a = 1/(3 mu_max), the secant effect;
+    the higher terms widen the gap between surfaces as mu_cut nears mu_max.
+    The stiffness cancels, so the ratio between surfaces is the tyre's own
+    whatever its stiffness.
+
+    Parameters
+    ----------
+    mu_max : array_like, shape (c,)
+        Each surface's maximum friction coefficient, positive.
+    mu_cut : float
+        The fit's upper friction demand, positive; a surface with mu_max at
+        or below it is fitted up to just below its mu_max.
+
+    Returns
+    -------
+    ndarray, shape (c,)
+        b/a of each surface, 1/mu units.
+
+    Raises
+    ------
+    ValueError
+        If a mu_max or mu_cut is not positive.
+
+    Examples
+    --------
+    >>> [round(float(v), 3) for v in secant_curvature([0.6, 1.0], 0.01)]
+    [0.563, 0.336]
+    >>> r = secant_curvature([0.6, 1.0], 0.4)
+    >>> round(float(r[0] / r[1]), 2)
+    2.68
+    """
+    peaks = np.asarray(mu_max, dtype=np.float64).ravel()
+    if not (mu_cut > 0 and np.all(peaks > 0)):
+        msg = f'mu_max and mu_cut must be positive, got {peaks.tolist()!r} and {mu_cut!r}'
+        raise ValueError(msg)
+    out = np.empty(peaks.size)
+    for i, peak in enumerate(peaks):
+        mu = np.linspace(0.0, min(mu_cut, 0.999 * peak), 400)
+        sigma = 1.0 - np.cbrt(1.0 - mu / peak)
+        fit = fit_slip_curvature(-mu, -3.0 * peak * sigma, 0)
+        out[i] = fit.curvature / fit.compliance
+    return out
+
+
 def _sandwich(phi: NDArray[np.float64], e: NDArray[np.float64], lag: int) -> NDArray[np.float64]:
     """Newey-West covariance of least-squares coefficients, Bartlett weights over ``lag``."""
     scores = phi * e[:, None]
