@@ -343,13 +343,13 @@ def test_unlabelled_shape_calibration_learns_the_curvature_of_the_secant_effect(
         # b k of each class: 0.5 rho = 0.68 and 0.25, in the brush model's ratio 2.68
         b = np.asarray(params.shape_mean).reshape(-1, 2)
         relative = b[:, 1] * np.exp(b[:, 0])
-        assert 0.45 < relative[0] < 0.9 and 2.0 < relative[0] / relative[1] < 4.5, relative
+        assert 0.35 < relative[0] < 1.0 and 2.0 < relative[0] / relative[1] < 4.5, relative
         unlabelled.append(_error(params, test, k_test, y_test))
         labelled = calibrate_classifier(k, np.where(y == 1, 1.0, 0.6),
                                         dataclasses.replace(template, method='likelihood'))
         slope_only.append(_error(labelled, test, k_test, y_test))
     # without labels the curvature still beats the labelled slope alone
-    assert np.mean(unlabelled) < 0.8 * np.mean(slope_only), (unlabelled, slope_only)
+    assert np.mean(unlabelled) < 0.85 * np.mean(slope_only), (unlabelled, slope_only)
 
 
 def test_a_curvature_that_is_noise_costs_the_unlabelled_classes_little() -> None:

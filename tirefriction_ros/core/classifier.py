@@ -584,7 +584,7 @@ def calibrate_unlabelled(
         msg = f'unlabelled calibration needs at least {4 * n_class} slopes, got {x.size}'
         raise EstimationError(msg)
     gap = np.diff(np.log(np.asarray(template.k_mean, dtype=np.float64)))
-    r, _ = _slope_mixture(np.log(x), gap, template.unlabelled_gap_std, iterations)
+    r = _slope_mixture(np.log(x), gap, template.unlabelled_gap_std, iterations)
     total = r.sum(axis=0)
     if np.any(total < 2.0):
         msg = 'unlabelled calibration: a class lost its slopes; the surfaces do not separate'
@@ -753,7 +753,7 @@ def _pooled_moments(x: NDArray[np.float64], r: NDArray[np.float64],
     """Class means, pooled covariance and `shrinkage_intensity` of ``x`` with weights ``r``.
 
     ``curvature``, when given, holds the classes' curvature means (the
-    second column); the covariance is then about them. The intensity is
+    second column), and the covariance is about them. The intensity is
     that of the residuals from each event's likeliest class.
     """
     total = r.sum(axis=0)
@@ -938,9 +938,6 @@ ROBUST_ITERATIONS = 10
 #: Degrees of freedom of the Student-t components of the label-free slope mixture
 #: and of the robust class moments.
 DOF = 4.0
-#: Standard deviation of the log-normal prior on each class's curvature scale against
-#: the brush model's (`secant_curvature`): the tyre's shape sets the higher-order terms.
-SECANT_RATIO_STD = 0.3
 
 
 def _equal_shares(score: NDArray[np.float64], n_class: int) -> NDArray[np.float64]:
@@ -951,9 +948,8 @@ def _equal_shares(score: NDArray[np.float64], n_class: int) -> NDArray[np.float6
 
 
 def _slope_mixture(
-    x: NDArray[np.float64], gap: NDArray[np.float64], gap_std: float, iterations: int,
-    curvature: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    x: NDArray[np.float64], gap: NDArray[np.float64], gap_std: float, iterations: int
+) -> NDArray[np.float64]:
     r"""Responsibilities of a mixture of log k_cut with a prior on the gaps between classes.
 
     Student-t components (`DOF` degrees of freedom), so that a tail of very
@@ -968,22 +964,6 @@ def _slope_mixture(
         \frac{n_c(\bar x_c - m_c)}{s^2} + \frac{m_{c+1} - m_c - g_c}{\tau^2}
         - \frac{m_c - m_{c-1} - g_{c-1}}{\tau^2} = 0 .
 
-    With ``curvature``, the classes also differ in how the slip curve
-    bends (the secant effect, `secant_curvature`): each event's curvature
-    is a t variable about :math:`\beta_c / k_i`, with :math:`\beta_c =
-    \beta\,\rho_c\,e^{\delta_c}` for the brush model's relative
-    curvatures :math:`\rho_c`, one free scale :math:`\beta` (the tyre's
-    own) and :math:`\delta_c \sim N(0,` `SECANT_RATIO_STD` :math:`^2)`,
-    so that the gap between the classes' curvatures comes from the tyre
-    model, not from the split the slope finds.
-
-    Returns
-    -------
-    r : ndarray, shape (n, c)
-        The responsibilities.
-    beta : ndarray, shape (c,) or None
-        :math:`\beta_c`, without ``curvature`` None.
-
     Raises
     ------
     EstimationError
@@ -992,98 +972,64 @@ def _slope_mixture(
     n_class = gap.size + 1
     r = _equal_shares(x, n_class)
     u = np.ones((x.size, n_class))
-    u_b = np.ones((x.size, n_class))
-    beta = None
     for _ in range(iterations):
         total = r.sum(axis=0)
+        r_w = r * u
         if np.any(total < 1.0):
             msg = 'unlabelled calibration: a class lost its events; the surfaces do not separate'
             raise EstimationError(msg)
         weight = (total + 1.0) / (x.size + n_class)
-        mean, variance = _slope_classes(x, r * u, gap, gap_std)
+        weighted = r_w.sum(axis=0)
+        centre = (r_w * x[:, None]).sum(axis=0) / weighted
+        variance = float(np.sum(r_w * (x[:, None] - centre) ** 2) / x.size) + 1e-12
+        # normal equations of the means: data terms n_c / s^2, gap terms 1 / tau^2
+        system = np.diag(weighted / variance)
+        rhs = weighted * centre / variance
+        for c in range(n_class - 1):
+            t = 1.0 / gap_std**2
+            system[c, c] += t
+            system[c + 1, c + 1] += t
+            system[c, c + 1] -= t
+            system[c + 1, c] -= t
+            rhs[c] -= t * gap[c]
+            rhs[c + 1] += t * gap[c]
+        mean = np.linalg.solve(system, rhs)
+        variance = float(np.sum(r_w * (x[:, None] - mean) ** 2) / x.size) + 1e-12
         # Student t with DOF degrees of freedom: a far event weighs less (u < 1)
         d2 = (x[:, None] - mean) ** 2 / variance
         u = (DOF + 1.0) / (DOF + d2)
         log_p = np.log(weight) - 0.5 * (DOF + 1.0) * np.log1p(d2 / DOF)
-        if curvature is not None:
-            b, relative = curvature
-            compliance = np.exp(-x)
-            beta = _secant_scales(b, compliance, relative, r * u_b)
-            residual = b[:, None] - beta * compliance[:, None]
-            e2 = residual**2 / (float(np.sum(r * u_b * residual**2) / x.size) + 1e-12)
-            u_b = (DOF + 1.0) / (DOF + e2)
-            log_p -= 0.5 * (DOF + 1.0) * np.log1p(e2 / DOF)
         log_p -= log_p.max(axis=1, keepdims=True)
         r = np.exp(log_p)
         r /= r.sum(axis=1, keepdims=True)
-    return np.asarray(r, dtype=np.float64), beta
+    return np.asarray(r, dtype=np.float64)
 
 
-def _slope_classes(
-    x: NDArray[np.float64], w: NDArray[np.float64], gap: NDArray[np.float64], gap_std: float
-) -> tuple[NDArray[np.float64], float]:
-    """The M step of `_slope_mixture` in log k_cut: the class means and the shared variance."""
-    n_class = gap.size + 1
-    weighted = w.sum(axis=0)
-    centre = (w * x[:, None]).sum(axis=0) / weighted
-    variance = float(np.sum(w * (x[:, None] - centre) ** 2) / x.size) + 1e-12
-    # normal equations of the means: data terms n_c / s^2, gap terms 1 / tau^2
-    system = np.diag(weighted / variance)
-    rhs = weighted * centre / variance
-    for c in range(n_class - 1):
-        t = 1.0 / gap_std**2
-        system[c, c] += t
-        system[c + 1, c + 1] += t
-        system[c, c + 1] -= t
-        system[c + 1, c] -= t
-        rhs[c] -= t * gap[c]
-        rhs[c + 1] += t * gap[c]
-    mean = np.linalg.solve(system, rhs)
-    return mean, float(np.sum(w * (x[:, None] - mean) ** 2) / x.size) + 1e-12
-
-
-def _secant_scales(
-    b: NDArray[np.float64], compliance: NDArray[np.float64], relative: NDArray[np.float64],
-    w: NDArray[np.float64],
-) -> NDArray[np.float64]:
-    r"""The M step of the curvature term of `_slope_mixture`: :math:`\beta_c`.
-
-    The common scale by weighted least squares of :math:`b_i` on
-    :math:`\rho_c a_i`; each class's own scale then drawn towards it in
-    log space, its variance by the delta method against the prior's
-    `SECANT_RATIO_STD`.
-    """
-    design = relative[None, :] * compliance[:, None]
-    fit = (w * design * b[:, None]).sum(axis=0)
-    power = (w * design**2).sum(axis=0) + 1e-300
-    scale = float(fit.sum() / power.sum())
-    if scale <= 0:
-        return np.asarray(scale * relative, dtype=np.float64)
-    spread = float(np.sum(w * (b[:, None] - scale * design) ** 2) / b.size) + 1e-12
-    own = np.log(np.maximum(fit / power / scale, 1e-3))
-    own_variance = spread / (power * scale**2)
-    delta = own * SECANT_RATIO_STD**2 / (SECANT_RATIO_STD**2 + own_variance)
-    shaped = relative * np.exp(delta)
-    shaped_design = shaped[None, :] * compliance[:, None]
-    scale = float((w * shaped_design * b[:, None]).sum() / ((w * shaped_design**2).sum() + 1e-300))
-    return np.asarray(scale * shaped, dtype=np.float64)
-
-
-def _shows_secant_effect(
+def _secant_means(
     b: NDArray[np.float64], compliance: NDArray[np.float64], r: NDArray[np.float64],
     relative: NDArray[np.float64],
-) -> bool:
-    """Whether the brush model's curvature explains the events' better than one mean does.
+) -> NDArray[np.float64] | None:
+    r"""The classes' curvature means as the brush model shapes them; None if it does not fit.
 
-    Both fit one parameter: the brush model's scale, by least squares of
-    each event's curvature on its compliance times its classes' ``relative``
-    (weighted by the responsibilities ``r`` of the slope's mixture), and
-    one mean for all. A curvature that is noise is the second.
+    Each event's curvature is modelled as :math:`b_i = \beta \rho_c a_i`:
+    :math:`a_i = 1/k_i` its compliance, :math:`\rho_c` the brush model's
+    b/a of its class (``relative``, `secant_curvature`), :math:`\beta` one
+    scale for the tyre. The class is uncertain, so :math:`\beta` is the least
+    squares of :math:`b_i` on :math:`a_i \sum_c r_{ic} \rho_c`, the expected
+    regressor given the responsibilities ``r`` (regression calibration: a
+    sum of the squares over the classes would attenuate it). The class
+    means are then :math:`\beta \rho_c \bar a_c`, :math:`\bar a_c` the
+    class's mean compliance under ``r``. That one parameter must explain the
+    curvature better than one mean for all classes does: a curvature that
+    is noise does not show the secant effect.
     """
     design = (r * relative[None, :]).sum(axis=1) * compliance
     scale = float(design @ b / (design @ design + 1e-300))
-    return scale > 0 and float(np.sum((b - scale * design) ** 2)) < float(
-        np.sum((b - b.mean()) ** 2))
+    secant = float(np.sum((b - scale * design) ** 2))
+    if not (scale > 0 and secant < float(np.sum((b - b.mean()) ** 2))):
+        return None
+    return np.asarray(scale * relative * (r * compliance[:, None]).sum(axis=0) / r.sum(axis=0),
+                      dtype=np.float64)
 
 
 def calibrate_shape_unlabelled(
@@ -1101,19 +1047,14 @@ def calibrate_shape_unlabelled(
     on the gaps between the classes (centred on those of
     ``template.k_mean``, ``classifier.unlabelled_gap_std`` wide) and on the
     weights, so that a heavy tail of very stiff brakings cannot pass for a
-    class of its own and the classes cannot swap.
-
-    The curvature joins the mixture when the brush model explains it
-    better than one mean does (`_shows_secant_effect`). Its classes then
-    differ as the secant effect says (`secant_curvature`): the tyre sets one
-    scale, the brush model the ratio between the surfaces, give or take
-    `SECANT_RATIO_STD`. So the slope's split cannot lend the curvature a
-    spurious gap, and the curvature helps find the classes. Otherwise the
-    curvature has one mean for all classes and cancels.
-
-    Given the mixture's responsibilities, the (log k, b) statistics are the
-    weighted robust moments of `calibrate_shape`, uncorrelated, the
-    curvature's class means those of the mixture.
+    class of its own and the classes cannot swap. Given the mixture's
+    responsibilities, the (log k, b) statistics are the weighted robust
+    moments of `calibrate_shape`, uncorrelated: the classes found by the
+    slope would lend the curvature a spurious gap and correlation. So the
+    curvature's class means are the brush model's (`_secant_means`): the
+    surfaces' ratio is the secant effect's (`secant_curvature`), the scale
+    the tyre's. Where that model explains the curvature no better than one
+    mean, the curvature has one mean for all classes and cancels.
 
     Parameters
     ----------
@@ -1175,25 +1116,17 @@ def calibrate_shape_unlabelled(
                f'got {x.shape[0]}')
         raise EstimationError(msg)
     # the classes are found by the slope, the paper's statistic, in a mixture of log k_cut
-    # (slopes rise with mu_max), and by the curvature as far as the brush model shapes it
+    # (slopes rise with mu_max); the curvature's statistics are then learnt given them
     gap = np.diff(np.log(np.asarray(template.k_mean, dtype=np.float64)))
-    relative = secant_curvature(template.mu_max, template.mu_cut)
-    compliance = np.exp(-x[:, 0])
-    r, beta = _slope_mixture(x[:, 0], gap, template.unlabelled_gap_std, iterations)
-    if _shows_secant_effect(x[:, 1], compliance, r, relative):
-        r, beta = _slope_mixture(x[:, 0], gap, template.unlabelled_gap_std, iterations,
-                                 curvature=(x[:, 1], relative))
+    r = _slope_mixture(x[:, 0], gap, template.unlabelled_gap_std, iterations)
     weight = (r.sum(axis=0) + 1.0) / (x.shape[0] + n_class)
-    if beta is None:
-        mean, pooled, intensity = _pooled(x, r)
-        # a curvature without the secant effect is noise, and the classes found by the slope
-        # would lend it a spurious gap: one mean for all, uncorrelated, so that it cancels
-        mean[:, 1] = np.mean(x[:, 1])
-    else:
-        curvature = beta * (r * compliance[:, None]).sum(axis=0) / r.sum(axis=0)
-        mean, pooled, intensity = _pooled(x, r, curvature)
+    curvature = _secant_means(x[:, 1], np.exp(-x[:, 0]), r,
+                              secant_curvature(template.mu_max, template.mu_cut))
+    mean, pooled, intensity = _pooled(x, r, curvature)
     cov = _regularised(pooled, intensity, template.shape_shrinkage)
-    # the slope's split would lend the two a spurious correlation as well
+    if curvature is None:
+        # a curvature without the secant effect: one mean for all, so that it cancels
+        mean[:, 1] = np.mean(x[:, 1])
     cov[0, 1] = cov[1, 0] = 0.0
     order = np.argsort(mean[:, 0])
     mean, weight = mean[order], weight[order]
