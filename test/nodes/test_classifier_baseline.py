@@ -83,9 +83,12 @@ def test_learns_the_classes_saves_them_and_reloads_them_after_a_restart(
         assert learnt.k_mean[0] == pytest.approx(SLIPPERY_K, abs=3.0)
         assert learnt.k_mean[1] == pytest.approx(DRY_K, abs=4.0)
         assert node.config.classifier.k_mean == (20.7, 30.4), 'the parameters stay as set'
+        # the brakings' curvature fits teach the default shape method its classes too
+        assert learnt.method == 'shape' and learnt.shape_mean != node.config.classifier.shape_mean
         saved = json.loads(state.read_text())
         assert len(saved['slopes']) == 12 and node.baseline_saved == 12
-        assert 'learnt from 12 brakings' in node.health()[2]['baseline']
+        assert 'learnt from 12 brakings: k_mean' in node.health()[2]['baseline']
+        assert 'slope classes only' not in node.health()[2]['baseline']
     finally:
         node.destroy_node()
 

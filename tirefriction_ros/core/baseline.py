@@ -2,10 +2,11 @@
 
 The dry-road slope spans 15 to 100 across vehicles and drifts with tyre
 wear, pressure and temperature, so fixed class statistics cannot serve every
-car. `OnlineBaseline` keeps the slopes k_cut (and their k_std) of the newest
-brakings and refits the classes after each one with the same mixture fit as
-``tirefriction calibrate --unlabelled`` (`calibrate_unlabelled`, one code
-path). Its state is a small JSON document that `save_state` writes
+car. `OnlineBaseline` keeps the slopes k_cut (their k_std, and the slip
+curve's curvature fit) of the newest brakings and refits the classes after
+each one with the same fits as ``tirefriction calibrate --unlabelled``
+(`calibrate_shape_unlabelled`, then `calibrate_unlabelled`: one code path).
+Its state is a small JSON document that `save_state` writes
 atomically (a temporary file in the same directory, flushed, then
 ``os.replace``), so a crash leaves the old state or the new one, never half
 of one; `load_state` checks it.
@@ -35,17 +36,25 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tirefriction_ros.core.classifier import calibrate_unlabelled
+from tirefriction_ros.core.classifier import calibrate_shape_unlabelled, calibrate_unlabelled
 from tirefriction_ros.core.errors import EstimationError, TireFrictionError
+from tirefriction_ros.core.regression import CurvatureFit
 
 if TYPE_CHECKING:
     from tirefriction_ros.core.estimator import EventEstimate
     from tirefriction_ros.core.params import BaselineParams, ClassifierParams, EstimatorConfig
 
-#: Version of the state document; another version is not read.
-STATE_VERSION = 1
+#: Version of the state document; another version is not read, but for version 1
+#: (slopes without curvature fits).
+STATE_VERSION = 2
 #: The fields of ``classifier`` that the baseline learns.
 LEARNT = ('k_mean', 'k_std', 'k_threshold', 'k_noise_std')
+#: The fields of method 'shape' it learns as well, once the curvature fits allow.
+LEARNT_SHAPE = ('shape_mean', 'shape_cov', 'shape_noise_cov', 'prior', 'min_probability')
+
+#: One braking as the baseline keeps it: k_cut, its k_std (NaN if unknown) and the
+#: curvature fit behind it (None if there is none).
+Braking = tuple[float, float, CurvatureFit | None]
 
 
 def learnable(estimate: EventEstimate, config: EstimatorConfig) -> bool:
@@ -67,7 +76,7 @@ class BaselineStateError(TireFrictionError):
 
 
 class OnlineBaseline:
-    """The newest brakings' slopes and the classes fitted to them.
+    """The newest brakings' slopes and curvatures, and the classes fitted to them.
 
     Parameters
     ----------
@@ -82,53 +91,72 @@ class OnlineBaseline:
     fitted : ClassifierParams or None
         The last fit; None before ``min_brakings`` slopes, or while the
         slopes do not separate into the classes.
+    shape_learnt : bool
+        Whether ``fitted`` holds the statistics of method 'shape' too: the
+        curvature fits allowed them (`calibrate_shape_unlabelled`).
     """
 
     def __init__(self, params: BaselineParams, template: ClassifierParams) -> None:
         self.params = params
         self.template = template
-        self.slopes: deque[tuple[float, float]] = deque(maxlen=params.window)
+        self.slopes: deque[Braking] = deque(maxlen=params.window)
+        self.shape_learnt = False
         self.fitted: ClassifierParams | None = None
         self.last_error = ''
 
-    def push(self, k: float, k_std: float) -> ClassifierParams | None:
-        """Add one braking's slope at ``template.mu_cut``; refit; return the new fit.
+    def push(self, k: float, k_std: float,
+             shape: CurvatureFit | None = None) -> ClassifierParams | None:
+        """Add one braking's slope (and curvature fit) at ``template.mu_cut``; refit.
 
-        A slope that is not finite and positive is ignored. Returns None when
-        nothing was refitted (too few slopes, or the fit failed: the old fit
-        stays, and ``last_error`` says why).
+        A slope that is not finite and positive is ignored. Returns the new
+        fit, or None when nothing was refitted (too few slopes, or the fit
+        failed: the old fit stays, and ``last_error`` says why).
         """
         if not (math.isfinite(k) and k > 0):
             return None
-        self.slopes.append((float(k), float(k_std) if math.isfinite(k_std) else math.nan))
+        self.slopes.append((float(k), float(k_std) if math.isfinite(k_std) else math.nan,
+                            shape))
         return self.refit()
 
     def refit(self) -> ClassifierParams | None:
-        """Fit the classes to the slopes kept (`calibrate_unlabelled`); None if it cannot."""
+        """Fit the classes to the brakings kept; None if the slopes do not allow it.
+
+        The slope classes by `calibrate_unlabelled`; where the curvature fits
+        allow, after the statistics of method 'shape' by
+        `calibrate_shape_unlabelled`, as ``calibrate --unlabelled`` does.
+        """
         if len(self.slopes) < self.params.min_brakings:
             return None
         k = np.array([x[0] for x in self.slopes])
         k_std = np.array([x[1] for x in self.slopes])
         try:
-            fitted = calibrate_unlabelled(k, self.template, k_std)
+            shaped = calibrate_shape_unlabelled([x[2] for x in self.slopes], self.template,
+                                                k, k_std)
+        except EstimationError:
+            shaped = None
+        try:
+            fitted = calibrate_unlabelled(k, shaped or self.template, k_std)
         except EstimationError as err:
             self.last_error = str(err)
             return None
         self.last_error = ''
         self.fitted = fitted
+        self.shape_learnt = shaped is not None
         return fitted
 
     def apply(self, classifier: ClassifierParams) -> ClassifierParams:
         """``classifier`` with the learnt class statistics, or as it is before a fit.
 
-        The baseline learns slope classes, so a ``shape`` classifier (whose
-        curvature classes it does not learn) decides by the learnt slope
-        likelihoods (``likelihood``) once there is a fit.
+        A ``shape`` classifier takes the learnt (log k, b) statistics too;
+        while the curvature fits do not allow them (too few, or none), it
+        decides by the learnt slope likelihoods (``likelihood``).
         """
         if self.fitted is None or self.fitted.surfaces != classifier.surfaces:
             return classifier
         learnt = {f: getattr(self.fitted, f) for f in LEARNT}
-        if classifier.method == 'shape':
+        if classifier.method == 'shape' and self.shape_learnt:
+            learnt.update({f: getattr(self.fitted, f) for f in LEARNT_SHAPE})
+        elif classifier.method == 'shape':
             learnt['method'] = 'likelihood'
         return dataclasses.replace(classifier, **learnt)
 
@@ -138,7 +166,8 @@ class OnlineBaseline:
             'version': STATE_VERSION,
             'surfaces': list(self.template.surfaces),
             'mu_cut': self.template.mu_cut,
-            'slopes': [[k, None if math.isnan(s) else s] for k, s in self.slopes],
+            'slopes': [[k, None if math.isnan(s) else s, _shape_state(shape)]
+                       for k, s, shape in self.slopes],
         }
 
     def restore(self, state: dict[str, Any]) -> None:
@@ -154,24 +183,41 @@ class OnlineBaseline:
             version = state['version']
             surfaces = tuple(state['surfaces'])
             mu_cut = float(state['mu_cut'])
-            slopes = [(float(k), math.nan if s is None else float(s))
-                      for k, s in state['slopes']]
-        except (KeyError, TypeError, ValueError) as err:
+            if version not in (1, STATE_VERSION):
+                msg = f'baseline state version {version!r}, expected {STATE_VERSION}'
+                raise BaselineStateError(msg)
+            slopes: list[Braking] = [
+                (float(row[0]), math.nan if row[1] is None else float(row[1]),
+                 _shape_of(row[2]) if version > 1 else None)
+                for row in state['slopes']]
+        except (KeyError, IndexError, TypeError, ValueError) as err:
             msg = f'malformed baseline state ({type(err).__name__}: {err})'
             raise BaselineStateError(msg) from None
-        if version != STATE_VERSION:
-            msg = f'baseline state version {version!r}, expected {STATE_VERSION}'
-            raise BaselineStateError(msg)
         if surfaces != self.template.surfaces or mu_cut != self.template.mu_cut:
             msg = (f'baseline state learnt for classes {list(surfaces)!r} at mu_cut {mu_cut:g}, '
                    f'not {list(self.template.surfaces)!r} at {self.template.mu_cut:g}')
             raise BaselineStateError(msg)
-        if not all(math.isfinite(k) and k > 0 for k, _ in slopes):
+        if not all(math.isfinite(k) and k > 0 for k, _, _ in slopes):
             msg = 'baseline state holds slopes that are not finite and positive'
             raise BaselineStateError(msg)
         self.slopes = deque(slopes, maxlen=self.params.window)
         self.fitted = None
         self.refit()
+
+
+def _shape_state(shape: CurvatureFit | None) -> list[float] | None:
+    """A curvature fit as the state keeps it: a, b, the covariance triple and n."""
+    if shape is None or not shape.valid:
+        return None
+    return [shape.compliance, shape.curvature, *shape.cov, shape.n]
+
+
+def _shape_of(row: list[float] | None) -> CurvatureFit | None:
+    """The curvature fit of `_shape_state`'s row."""
+    if row is None:
+        return None
+    a, b, va, cab, vb, n = row
+    return CurvatureFit(float(a), float(b), (float(va), float(cab), float(vb)), int(n))
 
 
 def save_state(path: str | os.PathLike[str], state: dict[str, Any]) -> None:

@@ -470,8 +470,9 @@ class BaselineParams(ParamGroup):
 
     learn: bool = param(
         False, "Learn the vehicle's classes (classifier.k_mean, k_std, k_threshold, "
-        'k_noise_std) from the brakings the classifier node sees, without labels '
-        '(the mixture fit of calibrate --unlabelled), and decide with them.',
+        'k_noise_std, and for method shape its shape_* statistics, prior and '
+        'min_probability) from the brakings the classifier node sees, without labels '
+        '(the fits of calibrate --unlabelled), and decide with them.',
     )
     state_file: str = param(
         '', 'File that keeps the learnt baseline across restarts, written atomically after '

@@ -47,10 +47,11 @@ NaN is ``''``.
 
 With ``baseline.learn`` the node learns the vehicle's classes from the
 brakings it sees, without labels (`tirefriction_ros.core.baseline`, the
-mixture fit of ``calibrate --unlabelled``), and decides with them: after each
+fits of ``calibrate --unlabelled``), and decides with them: after each
 braking with a slope at mu_cut it refits ``classifier.k_mean``, ``k_std``,
-``k_threshold`` and ``k_noise_std``. With ``baseline.state_file`` the slopes
-are kept in that file, written atomically after each braking and reloaded at
+``k_threshold`` and ``k_noise_std``, and for method ``shape`` its (log k, b)
+statistics from the brakings' curvature fits. With ``baseline.state_file``
+the brakings are kept in that file, written atomically after each braking and reloaded at
 start; a missing file starts a fresh baseline, and so does an unreadable or
 corrupt one, with a warning that says why. The health status says what the
 baseline holds (``baseline``).
@@ -261,13 +262,14 @@ class MuMaxClassifierNode(EstimatorNode):
             return f'{n} of {self.config.baseline.min_brakings} brakings for a first fit{why}'
         means = ', '.join(f'{s} {m:.1f}' for s, m in zip(fitted.surfaces, fitted.k_mean,
                                                         strict=True))
-        return f'learnt from {n} brakings: k_mean {means}'
+        shape = '' if self.baseline.shape_learnt else ', slope classes only'
+        return f'learnt from {n} brakings: k_mean {means}{shape}'
 
     def learn(self, estimate: EventEstimate) -> None:
         """Teach the baseline one braking; refit, decide with the new classes, save the state."""
         if not (self.config.baseline.learn and learnable(estimate, self.config)):
             return
-        fitted = self.baseline.push(estimate.k, estimate.k_std)
+        fitted = self.baseline.push(estimate.k, estimate.k_std, estimate.shape)
         if fitted is not None:
             done = self.estimators.reconfigure(self.effective_config())
             for estimate_done in done:
