@@ -229,8 +229,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def cmd_accuracy(args: argparse.Namespace) -> int:
     """Every method side by side on the same seeded scenarios."""
+    from tirefriction_ros.core.errors import ConfigError
     from tirefriction_ros.sim.scenario import load_campaign
     from tirefriction_ros.tools.accuracy import (
+        CALIBRATION_SEED,
         DRIVES,
         METHODS,
         SCENARIOS,
@@ -242,6 +244,11 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
 
     campaign = load_campaign(args.campaign or default_campaign_path())
     seeds = [campaign.seed + i for i in range(args.seeds)]
+    calibration_seed = (CALIBRATION_SEED if args.calibration_seed is None
+                        else args.calibration_seed)
+    if calibration_seed in seeds:
+        msg = f'--calibration-seed {calibration_seed} is one of the test seeds {seeds!r}'
+        raise ConfigError(msg)
     names = [v for v in (args.vehicle or ACCURACY_VEHICLES) if v != 'none']
     vehicles = {name: load_campaign(campaign_path(name)) for name in dict.fromkeys(names)}
     scenarios = args.scenario or (*SCENARIOS, DRIVES)
@@ -251,7 +258,7 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
     document = _clean(accuracy(
         campaign, _config(args.params), seeds=seeds, scenarios=scenarios,
         methods=args.method or METHODS, jobs=args.jobs, quiet=args.quiet, drives=drives,
-        vehicles=vehicles,
+        vehicles=vehicles, calibration_seed=calibration_seed,
         drive_seeds=None if drives is None else [drives.seed + i for i in range(args.seeds)],
     ))
     print(format_table(document['table']))
@@ -438,6 +445,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--campaign', type=Path, help='campaign (default: the paper campaign)')
     p.add_argument('--seeds', type=int, default=5, metavar='N',
                    help="test campaigns: the campaign's seed and the N-1 after it (default 5)")
+    p.add_argument('--calibration-seed', type=int, metavar='SEED',
+                   help='seed of the labelled calibration campaign (default 1; the '
+                   'label-free method sees it without its labels)')
     p.add_argument('--scenario', action='append', choices=ACCURACY_SCENARIOS,
                    help='run only this scenario (repeatable; default all); surface_change: '
                    'the fused road belief on dry -> soapy -> dry drives')

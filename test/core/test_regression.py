@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -202,3 +203,24 @@ def test_curvature_fit_covariance_matches_the_spread_over_noise_draws() -> None:
     claimed = np.sqrt(np.mean([f.cov[2] for f in fits]))
     assert 0.8 < claimed / spread < 1.25, (claimed, spread)
     assert not fit_slip_curvature([0.1, 0.2, 0.3], [0.01, 0.02, 0.03], 0).valid
+
+
+def test_the_secant_curvature_is_the_brush_models_bend() -> None:
+    from tirefriction_ros.core.regression import fit_slip_curvature, secant_curvature
+
+    # to first order b/a = 1/(3 mu_max)
+    np.testing.assert_allclose(secant_curvature([0.6, 1.0], 1e-3), [1 / 1.8, 1 / 3], rtol=2e-3)
+    # the gap between the surfaces widens as mu_cut nears the lower mu_max
+    ratios = [float(np.divide(*secant_curvature([0.6, 1.0], c))) for c in (0.1, 0.2, 0.3, 0.4)]
+    assert all(a < b for a, b in itertools.pairwise(ratios))
+    assert 1.6 < ratios[0] < ratios[-1] < 3.0
+    # a brush curve with any stiffness, fitted as a braking is, gives the same b/a
+    mu = np.linspace(0.0, 0.4, 300)
+    slip = 3.0 * 0.6 * (1.0 - np.cbrt(1.0 - mu / 0.6)) / 25.0
+    fit = fit_slip_curvature(-mu, -slip, 0)
+    assert fit.curvature / fit.compliance == pytest.approx(secant_curvature([0.6], 0.4)[0],
+                                                           rel=0.02)
+    with pytest.raises(ValueError, match='positive'):
+        secant_curvature([0.6, -1.0], 0.4)
+    with pytest.raises(ValueError, match='positive'):
+        secant_curvature([0.6, 1.0], 0.0)

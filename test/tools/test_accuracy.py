@@ -63,6 +63,18 @@ def test_every_method_at_every_table_demand(document: dict) -> None:
     assert rows['paper', 'unlabelled']['0.4'] == 'not calibrated'
 
 
+def test_the_calibration_seed_is_chosen_and_never_a_test_seed(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    args = ['accuracy', '--seeds', '1', '--scenario', 'paper', '--vehicle', 'none', '--method',
+            'paper', '--quiet', '--jobs', '1']
+    assert main([*args, '--calibration-seed', '2003']) == 1
+    assert '--calibration-seed 2003 is one of the test seeds [2003]' in capsys.readouterr().err
+    out = tmp_path / 'a.json'
+    assert main([*args, '--calibration-seed', '7', '--json', str(out)]) == 0
+    document = json.loads(out.read_text())
+    assert document['calibration_seed'] == 7 and document['seeds'] == [2003]
+
+
 def test_every_braked_wheel_is_scored(document: dict) -> None:
     # 4 brakings: one wheel in the paper's protocol, four with every wheel braking
     paper = document['scenarios']['paper']['results']['paper']['0.4']
