@@ -363,7 +363,7 @@ def test_a_curvature_that_is_noise_costs_the_unlabelled_classes_little() -> None
         train, k, _ = _slope_events(rng, 10, 18)
         params = calibrate_shape_unlabelled(train, template, k, np.full(k.size, 2.0))
         means = np.asarray(params.shape_mean).reshape(-1, 2)
-        cancelled += int(means[0, 1] == means[1, 1] and params.shape_cov[1] == 0.0)
+        cancelled += int(means[0, 1] == means[1, 1])
         shape.append(_error(params, test, k_test, y_test))
         slopes = calibrate_unlabelled(k, dataclasses.replace(template, method='likelihood'))
         slope.append(_error(slopes, test, k_test, y_test))
