@@ -229,7 +229,6 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def cmd_accuracy(args: argparse.Namespace) -> int:
     """Every method side by side on the same seeded scenarios."""
-    from tirefriction_ros.core.errors import ConfigError
     from tirefriction_ros.sim.scenario import load_campaign
     from tirefriction_ros.tools.accuracy import (
         CALIBRATION_SEED,
@@ -246,9 +245,6 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
     seeds = [campaign.seed + i for i in range(args.seeds)]
     calibration_seed = (CALIBRATION_SEED if args.calibration_seed is None
                         else args.calibration_seed)
-    if calibration_seed in seeds:
-        msg = f'--calibration-seed {calibration_seed} is one of the test seeds {seeds!r}'
-        raise ConfigError(msg)
     names = [v for v in (args.vehicle or ACCURACY_VEHICLES) if v != 'none']
     vehicles = {name: load_campaign(campaign_path(name)) for name in dict.fromkeys(names)}
     scenarios = args.scenario or (*SCENARIOS, DRIVES)

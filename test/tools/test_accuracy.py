@@ -68,7 +68,7 @@ def test_the_calibration_seed_is_chosen_and_never_a_test_seed(
     args = ['accuracy', '--seeds', '1', '--scenario', 'paper', '--vehicle', 'none', '--method',
             'paper', '--quiet', '--jobs', '1']
     assert main([*args, '--calibration-seed', '2003']) == 1
-    assert '--calibration-seed 2003 is one of the test seeds [2003]' in capsys.readouterr().err
+    assert 'calibration seed 2003 is one of the test seeds [2003]' in capsys.readouterr().err
     out = tmp_path / 'a.json'
     assert main([*args, '--calibration-seed', '7', '--json', str(out)]) == 0
     document = json.loads(out.read_text())

@@ -105,6 +105,19 @@ SETTLE_BRAKINGS = 2
 DRIVE_GAP_S = 3.0
 
 
+def check_calibration_seed(calibration_seed: int, test_seeds: Sequence[int]) -> None:
+    """Refuse a calibration campaign that is also scored.
+
+    Raises
+    ------
+    ConfigError
+        If ``calibration_seed`` is one of ``test_seeds``.
+    """
+    if calibration_seed in test_seeds:
+        msg = f'calibration seed {calibration_seed} is one of the test seeds {list(test_seeds)!r}'
+        raise ConfigError(msg)
+
+
 def scenario_setup(
     name: str, campaign: Campaign, config: EstimatorConfig
 ) -> tuple[Campaign, EstimatorConfig]:
@@ -420,9 +433,7 @@ def accuracy(
     """
     scenarios = [n for n in scenarios if n != DRIVES]
     test_seeds = list(seeds) if seeds is not None else [campaign.seed + i for i in range(5)]
-    if calibration_seed in test_seeds:
-        msg = f'the calibration seed {calibration_seed} must not be a test seed {test_seeds!r}'
-        raise ValueError(msg)
+    check_calibration_seed(calibration_seed, test_seeds)
     document: dict[str, Any] = {
         'seeds': test_seeds, 'calibration_seed': calibration_seed,
         'methods': list(methods), 'mu_cuts': list(TABLE_MU_CUTS), 'scenarios': {},
@@ -549,10 +560,7 @@ def vehicle_accuracy(
         vehicle_config = dataclasses.replace(config, vehicle=campaign.vehicle,
                                              wheels=campaign.wheels)
         test_seeds = [campaign.seed + i for i in range(seeds)]
-        if calibration_seed in test_seeds:
-            msg = (f'the calibration seed {calibration_seed} must not be a test seed '
-                   f'{test_seeds!r}')
-            raise ValueError(msg)
+        check_calibration_seed(calibration_seed, test_seeds)
         by_seed = run_events(campaign, {'paper': vehicle_config}, [calibration_seed, *test_seeds],
                              jobs=jobs, label=f'accuracy {name}', quiet=quiet)['paper']
         calibration = by_seed.pop(calibration_seed)
