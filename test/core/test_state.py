@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from tirefriction_ros.core import state
 from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.core.forces import (
     brake_shares,
@@ -70,7 +71,9 @@ def _drive(n: int = 600, dt: float = 0.01) -> tuple[np.ndarray, np.ndarray, np.n
     return t, v, a
 
 
-def test_reference_speed_is_fused_with_its_latency() -> None:
+def test_reference_speed_is_fused_with_its_latency(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the latency model, with the reference fused through the braking (no hold)
+    monkeypatch.setattr(state, 'REFERENCE_HOLD_DEMAND', math.inf)
     rng = np.random.default_rng(11)
     t, v, a = _drive()
     latency = 0.2
@@ -119,3 +122,70 @@ def test_with_an_imu_the_observer_integrates_it_through_the_braking() -> None:
     # the slip of the least-slipping wheel would be 1% of 6/9.81 of 14 m/s = 0.09 m/s
     assert abs(err[-1]) < 0.06, err[-1]
     assert 0.0 < stds[-1] < 0.15, stds[-1]
+
+
+def _slip_fit(seed: int, coast_s: float = 4.0, k: float = 30.0) -> tuple[float, float]:
+    """Slope error and curvature b/a of a linear slip curve seen through the filter's speed.
+
+    A coast, then a braking ramping to -6 m/s^2; 20 Hz reference (0.03 m/s), IMU with a
+    drawn bias. The wheel's slip is exactly mu/k, so all that bends it is the speed.
+    """
+    rng = np.random.default_rng(seed)
+    dt = 0.01
+    t = np.arange(round((coast_s + 3.0) / dt)) * dt
+    a = np.where(t < coast_s, 0.0, -np.minimum(t - coast_s, 3.0) * 2.0)
+    v = 20.0 + np.cumsum(a) * dt
+    mu = a / 9.81
+    f = GroundSpeedFilter(0.03, 0.0, 0.05, 0.5)
+    bias = rng.normal(0.0, 0.02)
+    speed = np.zeros(t.size)
+    for i in range(t.size):
+        ref = float(v[i] + rng.normal(0.0, 0.03)) if i % 5 == 0 else None
+        imu = float(a[i] + bias + rng.normal(0.0, 0.05))
+        speed[i] = f.step(round(t[i] * 1e9), ref_mps=ref, imu_mps2=imu).speed_mps
+    s = v * (1.0 + mu / k) / speed - 1.0
+    sel = (t >= coast_s) & (np.abs(mu) <= 0.4)
+    ones = np.ones(int(sel.sum()))
+    line, *_ = np.linalg.lstsq(np.c_[mu[sel], ones], s[sel], rcond=None)
+    quad, *_ = np.linalg.lstsq(np.c_[mu[sel], mu[sel] ** 2, ones], s[sel], rcond=None)
+    return (1.0 / line[0] - k) / k, quad[1] / quad[0]
+
+
+def test_holding_the_reference_through_a_braking_keeps_its_noise_out_of_the_curvature(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    held = np.array([_slip_fit(seed) for seed in range(40)])
+    monkeypatch.setattr(state, 'REFERENCE_HOLD_DEMAND', math.inf)
+    fused = np.array([_slip_fit(seed) for seed in range(40)])
+    # measured: b/a scatters by 0.19 held against 0.28 fused (the brush model's b/a is
+    # 0.33 on a dry road, 0.55 on a soapy one). The slope's scatter grows, 4.6% against
+    # 3.5%, and it reads 7% low held: a shift that the calibration of the classes absorbs
+    assert np.std(held[:, 1]) < 0.8 * np.std(fused[:, 1]), (held.std(axis=0), fused.std(axis=0))
+    assert np.std(held[:, 0]) < 0.06, held.std(axis=0)
+
+
+def test_a_long_braking_takes_the_reference_again() -> None:
+    """A hold lasts at most REFERENCE_HOLD_MAX_S: an IMU that drifts is caught after it."""
+    f = GroundSpeedFilter(0.03, 0.0, 0.05, 0.5)
+    dt, v, errors = 0.01, 20.0, {}
+    for i in range(1200):
+        t = i * dt
+        a = -1.0 if t >= 1.0 else 0.0  # 0.1 g, for 11 s
+        v += a * dt
+        # from the braking on, the IMU reads 0.2 m/s^2 off: a bias the filter has not seen
+        imu = a + (0.2 if t >= 1.0 else 0.0)
+        e = f.step(round(t * 1e9), ref_mps=v if i % 5 == 0 else None, imu_mps2=imu)
+        errors[round(t, 2)] = e.speed_mps - v
+    # held: the speed follows the IMU off, by 0.2 m/s^2 times the hold so far
+    assert 0.5 < errors[5.5] < 1.0, errors[5.5]
+    # after 5 s the reference is fused again, and the speed comes back to it
+    assert abs(errors[11.99]) < 0.05, errors[11.99]
+    assert f.source == 'reference'
+
+
+def test_without_an_imu_the_reference_is_never_held() -> None:
+    f = GroundSpeedFilter(0.03, 0.0, 0.05, 0.5)
+    t, v, _ = _drive()
+    for i in range(t.size):
+        e = f.step(round(t[i] * 1e9), ref_mps=float(v[i]) if i % 5 == 0 else None)
+    # the exact reference, fused through the braking: the speed stays on it
+    assert abs(e.speed_mps - v[-1]) < 0.02 and e.source == 'reference'

@@ -9,6 +9,16 @@ filter fuses what there is:
   a low rate, noise and a latency; each message is one update, with the
   latency taken into account, rather than an interpolation;
 * the IMU's forward acceleration, whose constant bias is a state;
+* through a braking, with an IMU, the external speed is held back (above a
+  friction demand of `REFERENCE_HOLD_DEMAND`, for at most
+  `REFERENCE_HOLD_MAX_S`): the speed follows the IMU alone. Each reference
+  fused there moves the speed by a share of its noise, and these steps
+  bend the slip curve below mu_cut, whose curvature carries mu_max (the
+  secant effect the `shape` classifier reads). The IMU's error instead
+  grows smoothly, as a ramp, which goes into the fit's slope and offset
+  rather than its curvature. Below that demand the wheels roll nearly
+  freely, and the least-slipping one corrects the speed beside the
+  reference;
 * without a recent external speed, the least-slipping wheel, as ABS units
   do: the fastest wheel while braking, the slowest while driving. Its
   error is a slip, a bias rather than white noise, so above a friction
@@ -54,6 +64,15 @@ WHEEL_SLIP_PER_DEMAND = 0.05
 #: Above this friction demand (|acceleration| / g) every wheel slips: the wheels stop
 #: correcting the speed, and the filter integrates the IMU (or its model) alone.
 WHEEL_TRUST_DEMAND = 0.15
+#: Above this friction demand, with an IMU, the external speed is held back and the
+#: wheels stop correcting the speed beside it. `tirefriction accuracy`, every wheel
+#: braking with a 20 Hz reference, 15 seeds, shape at mu_cut 0.4 with the tone-ring
+#: correction on: 0.03, 0.05 and 0.1 gave 6.8%, 6.0% and 6.3% wrong, against 10.5%
+#: with the reference fused throughout.
+REFERENCE_HOLD_DEMAND = 0.05
+#: The longest hold, s: an ordinary braking's fit (below mu_cut) is over within it;
+#: a longer braking (a long hill) takes the reference again, not an IMU drifting on.
+REFERENCE_HOLD_MAX_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -146,6 +165,7 @@ class GroundSpeedFilter:
         self.p = np.diag(np.square(PRIOR_STD))
         self._stamp_ns: int | None = None
         self._last_ref_ns: int | None = None
+        self._hold_since_ns: int | None = None
         self._initialised = False
         self.source = 'none'
 
@@ -222,17 +242,23 @@ class GroundSpeedFilter:
         elif self._stamp_ns is not None and stamp_ns > self._stamp_ns:
             self._predict((stamp_ns - self._stamp_ns) / NS_PER_S)
             self._stamp_ns = stamp_ns
-        if imu_mps2 is not None and math.isfinite(imu_mps2):
-            self._update(np.array([0.0, 1.0, 1.0]), imu_mps2, self.imu_noise_mps2**2)
+        imu = imu_mps2 if imu_mps2 is not None and math.isfinite(imu_mps2) else None
+        if imu is not None:
+            self._update(np.array([0.0, 1.0, 1.0]), imu, self.imu_noise_mps2**2)
+        demand = abs(float(self.x[1])) / GRAVITY_MPS2
+        held = self._holds(stamp_ns, imu is not None and demand > REFERENCE_HOLD_DEMAND)
         if ref_mps is not None and math.isfinite(ref_mps):
-            age = ref_age_s + self.reference_latency_s
-            self._update(np.array([1.0, -age, 0.0]), ref_mps, self.reference_noise_mps**2)
+            if not held:
+                age = ref_age_s + self.reference_latency_s
+                self._update(np.array([1.0, -age, 0.0]), ref_mps, self.reference_noise_mps**2)
+                self.source = 'reference'
             self._last_ref_ns = stamp_ns
-            self.source = 'reference'
         recent = (self._last_ref_ns is not None
                   and (stamp_ns - self._last_ref_ns) / NS_PER_S <= self.reference_timeout_s)
-        slipping = abs(float(self.x[1])) / GRAVITY_MPS2 > WHEEL_TRUST_DEMAND
-        usable = free_rolling or not (recent or slipping)
+        if recent:
+            usable = free_rolling or demand <= REFERENCE_HOLD_DEMAND
+        else:
+            usable = free_rolling or demand <= WHEEL_TRUST_DEMAND
         if wheel_speeds_mps is not None and wheel_speeds_mps.size and usable:
             z, std = self._wheel_measurement(wheel_speeds_mps, free_rolling)
             self._update(np.array([1.0, 0.0, 0.0]), z, std**2)
@@ -241,6 +267,15 @@ class GroundSpeedFilter:
         elif not recent and self.source == 'reference':
             self.source = 'none'
         return self.estimate()
+
+    def _holds(self, stamp_ns: int, braking: bool) -> bool:
+        """Whether the external speed is held back at this step (see the module docstring)."""
+        if not braking:
+            self._hold_since_ns = None
+            return False
+        if self._hold_since_ns is None:
+            self._hold_since_ns = stamp_ns
+        return (stamp_ns - self._hold_since_ns) / NS_PER_S <= REFERENCE_HOLD_MAX_S
 
     @staticmethod
     def _initial_speed(
