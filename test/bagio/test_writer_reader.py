@@ -232,6 +232,10 @@ def make_estimates(rng: np.random.Generator) -> list[RoadEstimateRecord]:
             mu_max=1.0 if decided else math.nan,
             confidence=float(rng.uniform(0.5, 1.0)) if decided else 0.0,
             truth_mu_max=math.nan if i == 0 else 0.95,
+            kind='traction' if i == 4 else 'braking',
+            k_std=float(rng.uniform(0.5, 3.0)) if decided else math.nan,
+            fused_surface='' if i == 0 else ('lubricated' if i % 2 else 'dry'),
+            fused_probability=0.0 if i == 0 else float(rng.uniform(0.5, 1.0)),
         ))
     return estimates
 
@@ -260,6 +264,47 @@ def test_estimates_round_trip(tmp_path: Path) -> None:
     }
 
 
+#: RoadEstimate before kind, k_std, fused_surface and fused_probability were added.
+FORMER_ROAD_ESTIMATE = """std_msgs/Header header
+string wheel
+float64 t_start
+float64 t_end
+float64 mu_cut
+float64 k
+float64 delta
+float64 demand
+string surface
+float64 mu_max
+float64 confidence
+float64 truth_mu_max
+"""
+
+
+def test_estimates_written_before_the_later_fields_read_with_their_defaults(
+        tmp_path: Path) -> None:
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    name = 'tirefriction_ros/msg/RoadEstimate'
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg(FORMER_ROAD_ESTIMATE, name))
+    stamp = store.types['builtin_interfaces/msg/Time'](sec=3, nanosec=5)
+    header = store.types['std_msgs/msg/Header'](stamp=stamp, frame_id='base_link')
+    message = store.types[name](
+        header=header, wheel='wheel_fl', t_start=1.0, t_end=2.0, mu_cut=0.4, k=27.5,
+        delta=0.001, demand=0.7, surface='dry', mu_max=1.0, confidence=0.9, truth_mu_max=0.95)
+    with Writer(tmp_path / 'old', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection('/tirefriction/evaluation/road_estimate', name,
+                                           typestore=store)
+        writer.write(connection, 3_000_000_005, store.serialize_cdr(message, name))
+    for path in (tmp_path / 'old', tmp_path / 'old' / 'old.mcap'):
+        (got,) = read_estimates(path)
+        assert (got.stamp_ns, got.wheel, got.k, got.surface) == (3_000_000_005, 'wheel_fl',
+                                                                 27.5, 'dry')
+        assert (got.kind, got.fused_surface, got.fused_probability) == ('braking', '', 0.0)
+        assert math.isnan(got.k_std)
+
+
 def test_estimates_empty_and_missing_topic(tmp_path: Path) -> None:
     write_estimates(tmp_path / 'est', [])
     assert read_estimates(tmp_path / 'est') == []
@@ -275,7 +320,8 @@ def test_typestore_knows_project_messages() -> None:
     assert store is make_typestore()
     fields = [name for name, _ in store.fielddefs['tirefriction_ros/msg/RoadEstimate'][1]]
     assert fields == ['header', 'wheel', 't_start', 't_end', 'mu_cut', 'k', 'delta', 'demand',
-                      'surface', 'mu_max', 'confidence', 'truth_mu_max']
+                      'surface', 'mu_max', 'confidence', 'truth_mu_max', 'kind', 'k_std',
+                      'fused_surface', 'fused_probability']
     assert list(RoadEstimateRecord.__dataclass_fields__) == ['stamp_ns', *fields[1:]]
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import collections.abc
 import contextlib
+import dataclasses
 import io
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -472,15 +473,18 @@ def read_estimates(path: Path) -> list[RoadEstimateRecord]:
         raise _missing_topic(bag, ESTIMATE_RECORD_TOPIC, types, 'has no topic')
     floats = ('t_start', 't_end', 'mu_cut', 'k', 'delta', 'demand', 'mu_max', 'confidence',
               'truth_mu_max')
-    return [
-        RoadEstimateRecord(
-            stamp_ns=_stamp_ns(m),
-            wheel=str(m.wheel),
-            surface=str(m.surface),
-            **{name: float(getattr(m, name)) for name in floats},
-        )
-        for _, _, m in messages
-    ]
+    # fields that a bag written before them lacks: each message decodes with its bag's schema
+    later = {f.name: f.default for f in dataclasses.fields(RoadEstimateRecord)
+             if f.default is not dataclasses.MISSING}
+
+    def record(m: Any) -> RoadEstimateRecord:
+        values: dict[str, Any] = {name: float(getattr(m, name)) for name in floats}
+        values.update({name: type(default)(getattr(m, name, default))
+                       for name, default in later.items()})
+        return RoadEstimateRecord(stamp_ns=_stamp_ns(m), wheel=str(m.wheel),
+                                  surface=str(m.surface), **values)
+
+    return [record(m) for _, _, m in messages]
 
 
 

@@ -83,6 +83,18 @@ class RoadEstimateRecord:
         Posterior probability of ``surface``, in [0, 1].
     truth_mu_max : float
         True maximum friction coefficient; NaN when unknown.
+    kind : str
+        ``'braking'`` or ``'traction'``.
+    k_std : float
+        Standard deviation of ``k``; NaN if no fit.
+    fused_surface : str
+        The road belief after this event (`EventEstimate.fused_surface`); ''
+        before any usable event.
+    fused_probability : float
+        Its probability; 0 when ``fused_surface`` is ''.
+
+    The last four fields came later; a bag written before them reads with
+    these defaults.
     """
 
     stamp_ns: int
@@ -97,6 +109,10 @@ class RoadEstimateRecord:
     mu_max: float
     confidence: float
     truth_mu_max: float
+    kind: str = 'braking'
+    k_std: float = math.nan
+    fused_surface: str = ''
+    fused_probability: float = 0.0
 
     @classmethod
     def from_estimate(
@@ -379,6 +395,10 @@ def write_estimates(path: Path, estimates: Sequence[RoadEstimateRecord]) -> None
                 mu_max=float(e.mu_max),
                 confidence=float(e.confidence),
                 truth_mu_max=float(e.truth_mu_max),
+                kind=e.kind,
+                k_std=float(e.k_std),
+                fused_surface=e.fused_surface,
+                fused_probability=float(e.fused_probability),
             )
             writer.write(connection, e.stamp_ns, store.serialize_cdr(message, ROAD_ESTIMATE))
     seal_chunks(path / f'{path.name}.mcap')
