@@ -173,10 +173,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         _write_json(args.json, document)
         print(f'JSON: {args.json}')
     if args.report is not None:
+        from tirefriction_ros.tools.evaluate import write_estimate_bags
         from tirefriction_ros.tools.report import write_report
 
         for path in write_report(results, config.classifier, args.report):
             print(f'plot: {path}')
+        for path in write_estimate_bags(results, args.report):
+            print(f'estimates: {path}')
     return 1 if fleet.failures else 0
 
 

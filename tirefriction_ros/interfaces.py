@@ -63,7 +63,8 @@ ROAD_BELIEF_TOPIC = '/tirefriction/road_belief'
 MU_MAX_TOPIC = '/tirefriction/mu_max'
 #: std_msgs/msg/String: the surface class or ``undecided``, latched.
 SURFACE_TOPIC = '/tirefriction/surface'
-#: tirefriction_ros/msg/RoadEstimate: offline estimates, as ``evaluate --report`` writes them.
+#: tirefriction_ros/msg/RoadEstimate: offline estimates, as ``evaluate --report DIR`` writes
+#: them into DIR/estimates/, one bag per evaluated bag.
 ESTIMATE_RECORD_TOPIC = '/tirefriction/evaluation/road_estimate'
 #: diagnostic_msgs/msg/DiagnosticArray: every node's health, and each decision.
 DIAGNOSTICS_TOPIC = '/diagnostics'

@@ -65,11 +65,43 @@ def test_evaluate_json_keeps_the_contract(small_bags: Path, tmp_path: Path,
         assert event['t_start'] < event['t_end']
         assert (event['mu_max'] is None) == (event['surface'] is None)
         assert 'truth_mu_max' in event  # the bags carry /vehicle/truth/mu_max
-    assert sorted(p.name for p in report.iterdir()) == ['k_cut_vs_mu_cut.png', 'mu_max_vs_k.png',
-                                                        'slip_curves.png']
-    assert all(p.stat().st_size > 10_000 for p in report.iterdir())
+    assert sorted(p.name for p in report.iterdir()) == ['estimates', 'k_cut_vs_mu_cut.png',
+                                                        'mu_max_vs_k.png', 'slip_curves.png']
+    assert all(p.stat().st_size > 10_000 for p in report.glob('*.png'))
     printed = capsys.readouterr().out
     assert 'event_003_soapy' in printed and '4 events in 4 bags' in printed
+    assert printed.count('estimates: ') == 4
+
+
+def test_evaluate_report_writes_each_bags_estimates_as_a_bag(
+        small_bags: Path, tmp_path: Path) -> None:
+    from tirefriction_ros.bagio import read_estimates
+
+    out = tmp_path / 'eval.json'
+    report = tmp_path / 'report'
+    args = ['evaluate', str(small_bags), '--json', str(out), '--report', str(report), '--quiet']
+    assert main(args) == 0
+    # a second run replaces the first's bags
+    assert main(args) == 0
+    events = json.loads(out.read_text())['events']
+    folder = report / 'estimates'
+    assert sorted(p.name for p in folder.iterdir()) == sorted({e['bag'] for e in events})
+    for event in events:
+        (got,) = read_estimates(folder / event['bag'])
+        assert (got.wheel, got.kind, got.k, got.k_std, got.t_end) == (
+            event['wheel'], event['kind'], event['k'], event['k_std'], event['t_end'])
+        assert got.surface == (event['surface'] or '')
+        assert got.fused_surface == (event['fused_surface'] or '')
+        assert got.fused_probability == event['fused_probability']
+        assert got.truth_mu_max == event['truth_mu_max']
+        assert got.stamp_ns == round(event['t_end'] * 1e9)
+    # a directory of that name that is not an estimates bag is not replaced
+    stray = folder / events[0]['bag']
+    shutil.rmtree(stray)
+    stray.mkdir()
+    (stray / 'notes.txt').write_text('mine')
+    assert main(args) == 1
+    assert (stray / 'notes.txt').read_text() == 'mine'
 
 
 def test_evaluate_accepts_a_lone_mcap_file(small_bags: Path, tmp_path: Path) -> None:

@@ -70,8 +70,10 @@ def test_evaluate_skips_the_bad_bag_and_writes_the_rest(fleet: Path, tmp_path: P
     assert [b['bag'] for b in summary['bad_bags']] == [BAD]
     assert summary['bad_bags'][0]['path'] == str(fleet / BAD)
     assert '1 bad bag skipped' in result.stdout
-    assert sorted(p.name for p in report.iterdir()) == ['k_cut_vs_mu_cut.png', 'mu_max_vs_k.png',
-                                                        'slip_curves.png']
+    assert sorted(p.name for p in report.iterdir()) == ['estimates', 'k_cut_vs_mu_cut.png',
+                                                        'mu_max_vs_k.png', 'slip_curves.png']
+    # the good bags' estimates, and none of the bad one's
+    assert sorted(p.name for p in (report / 'estimates').iterdir()) == good_bags(fleet)
 
 
 def test_strict_stops_at_the_first_bad_bag(fleet: Path, tmp_path: Path) -> None:

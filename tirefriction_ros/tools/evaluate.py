@@ -380,6 +380,59 @@ def evaluate_bags(
     return fleet.results
 
 
+#: Sub-directory of ``--report DIR`` that holds one estimates bag per evaluated bag.
+ESTIMATES_DIR = 'estimates'
+
+
+def write_estimate_bags(results: Sequence[BagResult], out: Path) -> list[Path]:
+    """Write each bag's events as ``tirefriction_ros/msg/RoadEstimate`` messages.
+
+    Each evaluated bag gets a rosbag2 bag ``out/estimates/NAME`` of its own, on
+    ``/tirefriction/evaluation/road_estimate``, each event stamped at its end on
+    the input bag's clock, so that it plays beside its input. Two input bags
+    of one name get ``NAME`` and ``NAME_2``. An estimates bag of an earlier run
+    is replaced; a directory there that is not one is left alone.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The bags written, in the order of ``results``.
+
+    Raises
+    ------
+    BagFormatError
+        If ``out/estimates/NAME`` exists and is not an estimates bag.
+    """
+    import shutil
+
+    from tirefriction_ros.bagio import RoadEstimateRecord, write_estimates
+
+    folder = out / ESTIMATES_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    taken: dict[str, int] = {}
+    paths = []
+    for result in results:
+        count = taken[result.bag] = taken.get(result.bag, 0) + 1
+        name = result.bag if count == 1 else f'{result.bag}_{count}'
+        target = folder / name
+        if target.exists() and sorted(p.name for p in target.iterdir()) != sorted(
+                ['metadata.yaml', f'{name}.mcap']):
+            msg = f'{str(target)!r} exists and is not an estimates bag; not replacing it'
+            raise BagFormatError(msg)
+        records = [RoadEstimateRecord.from_estimate(e, truth) for e, truth in result.labelled()]
+        # written beside, then moved in: an interrupted run leaves the old bag whole
+        staging = folder / '.partial' / name
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.parent.mkdir(exist_ok=True)
+        write_estimates(staging, records)
+        if target.exists():
+            shutil.rmtree(target)
+        staging.rename(target)
+        paths.append(target)
+    shutil.rmtree(folder / '.partial', ignore_errors=True)
+    return paths
+
+
 def truth_surface(mu_max: float, params: ClassifierParams) -> str:
     """The class whose nominal mu_max is nearest a true mu_max."""
     index = int(np.argmin(np.abs(np.asarray(params.mu_max) - mu_max)))
