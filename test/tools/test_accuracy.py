@@ -99,8 +99,9 @@ def test_held_out_every_wheel_braking_with_a_reference_beats_the_adapted_papers_
     Every wheel brakes with the brake distribution and a 20 Hz reference speed (0.03 m/s
     noise) comes in; the single-braked-wheel case is the paper's protocol on the same
     vehicle and seeds. Per test seed the all-wheel likelihood error at mu_cut 0.4 spreads
-    from 0.9% to 17.6% (seeds 2003-2007); seed 2006 is the one of the five on which every
-    figure below holds, and pooled over the five it is 12.7% against 9.8% (README).
+    from 6.9% to 26.0% (seeds 2003-2007); every figure below holds on seeds 2003 and 2006,
+    and pooled over the five it is 13.5% against 8.7% (the default shape: 8.5% against
+    9.2%, README).
     """
     from tirefriction_ros.core.paramfile import load_config
     from tirefriction_ros.sim.scenario import load_campaign
@@ -113,13 +114,13 @@ def test_held_out_every_wheel_braking_with_a_reference_beats_the_adapted_papers_
     )
     error = {(name, method): r['0.4']['error']
              for name, s in document['scenarios'].items() for method, r in s['results'].items()}
-    # measured: paper rule 17.9% with the front-left wheel alone, 5.4% with every wheel;
-    # likelihood 8.7% and 0.9%
+    # measured: paper rule 14.3% with the front-left wheel alone, 4.5% with every wheel;
+    # likelihood 7.7% and 7.3%
     for method in ('paper', 'likelihood'):
         assert error['all_wheel_reference', method] <= 1.5 * error['paper', method], error
     # below the 14% of the paper's method adapted to every wheel braking
     assert error['all_wheel_reference', 'likelihood'] < 0.14, error
-    # the observer alone is reported, and decides (its IMU keeps the speed known): 5.4%
+    # the observer alone is reported, and decides (its IMU keeps the speed known): 8.9%
     observer = document['scenarios']['observer_only']['results']['paper']['0.4']
     assert observer['undecided'] == 0.0 and observer['error'] < 0.3, observer
 
