@@ -73,6 +73,13 @@ def test_evaluate_json_keeps_the_contract(small_bags: Path, tmp_path: Path,
     assert printed.count('estimates: ') == 4
 
 
+def results_of(bags: Path) -> list:
+    from tirefriction_ros.tools.evaluate import evaluate_bags
+
+    return evaluate_bags(sorted(p for p in bags.iterdir() if p.is_dir()), load_config(None),
+                         quiet=True)
+
+
 def test_evaluate_report_writes_each_bags_estimates_as_a_bag(
         small_bags: Path, tmp_path: Path) -> None:
     from tirefriction_ros.bagio import read_estimates
@@ -95,6 +102,14 @@ def test_evaluate_report_writes_each_bags_estimates_as_a_bag(
         assert got.fused_probability == event['fused_probability']
         assert got.truth_mu_max == event['truth_mu_max']
         assert got.stamp_ns == round(event['t_end'] * 1e9)
+    # bags of one name, and one named as the second of them would be: none overwrites another
+    from tirefriction_ros.tools.evaluate import BagResult, write_estimate_bags
+
+    first = results_of(small_bags)[0]
+    twins = [first, first, BagResult(f'{first.bag}_2', first.path, first.estimates[:0], [])]
+    written = write_estimate_bags(twins, tmp_path / 'twins')
+    assert [p.name for p in written] == [first.bag, f'{first.bag}_2', f'{first.bag}_2_2']
+    assert [len(read_estimates(p)) for p in written] == [len(first.estimates)] * 2 + [0]
     # a directory of that name that is not an estimates bag is not replaced
     stray = folder / events[0]['bag']
     shutil.rmtree(stray)

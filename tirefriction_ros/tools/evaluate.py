@@ -409,14 +409,17 @@ def write_estimate_bags(results: Sequence[BagResult], out: Path) -> list[Path]:
 
     folder = out / ESTIMATES_DIR
     folder.mkdir(parents=True, exist_ok=True)
-    taken: dict[str, int] = {}
+    taken: set[str] = set()
     paths = []
     for result in results:
-        count = taken[result.bag] = taken.get(result.bag, 0) + 1
-        name = result.bag if count == 1 else f'{result.bag}_{count}'
+        name, count = result.bag, 1
+        while name in taken:
+            count += 1
+            name = f'{result.bag}_{count}'
+        taken.add(name)
         target = folder / name
-        if target.exists() and sorted(p.name for p in target.iterdir()) != sorted(
-                ['metadata.yaml', f'{name}.mcap']):
+        if target.exists() and not (target.is_dir() and {
+                p.name for p in target.iterdir()} == {'metadata.yaml', f'{name}.mcap'}):
             msg = f'{str(target)!r} exists and is not an estimates bag; not replacing it'
             raise BagFormatError(msg)
         records = [RoadEstimateRecord.from_estimate(e, truth) for e, truth in result.labelled()]
