@@ -103,6 +103,7 @@ def test_evaluate_report_writes_each_bags_estimates_as_a_bag(
         assert got.truth_mu_max == event['truth_mu_max']
         assert got.stamp_ns == round(event['t_end'] * 1e9)
     # bags of one name, and one named as the second of them would be: none overwrites another
+    from tirefriction_ros.bagio import BagFormatError
     from tirefriction_ros.tools.evaluate import BagResult, write_estimate_bags
 
     first = results_of(small_bags)[0]
@@ -110,6 +111,10 @@ def test_evaluate_report_writes_each_bags_estimates_as_a_bag(
     written = write_estimate_bags(twins, tmp_path / 'twins')
     assert [p.name for p in written] == [first.bag, f'{first.bag}_2', f'{first.bag}_2_2']
     assert [len(read_estimates(p)) for p in written] == [len(first.estimates)] * 2 + [0]
+    (tmp_path / 'file' / 'estimates').mkdir(parents=True)
+    (tmp_path / 'file' / 'estimates' / first.bag).write_text('mine')
+    with pytest.raises(BagFormatError, match='is not an estimates bag'):
+        write_estimate_bags([first], tmp_path / 'file')
     # a directory of that name that is not an estimates bag is not replaced
     stray = folder / events[0]['bag']
     shutil.rmtree(stray)
