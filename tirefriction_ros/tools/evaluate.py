@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import shutil
 import threading
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -13,7 +14,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tirefriction_ros.bagio import BagFormatError, read_recording, resolve_bag
+from tirefriction_ros.bagio import (
+    BagFormatError,
+    RoadEstimateRecord,
+    read_recording,
+    resolve_bag,
+    write_estimates,
+)
 from tirefriction_ros.core.errors import ConfigError, TireFrictionError
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.tonering import RingMemory
@@ -403,10 +410,6 @@ def write_estimate_bags(results: Sequence[BagResult], out: Path) -> list[Path]:
     BagFormatError
         If ``out/estimates/NAME`` exists and is not an estimates bag.
     """
-    import shutil
-
-    from tirefriction_ros.bagio import RoadEstimateRecord, write_estimates
-
     folder = out / ESTIMATES_DIR
     folder.mkdir(parents=True, exist_ok=True)
     taken: set[str] = set()
