@@ -165,6 +165,53 @@ class LikelihoodClassifier(SurfaceClassifier):
         weights = np.exp(log_like - np.max(log_like))
         return np.asarray(weights / np.sum(weights), dtype=np.float64)
 
+    def log_prior(self) -> NDArray[np.float64]:
+        """Log prior probability of each class: equal."""
+        n = len(self.params.surfaces)
+        return np.full(n, -math.log(n))
+
+    def log_likelihood(self, k: float, k_std: float = 0.0,
+                       shape: CurvatureFit | None = None) -> NDArray[np.float64]:
+        """Log-likelihood of each class given the event, up to a shared constant (max 0).
+
+        ``posterior`` is its softmax with `log_prior`; `decide_pooled` adds
+        the log-likelihoods of several events of one road.
+        """
+        del shape
+        return _shifted(np.log(np.maximum(self.posterior(k, k_std), _TINY)))
+
+    def decide(self, post: NDArray[np.float64], note: str = '') -> Decision:
+        """The most probable class of ``post``, or undecided when it is not probable enough."""
+        p = self.params
+        index = int(np.argmax(post))
+        if post[index] < p.min_probability:
+            return undecided(
+                f'unsure: P({p.surfaces[index]}) = {post[index]:.2f} below '
+                f'classifier.min_probability {p.min_probability:g}{note}'
+            )
+        return Decision(p.surfaces[index], p.mu_max[index], float(post[index]))
+
+    def decide_pooled(self, log_likelihoods: Sequence[ArrayLike], note: str = '') -> Decision:
+        r"""Decide from the log-likelihoods of several events of one road.
+
+        The events are taken as independent given the class:
+        :math:`P(c \mid \theta_1, \ldots) \propto \pi_c \prod_i p(\theta_i \mid c)`,
+        with the classifier's prior :math:`\pi` (`log_prior`).
+
+        Examples
+        --------
+        Two events that each lean to ``lubricated`` make it surer than either:
+
+        >>> from tirefriction_ros.core.params import ClassifierParams
+        >>> c = LikelihoodClassifier(ClassifierParams(method='likelihood'))
+        >>> one = c.log_likelihood(24.0)
+        >>> alone, both = c.classify(24.0, 0.5), c.decide_pooled([one, one])
+        >>> round(alone.confidence, 3), round(both.confidence, 3)
+        (0.724, 0.873)
+        """
+        total = self.log_prior() + np.sum(np.asarray(log_likelihoods, dtype=np.float64), axis=0)
+        return self.decide(np.exp(_normalised(total)), note)
+
     def classify(self, k: float, demand: float, k_std: float = 0.0,
                  shape: CurvatureFit | None = None) -> Decision:
         """The most probable class, or undecided when it is not probable enough."""
@@ -174,14 +221,7 @@ class LikelihoodClassifier(SurfaceClassifier):
             return undecided('demand below mu_cut')
         if not (math.isfinite(k) and k > 0):
             return undecided('no valid slope')
-        post = self.posterior(k, k_std)
-        index = int(np.argmax(post))
-        if post[index] < p.min_probability:
-            return undecided(
-                f'unsure: P({p.surfaces[index]}) = {post[index]:.2f} below '
-                f'classifier.min_probability {p.min_probability:g}'
-            )
-        return Decision(p.surfaces[index], p.mu_max[index], float(post[index]))
+        return self.decide(self.posterior(k, k_std))
 
 
 def _cov(values: Sequence[float]) -> NDArray[np.float64]:
@@ -222,6 +262,15 @@ def _log_likelihood(
     d = x[None, :] - mean
     return np.asarray(-0.5 * np.einsum('ci,ci->c', d, np.linalg.solve(cov, d.T).T),
                       dtype=np.float64)
+
+
+#: The least probability whose log a likelihood keeps (exp(-700), not yet subnormal).
+_TINY = math.exp(-700.0)
+
+
+def _shifted(log_weight: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Log weights shifted so that the largest is 0."""
+    return np.asarray(log_weight - np.max(log_weight), dtype=np.float64)
 
 
 def _normalised(log_weight: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -292,15 +341,16 @@ class ShapeClassifier(LikelihoodClassifier):
     def __init__(self, params: ClassifierParams) -> None:
         super().__init__(params, params.k_noise_std)
 
-    def _log_prior(self) -> NDArray[np.float64]:
+    def log_prior(self) -> NDArray[np.float64]:
+        """Log prior probability of each class: ``classifier.prior``, or equal."""
         n = len(self.params.surfaces)
         prior = np.asarray(self.params.prior if len(self.params.prior) == n else np.ones(n),
                            dtype=np.float64)
         return np.asarray(np.log(prior / prior.sum()), dtype=np.float64)
 
-    def shape_posterior(self, k: float, k_std: float,
-                        shape: CurvatureFit) -> NDArray[np.float64]:
-        """Posterior probability of each class given one braking's (log k, b)."""
+    def _shape_log_likelihood(self, k: float, k_std: float,
+                              shape: CurvatureFit) -> NDArray[np.float64]:
+        """The sharpened log N((log k, b); m_c, S + extra) of each class, up to a constant."""
         p = self.params
         features = shape_features(k, k_std, shape)
         if features is None:
@@ -312,8 +362,24 @@ class ShapeClassifier(LikelihoodClassifier):
         # a tiny ridge keeps a degenerate calibration solvable
         cov += np.eye(2) * 1e-12 * (1.0 + float(np.trace(cov)))
         mean = np.asarray(p.shape_mean, dtype=np.float64).reshape(-1, 2)
-        return np.asarray(np.exp(_log_posterior(x, mean, cov, self._log_prior(),
-                                                p.shape_sharpness)), dtype=np.float64)
+        return p.shape_sharpness * _log_likelihood(x, mean, cov)
+
+    def shape_posterior(self, k: float, k_std: float,
+                        shape: CurvatureFit) -> NDArray[np.float64]:
+        """Posterior probability of each class given one braking's (log k, b)."""
+        log_like = self._shape_log_likelihood(k, k_std, shape)
+        return np.asarray(np.exp(_normalised(self.log_prior() + log_like)), dtype=np.float64)
+
+    def log_likelihood(self, k: float, k_std: float = 0.0,
+                       shape: CurvatureFit | None = None) -> NDArray[np.float64]:
+        """Log-likelihood of each class given the event, up to a shared constant (max 0).
+
+        Of (log k, b) where there is a curvature fit; of k alone, as
+        'likelihood' has it, where there is not.
+        """
+        if self._uses(shape, k):
+            return _shifted(self._shape_log_likelihood(k, k_std, shape))
+        return super().log_likelihood(k, k_std)
 
     def posterior(self, k: float, k_std: float = 0.0,
                   shape: CurvatureFit | None = None) -> NDArray[np.float64]:
@@ -336,14 +402,7 @@ class ShapeClassifier(LikelihoodClassifier):
         p = self.params
         if not demand >= p.mu_cut:
             return undecided('demand below mu_cut')
-        post = self.shape_posterior(k, k_std, shape)
-        index = int(np.argmax(post))
-        if post[index] < p.min_probability:
-            return undecided(
-                f'unsure: P({p.surfaces[index]}) = {post[index]:.2f} below '
-                f'classifier.min_probability {p.min_probability:g}'
-            )
-        return Decision(p.surfaces[index], p.mu_max[index], float(post[index]))
+        return self.decide(self.shape_posterior(k, k_std, shape))
 
 
 def make_classifier(params: ClassifierParams) -> SurfaceClassifier:
