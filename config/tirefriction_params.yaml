@@ -104,6 +104,7 @@ mu_max_classifier_node:
     classifier.k_noise_std: 0.0
     classifier.change_hazard: 0.05
     classifier.min_probability: 0.6
+    classifier.pool_track: true
     classifier.shape_mean: [3.0200, 0.02868, 3.4358, 0.01085]
     classifier.shape_cov: [0.01195, 0.0, 0.0003646]
     classifier.shape_noise_cov: [0.001695, 0.0, 0.0001968]

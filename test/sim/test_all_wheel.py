@@ -72,9 +72,10 @@ def test_every_braked_wheel_is_decided_against_the_reference(
 def test_split_mu_braking_decides_each_side() -> None:
     """Five split brakings (seeds 7-11), decided with the default classes.
 
-    Over 25 such brakings (seeds 20-44) 86 of the 100 wheels are decided right and 9
-    wrong; each braking alone can miss a wheel on the soapy side, where the slope is
-    near the default classes' boundary.
+    Each wheel is decided with the wheel in its track (front-left with rear-left), never
+    across the car. Over 25 such brakings (seeds 20-44) 92 of the 100 wheels are decided
+    right and 8 wrong, against 86 and 9 with each wheel decided alone; a braking can still
+    miss the soapy side, where the slope is near the default classes' boundary.
     """
     left: list[str | None] = []
     right: list[str | None] = []
@@ -89,11 +90,15 @@ def test_split_mu_braking_decides_each_side() -> None:
         events, _ = estimate_recording(simulate_event(c, spec).recording, CONFIG)
         decided = {e.wheel: e.decision.surface for e in events}
         assert set(decided) == set(NAMES), decided
+        assert {e.wheel: e.pooled_with for e in events} == {
+            'wheel_fl': 'wheel_rl', 'wheel_rl': 'wheel_fl',
+            'wheel_fr': 'wheel_rr', 'wheel_rr': 'wheel_fr'}
         left += [decided['wheel_fl'], decided['wheel_rl']]
         right += [decided['wheel_fr'], decided['wheel_rr']]
-    # measured: the left side dry on all 10 wheels; the right side lubricated on 7, dry on 2
+    # measured: the left side dry on all 10 wheels; the right side lubricated on 6, dry on 2
+    # (seed 11) and undecided on 2 (seed 7)
     assert left == ['dry'] * 10, left
-    assert right.count('lubricated') >= 7 and right.count('dry') <= 2, right
+    assert right.count('lubricated') >= 6 and right.count('dry') <= 2, right
 
 
 def test_observer_without_imu_or_reference_leaves_the_braking_undecided() -> None:

@@ -28,7 +28,9 @@ but across all samples with numpy:
   `event_fits` for why not the closed form);
 * each event is decided by `tirefriction_ros.core.estimator.close_event`,
   which the streaming estimator calls too, through the classifier's and
-  the road belief's own interfaces.
+  the road belief's own interfaces; then `tirefriction_ros.core.tracks.pool_events`
+  pools each with its track partner's evidence, by the rule the streaming
+  estimators follow as the events end.
 
 The points equal the streaming observer's to the last bit, and a test
 checks events and points against the streaming path to 1e-9 on the
@@ -89,6 +91,7 @@ from tirefriction_ros.core.regression import KCutCurve, RecursiveSlipSlope, Slop
 from tirefriction_ros.core.slip import reference_speed, slip
 from tirefriction_ros.core.state import GroundSpeedFilter
 from tirefriction_ros.core.tonering import RingMemory, correct_speeds
+from tirefriction_ros.core.tracks import pool_events
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
@@ -905,7 +908,9 @@ def estimate_batch(
                                              slips[:, column], std, keep_samples=True):
             ended.append((index if index >= 0 else m + 1, order, estimate))
     ended.sort(key=lambda item: (item[0], item[1]))
-    events = [e for _, _, e in ended]
+    events = pool_events([e for _, _, e in ended], config.wheels.names,
+                         {'braking': make_classifier(config.classifier)},
+                         config.events.min_duration_s)
     points: list[SlipCurvePoint] = []
     if keep_points:
         a_k = a[keep]

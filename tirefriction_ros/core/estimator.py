@@ -36,6 +36,7 @@ from tirefriction_ros.core.regression import (
     fit_slip_curvature,
     slip_slope_std,
 )
+from tirefriction_ros.core.tracks import TrackEvidence, lasted, pooled, track_partner
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
@@ -98,6 +99,18 @@ class EventEstimate:
         What this event told the road belief: the likelihood p(k | c) of each
         class, normalised, in the order of ``classifier.surfaces``; empty
         when it told nothing (no usable slope).
+    cut_ns : int or None
+        Stamp of the first sample whose abs(mu) exceeded the decision's
+        mu_cut: from then on the fit behind the decision is final. None if
+        the demand never got there.
+    decision_evidence : tuple of float
+        The log-likelihood of each class under the decision's own method
+        (`LikelihoodClassifier.log_likelihood`, largest 0); empty for the
+        paper's rule and without a usable slope. The wheel in the same track
+        pools it (`tirefriction_ros.core.tracks`).
+    pooled_with : str or None
+        The wheel whose braking's evidence the decision pooled with this
+        one's; None when it was decided alone.
     """
 
     wheel: str
@@ -119,6 +132,9 @@ class EventEstimate:
     kind: str = 'braking'
     shape: CurvatureFit = NO_CURVATURE
     evidence: tuple[float, ...] = ()
+    cut_ns: int | None = None
+    decision_evidence: tuple[float, ...] = field(repr=False, default=())
+    pooled_with: str | None = None
 
     @property
     def t_start(self) -> float:
@@ -146,7 +162,9 @@ class EventEstimate:
             ``speed_std_mps``, how well the ground speed was known; ``k_std``,
             the standard deviation of ``k`` (None where not finite);
             ``fused_surface`` and ``fused_probability``, the road belief after
-            this event; ``kind``, ``'braking'`` or ``'traction'``.
+            this event; ``kind``, ``'braking'`` or ``'traction'``;
+            ``pooled_with``, the wheel in the same track whose braking the
+            decision pooled (None when decided alone).
 
         Examples
         --------
@@ -179,6 +197,7 @@ class EventEstimate:
             'fused_surface': self.fused_surface,
             'fused_probability': float(self.fused_probability),
             'kind': self.kind,
+            'pooled_with': self.pooled_with,
         }
 
 
@@ -188,6 +207,49 @@ def fit_samples(samples: Sequence[SlipSample], mu_cut: float) -> list[SlipSample
         if abs(x.mu) > mu_cut:
             return list(samples[:i])
     return list(samples)
+
+
+def cut_stamp(samples: Sequence[SlipSample], mu_cut: float) -> int | None:
+    """Stamp of the first sample whose abs(mu) exceeds ``mu_cut``; None if none does."""
+    for x in samples:
+        if abs(x.mu) > mu_cut:
+            return x.stamp_ns
+    return None
+
+
+@dataclass(frozen=True)
+class CutFit:
+    """What the samples behind k_cut give besides the slope: the inputs of a decision."""
+
+    speed_std_mps: float
+    k_std: float
+    shape: CurvatureFit
+
+
+def cut_fit(config: EstimatorConfig, samples: Sequence[SlipSample], chosen: SlopeFit) -> CutFit:
+    """The ground-speed std, k_std and curvature of the samples behind ``chosen``."""
+    behind = fit_samples(samples, chosen.mu_cut)
+    speed_std = max((x.speed_std_mps for x in behind), default=0.0)
+    lag = config.observer.derivative_window
+    behind_mu, behind_s = [x.mu for x in behind], [x.s for x in behind]
+    return CutFit(speed_std, slip_slope_std(behind_mu, behind_s, lag),
+                  fit_slip_curvature(behind_mu, behind_s, lag))
+
+
+def usable_slope(config: EstimatorConfig, chosen: SlopeFit, fit: CutFit, demand: float,
+                 mu_cut: float) -> bool:
+    """Whether the slope behind a decision counts as evidence of the road."""
+    return (chosen.n >= config.regression.min_points
+            and fit.speed_std_mps <= config.observer.max_speed_std_mps
+            and demand >= mu_cut and math.isfinite(chosen.k) and chosen.k > 0)
+
+
+def decision_evidence(classifier: SurfaceClassifier, chosen: SlopeFit,
+                      fit: CutFit) -> tuple[float, ...]:
+    """The classes' log-likelihoods of a usable slope (`EventEstimate.decision_evidence`)."""
+    if not isinstance(classifier, LikelihoodClassifier):
+        return ()
+    return tuple(float(x) for x in classifier.log_likelihood(chosen.k, fit.k_std, fit.shape))
 
 
 def _finite(value: float) -> float | None:
@@ -301,6 +363,30 @@ class EventEstimator:
     def current_fit(self) -> SlopeFit:
         """The running fit of the live event."""
         return self.rls.estimate()
+
+    def track_evidence(self, until_ns: int) -> TrackEvidence | None:
+        """The live event's evidence for its track partner, if final by ``until_ns``.
+
+        It is final once the demand has passed mu_cut: the decision's fit is
+        then that of the samples before (`tirefriction_ros.core.tracks`).
+        None while no event is live, before that, or without a usable slope.
+        """
+        samples = self._samples
+        if not self.live or not samples:
+            return None
+        target = self.params.mu_cut
+        cut = cut_stamp(samples, target)
+        if (cut is None or cut > until_ns
+                or not lasted(self._start_ns, cut, self.config.events.min_duration_s)):
+            return None
+        chosen = KCutCurve.from_fits(self._records).fit_at(target)
+        fit = cut_fit(self.config, samples, chosen)
+        if not usable_slope(self.config, chosen, fit, self.rls.demand, target):
+            return None
+        evidence = decision_evidence(self.classifier, chosen, fit)
+        if not evidence:
+            return None
+        return TrackEvidence(self.wheel, self._start_ns, samples[-1].stamp_ns, cut, evidence)
 
     def push(self, sample: SlipSample) -> EventEstimate | None:
         """Feed one sample; return the estimate of an event that this sample ended."""
@@ -424,12 +510,8 @@ def close_event(
         params = config.classifier
     target = params.mu_cut
     chosen = final if final.mu_cut <= target else curve.fit_at(target)
-    behind = fit_samples(samples, chosen.mu_cut)
-    speed_std = max((x.speed_std_mps for x in behind), default=0.0)
-    lag = config.observer.derivative_window
-    behind_mu, behind_s = [x.mu for x in behind], [x.s for x in behind]
-    k_std = slip_slope_std(behind_mu, behind_s, lag)
-    shape = fit_slip_curvature(behind_mu, behind_s, lag)
+    fit = cut_fit(config, samples, chosen)
+    speed_std, k_std, shape = fit.speed_std_mps, fit.k_std, fit.shape
     limit = config.observer.max_speed_std_mps
     if chosen.n < config.regression.min_points:
         decision = undecided('too few samples')
@@ -440,10 +522,7 @@ def close_event(
         )
     else:
         decision = classifier.classify(chosen.k, final.mu_cut, k_std, shape)
-    usable = (
-        chosen.n >= config.regression.min_points and speed_std <= limit
-        and final.mu_cut >= target and math.isfinite(chosen.k) and chosen.k > 0
-    )
+    usable = usable_slope(config, chosen, fit, final.mu_cut, target)
     likelihood = (
         LikelihoodClassifier(params, params.k_noise_std).posterior(chosen.k, k_std)
         if usable else None
@@ -469,6 +548,8 @@ def close_event(
         kind=kind,
         shape=shape,
         evidence=() if likelihood is None else tuple(float(x) for x in likelihood),
+        cut_ns=cut_stamp(samples, target),
+        decision_evidence=decision_evidence(classifier, chosen, fit) if usable else (),
     )
 
 
@@ -492,6 +573,10 @@ class WheelEstimators(Mapping[str, EventEstimator]):
 
     def __init__(self, config: EstimatorConfig, *, keep_samples: bool = True) -> None:
         self.keep_samples = keep_samples
+        self._names = config.wheels.names
+        self._min_duration_s = config.events.min_duration_s
+        # each wheel's and kind's latest ended event with track evidence
+        self._evidence: dict[tuple[str, str], TrackEvidence] = {}
         self._beliefs: dict[str, RoadBelief] = {}
         self._by_wheel = {w: self._make(config, w, 'braking') for w in config.wheels.braked}
         self.traction: dict[str, EventEstimator] = {
@@ -547,7 +632,30 @@ class WheelEstimators(Mapping[str, EventEstimator]):
                                                speed_std_mps))
             if result is not None:
                 done.append(result)
-        return done
+        return self._pool(done) if done else done
+
+    def _estimator(self, wheel: str, kind: str) -> EventEstimator | None:
+        return (self._by_wheel if kind == 'braking' else self.traction).get(wheel)
+
+    def _pool(self, done: list[EventEstimate]) -> list[EventEstimate]:
+        """The ended events decided with their track partners' evidence (`core.tracks`)."""
+        for e in done:
+            if (found := TrackEvidence.of(e, self._min_duration_s)) is not None:
+                self._evidence[e.wheel, e.kind] = found
+        out = []
+        for e in done:
+            partner = track_partner(self._names, e.wheel)
+            own = self._estimator(e.wheel, e.kind)
+            if partner is None or own is None or not e.decision_evidence:
+                out.append(e)
+                continue
+            other = self._estimator(partner, e.kind)
+            evidence = None if other is None else other.track_evidence(e.t_end_ns)
+            if evidence is None:
+                last = self._evidence.get((partner, e.kind))
+                evidence = last if last is not None and last.joins(e) else None
+            out.append(pooled(e, evidence, own.classifier))
+        return out
 
     def reconfigure(self, config: EstimatorConfig) -> list[EventEstimate]:
         """Apply new parameters; return the events of wheels that are no longer estimated.
@@ -557,6 +665,8 @@ class WheelEstimators(Mapping[str, EventEstimator]):
         history; the others keep their live events (see
         `EventEstimator.reconfigure`).
         """
+        self._names = config.wheels.names
+        self._min_duration_s = config.events.min_duration_s
         done = []
         for wanted, estimators, kind in ((config.wheels.braked, self._by_wheel, 'braking'),
                                          (config.driven_wheels, self.traction, 'traction')):
@@ -569,8 +679,8 @@ class WheelEstimators(Mapping[str, EventEstimator]):
                 if wheel not in estimators:
                     estimators[wheel] = self._make(config, wheel, kind)
         self._pairs = self._list()
-        return done
+        return self._pool(done) if done else done
 
     def finish(self) -> list[EventEstimate]:
         """End the stream of every wheel; return the events still running."""
-        return [r for _, e in self._pairs if (r := e.finish()) is not None]
+        return self._pool([r for _, e in self._pairs if (r := e.finish()) is not None])

@@ -362,6 +362,12 @@ class ClassifierParams(ParamGroup):
         0.6, "With methods 'likelihood' and 'shape', a class less probable than this is "
         'undecided.', low=0.5, high=1.0,
     )
+    pool_track: bool = param(
+        True, "With methods 'likelihood' and 'shape', decide a braking of a wheel with the "
+        'evidence of the wheel in its track from the same braking too (front-left with '
+        'rear-left, front-right with rear-right: one road under both; core/tracks.py). Only '
+        'when both brake, as when every wheel does.',
+    )
     # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4; priors and
     # sharpness are left neutral
     shape_mean: tuple[float, ...] = param(
