@@ -99,8 +99,8 @@ def test_held_out_every_wheel_braking_with_a_reference_beats_the_adapted_papers_
     Every wheel brakes with the brake distribution and a 20 Hz reference speed (0.03 m/s
     noise) comes in; the single-braked-wheel case is the paper's protocol on the same
     vehicle and seeds. Per test seed the all-wheel likelihood error at mu_cut 0.4 spreads
-    from 6.9% to 26.0% (seeds 2003-2007); every figure below holds on seeds 2003 and 2006,
-    and pooled over the five it is 13.5% against 8.7% (the default shape: 8.5% against
+    from 5.7% to 22.2% (seeds 2003-2007); every figure below holds on seeds 2003 and 2006,
+    and over the five together it is 11.5% against 8.7% (the default shape: 8.6% against
     9.2%, README).
     """
     from tirefriction_ros.core.paramfile import load_config
@@ -123,6 +123,44 @@ def test_held_out_every_wheel_braking_with_a_reference_beats_the_adapted_papers_
     # the observer alone is reported, and decides (its IMU keeps the speed known): 8.9%
     observer = document['scenarios']['observer_only']['results']['paper']['0.4']
     assert observer['undecided'] == 0.0 and observer['error'] < 0.3, observer
+
+
+@pytest.mark.parametrize('correction', [False, True])
+def test_the_wheels_of_a_track_decided_together_abstain_less_and_score_better(
+        correction: bool) -> None:
+    """Every wheel braking with a reference, seeds 2003 and 2006 (224 wheel events), shape.
+
+    Measured, each wheel alone -> with its track partner: shipped 14 of 207 decided wrong,
+    7.6% undecided, Brier 0.071 -> 16 of 222, 0.9%, 0.054; with the tone-ring correction
+    10 of 215, 4.0%, 0.052 -> 8 of 220, 1.8%, 0.040.
+    """
+    from tirefriction_ros.core.classifier import make_classifier
+    from tirefriction_ros.core.paramfile import load_config
+    from tirefriction_ros.tools.accuracy import (
+        REFERENCE_RATE_HZ,
+        calibrated,
+        scenario_setup,
+        score,
+    )
+
+    shipped = load_config(None)
+    config = dataclasses.replace(shipped, observer=dataclasses.replace(
+        shipped.observer, tone_ring_correction=correction))
+    campaign, config = scenario_setup('all_wheel_reference', load_campaign(PAPER), config)
+    campaign = dataclasses.replace(campaign, sensors=dataclasses.replace(
+        campaign.sensors, reference_rate_hz=REFERENCE_RATE_HZ))
+    events = run_events(campaign, {'a': config}, [1, 2003, 2006], jobs=2, quiet=True)['a']
+    classifier = calibrated('shape', events.pop(1), config, 0.4)
+    assert classifier.params.pool_track
+    tests = [e for seed in events.values() for e in seed]
+    pooled = score(classifier, tests, config)
+    alone = score(make_classifier(dataclasses.replace(classifier.params, pool_track=False)),
+                  tests, config)
+    assert pooled['events'] == alone['events'] == 224
+    assert pooled['undecided'] < 0.5 * alone['undecided'], (alone, pooled)
+    assert pooled['brier'] < alone['brier'] - 0.01, (alone, pooled)
+    if correction:
+        assert pooled['wrong'] < alone['wrong'], (alone, pooled)
 
 
 def test_traction_is_scored_at_its_own_demand_beside_braking(document: dict) -> None:

@@ -49,7 +49,7 @@ from tirefriction_ros.core.classifier import (
     make_classifier,
 )
 from tirefriction_ros.core.errors import ConfigError, EstimationError
-from tirefriction_ros.core.estimator import fit_samples
+from tirefriction_ros.core.estimator import cut_stamp, fit_samples
 from tirefriction_ros.core.params import WheelParams
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.regression import (
@@ -59,6 +59,7 @@ from tirefriction_ros.core.regression import (
     slip_slope_std,
 )
 from tirefriction_ros.core.tonering import RingMemory
+from tirefriction_ros.core.tracks import TrackEvidence, lasted, track_partner
 from tirefriction_ros.sim.drive import join_events
 from tirefriction_ros.sim.scenario import Campaign, EventSpec, SimulatedEvent, simulate_event
 from tirefriction_ros.tools.progress import Progress
@@ -313,15 +314,61 @@ def calibrated(
     return make_classifier(params)
 
 
+def track_evidence(
+    classifier: SurfaceClassifier, events: Sequence[WheelEvent], config: EstimatorConfig,
+) -> list[TrackEvidence | None]:
+    """Each event's evidence at the classifier's mu_cut, for its own and its partner's decision.
+
+    As the estimator has it (`tirefriction_ros.core.tracks`): the classes'
+    log-likelihoods of a usable slope, final from the first sample above
+    mu_cut; None without one.
+    """
+    params = classifier.params
+    lag = config.observer.derivative_window
+    limit = config.observer.max_speed_std_mps
+    out: list[TrackEvidence | None] = []
+    for event in events:
+        e = event.estimate
+        k, k_std = event.slope_at(params.mu_cut, lag)
+        cut = cut_stamp(e.samples, params.mu_cut)
+        if (not isinstance(classifier, LikelihoodClassifier) or not event.usable(limit)
+                or cut is None or not (math.isfinite(k) and k > 0)):
+            out.append(None)
+            continue
+        log_like = classifier.log_likelihood(k, k_std, event.shape_at(params.mu_cut, lag))
+        out.append(TrackEvidence(event.wheel, e.t_start_ns, e.t_end_ns, cut,
+                                 tuple(float(x) for x in log_like)))
+    return out
+
+
+def _track_partners(
+    events: Sequence[WheelEvent], evidence: Sequence[TrackEvidence | None],
+    names: Sequence[str], min_duration_s: float,
+) -> list[TrackEvidence | None]:
+    """The evidence of each event's track partner in the same braking, where it joins."""
+    index = {(e.seed, e.bag, e.wheel): i for i, e in enumerate(events)}
+    out: list[TrackEvidence | None] = []
+    for e in events:
+        partner = track_partner(names, e.wheel)
+        j = index.get((e.seed, e.bag, partner or ''))
+        found = None if j is None else evidence[j]
+        joins = (found is not None and found.joins(e.estimate)
+                 and lasted(found.t_start_ns, found.cut_ns, min_duration_s))
+        out.append(found if joins else None)
+    return out
+
+
 def score(
     classifier: SurfaceClassifier, events: Sequence[WheelEvent], config: EstimatorConfig,
 ) -> dict[str, Any]:
     """Error among the decided events, abstention and Brier score of ``events``.
 
     Every event counts: one whose demand never reached mu_cut, or whose
-    ground speed was too uncertain, is undecided. The Brier score is over
-    the events with a slope, of the probability of the highest class (the
-    paper's rule gives 0 or 1).
+    ground speed was too uncertain, is undecided. Where both wheels of a
+    track brake, each is decided with its partner's evidence too, as the
+    estimator decides them (``classifier.pool_track``). The Brier score is
+    over the events with a slope, of the probability of the highest class
+    (the paper's rule gives 0 or 1).
     """
     params = classifier.params
     lag = config.observer.derivative_window
@@ -329,23 +376,35 @@ def score(
     n = len(events)
     decided = wrong = 0
     brier: list[float] = []
-    for event in events:
+    evidence = track_evidence(classifier, events, config)
+    partners = (_track_partners(events, evidence, config.wheels.names,
+                                config.events.min_duration_s)
+                if params.pool_track else [None] * n)
+    top = len(params.surfaces) - 1
+    for event, own, partner in zip(events, evidence, partners, strict=True):
         k, k_std = event.slope_at(params.mu_cut, lag)
         if not event.usable(limit):
             continue
         truth = _truth_index(event.truth_mu_max, params)
         shape = event.shape_at(params.mu_cut, lag)
-        decision = classifier.classify(k, event.estimate.demand, k_std, shape)
-        if isinstance(classifier, ShapeClassifier):
-            if math.isfinite(k) and k > 0:
-                brier.append(float((classifier.posterior(k, k_std, shape)[-1]
-                                    - (truth == len(params.surfaces) - 1)) ** 2))
-        elif isinstance(classifier, LikelihoodClassifier):
-            if math.isfinite(k) and k > 0:
-                brier.append(float((classifier.posterior(k, k_std)[-1]
-                                    - (truth == len(params.surfaces) - 1)) ** 2))
-        elif decision.surface is not None:
-            brier.append(float(decision.surface != params.surfaces[truth]))
+        if (own is not None and partner is not None
+                and isinstance(classifier, LikelihoodClassifier)):
+            total = classifier.log_prior() + np.add(own.log_likelihood, partner.log_likelihood)
+            post = np.exp(total - np.logaddexp.reduce(total))
+            brier.append(float((post[-1] - (truth == top)) ** 2))
+            decision = classifier.decide_pooled([own.log_likelihood, partner.log_likelihood])
+        else:
+            decision = classifier.classify(k, event.estimate.demand, k_std, shape)
+            if isinstance(classifier, ShapeClassifier):
+                if math.isfinite(k) and k > 0:
+                    brier.append(float((classifier.posterior(k, k_std, shape)[-1]
+                                        - (truth == top)) ** 2))
+            elif isinstance(classifier, LikelihoodClassifier):
+                if math.isfinite(k) and k > 0:
+                    brier.append(float((classifier.posterior(k, k_std)[-1]
+                                        - (truth == top)) ** 2))
+            elif decision.surface is not None:
+                brier.append(float(decision.surface != params.surfaces[truth]))
         if decision.surface is None:
             continue
         decided += 1
