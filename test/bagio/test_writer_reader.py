@@ -236,6 +236,7 @@ def make_estimates(rng: np.random.Generator) -> list[RoadEstimateRecord]:
             k_std=float(rng.uniform(0.5, 3.0)) if decided else math.nan,
             fused_surface='' if i == 0 else ('lubricated' if i % 2 else 'dry'),
             fused_probability=0.0 if i == 0 else float(rng.uniform(0.5, 1.0)),
+            pooled_with='wheel_rl' if i == 2 else '',
         ))
     return estimates
 
@@ -264,7 +265,7 @@ def test_estimates_round_trip(tmp_path: Path) -> None:
     }
 
 
-#: RoadEstimate before kind, k_std, fused_surface and fused_probability were added.
+#: RoadEstimate before kind, k_std, fused_surface, fused_probability and pooled_with.
 FORMER_ROAD_ESTIMATE = """std_msgs/Header header
 string wheel
 float64 t_start
@@ -301,7 +302,8 @@ def test_estimates_written_before_the_later_fields_read_with_their_defaults(
         (got,) = read_estimates(path)
         assert (got.stamp_ns, got.wheel, got.k, got.surface) == (3_000_000_005, 'wheel_fl',
                                                                  27.5, 'dry')
-        assert (got.kind, got.fused_surface, got.fused_probability) == ('braking', '', 0.0)
+        assert (got.kind, got.fused_surface, got.fused_probability, got.pooled_with) == (
+            'braking', '', 0.0, '')
         assert math.isnan(got.k_std)
 
 
@@ -321,7 +323,7 @@ def test_typestore_knows_project_messages() -> None:
     fields = [name for name, _ in store.fielddefs['tirefriction_ros/msg/RoadEstimate'][1]]
     assert fields == ['header', 'wheel', 't_start', 't_end', 'mu_cut', 'k', 'delta', 'demand',
                       'surface', 'mu_max', 'confidence', 'truth_mu_max', 'kind', 'k_std',
-                      'fused_surface', 'fused_probability']
+                      'fused_surface', 'fused_probability', 'pooled_with']
     assert list(RoadEstimateRecord.__dataclass_fields__) == ['stamp_ns', *fields[1:]]
 
 

@@ -92,8 +92,11 @@ class RoadEstimateRecord:
         before any usable event.
     fused_probability : float
         Its probability; 0 when ``fused_surface`` is ''.
+    pooled_with : str
+        The wheel in the same track whose braking the decision pooled
+        (`EventEstimate.pooled_with`); '' when decided alone.
 
-    The last four fields came later; a bag written before them reads with
+    The last five fields came later; a bag written before them reads with
     these defaults.
     """
 
@@ -113,6 +116,7 @@ class RoadEstimateRecord:
     k_std: float = math.nan
     fused_surface: str = ''
     fused_probability: float = 0.0
+    pooled_with: str = ''
 
     @classmethod
     def from_estimate(
@@ -399,6 +403,7 @@ def write_estimates(path: Path, estimates: Sequence[RoadEstimateRecord]) -> None
                 k_std=float(e.k_std),
                 fused_surface=e.fused_surface,
                 fused_probability=float(e.fused_probability),
+                pooled_with=e.pooled_with,
             )
             writer.write(connection, e.stamp_ns, store.serialize_cdr(message, ROAD_ESTIMATE))
     seal_chunks(path / f'{path.name}.mcap')

@@ -42,8 +42,10 @@ The road-estimate values are text: ``wheel``; ``t_start`` and ``t_end`` in
 seconds, exact to the nanosecond; ``mu_cut``, ``k``, ``delta``,
 ``confidence`` and ``demand`` in the shortest form that reads back as the
 same float; ``surface`` and ``mu_max``, both ``''`` when undecided (null in
-the ``evaluate`` JSON); ``n_samples``, ``end_reason`` and ``reason``. A
-NaN is ``''``.
+the ``evaluate`` JSON); ``n_samples``, ``end_reason`` and ``reason``;
+``pooled_with``, the wheel in the same track whose braking the decision
+pooled (`tirefriction_ros.core.tracks`), ``''`` when decided alone. A NaN
+is ``''``.
 
 With ``baseline.learn`` the node learns the vehicle's classes from the
 brakings it sees, without labels (`tirefriction_ros.core.baseline`, the

@@ -1,7 +1,7 @@
 # The estimate of one event of one wheel (slip-slope method, s = mu/k + delta): a braking,
-# or a traction event of a driven wheel. The last four fields came later: a bag written
-# before them is read with kind 'braking', k_std NaN, fused_surface '' and
-# fused_probability 0.
+# or a traction event of a driven wheel. The last five fields came later: a bag written
+# before them is read with kind 'braking', k_std NaN, fused_surface '', fused_probability
+# 0 and pooled_with ''.
 
 std_msgs/Header header  # stamp: when the estimate was made
 string wheel            # wheel name, as in the wheel-speed JointState
@@ -19,3 +19,4 @@ string kind             # 'braking' or 'traction'
 float64 k_std           # standard deviation of k, dimensionless; NaN if no fit
 string fused_surface    # road belief after this event: its most probable class; empty before any
 float64 fused_probability  # probability of fused_surface, in [0, 1]; 0 when empty
+string pooled_with      # wheel in the same track whose braking the decision pooled; empty when alone
