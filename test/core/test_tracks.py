@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 
 from tirefriction_ros.core.classifier import LikelihoodClassifier, ShapeClassifier, make_classifier
-from tirefriction_ros.core.estimator import EventEstimate, WheelEstimators
+from tirefriction_ros.core.estimator import EventEstimate, WheelEstimators, evidence_stamp
+from tirefriction_ros.core.events import SlipSample
 from tirefriction_ros.core.params import (
     ClassifierParams,
     EstimatorConfig,
+    EventParams,
     RegressionParams,
     WheelParams,
 )
@@ -80,8 +82,8 @@ def test_each_wheel_pools_the_evidence_its_partner_had_by_its_end() -> None:
     # the rear-right passed mu_cut only after the front-right had ended
     assert events['wheel_fr'].pooled_with is None
     assert events['wheel_rr'].pooled_with == 'wheel_fr'
-    assert events['wheel_rl'].cut_ns <= events['wheel_fl'].t_end_ns
-    assert events['wheel_rr'].cut_ns > events['wheel_fr'].t_end_ns
+    assert events['wheel_rl'].evidence_ns <= events['wheel_fl'].t_end_ns
+    assert events['wheel_rr'].evidence_ns > events['wheel_fr'].t_end_ns
     classifier = make_classifier(CONFIG.classifier)
     assert isinstance(classifier, LikelihoodClassifier)
     fl, rl = events['wheel_fl'], events['wheel_rl']
@@ -96,8 +98,7 @@ def test_the_streaming_estimators_and_the_recording_rule_pool_alike() -> None:
     alone = run(with_classifier(pool_track=False))
     assert all(e.pooled_with is None for e in alone)
     assert [e.decision for e in alone] != [e.decision for e in pooled]
-    again = pool_events(alone, NAMES, {'braking': make_classifier(CONFIG.classifier)},
-                        CONFIG.events.min_duration_s)
+    again = pool_events(alone, NAMES, {'braking': make_classifier(CONFIG.classifier)})
     assert [(e.wheel, e.decision, e.pooled_with) for e in again] == [
         (e.wheel, e.decision, e.pooled_with) for e in pooled]
 
@@ -112,14 +113,31 @@ def test_an_event_without_a_usable_slope_gives_and_takes_nothing() -> None:
     # a mu_cut above the demand of every braking: no slope at mu_cut, nothing to pool
     events = run(with_classifier(mu_cut=0.9))
     assert all(e.pooled_with is None and not e.decision_evidence for e in events)
-    assert all(e.cut_ns is None for e in events)
+    assert all(e.evidence_ns is None for e in events)
 
 
-def test_a_partner_that_passed_mu_cut_too_soon_after_its_start_is_not_taken() -> None:
+def test_evidence_counts_once_its_event_cannot_be_discarded() -> None:
+    """Past mu_cut, and long and strong enough for close_event to keep the event."""
+    events = EventParams(min_duration_s=0.2, min_demand=0.15)
+    stamps = [i * DT_NS for i in range(40)]
+
+    def samples(mu: list[float]) -> list[SlipSample]:
+        return [SlipSample(t, -m, -m / 25.0) for t, m in zip(stamps, mu, strict=True)]
+
+    ramp = [0.01 * i for i in range(40)]
+    # abs(mu) passes 0.1 at sample 11, but the event has lasted 0.2 s only at sample 20
+    assert evidence_stamp(samples(ramp), 0.1, events) == stamps[20]
+    # past mu_cut 0.05 at sample 6 and lasted at 20, but 0.15 is reached at 15: 20 still
+    assert evidence_stamp(samples(ramp), 0.05, events) == stamps[20]
+    late = dataclasses.replace(events, min_duration_s=0.0)
+    # mu_cut below events.min_demand: the demand must reach min_demand too
+    assert evidence_stamp(samples(ramp), 0.05, late) == stamps[15]
+    assert evidence_stamp(samples(ramp), 0.5, events) is None
+    assert evidence_stamp([], 0.1, events) is None
     e = run(CONFIG)[0]
-    assert e.cut_ns is not None
-    assert TrackEvidence.of(e, 0.0) is not None
-    assert TrackEvidence.of(e, (e.cut_ns - e.t_start_ns) / 1e9 + 0.01) is None
+    assert e.evidence_ns is not None
+    assert TrackEvidence.of(e) == TrackEvidence(e.wheel, e.t_start_ns, e.t_end_ns,
+                                                e.evidence_ns, e.decision_evidence)
 
 
 @pytest.mark.parametrize('method', ['likelihood', 'shape'])

@@ -909,8 +909,7 @@ def estimate_batch(
             ended.append((index if index >= 0 else m + 1, order, estimate))
     ended.sort(key=lambda item: (item[0], item[1]))
     events = pool_events([e for _, _, e in ended], config.wheels.names,
-                         {'braking': make_classifier(config.classifier)},
-                         config.events.min_duration_s)
+                         {'braking': make_classifier(config.classifier)})
     points: list[SlipCurvePoint] = []
     if keep_points:
         a_k = a[keep]

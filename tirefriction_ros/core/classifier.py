@@ -191,12 +191,18 @@ class LikelihoodClassifier(SurfaceClassifier):
             )
         return Decision(p.surfaces[index], p.mu_max[index], float(post[index]))
 
-    def decide_pooled(self, log_likelihoods: Sequence[ArrayLike], note: str = '') -> Decision:
-        r"""Decide from the log-likelihoods of several events of one road.
+    def pooled_posterior(self, log_likelihoods: Sequence[ArrayLike]) -> NDArray[np.float64]:
+        r"""Posterior of each class given several events of one road.
 
         The events are taken as independent given the class:
         :math:`P(c \mid \theta_1, \ldots) \propto \pi_c \prod_i p(\theta_i \mid c)`,
         with the classifier's prior :math:`\pi` (`log_prior`).
+        """
+        total = self.log_prior() + np.sum(np.asarray(log_likelihoods, dtype=np.float64), axis=0)
+        return np.asarray(np.exp(_normalised(total)), dtype=np.float64)
+
+    def decide_pooled(self, log_likelihoods: Sequence[ArrayLike], note: str = '') -> Decision:
+        """Decide from the log-likelihoods of several events of one road (`pooled_posterior`).
 
         Examples
         --------
@@ -209,8 +215,7 @@ class LikelihoodClassifier(SurfaceClassifier):
         >>> round(alone.confidence, 3), round(both.confidence, 3)
         (0.724, 0.873)
         """
-        total = self.log_prior() + np.sum(np.asarray(log_likelihoods, dtype=np.float64), axis=0)
-        return self.decide(np.exp(_normalised(total)), note)
+        return self.decide(self.pooled_posterior(log_likelihoods), note)
 
     def classify(self, k: float, demand: float, k_std: float = 0.0,
                  shape: CurvatureFit | None = None) -> Decision:

@@ -36,7 +36,7 @@ from tirefriction_ros.core.regression import (
     fit_slip_curvature,
     slip_slope_std,
 )
-from tirefriction_ros.core.tracks import TrackEvidence, lasted, pooled, track_partner
+from tirefriction_ros.core.tracks import TrackEvidence, pooled, track_partner
 from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
@@ -45,7 +45,7 @@ if TYPE_CHECKING:
     from numpy.typing import NDArray
 
     from tirefriction_ros.core.events import EventUpdate
-    from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
+    from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig, EventParams
 
 
 
@@ -99,10 +99,9 @@ class EventEstimate:
         What this event told the road belief: the likelihood p(k | c) of each
         class, normalised, in the order of ``classifier.surfaces``; empty
         when it told nothing (no usable slope).
-    cut_ns : int or None
-        Stamp of the first sample whose abs(mu) exceeded the decision's
-        mu_cut: from then on the fit behind the decision is final. None if
-        the demand never got there.
+    evidence_ns : int or None
+        Stamp from which ``decision_evidence`` was final and the event sure
+        to count (`evidence_stamp`); None if never.
     decision_evidence : tuple of float
         The log-likelihood of each class under the decision's own method
         (`LikelihoodClassifier.log_likelihood`, largest 0); empty for the
@@ -132,7 +131,7 @@ class EventEstimate:
     kind: str = 'braking'
     shape: CurvatureFit = NO_CURVATURE
     evidence: tuple[float, ...] = ()
-    cut_ns: int | None = None
+    evidence_ns: int | None = None
     decision_evidence: tuple[float, ...] = field(repr=False, default=())
     pooled_with: str | None = None
 
@@ -209,10 +208,27 @@ def fit_samples(samples: Sequence[SlipSample], mu_cut: float) -> list[SlipSample
     return list(samples)
 
 
-def cut_stamp(samples: Sequence[SlipSample], mu_cut: float) -> int | None:
-    """Stamp of the first sample whose abs(mu) exceeds ``mu_cut``; None if none does."""
+def evidence_stamp(samples: Sequence[SlipSample], mu_cut: float,
+                   events: EventParams) -> int | None:
+    """Stamp from which an event's decision evidence is final and the event sure to count.
+
+    The first sample by which abs(mu) has passed ``mu_cut`` (the fit behind
+    the decision is then that of the samples before), reached
+    ``events.min_demand`` and the event has lasted ``events.min_duration_s``
+    (so `close_event` will not discard it); None if never.
+    """
+    if not samples:
+        return None
+    start = samples[0].stamp_ns
+    passed = False
+    peak = 0.0
     for x in samples:
-        if abs(x.mu) > mu_cut:
+        demand = abs(x.mu)
+        peak = max(peak, demand)
+        passed = passed or demand > mu_cut
+        # the tests of close_event, on what the event holds by this sample
+        if (passed and peak >= events.min_demand
+                and (x.stamp_ns - start) / NS_PER_S >= events.min_duration_s):
             return x.stamp_ns
     return None
 
@@ -368,16 +384,16 @@ class EventEstimator:
         """The live event's evidence for its track partner, if final by ``until_ns``.
 
         It is final once the demand has passed mu_cut: the decision's fit is
-        then that of the samples before (`tirefriction_ros.core.tracks`).
-        None while no event is live, before that, or without a usable slope.
+        then that of the samples before (`evidence_stamp`,
+        `tirefriction_ros.core.tracks`). None while no event is live, before
+        that, or without a usable slope.
         """
         samples = self._samples
         if not self.live or not samples:
             return None
         target = self.params.mu_cut
-        cut = cut_stamp(samples, target)
-        if (cut is None or cut > until_ns
-                or not lasted(self._start_ns, cut, self.config.events.min_duration_s)):
+        ready = evidence_stamp(samples, target, self.config.events)
+        if ready is None or ready > until_ns:
             return None
         chosen = KCutCurve.from_fits(self._records).fit_at(target)
         fit = cut_fit(self.config, samples, chosen)
@@ -386,7 +402,7 @@ class EventEstimator:
         evidence = decision_evidence(self.classifier, chosen, fit)
         if not evidence:
             return None
-        return TrackEvidence(self.wheel, self._start_ns, samples[-1].stamp_ns, cut, evidence)
+        return TrackEvidence(self.wheel, self._start_ns, samples[-1].stamp_ns, ready, evidence)
 
     def push(self, sample: SlipSample) -> EventEstimate | None:
         """Feed one sample; return the estimate of an event that this sample ended."""
@@ -548,7 +564,7 @@ def close_event(
         kind=kind,
         shape=shape,
         evidence=() if likelihood is None else tuple(float(x) for x in likelihood),
-        cut_ns=cut_stamp(samples, target),
+        evidence_ns=evidence_stamp(samples, target, config.events),
         decision_evidence=decision_evidence(classifier, chosen, fit) if usable else (),
     )
 
@@ -574,7 +590,6 @@ class WheelEstimators(Mapping[str, EventEstimator]):
     def __init__(self, config: EstimatorConfig, *, keep_samples: bool = True) -> None:
         self.keep_samples = keep_samples
         self._names = config.wheels.names
-        self._min_duration_s = config.events.min_duration_s
         # each wheel's and kind's latest ended event with track evidence
         self._evidence: dict[tuple[str, str], TrackEvidence] = {}
         self._beliefs: dict[str, RoadBelief] = {}
@@ -640,7 +655,7 @@ class WheelEstimators(Mapping[str, EventEstimator]):
     def _pool(self, done: list[EventEstimate]) -> list[EventEstimate]:
         """The ended events decided with their track partners' evidence (`core.tracks`)."""
         for e in done:
-            if (found := TrackEvidence.of(e, self._min_duration_s)) is not None:
+            if (found := TrackEvidence.of(e)) is not None:
                 self._evidence[e.wheel, e.kind] = found
         out = []
         for e in done:
@@ -666,7 +681,6 @@ class WheelEstimators(Mapping[str, EventEstimator]):
         `EventEstimator.reconfigure`).
         """
         self._names = config.wheels.names
-        self._min_duration_s = config.events.min_duration_s
         done = []
         for wanted, estimators, kind in ((config.wheels.braked, self._by_wheel, 'braking'),
                                          (config.driven_wheels, self.traction, 'traction')):

@@ -17,9 +17,11 @@ never pooled: it stays the paper's. Under the paper's protocol only one
 wheel brakes, and nothing changes.
 
 A partner's evidence is final once its demand has passed mu_cut (the fit
-behind the decision never changes after that). A wheel's event pools with
-the latest partner event that overlaps it in time and passed mu_cut by the
-wheel's last sample: the streaming estimators ask the partner's live event
+behind the decision never changes after that; its event must also have
+lasted and reached what makes it count, so that it cannot be discarded
+later). A wheel's event pools with the latest partner event that overlaps it
+in time and whose evidence was final by the wheel's last sample: the
+streaming estimators ask the partner's live event
 (`tirefriction_ros.core.estimator.EventEstimator.track_evidence`) and need
 not wait for it to end, and `pool_events`, the same rule over a whole
 recording, gives the offline path the very same decisions.
@@ -31,7 +33,6 @@ import dataclasses
 from typing import TYPE_CHECKING, NamedTuple
 
 from tirefriction_ros.core.classifier import LikelihoodClassifier
-from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
@@ -57,11 +58,6 @@ def track_partner(names: Sequence[str], wheel: str) -> str | None:
     return names[names.index(wheel) ^ 2]
 
 
-def lasted(start_ns: int, cut_ns: int, min_duration_s: float) -> bool:
-    """Whether an event that passed mu_cut at ``cut_ns`` had lasted ``min_duration_s`` by then."""
-    return (cut_ns - start_ns) / NS_PER_S >= min_duration_s
-
-
 class TrackEvidence(NamedTuple):
     """What one wheel's event tells the decision of the wheel in its track.
 
@@ -71,8 +67,9 @@ class TrackEvidence(NamedTuple):
         The wheel.
     t_start_ns, t_end_ns : int
         Its first and (so far) last sample, ns.
-    cut_ns : int
-        The stamp from which its evidence is final: its first sample above mu_cut.
+    ready_ns : int
+        The stamp from which the evidence is final and its event sure to count
+        (`tirefriction_ros.core.estimator.evidence_stamp`).
     log_likelihood : tuple of float
         `EventEstimate.decision_evidence`.
     """
@@ -80,26 +77,20 @@ class TrackEvidence(NamedTuple):
     wheel: str
     t_start_ns: int
     t_end_ns: int
-    cut_ns: int
+    ready_ns: int
     log_likelihood: tuple[float, ...]
 
     @classmethod
-    def of(cls, event: EventEstimate, min_duration_s: float) -> TrackEvidence | None:
-        """The evidence of an ended event; None if it has none.
-
-        An event counts only if it passed mu_cut at least ``min_duration_s``
-        (``events.min_duration_s``) after its first sample: a live event
-        that did will not be discarded as too short when it ends.
-        """
-        cut = event.cut_ns
-        if cut is None or not event.decision_evidence or not lasted(
-                event.t_start_ns, cut, min_duration_s):
+    def of(cls, event: EventEstimate) -> TrackEvidence | None:
+        """The evidence of an ended event; None if it has none."""
+        ready = event.evidence_ns
+        if ready is None or not event.decision_evidence:
             return None
-        return cls(event.wheel, event.t_start_ns, event.t_end_ns, cut, event.decision_evidence)
+        return cls(event.wheel, event.t_start_ns, event.t_end_ns, ready, event.decision_evidence)
 
     def joins(self, event: EventEstimate) -> bool:
         """Whether this may join ``event``'s decision: final by its end, and overlapping it."""
-        return self.cut_ns <= event.t_end_ns and self.t_end_ns >= event.t_start_ns
+        return self.ready_ns <= event.t_end_ns and self.t_end_ns >= event.t_start_ns
 
 
 def pooled(event: EventEstimate, partner: TrackEvidence | None,
@@ -115,8 +106,7 @@ def pooled(event: EventEstimate, partner: TrackEvidence | None,
 
 
 def pool_events(events: Sequence[EventEstimate], names: Sequence[str],
-                classifiers: Mapping[str, SurfaceClassifier],
-                min_duration_s: float) -> list[EventEstimate]:
+                classifiers: Mapping[str, SurfaceClassifier]) -> list[EventEstimate]:
     """Every event of a recording decided with its track partner's evidence.
 
     Parameters
@@ -127,8 +117,6 @@ def pool_events(events: Sequence[EventEstimate], names: Sequence[str],
         ``wheels.names``.
     classifiers : mapping of str to SurfaceClassifier
         The classifier of each event kind.
-    min_duration_s : float
-        ``events.min_duration_s`` (`TrackEvidence.of`).
 
     Returns
     -------
@@ -138,7 +126,7 @@ def pool_events(events: Sequence[EventEstimate], names: Sequence[str],
     """
     evidence: dict[tuple[str, str], list[TrackEvidence]] = {}
     for e in events:
-        if (found := TrackEvidence.of(e, min_duration_s)) is not None:
+        if (found := TrackEvidence.of(e)) is not None:
             evidence.setdefault((e.wheel, e.kind), []).append(found)
     out = []
     for e in events:

@@ -49,7 +49,7 @@ from tirefriction_ros.core.classifier import (
     make_classifier,
 )
 from tirefriction_ros.core.errors import ConfigError, EstimationError
-from tirefriction_ros.core.estimator import cut_stamp, fit_samples
+from tirefriction_ros.core.estimator import evidence_stamp, fit_samples
 from tirefriction_ros.core.params import WheelParams
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.regression import (
@@ -59,7 +59,7 @@ from tirefriction_ros.core.regression import (
     slip_slope_std,
 )
 from tirefriction_ros.core.tonering import RingMemory
-from tirefriction_ros.core.tracks import TrackEvidence, lasted, track_partner
+from tirefriction_ros.core.tracks import TrackEvidence, track_partner
 from tirefriction_ros.sim.drive import join_events
 from tirefriction_ros.sim.scenario import Campaign, EventSpec, SimulatedEvent, simulate_event
 from tirefriction_ros.tools.progress import Progress
@@ -330,20 +330,20 @@ def track_evidence(
     for event in events:
         e = event.estimate
         k, k_std = event.slope_at(params.mu_cut, lag)
-        cut = cut_stamp(e.samples, params.mu_cut)
+        ready = evidence_stamp(e.samples, params.mu_cut, config.events)
         if (not isinstance(classifier, LikelihoodClassifier) or not event.usable(limit)
-                or cut is None or not (math.isfinite(k) and k > 0)):
+                or ready is None or not (math.isfinite(k) and k > 0)):
             out.append(None)
             continue
         log_like = classifier.log_likelihood(k, k_std, event.shape_at(params.mu_cut, lag))
-        out.append(TrackEvidence(event.wheel, e.t_start_ns, e.t_end_ns, cut,
+        out.append(TrackEvidence(event.wheel, e.t_start_ns, e.t_end_ns, ready,
                                  tuple(float(x) for x in log_like)))
     return out
 
 
 def _track_partners(
     events: Sequence[WheelEvent], evidence: Sequence[TrackEvidence | None],
-    names: Sequence[str], min_duration_s: float,
+    names: Sequence[str],
 ) -> list[TrackEvidence | None]:
     """The evidence of each event's track partner in the same braking, where it joins."""
     index = {(e.seed, e.bag, e.wheel): i for i, e in enumerate(events)}
@@ -352,9 +352,7 @@ def _track_partners(
         partner = track_partner(names, e.wheel)
         j = index.get((e.seed, e.bag, partner or ''))
         found = None if j is None else evidence[j]
-        joins = (found is not None and found.joins(e.estimate)
-                 and lasted(found.t_start_ns, found.cut_ns, min_duration_s))
-        out.append(found if joins else None)
+        out.append(found if found is not None and found.joins(e.estimate) else None)
     return out
 
 
@@ -377,8 +375,7 @@ def score(
     decided = wrong = 0
     brier: list[float] = []
     evidence = track_evidence(classifier, events, config)
-    partners = (_track_partners(events, evidence, config.wheels.names,
-                                config.events.min_duration_s)
+    partners = (_track_partners(events, evidence, config.wheels.names)
                 if params.pool_track else [None] * n)
     top = len(params.surfaces) - 1
     for event, own, partner in zip(events, evidence, partners, strict=True):
@@ -389,10 +386,9 @@ def score(
         shape = event.shape_at(params.mu_cut, lag)
         if (own is not None and partner is not None
                 and isinstance(classifier, LikelihoodClassifier)):
-            total = classifier.log_prior() + np.add(own.log_likelihood, partner.log_likelihood)
-            post = np.exp(total - np.logaddexp.reduce(total))
-            brier.append(float((post[-1] - (truth == top)) ** 2))
-            decision = classifier.decide_pooled([own.log_likelihood, partner.log_likelihood])
+            both = [own.log_likelihood, partner.log_likelihood]
+            brier.append(float((classifier.pooled_posterior(both)[-1] - (truth == top)) ** 2))
+            decision = classifier.decide_pooled(both)
         else:
             decision = classifier.classify(k, event.estimate.demand, k_std, shape)
             if isinstance(classifier, ShapeClassifier):
