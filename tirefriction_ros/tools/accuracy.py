@@ -320,8 +320,8 @@ def track_evidence(
     """Each event's evidence at the classifier's mu_cut, for its own and its partner's decision.
 
     As the estimator has it (`tirefriction_ros.core.tracks`): the classes'
-    log-likelihoods of a usable slope, final from the first sample above
-    mu_cut; None without one.
+    log-likelihoods of a usable slope, final from `evidence_stamp`; None
+    without one.
     """
     params = classifier.params
     lag = config.observer.derivative_window
