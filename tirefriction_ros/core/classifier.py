@@ -156,12 +156,16 @@ class LikelihoodClassifier(SurfaceClassifier):
         super().__init__(params)
         self.k_noise_std = k_noise_std
 
-    def posterior(self, k: float, k_std: float = 0.0) -> NDArray[np.float64]:
-        """Posterior probability of each class given ``k`` and its std, equal priors."""
+    def _k_log_likelihood(self, k: float, k_std: float) -> NDArray[np.float64]:
+        """The log N(k; m_c, s_c^2 + extra) of each class, up to a shared constant."""
         mean = np.asarray(self.params.k_mean)
         extra = max(k_std**2 - self.k_noise_std**2, 0.0) if math.isfinite(k_std) else 0.0
         std = np.sqrt(np.square(self.params.k_std) + extra)
-        log_like = -0.5 * ((k - mean) / std) ** 2 - np.log(std)
+        return np.asarray(-0.5 * ((k - mean) / std) ** 2 - np.log(std), dtype=np.float64)
+
+    def posterior(self, k: float, k_std: float = 0.0) -> NDArray[np.float64]:
+        """Posterior probability of each class given ``k`` and its std, equal priors."""
+        log_like = self._k_log_likelihood(k, k_std)
         weights = np.exp(log_like - np.max(log_like))
         return np.asarray(weights / np.sum(weights), dtype=np.float64)
 
@@ -178,7 +182,7 @@ class LikelihoodClassifier(SurfaceClassifier):
         the log-likelihoods of several events of one road.
         """
         del shape
-        return _shifted(np.log(np.maximum(self.posterior(k, k_std), _TINY)))
+        return _shifted(self._k_log_likelihood(k, k_std))
 
     def decide(self, post: NDArray[np.float64], note: str = '') -> Decision:
         """The most probable class of ``post``, or undecided when it is not probable enough."""
@@ -267,10 +271,6 @@ def _log_likelihood(
     d = x[None, :] - mean
     return np.asarray(-0.5 * np.einsum('ci,ci->c', d, np.linalg.solve(cov, d.T).T),
                       dtype=np.float64)
-
-
-#: The least probability whose log a likelihood keeps (exp(-700), not yet subnormal).
-_TINY = math.exp(-700.0)
 
 
 def _shifted(log_weight: NDArray[np.float64]) -> NDArray[np.float64]:

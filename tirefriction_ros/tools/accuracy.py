@@ -314,28 +314,31 @@ def calibrated(
     return make_classifier(params)
 
 
+#: One event's slope, its k_std and the curvature fit at a mu_cut (`WheelEvent.slope_at`,
+#: `WheelEvent.shape_at`).
+Features = tuple[float, float, CurvatureFit]
+
+
 def track_evidence(
-    classifier: SurfaceClassifier, events: Sequence[WheelEvent], config: EstimatorConfig,
+    classifier: LikelihoodClassifier, events: Sequence[WheelEvent],
+    features: Sequence[Features], config: EstimatorConfig,
 ) -> list[TrackEvidence | None]:
     """Each event's evidence at the classifier's mu_cut, for its own and its partner's decision.
 
     As the estimator has it (`tirefriction_ros.core.tracks`): the classes'
     log-likelihoods of a usable slope, final from `evidence_stamp`; None
-    without one.
+    without one. ``features`` are the events' own at the classifier's mu_cut.
     """
-    params = classifier.params
-    lag = config.observer.derivative_window
+    mu_cut = classifier.params.mu_cut
     limit = config.observer.max_speed_std_mps
     out: list[TrackEvidence | None] = []
-    for event in events:
+    for event, (k, k_std, shape) in zip(events, features, strict=True):
         e = event.estimate
-        k, k_std = event.slope_at(params.mu_cut, lag)
-        ready = evidence_stamp(e.samples, params.mu_cut, config.events)
-        if (not isinstance(classifier, LikelihoodClassifier) or not event.usable(limit)
-                or ready is None or not (math.isfinite(k) and k > 0)):
+        ready = evidence_stamp(e.samples, mu_cut, config.events)
+        if not event.usable(limit) or ready is None or not (math.isfinite(k) and k > 0):
             out.append(None)
             continue
-        log_like = classifier.log_likelihood(k, k_std, event.shape_at(params.mu_cut, lag))
+        log_like = classifier.log_likelihood(k, k_std, shape)
         out.append(TrackEvidence(event.wheel, e.t_start_ns, e.t_end_ns, ready,
                                  tuple(float(x) for x in log_like)))
     return out
@@ -374,16 +377,19 @@ def score(
     n = len(events)
     decided = wrong = 0
     brier: list[float] = []
-    evidence = track_evidence(classifier, events, config)
-    partners = (_track_partners(events, evidence, config.wheels.names)
-                if params.pool_track else [None] * n)
+    features = [(*e.slope_at(params.mu_cut, lag), e.shape_at(params.mu_cut, lag))
+                for e in events]
+    evidence: list[TrackEvidence | None] = [None] * n
+    partners: list[TrackEvidence | None] = [None] * n
+    if params.pool_track and isinstance(classifier, LikelihoodClassifier):
+        evidence = track_evidence(classifier, events, features, config)
+        partners = _track_partners(events, evidence, config.wheels.names)
     top = len(params.surfaces) - 1
-    for event, own, partner in zip(events, evidence, partners, strict=True):
-        k, k_std = event.slope_at(params.mu_cut, lag)
+    for event, (k, k_std, shape), own, partner in zip(events, features, evidence, partners,
+                                                      strict=True):
         if not event.usable(limit):
             continue
         truth = _truth_index(event.truth_mu_max, params)
-        shape = event.shape_at(params.mu_cut, lag)
         if (own is not None and partner is not None
                 and isinstance(classifier, LikelihoodClassifier)):
             both = [own.log_likelihood, partner.log_likelihood]
