@@ -31,8 +31,8 @@
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
-  <!-- only for evaluating on a Dask cluster (the scheduler option of evaluate) -->
-  <exec_depend>python3-distributed-pip</exec_depend>
+  <!-- not Dask distributed: only evaluate's scheduler option needs it, and no rosdep key
+       for it is known (an unknown key stops rosdep install); see the README -->
 
   <test_depend>python3-pytest</test_depend>
 

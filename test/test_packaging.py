@@ -48,7 +48,6 @@ ROSDEP_KEYS = {
     'ament_index_python': 'ament_index_python',
     'builtin_interfaces': 'builtin_interfaces',
     'diagnostic_msgs': 'diagnostic_msgs',
-    'distributed': 'python3-distributed-pip',
     'geometry_msgs': 'geometry_msgs',
     'launch': 'launch',
     'launch_ros': 'launch_ros',
@@ -65,6 +64,9 @@ ROSDEP_KEYS = {
     'std_msgs': 'std_msgs',
     'yaml': 'python3-yaml',
 }
+#: Modules of optional features, without a rosdep key: installed with pip by those who use
+#: them, and imported only inside the function that needs them.
+OPTIONAL_MODULES = {'distributed'}
 TINY_CAMPAIGN = {
     'name': 'tiny', 'seed': 11, 'speed_mps': [12.0, 14.0], 'ramp_s': [0.6, 0.8],
     'coast_s': 0.2,
@@ -123,10 +125,23 @@ def test_package_xml_is_format_3_with_a_rosdep_key_for_every_import() -> None:
     assert root.findtext('name') == PACKAGE
     assert root.find('export/build_type').text == 'ament_python'
     depends = {e.text for e in root.iter() if e.tag.endswith('depend')}
-    unknown = sorted(imported_modules() - set(ROSDEP_KEYS))
+    unknown = sorted(imported_modules() - set(ROSDEP_KEYS) - OPTIONAL_MODULES)
     assert not unknown, f'imports without a rosdep key in ROSDEP_KEYS: {unknown}'
     missing = sorted(set(ROSDEP_KEYS.values()) - depends)
     assert not missing, f'package.xml lacks {missing}'
+    # a key rosdep cannot resolve stops `rosdep install` for every user
+    assert not {d for d in depends if 'distributed' in d or 'dask' in d}
+
+
+def test_optional_modules_are_imported_only_where_they_are_used() -> None:
+    for path in (ROOT / PACKAGE).rglob('*.py'):
+        tree = ast.parse(path.read_text())
+        for node in tree.body:
+            names = ({alias.name.partition('.')[0] for alias in node.names}
+                     if isinstance(node, ast.Import) else
+                     {node.module.partition('.')[0]}
+                     if isinstance(node, ast.ImportFrom) and node.module else set())
+            assert not names & OPTIONAL_MODULES, f'{path}: imports {names} at module level'
 
 
 def test_pip_keys_are_the_pinned_pypi_only_dependencies() -> None:
