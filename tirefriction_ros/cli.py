@@ -326,6 +326,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     document = run_bench(
         repeats=args.repeats, quick=args.quick, live=not args.no_live,
         messages=args.messages, rates_hz=args.rates, layouts=args.layouts,
+        tone_ring=args.tone_ring,
     )
     print(format_bench(document))
     if args.json is not None:
@@ -493,8 +494,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--messages', type=int, metavar='N', help='messages per offered rate')
     p.add_argument('--rates', type=float, nargs='+', metavar='HZ', help='offered rates, Hz')
     p.add_argument('--layouts', nargs='+', metavar='NAME',
-                   choices=('relay', 'composed', 'separate', 'composed_dds'),
-                   help='live layouts to measure (default: all)')
+                   choices=('relay', 'composed', 'separate', 'composed_dds',
+                            'composed_tone_ring'),
+                   help='live layouts to measure (default: all but composed_tone_ring)')
+    p.add_argument('--tone-ring', action='store_true',
+                   help='also measure evaluate, the scaling and the composed pipeline with '
+                        'observer.tone_ring_correction on, side by side')
     p.set_defaults(func=cmd_bench)
     return parser
 

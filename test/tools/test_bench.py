@@ -15,9 +15,12 @@ import pytest
 
 from tirefriction_ros.cli import main
 from tirefriction_ros.tools.bench import (
+    LAYOUTS,
+    TONE_RING_LAYOUT,
     completion_latency,
     decision_latency,
     format_bench,
+    layout_config,
     loglog_slope,
     rows_at,
 )
@@ -36,7 +39,7 @@ def non_negative(value: Any, what: str) -> None:
 
 def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
     out = tmp_path / 'bench.json'
-    assert main(['bench', '--quick', '--json', str(out)]) == 0
+    assert main(['bench', '--quick', '--tone-ring', '--json', str(out)]) == 0
     doc = json.loads(out.read_text())
     m = doc['machine']
     assert isinstance(m['cpu_model'], str) and m['cpu_model']
@@ -48,18 +51,19 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
         positive(doc['offline'][key], key)
     for key in ('bags', 'events_per_bag', 'messages', 'evaluate_workers', 'evaluate_s',
                 'decode_mcap_ros2_s', 'decode_rosbags_s', 'evaluate_vs_mcap_ros2',
-                'evaluate_vs_rosbags'):
+                'evaluate_vs_rosbags', 'evaluate_tone_ring_s', 'evaluate_tone_ring_vs_mcap_ros2'):
         positive(doc['offline_processes'][key], key)
-    scaling = doc['scaling']
-    assert scaling['events'] == [1, 10]
-    # one braking replayed: each copy is found as one event
-    assert scaling['events_found'] == scaling['events']
-    assert scaling['samples'][1] == 10 * scaling['samples'][0]
-    for t in scaling['seconds']:
-        positive(t, 'scaling seconds')
-    assert math.isfinite(scaling['exponent'])
+    for section in ('scaling', 'scaling_tone_ring'):
+        scaling = doc[section]
+        assert scaling['events'] == [1, 10]
+        # one braking replayed: each copy is found as one event
+        assert scaling['events_found'] == scaling['events'], section
+        assert scaling['samples'][1] == 10 * scaling['samples'][0]
+        for t in scaling['seconds']:
+            positive(t, f'{section} seconds')
+        assert math.isfinite(scaling['exponent'])
     live = doc['live']
-    assert set(live['layouts']) == {'relay', 'composed', 'separate'}
+    assert set(live['layouts']) == {'relay', 'composed', 'separate', TONE_RING_LAYOUT}
     for name, layout in live['layouts'].items():
         assert set(layout['trials']) == {'100', '1000'}, name
         positive(layout['cpu_us_per_message_100hz'], f'{name} CPU')
@@ -86,18 +90,28 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
                 for key in ('p50_ms', 'p99_ms', 'max_ms'):
                     positive(lat[key], f'{case} {output} {key}')
                 assert lat['p50_ms'] <= lat['p99_ms'] <= lat['max_ms'], case
-    # the composed pipeline and the relay at the same time, on the same messages
-    pair = live['side_by_side']['composed']
-    assert set(pair['rates']) == {'100', '1000'}
-    for rate, both in pair['rates'].items():
-        positive(both['composed']['cpu_ratio_to_relay'], f'side by side at {rate} Hz')
-        for name in ('relay', 'composed'):
-            case = f'side by side: {name} at {rate} Hz'
-            positive(both[name]['delivered'], case)
-            positive(both[name]['cpu_us_per_message'], case)
-            lat = both[name]['latency']
-            positive(lat['count'], case)
-            assert lat['p50_ms'] <= lat['p99_ms'] <= lat['max_ms'], case
+    # each composed pipeline and the relay at the same time, on the same messages
+    assert set(live['side_by_side']) == {'composed', TONE_RING_LAYOUT}
+    for pipeline, pair in live['side_by_side'].items():
+        assert set(pair['rates']) == {'100', '1000'}
+        for rate, both in pair['rates'].items():
+            positive(both[pipeline]['cpu_ratio_to_relay'], f'side by side at {rate} Hz')
+            for name in ('relay', pipeline):
+                case = f'side by side: {name} at {rate} Hz'
+                positive(both[name]['delivered'], case)
+                positive(both[name]['cpu_us_per_message'], case)
+                lat = both[name]['latency']
+                positive(lat['count'], case)
+                assert lat['p50_ms'] <= lat['p99_ms'] <= lat['max_ms'], case
+
+
+def test_the_tone_ring_layout_runs_the_composed_pipeline_with_the_correction_on() -> None:
+    (command,) = LAYOUTS[TONE_RING_LAYOUT]
+    assert command[:3] == LAYOUTS['composed'][0]
+    assert command[3:] == ['--ros-args', '-p', 'observer.tone_ring_correction:=true']
+    # its expected points are counted with the same configuration
+    assert layout_config(TONE_RING_LAYOUT).observer.tone_ring_correction
+    assert not layout_config('composed').observer.tone_ring_correction
 
 
 def test_latency_counts_from_the_input_that_completed_each_output() -> None:
@@ -146,3 +160,26 @@ def test_format_bench_names_the_scaling_exponent() -> None:
     assert '8 bags of 12 brakings (68096 messages): evaluate (2 workers) 2.00 s' in text
     assert '(2.00x)' in text
     assert '1: 0.05 s, 10: 0.5 s, 100: 5 s, 1000: 50 s; exponent 1.00' in text
+
+
+def test_format_bench_puts_the_tone_ring_figures_beside_the_shipped_ones() -> None:
+    document = {
+        'machine': {'cpu_model': 'cpu', 'cpu_count': 2, 'usable_cpus': 2,
+                    'load_average_1min': 1.0, 'python': '3.11', 'python_loops_per_s': 1e7},
+        'offline': {'samples': 396, 'recorded_s': 3.95, 'estimator_real_time_factor': 100.0,
+                    'estimator_samples_per_s': 1e4, 'bag_read_real_time_factor': 600.0,
+                    'vectorised_estimator_samples_per_s': 2e5, 'vectorised_vs_streaming': 20.0,
+                    'simulator_real_time_factor': 5.0, 'rls_vs_batch_refit_speedup': 11.0},
+        'offline_processes': {'bags': 8, 'events_per_bag': 12, 'messages': 68096,
+                              'evaluate_workers': 2, 'evaluate_s': 2.0,
+                              'decode_mcap_ros2_s': 4.0, 'decode_rosbags_s': 3.5,
+                              'evaluate_vs_mcap_ros2': 2.0, 'evaluate_vs_rosbags': 1.75,
+                              'evaluate_tone_ring_s': 5.0,
+                              'evaluate_tone_ring_vs_mcap_ros2': 0.8},
+        'scaling': {'events': [1, 10], 'seconds': [0.05, 0.5], 'exponent': 1.0},
+        'scaling_tone_ring': {'events': [1, 10], 'seconds': [0.2, 0.8], 'exponent': 0.6},
+    }
+    text = format_bench(document)
+    assert 'with the tone-ring correction on: evaluate 5.00 s (0.80x mcap_ros2)' in text
+    assert 'scaling, tone-ring correction on, estimate_recording' in text
+    assert '1: 0.2 s, 10: 0.8 s; exponent 0.60' in text

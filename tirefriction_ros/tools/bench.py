@@ -43,6 +43,12 @@ that only decode the same bags, with mcap_ros2 and with rosbags, each a
 whole process. `run_scaling`: `estimate_recording` on recordings of 1, 10,
 100 and 1000 brakings (a few simulated ones replayed), and the log-log
 slope of time against events.
+
+With ``tone_ring`` (``--tone-ring``), the same run also measures the
+estimator with ``observer.tone_ring_correction`` on, beside the shipped one:
+`evaluate` with a parameter file that turns it on, the scaling, and the
+composed pipeline live (``composed_tone_ring``, alone and at the same time as
+the relay). So what turning it on costs is a ratio of one run.
 """
 
 from __future__ import annotations
@@ -62,6 +68,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tirefriction_ros.bagio import read_recording, write_recording
+from tirefriction_ros.core.paramfile import write_parameter_file
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
 from tirefriction_ros.core.regression import RecursiveSlipSlope, fit_slip_slope
@@ -90,7 +97,13 @@ LAYOUTS: dict[str, list[list[str]]] = {
         'wheel_speed_node', 'slip_estimator_node', 'mu_max_classifier_node')],
     'composed_dds': [[sys.executable, '-m', 'tirefriction_ros.tools.bench_live',
                       'dds-composed']],
+    'composed_tone_ring': [[sys.executable, '-m', 'tirefriction_ros.nodes.pipeline',
+                            '--ros-args', '-p', 'observer.tone_ring_correction:=true']],
 }
+#: The layouts of a full run; ``composed_tone_ring`` runs with ``tone_ring``.
+DEFAULT_LAYOUTS = ('relay', 'composed', 'separate', 'composed_dds')
+#: The composed pipeline with the tone-ring correction on (`tone_ring_config`).
+TONE_RING_LAYOUT = 'composed_tone_ring'
 #: Every process under test: no rate limit in the validator (the publisher's stamps are
 #: its send times, which may come closer than half of 100 Hz), quiet logs.
 ROS_ARGS = ['--ros-args', '-p', 'ingestion.nominal_rate_hz:=10000.0', '--log-level', 'warn']
@@ -98,6 +111,20 @@ ROS_ARGS = ['--ros-args', '-p', 'ingestion.nominal_rate_hz:=10000.0', '--log-lev
 QUIET_S = 1.0
 #: Pause between trials, s: longer than every max_gap_s, so each trial starts afresh.
 PAUSE_S = 0.5
+
+
+def tone_ring_config() -> EstimatorConfig:
+    """The shipped configuration with ``observer.tone_ring_correction`` on."""
+    import dataclasses
+
+    config = EstimatorConfig()
+    return config.replace(observer=dataclasses.replace(config.observer,
+                                                       tone_ring_correction=True))
+
+
+def layout_config(name: str) -> EstimatorConfig:
+    """The estimator configuration that layout ``name`` runs with."""
+    return tone_ring_config() if name == TONE_RING_LAYOUT else EstimatorConfig()
 
 
 # -- the machine ----------------------------------------------------------------------------
@@ -198,14 +225,17 @@ def rows_at(omega: NDArray[np.float64], source_hz: float, rate_hz: float,
 
 
 def expected_points(names: tuple[str, ...], sent_ns: NDArray[np.int64],
-                    rows: NDArray[np.float64]) -> int:
-    """Slip-curve points the estimator makes offline from exactly the messages sent."""
+                    rows: NDArray[np.float64], config: EstimatorConfig | None = None) -> int:
+    """Slip-curve points the estimator makes offline from exactly the messages sent.
+
+    ``config`` is the one the pipeline runs with; default the shipped one.
+    """
     import dataclasses
 
     from tirefriction_ros.core.observer import SlipCurveObserver, WheelSample
     from tirefriction_ros.core.validation import WheelSpeedValidator
 
-    config = EstimatorConfig()
+    config = config or EstimatorConfig()
     ingestion = dataclasses.replace(config.ingestion, nominal_rate_hz=10000.0)
     validator = WheelSpeedValidator(config.wheels, ingestion)
     observer = SlipCurveObserver(config)
@@ -400,7 +430,8 @@ def measure_layout(name: str, harness: Harness,
             cpu0, wall0 = layout.cpu_s(), time.monotonic()
             sent = harness.send(rate, rows)
             # the estimator's own count from the same messages, made offline
-            expected = n if name == 'relay' else expected_points(stream[0], sent, rows)
+            expected = n if name == 'relay' else expected_points(stream[0], sent, rows,
+                                                                 layout_config(name))
             delivered = _settle(harness, key, expected, int(sent[0]))
             cpu_s, wall_s = layout.cpu_s() - cpu0, time.monotonic() - wall0
             all_sent.append(sent)
@@ -490,7 +521,7 @@ def measure_paired(names: Sequence[str], harness: Harness,
             time.sleep(PAUSE_S)
             cpu0 = {name: x.cpu_s() for name, x in layouts.items()}
             sent = harness.send(rate, rows)
-            expected = expected_points(stream[0], sent, rows)
+            expected = expected_points(stream[0], sent, rows, layout_config(names[0]))
             _settle(harness, 'slip_curve', expected * len(names), int(sent[0]))
             _settle(harness, 'relay', n, int(sent[0]))
             cpu = {name: x.cpu_s() - cpu0[name] for name, x in layouts.items()}
@@ -696,7 +727,7 @@ def _bag_messages(bag: Path) -> int:
 
 
 def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_per_bag: int,
-                          repeats: int) -> dict[str, Any]:
+                          repeats: int, *, tone_ring: bool = False) -> dict[str, Any]:
     """``tirefriction evaluate`` on a folder of bags against bare decoding, as whole processes.
 
     The folder holds ``bags`` copies of one drive of ``events_per_bag``
@@ -704,7 +735,8 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
     not start-up, take the time. Each command is a fresh process (start-up
     and imports included), and evaluate runs with its default workers (every
     core); the fastest of ``repeats`` runs counts. A ratio above 1 means
-    evaluate is the faster.
+    evaluate is the faster. With ``tone_ring``, evaluate also runs with a
+    parameter file that turns ``observer.tone_ring_correction`` on.
     """
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / 'bags'
@@ -724,6 +756,12 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
             'decode_mcap_ros2': [sys.executable, '-c', DECODE_MCAP_ROS2, str(folder)],
             'decode_rosbags': [sys.executable, '-c', DECODE_ROSBAGS, str(folder)],
         }
+        if tone_ring:
+            params = Path(tmp) / 'tone_ring.yaml'
+            write_parameter_file(params, {'/**': {'observer.tone_ring_correction': True}})
+            commands['evaluate_tone_ring'] = [
+                *commands['evaluate'][:-1], str(Path(tmp) / 'evaluate_tone_ring.json'),
+                '--params', str(params)]
         seconds = {}
         for name, command in commands.items():
             def work(command: list[str] = command) -> None:
@@ -739,6 +777,8 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
         **{f'{name}_s': value for name, value in seconds.items()},
         'evaluate_vs_mcap_ros2': seconds['decode_mcap_ros2'] / seconds['evaluate'],
         'evaluate_vs_rosbags': seconds['decode_rosbags'] / seconds['evaluate'],
+        **({'evaluate_tone_ring_vs_mcap_ros2':
+            seconds['decode_mcap_ros2'] / seconds['evaluate_tone_ring']} if tone_ring else {}),
     }
 
 
@@ -756,15 +796,16 @@ def loglog_slope(x: Sequence[float], y: Sequence[float]) -> float:
 
 
 def run_scaling(events: Sequence[SimulatedEvent], counts: Sequence[int],
-                repeats: int) -> dict[str, Any]:
+                repeats: int, config: EstimatorConfig | None = None) -> dict[str, Any]:
     """`estimate_recording` time against the number of events in one recording.
 
     Each recording replays ``events`` in turn, 1 s apart (`drive_of`), so a
     thousand brakings cost a few simulations. Recordings of up to 10 events
     take the fastest of ``repeats`` runs, longer ones one run. The exponent is
-    the log-log slope of time against events: 1 is linear.
+    the log-log slope of time against events: 1 is linear. ``config``:
+    default the shipped one.
     """
-    config = EstimatorConfig()
+    config = config or EstimatorConfig()
     seconds, found, samples = [], [], []
     for count in counts:
         recording = drive_of(events, count)
@@ -803,7 +844,8 @@ def _paper_campaign() -> Path:
 def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: bool = False,
               live: bool = True, messages: int | None = None,
               rates_hz: Sequence[float] | None = None,
-              layouts: Sequence[str] | None = None) -> dict[str, Any]:
+              layouts: Sequence[str] | None = None,
+              tone_ring: bool = False) -> dict[str, Any]:
     """Measure everything; return the figures as a JSON-ready mapping.
 
     Parameters
@@ -824,9 +866,14 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
     rates_hz : sequence of float, optional
         Offered rates. Default `RATES_HZ` (100 and 1000 with ``quick``).
     layouts : sequence of str, optional
-        Keys of `LAYOUTS`. Default all (no ``composed_dds`` with ``quick``).
-        With ``composed`` among them, the composed pipeline and the relay
-        also run at the same time, at 100 Hz and 1 kHz (`measure_paired`).
+        Keys of `LAYOUTS`. Default `DEFAULT_LAYOUTS` (no ``composed_dds``
+        with ``quick``), and `TONE_RING_LAYOUT` with ``tone_ring``. Each
+        composed pipeline among them also runs at the same time as the
+        relay, at 100 Hz and 1 kHz (`measure_paired`).
+    tone_ring : bool, optional
+        Also measure with ``observer.tone_ring_correction`` on: `evaluate`
+        (``evaluate_tone_ring`` in ``offline_processes``), the scaling
+        (``scaling_tone_ring``) and `TONE_RING_LAYOUT` live. Default False.
     """
     campaign = load_campaign(campaign_path or _paper_campaign())
     if quick:
@@ -836,12 +883,17 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
     events = distinct_events(campaign, 1 if quick else 4)
     document['offline_processes'] = run_offline_processes(
         events, bags=2 if quick else 8, events_per_bag=2 if quick else 12,
-        repeats=1 if quick else 3)
-    document['scaling'] = run_scaling(events, SCALING_QUICK if quick else SCALING_EVENTS,
-                                      repeats)
+        repeats=1 if quick else 3, tone_ring=tone_ring)
+    counts = SCALING_QUICK if quick else SCALING_EVENTS
+    document['scaling'] = run_scaling(events, counts, repeats)
+    if tone_ring:
+        document['scaling_tone_ring'] = run_scaling(events, counts, repeats,
+                                                    tone_ring_config())
     if live:
         chosen = tuple(layouts or (('relay', 'composed', 'separate') if quick
-                                   else tuple(LAYOUTS)))
+                                   else DEFAULT_LAYOUTS))
+        if tone_ring and TONE_RING_LAYOUT not in chosen:
+            chosen = (*chosen, TONE_RING_LAYOUT)
         document['live'] = run_live(
             campaign,
             messages=messages or (200 if quick else 4000),
@@ -849,8 +901,8 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
             layouts=chosen,
             events=1 if quick else 2,
             idle_s=1.0 if quick else 3.0,
-            # the composed pipeline once more, at the same time as the relay
-            paired=tuple(name for name in chosen if name == 'composed'),
+            # each composed pipeline once more, at the same time as the relay
+            paired=tuple(name for name in chosen if name in ('composed', TONE_RING_LAYOUT)),
         )
     return document
 
@@ -886,16 +938,21 @@ def format_bench(document: dict[str, Any]) -> str:
             f"{proc['decode_mcap_ros2_s']:.2f} s ({proc['evaluate_vs_mcap_ros2']:.2f}x), "
             f"with rosbags {proc['decode_rosbags_s']:.2f} s "
             f"({proc['evaluate_vs_rosbags']:.2f}x)")
-    scaling = document.get('scaling')
-    if scaling:
-        pairs = ', '.join(f'{n}: {t:.3g} s' for n, t in zip(
-            scaling['events'], scaling['seconds'], strict=True))
-        lines.append(f"scaling, estimate_recording against events per recording: {pairs}; "
-                     f"exponent {_num(scaling['exponent'], '.2f')}")
+        if 'evaluate_tone_ring_s' in proc:
+            lines.append(
+                f"  with the tone-ring correction on: evaluate {proc['evaluate_tone_ring_s']:.2f}"
+                f" s ({proc['evaluate_tone_ring_vs_mcap_ros2']:.2f}x mcap_ros2)")
+    for key, label in (('scaling', ''), ('scaling_tone_ring', ', tone-ring correction on')):
+        scaling = document.get(key)
+        if scaling:
+            pairs = ', '.join(f'{n}: {t:.3g} s' for n, t in zip(
+                scaling['events'], scaling['seconds'], strict=True))
+            lines.append(f"scaling{label}, estimate_recording against events per recording: "
+                         f"{pairs}; exponent {_num(scaling['exponent'], '.2f')}")
     live = document.get('live')
     if live:
         lines.append(f"live: {live['messages_per_rate']} messages per rate")
-        header = (f"{'layout':<14}{'procs':>6}{'lossless Hz':>12}{'x relay':>8}"
+        header = (f"{'layout':<19}{'procs':>6}{'lossless Hz':>12}{'x relay':>8}"
                   f"{'CPU us/msg':>11}{'x relay':>8}{'idle %':>7}"
                   f"{'slip p50/p99/max ms (100 Hz | 1 kHz)':>42}"
                   f"{'decision p99 ms':>16}")
@@ -915,7 +972,7 @@ def format_bench(document: dict[str, Any]) -> str:
                     _num(r['trials'][rate]['latency']['decision']['p99_ms'], '.2f')
                     for rate in ('100', '1000') if rate in r['trials'])
             lines.append(
-                f"{name:<14}{r['processes']:>6}{r['highest_lossless_hz']:>12.0f}"
+                f"{name:<19}{r['processes']:>6}{r['highest_lossless_hz']:>12.0f}"
                 f"{_num(r.get('highest_lossless_ratio_to_relay'), '.2f'):>8}"
                 f"{r['cpu_us_per_message_100hz']:>11.0f}"
                 f"{_num(r.get('cpu_ratio_to_relay_100hz'), '.2f'):>8}"
