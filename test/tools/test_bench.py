@@ -141,29 +141,9 @@ def test_scaling_exponent_is_the_log_log_slope() -> None:
     assert loglog_slope(events, [1.0 + 0.001 * n for n in events]) < 0.5
 
 
-def test_format_bench_names_the_scaling_exponent() -> None:
-    document = {
-        'machine': {'cpu_model': 'cpu', 'cpu_count': 2, 'usable_cpus': 2,
-                    'load_average_1min': 1.0, 'python': '3.11', 'python_loops_per_s': 1e7},
-        'offline': {'samples': 396, 'recorded_s': 3.95, 'estimator_real_time_factor': 100.0,
-                    'estimator_samples_per_s': 1e4, 'bag_read_real_time_factor': 600.0,
-                        'vectorised_estimator_samples_per_s': 2e5, 'vectorised_vs_streaming': 20.0,
-                    'simulator_real_time_factor': 5.0, 'rls_vs_batch_refit_speedup': 11.0},
-        'offline_processes': {'bags': 8, 'events_per_bag': 12, 'messages': 68096,
-                              'evaluate_workers': 2, 'evaluate_s': 2.0,
-                              'decode_mcap_ros2_s': 4.0, 'decode_rosbags_s': 3.5,
-                              'evaluate_vs_mcap_ros2': 2.0, 'evaluate_vs_rosbags': 1.75},
-        'scaling': {'events': [1, 10, 100, 1000], 'seconds': [0.05, 0.5, 5.0, 50.0],
-                    'exponent': 1.0},
-    }
-    text = format_bench(document)
-    assert '8 bags of 12 brakings (68096 messages): evaluate (2 workers) 2.00 s' in text
-    assert '(2.00x)' in text
-    assert '1: 0.05 s, 10: 0.5 s, 100: 5 s, 1000: 50 s; exponent 1.00' in text
-
-
-def test_format_bench_puts_the_tone_ring_figures_beside_the_shipped_ones() -> None:
-    document = {
+def format_document(**sections: Any) -> dict[str, Any]:
+    """A bench document of fixed figures, with ``sections`` added or replaced."""
+    document: dict[str, Any] = {
         'machine': {'cpu_model': 'cpu', 'cpu_count': 2, 'usable_cpus': 2,
                     'load_average_1min': 1.0, 'python': '3.11', 'python_loops_per_s': 1e7},
         'offline': {'samples': 396, 'recorded_s': 3.95, 'estimator_real_time_factor': 100.0,
@@ -173,13 +153,28 @@ def test_format_bench_puts_the_tone_ring_figures_beside_the_shipped_ones() -> No
         'offline_processes': {'bags': 8, 'events_per_bag': 12, 'messages': 68096,
                               'evaluate_workers': 2, 'evaluate_s': 2.0,
                               'decode_mcap_ros2_s': 4.0, 'decode_rosbags_s': 3.5,
-                              'evaluate_vs_mcap_ros2': 2.0, 'evaluate_vs_rosbags': 1.75,
-                              'evaluate_tone_ring_s': 5.0,
-                              'evaluate_tone_ring_vs_mcap_ros2': 0.8},
-        'scaling': {'events': [1, 10], 'seconds': [0.05, 0.5], 'exponent': 1.0},
-        'scaling_tone_ring': {'events': [1, 10], 'seconds': [0.2, 0.8], 'exponent': 0.6},
+                              'evaluate_vs_mcap_ros2': 2.0, 'evaluate_vs_rosbags': 1.75},
+        'scaling': {'events': [1, 10, 100, 1000], 'seconds': [0.05, 0.5, 5.0, 50.0],
+                    'exponent': 1.0},
     }
-    text = format_bench(document)
+    document.update(sections)
+    return document
+
+
+def test_format_bench_names_the_scaling_exponent() -> None:
+    text = format_bench(format_document())
+    assert '8 bags of 12 brakings (68096 messages): evaluate (2 workers) 2.00 s' in text
+    assert '(2.00x)' in text
+    assert '1: 0.05 s, 10: 0.5 s, 100: 5 s, 1000: 50 s; exponent 1.00' in text
+    assert 'tone-ring' not in text
+
+
+def test_format_bench_puts_the_tone_ring_figures_beside_the_shipped_ones() -> None:
+    processes = {**format_document()['offline_processes'], 'evaluate_tone_ring_s': 5.0,
+                 'evaluate_tone_ring_vs_mcap_ros2': 0.8}
+    text = format_bench(format_document(
+        offline_processes=processes,
+        scaling_tone_ring={'events': [1, 10], 'seconds': [0.2, 0.8], 'exponent': 0.6}))
     assert 'with the tone-ring correction on: evaluate 5.00 s (0.80x mcap_ros2)' in text
     assert 'scaling, tone-ring correction on, estimate_recording' in text
     assert '1: 0.2 s, 10: 0.8 s; exponent 0.60' in text
