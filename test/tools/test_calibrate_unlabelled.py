@@ -2,28 +2,21 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
-import yaml
+from campaigns import simulated_bags
 
 from tirefriction_ros.cli import main
 from tirefriction_ros.core.paramfile import load_config
 
-ROOT = Path(__file__).resolve().parents[2]
-PAPER = ROOT / 'config' / 'campaign_paper.yaml'
+if TYPE_CHECKING:
+    from pathlib import Path
 
 
 def simulate(tmp: Path, truth: bool) -> Path:
-    tree = yaml.safe_load(PAPER.read_text())
-    tree['seed'] = 9
-    tree['surfaces'][0]['count'] = 5
-    tree['surfaces'][1]['count'] = 4
-    campaign = tmp / f'mixed_{truth}.yaml'
-    campaign.write_text(yaml.safe_dump(tree))
-    out = tmp / f'bags_{truth}'
-    args = ['simulate', str(campaign), '--out', str(out), '--quiet', '--jobs', '1']
-    assert main([*args] if truth else [*args, '--no-truth']) == 0
+    options = ('--jobs', '1') if truth else ('--jobs', '1', '--no-truth')
+    out = simulated_bags(tmp, *options, seed=9, counts=(5, 4), name=f'mixed_{truth}')
     (out / 'labels.json').unlink()  # no labels either
     return out
 

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from campaigns import campaign_file
 
 from tirefriction_ros.cli import main
 from tirefriction_ros.core.paramfile import load_config
@@ -21,13 +22,7 @@ CONTRACT_KEYS = {'bag', 'wheel', 't_start', 't_end', 'mu_cut', 'k', 'delta', 'su
 
 
 def small_campaign(tmp_path: Path, seed: int = 5) -> Path:
-    tree = yaml.safe_load(PAPER.read_text())
-    tree['seed'] = seed
-    tree['surfaces'][0]['count'] = 2
-    tree['surfaces'][1]['count'] = 2
-    path = tmp_path / 'small.yaml'
-    path.write_text(yaml.safe_dump(tree))
-    return path
+    return campaign_file(tmp_path, seed=seed, counts=(2, 2))
 
 
 @pytest.fixture(scope='module')
