@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from tirefriction_ros.core.errors import TireFrictionError
+from tirefriction_ros.core.errors import ConfigError, TireFrictionError
 from tirefriction_ros.core.params import CLASSIFIER_METHODS
 from tirefriction_ros.resources import (
     campaign_path,
@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from tirefriction_ros.core.params import EstimatorConfig
-    from tirefriction_ros.tools.evaluate import FleetEvaluation
+    from tirefriction_ros.tools.evaluate import BagResult, FleetEvaluation
 
 def expand_bags(paths: Sequence[Path]) -> list[Path]:
     """Bags named on the command line; a folder of bags stands for every bag under it.
@@ -192,6 +192,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     )
 
     config = _with_method(_config(args.params), args.method)
+    if args.unlabelled and args.sensitivity:
+        msg = '--sensitivity scores the decisions against the truth: not with --unlabelled'
+        raise ConfigError(msg)
     if args.unlabelled:
         args.labels = None  # no --labels, and the truth topic is never read
     fleet = _evaluate(args, config)
@@ -201,6 +204,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         calibrated, report = calibrate_without_labels(fleet.results, config)
     else:
         calibrated, report = calibrate(fleet.results, config)
+        if args.sensitivity:
+            report += '\n' + _sensitivity(args, calibrated, fleet.results)
     if fleet.failures:
         skipped = ', '.join(f.bag for f in fleet.failures)
         report += f'\n  skipped, as bad: {skipped}'
@@ -209,6 +214,36 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     print(report)
     print(f'parameters: {args.out}')
     return 1 if fleet.failures else 0
+
+
+def _sensitivity(args: argparse.Namespace, calibrated: EstimatorConfig,
+                 good: Sequence[BagResult]) -> str:
+    """`calibrate --sensitivity`: the calibrated decisions with each vehicle parameter off."""
+    from tirefriction_ros.core.errors import EstimationError
+    from tirefriction_ros.tools.calibrate import (
+        SENSITIVITY_PARAMETERS,
+        format_sensitivity,
+        sensitivity,
+    )
+    from tirefriction_ros.tools.evaluate import default_workers, evaluate_fleet
+    from tirefriction_ros.tools.progress import Progress
+
+    paths = [result.path for result in good]  # the bags already found good, in order
+    bar = None if args.quiet else Progress('sensitivity', 1 + 2 * len(SENSITIVITY_PARAMETERS))
+
+    def evaluate(config: EstimatorConfig) -> list[BagResult]:
+        fleet = evaluate_fleet(
+            paths, config, labels=_labels(args.labels), quiet=True, strict=True,
+            wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
+            workers=args.workers or default_workers(), scheduler=args.scheduler,
+            carry_rings=args.carry_rings)
+        if fleet.failures:
+            raise EstimationError(fleet.failures[0].line())
+        return fleet.results
+
+    nominal, rows = sensitivity(evaluate, calibrated,
+                                advance=None if bar is None else bar.advance)
+    return format_sensitivity(nominal, rows)
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -426,6 +461,10 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument('--unlabelled', action='store_true',
                            help='learn the classes from ordinary brakings on unknown surfaces; '
                            'ignores /vehicle/truth/mu_max')
+            p.add_argument('--sensitivity', action='store_true',
+                           help='also report how the decisions move with the vehicle mass, CG '
+                           'height, wheel radius and inertia 10%% off (runs the estimator 9 '
+                           'times; needs truth)')
             p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser('reproduce', help="regenerate the paper's figures from the simulator")

@@ -1,9 +1,14 @@
-"""`tirefriction calibrate`: fit a vehicle's thresholds from bags with truth."""
+"""`tirefriction calibrate`: fit a vehicle's thresholds from bags with truth.
+
+`sensitivity` then reports how the calibrated decisions move when one of the
+vehicle parameters that are hard to know (mass, CG height, ...) is off.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -14,6 +19,7 @@ from tirefriction_ros.core.classifier import (
     calibrate_shape,
     calibrate_shape_unlabelled,
     calibrate_unlabelled,
+    make_classifier,
 )
 from tirefriction_ros.core.errors import EstimationError
 from tirefriction_ros.core.paramfile import write_parameter_file
@@ -61,6 +67,25 @@ def calibration_events(
     truth: list[float] = []
     shapes: list[CurvatureFit | None] = []
     spread: list[float] = []
+    for event, mu_max in calibration_brakings(results):
+        reached = event.demand >= mu_cut and math.isfinite(event.k)
+        slopes.append(event.k if reached else math.nan)
+        shapes.append(event.shape if reached else None)
+        spread.append(event.k_std if reached else math.nan)
+        truth.append(mu_max)
+    return (np.asarray(slopes, dtype=np.float64), np.asarray(truth, dtype=np.float64),
+            shapes, np.asarray(spread, dtype=np.float64))
+
+
+def calibration_brakings(results: Sequence[BagResult]) -> list[tuple[EventEstimate, float]]:
+    """Each bag's braking of highest demand, with its true mu_max; bags without one left out.
+
+    Raises
+    ------
+    EstimationError
+        If a bag carries no truth.
+    """
+    out = []
     for result in results:
         brakings = [pair for pair in result.labelled() if pair[0].kind == 'braking']
         if not brakings:
@@ -72,13 +97,8 @@ def calibration_events(
                 ' (or pass --labels)'
             )
             raise EstimationError(msg)
-        reached = event.demand >= mu_cut and math.isfinite(event.k)
-        slopes.append(event.k if reached else math.nan)
-        shapes.append(event.shape if reached else None)
-        spread.append(event.k_std if reached else math.nan)
-        truth.append(mu_max)
-    return (np.asarray(slopes, dtype=np.float64), np.asarray(truth, dtype=np.float64),
-            shapes, np.asarray(spread, dtype=np.float64))
+        out.append((event, mu_max))
+    return out
 
 
 def calibrate(
@@ -215,3 +235,182 @@ def write_calibration(path: Path, config: EstimatorConfig, report: str) -> None:
         'Load with `--params` or `ros2 run ... --ros-args --params-file`.\n' + report
     )
     write_parameter_file(path, node_parameters(config), header)
+
+
+# -- how much the vehicle parameters matter -------------------------------------------------
+
+#: The vehicle parameters that `sensitivity` changes: those a fleet knows least well.
+SENSITIVITY_PARAMETERS = ('mass_kg', 'cg_height_m', 'wheel_radius_m', 'wheel_inertia_kgm2')
+#: Their relative change, each way.
+SENSITIVITY_STEP = 0.1
+
+
+@dataclass(frozen=True)
+class Decisions:
+    """The decisions of a labelled calibration set: one braking per bag.
+
+    Attributes
+    ----------
+    k : ndarray
+        Each braking's k_cut at the classifier's mu_cut; NaN where it has none.
+    surfaces : list of str or None
+        Each braking's decision; None when undecided.
+    truth : list of str
+        The class whose nominal mu_max is nearest each braking's truth.
+    """
+
+    k: np.ndarray
+    surfaces: list[str | None]
+    truth: list[str]
+
+    @property
+    def error(self) -> float:
+        """The share of the decided brakings that are wrong; NaN if none is decided."""
+        decided = [(s, t) for s, t in zip(self.surfaces, self.truth, strict=True) if s]
+        return (sum(s != t for s, t in decided) / len(decided)) if decided else math.nan
+
+
+def decisions_of(results: Sequence[BagResult], params: ClassifierParams) -> Decisions:
+    """Each bag's braking of highest demand decided by the classifier of ``params``.
+
+    Each braking is decided alone, from its own slope, k_std and curvature at
+    the mu_cut of its estimate (the one ``params`` was evaluated with).
+    """
+    classifier = make_classifier(params)
+    nominal = np.asarray(params.mu_max)
+    k, surfaces, truth = [], [], []
+    for event, mu_max in calibration_brakings(results):
+        reached = event.demand >= params.mu_cut and math.isfinite(event.k)
+        k.append(event.k if reached else math.nan)
+        decision = (classifier.classify(event.k, event.demand, event.k_std, event.shape)
+                    if reached else None)
+        surfaces.append(decision.surface if decision is not None else None)
+        truth.append(params.surfaces[int(np.argmin(np.abs(nominal - mu_max)))])
+    return Decisions(np.asarray(k, dtype=np.float64), surfaces, truth)
+
+
+@dataclass(frozen=True)
+class ParameterSensitivity:
+    """The calibration set's decisions with one vehicle parameter changed by a factor.
+
+    Attributes
+    ----------
+    name : str
+        The parameter, ``vehicle.<field>``.
+    value : float
+        Its configured value.
+    factor : float
+        The change: the estimator ran with ``value * factor``.
+    k_shift : float
+        Median relative change of k_cut, over the brakings with one both ways.
+    changed : int
+        Brakings whose decision (a class, or undecided) differs from the configured one's,
+        the calibrated classifier kept.
+    error_kept : float
+        Share of the decided brakings that are wrong, the calibrated classifier kept:
+        the vehicle changed after calibration (a load, a tyre).
+    error_recalibrated : float
+        The same once calibrated again with the changed value: the value was never
+        right, but the same at calibration and in use.
+    """
+
+    name: str
+    value: float
+    factor: float
+    k_shift: float
+    changed: int
+    error_kept: float
+    error_recalibrated: float
+
+
+def sensitivity(
+    evaluate: Callable[[EstimatorConfig], Sequence[BagResult]], config: EstimatorConfig,
+    parameters: Sequence[str] = SENSITIVITY_PARAMETERS, step: float = SENSITIVITY_STEP,
+    advance: Callable[[str], None] | None = None,
+) -> tuple[Decisions, list[ParameterSensitivity]]:
+    """How the calibrated decisions move when each vehicle parameter is ``step`` off.
+
+    Parameters
+    ----------
+    evaluate : callable
+        Runs the estimator with a configuration on the calibration bags, in a
+        fixed order (`tirefriction_ros.tools.evaluate.evaluate_fleet`).
+    config : EstimatorConfig
+        The calibrated configuration (`calibrate`).
+    parameters : sequence of str, optional
+        Fields of `VehicleParams`. Default `SENSITIVITY_PARAMETERS`.
+    step : float, optional
+        Relative change each way. Default `SENSITIVITY_STEP`.
+    advance : callable, optional
+        Called with a label after each run of the estimator (a progress bar).
+
+    Returns
+    -------
+    nominal : Decisions
+        The decisions with the configured values.
+    rows : list of ParameterSensitivity
+        Per parameter, ``1 - step`` then ``1 + step``.
+
+    Raises
+    ------
+    EstimationError
+        If the bags carry no truth, or a changed value leaves a class too few
+        slopes to calibrate again.
+    """
+    nominal = decisions_of(evaluate(config), config.classifier)
+    if advance is not None:
+        advance('as configured')
+    rows = []
+    for name in parameters:
+        value = float(getattr(config.vehicle, name))
+        for factor in (1.0 - step, 1.0 + step):
+            changed = config.replace(vehicle=dataclasses.replace(
+                config.vehicle, **{name: value * factor}))
+            results = evaluate(changed)
+            kept = decisions_of(results, config.classifier)
+            recalibrated, _ = calibrate(results, changed)
+            both = np.isfinite(kept.k) & np.isfinite(nominal.k)
+            rows.append(ParameterSensitivity(
+                name=f'vehicle.{name}', value=value, factor=factor,
+                k_shift=float(np.median(kept.k[both] / nominal.k[both] - 1.0))
+                if both.any() else math.nan,
+                changed=sum(a != b for a, b in zip(kept.surfaces, nominal.surfaces,
+                                                   strict=True)),
+                error_kept=kept.error,
+                error_recalibrated=decisions_of(results, recalibrated.classifier).error,
+            ))
+            if advance is not None:
+                advance(f'{name} x{factor:g}')
+    return nominal, rows
+
+
+def format_sensitivity(nominal: Decisions, rows: Sequence[ParameterSensitivity]) -> str:
+    """The report of `sensitivity`: a line per parameter, the two changes side by side."""
+    def pct(x: float) -> str:
+        return '-' if not math.isfinite(x) else f'{100 * x:.1f}%'
+
+    def signed(x: float) -> str:
+        return '-' if not math.isfinite(x) else f'{100 * x:+.1f}%'
+
+    n = len(nominal.surfaces)
+    decided = sum(s is not None for s in nominal.surfaces)
+    steps = sorted({r.factor for r in rows})
+    label = ' / '.join(f'{100 * (f - 1):+g}%' for f in steps)
+    lines = [f'sensitivity: the {n} brakings above, one vehicle parameter changed ({label}); '
+             f'as configured {pct(nominal.error)} wrong of {decided} decided:',
+             f"  {'parameter':<28}{'value':>9}{'k_cut':>17}{'decisions changed':>20}"
+             f"{'wrong, kept':>17}{'wrong, recalibrated':>22}"]
+    by_name: dict[str, list[ParameterSensitivity]] = {}
+    for r in rows:
+        by_name.setdefault(r.name, []).append(r)
+    for name, pair in by_name.items():
+        pair = sorted(pair, key=lambda r: r.factor)
+        lines.append(
+            f'  {name:<28}{pair[0].value:>9.4g}'
+            f"{' / '.join(signed(r.k_shift) for r in pair):>17}"
+            f"{' / '.join(str(r.changed) for r in pair):>20}"
+            f"{' / '.join(pct(r.error_kept) for r in pair):>17}"
+            f"{' / '.join(pct(r.error_recalibrated) for r in pair):>22}")
+    lines.append('  kept: the thresholds above, the vehicle changed since; recalibrated: the '
+                 'value wrong, but the same at calibration and in use')
+    return '\n'.join(lines)

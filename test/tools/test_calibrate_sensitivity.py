@@ -1,0 +1,85 @@
+"""`tirefriction calibrate --sensitivity`: how the decisions move with the vehicle parameters."""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pytest
+from campaigns import simulated_bags
+
+from tirefriction_ros.cli import main
+from tirefriction_ros.tools.calibrate import (
+    SENSITIVITY_PARAMETERS,
+    Decisions,
+    ParameterSensitivity,
+    format_sensitivity,
+)
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+
+@pytest.fixture(scope='module')
+def labelled(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return simulated_bags(tmp_path_factory.mktemp('sensitivity'), '--jobs', '1', seed=21,
+                          counts=(5, 4))
+
+
+def rows_of(report: str) -> dict[str, list[str]]:
+    """The sensitivity table's cells by parameter."""
+    rows = {}
+    for line in report.splitlines():
+        cells = line.split()
+        if cells and cells[0].startswith('vehicle.'):
+            rows[cells[0]] = cells[1:]
+    return rows
+
+
+def test_calibrate_reports_each_parameter_both_ways_and_keeps_the_report(
+        labelled: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / 'p.yaml'
+    assert main(['calibrate', str(labelled), '--out', str(out), '--sensitivity',
+                 '--quiet']) == 0
+    printed = capsys.readouterr().out
+    rows = rows_of(printed)
+    assert set(rows) == {f'vehicle.{name}' for name in SENSITIVITY_PARAMETERS}
+    for name, cells in rows.items():
+        # value, k_cut -/+, decisions changed -/+, wrong kept -/+, wrong recalibrated -/+
+        assert len(cells) == 13 and cells[2] == cells[5] == cells[8] == cells[11] == '/', name
+        assert all(re.fullmatch(r'\d+', c) for c in (cells[4], cells[6])), name
+        assert int(cells[4]) <= 9 and int(cells[6]) <= 9, name
+    # the slip scales with the rolling radius: a radius 10% short lowers k_cut, and by far
+    # more than the mass does, which cancels from mu = F / N
+    radius = rows['vehicle.wheel_radius_m']
+    low, high = (float(c.rstrip('%')) for c in (radius[1], radius[3]))
+    assert low < -5.0 and high > 5.0
+    mass = rows['vehicle.mass_kg']
+    assert max(abs(float(c.rstrip('%'))) for c in (mass[1], mass[3])) < 2.0
+    # the parameter file keeps the report in its header
+    assert 'sensitivity: the 9 brakings above' in out.read_text()
+
+
+def test_sensitivity_needs_truth(labelled: Path, tmp_path: Path) -> None:
+    assert main(['calibrate', str(labelled), '--out', str(tmp_path / 'p.yaml'), '--unlabelled',
+                 '--sensitivity', '--quiet']) == 1
+
+
+def test_decisions_error_counts_the_decided_only() -> None:
+    d = Decisions(np.array([20.0, 30.0, math.nan, 31.0]), ['dry', 'dry', None, 'soapy'],
+                  ['soapy', 'dry', 'dry', 'soapy'])
+    assert d.error == pytest.approx(1 / 3)
+    assert math.isnan(Decisions(np.array([math.nan]), [None], ['dry']).error)
+
+
+def test_format_sensitivity_puts_the_two_changes_side_by_side() -> None:
+    nominal = Decisions(np.array([20.0, 30.0]), ['soapy', 'dry'], ['soapy', 'dry'])
+    rows = [ParameterSensitivity('vehicle.wheel_radius_m', 0.31, 1.1, 0.12, 1, 0.5, 0.0),
+            ParameterSensitivity('vehicle.wheel_radius_m', 0.31, 0.9, -0.125, 2, 0.5, math.nan)]
+    text = format_sensitivity(nominal, rows)
+    assert '(-10% / +10%); as configured 0.0% wrong of 2 decided' in text
+    line = next(x for x in text.splitlines() if 'vehicle.wheel_radius_m' in x)
+    assert line.split() == ['vehicle.wheel_radius_m', '0.31', '-12.5%', '/', '+12.0%',
+                            '2', '/', '1', '50.0%', '/', '50.0%', '-', '/', '0.0%']
