@@ -103,3 +103,10 @@ def test_shipped_parameter_files_load() -> None:
     files = sorted((ROOT / 'config').glob('*params*.yaml'))
     for path in files:
         load_config(path)
+    assert ROOT / 'config' / 'tone_ring_params.yaml' in files
+
+
+def test_the_tone_ring_parameter_file_changes_only_the_correction() -> None:
+    shipped, on = load_config(None), load_config(ROOT / 'config' / 'tone_ring_params.yaml')
+    assert not shipped.observer.tone_ring_correction and on.observer.tone_ring_correction
+    assert on.to_flat() == {**shipped.to_flat(), 'observer.tone_ring_correction': True}
