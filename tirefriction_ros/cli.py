@@ -188,6 +188,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from tirefriction_ros.tools.calibrate import (
         calibrate,
         calibrate_without_labels,
+        format_radius,
+        rolling_radius,
         write_calibration,
     )
 
@@ -206,6 +208,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         calibrated, report = calibrate(fleet.results, config)
         if args.sensitivity:
             report += '\n' + _sensitivity(args, calibrated, fleet.results)
+    report += '\n' + format_radius(
+        rolling_radius([r.path for r in fleet.results], config, wheel_topic=args.wheel_topic,
+                       imu_topic=args.imu_topic), config.vehicle)
     if fleet.failures:
         skipped = ', '.join(f.bag for f in fleet.failures)
         report += f'\n  skipped, as bad: {skipped}'

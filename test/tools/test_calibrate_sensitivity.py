@@ -1,4 +1,4 @@
-"""`tirefriction calibrate --sensitivity`: how the decisions move with the vehicle parameters."""
+"""`tirefriction calibrate`: how the decisions move with the vehicle parameters; the radius."""
 
 from __future__ import annotations
 
@@ -11,10 +11,13 @@ import pytest
 from campaigns import simulated_bags
 
 from tirefriction_ros.cli import main
+from tirefriction_ros.core.params import VehicleParams
+from tirefriction_ros.core.radius import RadiusEstimate
 from tirefriction_ros.tools.calibrate import (
     SENSITIVITY_PARAMETERS,
     Decisions,
     ParameterSensitivity,
+    format_radius,
     format_sensitivity,
 )
 
@@ -60,6 +63,10 @@ def test_calibrate_reports_each_parameter_both_ways_and_keeps_the_report(
     assert max(abs(float(c.rstrip('%'))) for c in (mass[1], mass[3])) < 2.0
     # the parameter file keeps the report in its header
     assert 'sensitivity: the 9 brakings above' in out.read_text()
+    # and the rolling radius the IMU gives, here the shipped car's own
+    (line,) = (x for x in printed.splitlines() if 'rolling radius from the IMU' in x)
+    found = float(re.search(r'IMU: ([\d.]+) m', line).group(1))
+    assert found == pytest.approx(0.31, rel=0.02) and 'check' not in line
 
 
 def test_sensitivity_needs_truth(labelled: Path, tmp_path: Path) -> None:
@@ -83,3 +90,13 @@ def test_format_sensitivity_puts_the_two_changes_side_by_side() -> None:
     line = next(x for x in text.splitlines() if 'vehicle.wheel_radius_m' in x)
     assert line.split() == ['vehicle.wheel_radius_m', '0.31', '-12.5%', '/', '+12.0%',
                             '2', '/', '1', '50.0%', '/', '50.0%', '-', '/', '0.0%']
+
+
+def test_format_radius_asks_for_a_check_beyond_three_percent() -> None:
+    vehicle = VehicleParams(wheel_radius_m=0.31)
+    near = format_radius(RadiusEstimate(0.3106, 0.0004, 28), vehicle)
+    assert near == ('  rolling radius from the IMU: 0.3106 m +- 0.0004 (28 bags), configured '
+                    '0.31 m (+0.2%)')
+    far = format_radius(RadiusEstimate(0.2917, math.nan, 1), vehicle)
+    assert '0.2917 m (1 bags), configured 0.31 m (-5.9%); check vehicle.wheel_radius_m' in far
+    assert 'not estimated' in format_radius(RadiusEstimate(math.nan, math.nan, 0), vehicle)

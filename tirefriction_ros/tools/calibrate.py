@@ -1,7 +1,8 @@
 """`tirefriction calibrate`: fit a vehicle's thresholds from bags with truth.
 
 `sensitivity` then reports how the calibrated decisions move when one of the
-vehicle parameters that are hard to know (mass, CG height, ...) is off.
+vehicle parameters that are hard to know (mass, CG height, ...) is off, and
+`rolling_radius` estimates the one that matters most from the bags' IMU.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tirefriction_ros.bagio import read_recording, resolve_bag
 from tirefriction_ros.core.classifier import (
     best_threshold,
     calibrate_classifier,
@@ -23,6 +25,8 @@ from tirefriction_ros.core.classifier import (
 )
 from tirefriction_ros.core.errors import EstimationError
 from tirefriction_ros.core.paramfile import write_parameter_file
+from tirefriction_ros.core.radius import RadiusEstimate, combine_radii, recording_radius
+from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.nodes.names import node_parameters
 
 if TYPE_CHECKING:
@@ -30,7 +34,7 @@ if TYPE_CHECKING:
     from pathlib import Path
 
     from tirefriction_ros.core.estimator import EventEstimate
-    from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
+    from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig, VehicleParams
     from tirefriction_ros.core.regression import CurvatureFit
     from tirefriction_ros.tools.evaluate import BagResult
 
@@ -414,3 +418,48 @@ def format_sensitivity(nominal: Decisions, rows: Sequence[ParameterSensitivity])
     lines.append('  kept: the thresholds above, the vehicle changed since; recalibrated: the '
                  'value wrong, but the same at calibration and in use')
     return '\n'.join(lines)
+
+
+# -- the rolling radius ---------------------------------------------------------------------
+
+#: A rolling radius this far (relative) from the configured one is worth a check: the
+#: estimate's own error on simulated cars is below 2%.
+RADIUS_CHECK = 0.03
+
+
+def rolling_radius(paths: Sequence[Path], config: EstimatorConfig, *,
+                   wheel_topic: str | None = None,
+                   imu_topic: str | None = None) -> RadiusEstimate:
+    """The rolling radius from the bags' IMU and free-rolling reference wheels.
+
+    Each bag gives `tirefriction_ros.core.radius.recording_radius`; the estimate
+    is their median (`tirefriction_ros.core.radius.combine_radii`). Without
+    reference wheels (every wheel brakes) or an IMU, no bag tells.
+    """
+    names = config.wheels.names
+    reference = [names.index(w) for w in config.wheels.reference]
+    if not reference:
+        return combine_radii([])
+    radii = []
+    for path in paths:
+        rec = read_recording(resolve_bag(path), names, wheel_topic=wheel_topic,
+                             imu_topic=imu_topic)
+        radii.append(recording_radius(
+            rec.wheel_stamps_ns / NS_PER_S, rec.omega_radps[:, reference].mean(axis=1),
+            rec.imu_stamps_ns / NS_PER_S, rec.imu_accel_mps2, config.vehicle))
+    return combine_radii(radii)
+
+
+def format_radius(estimate: RadiusEstimate, vehicle: VehicleParams) -> str:
+    """The report line of `rolling_radius`, against the configured radius."""
+    if estimate.recordings == 0:
+        return ('  rolling radius: not estimated (no IMU in the bags, or no free-rolling '
+                'reference wheels)')
+    configured = vehicle.wheel_radius_m
+    off = estimate.radius_m / configured - 1.0
+    doubt = f' +- {estimate.std_m:.4f}' if math.isfinite(estimate.std_m) else ''
+    line = (f'  rolling radius from the IMU: {estimate.radius_m:.4f} m{doubt} '
+            f'({estimate.recordings} bags), configured {configured:g} m ({100 * off:+.1f}%)')
+    if abs(off) > RADIUS_CHECK:
+        line += '; check vehicle.wheel_radius_m: the slopes scale with it'
+    return line
