@@ -192,6 +192,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         rolling_radius,
         write_calibration,
     )
+    from tirefriction_ros.tools.progress import Progress
 
     config = _with_method(_config(args.params), args.method)
     if args.unlabelled and args.sensitivity:
@@ -208,9 +209,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         calibrated, report = calibrate(fleet.results, config)
         if args.sensitivity:
             report += '\n' + _sensitivity(args, calibrated, fleet.results)
+    paths = [r.path for r in fleet.results]
+    bar = None if args.quiet or len(paths) < 2 else Progress('rolling radius', len(paths))
     report += '\n' + format_radius(
-        rolling_radius([r.path for r in fleet.results], config, wheel_topic=args.wheel_topic,
-                       imu_topic=args.imu_topic), config.vehicle)
+        rolling_radius(paths, config, wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
+                       advance=None if bar is None else bar.advance), config.vehicle)
     if fleet.failures:
         skipped = ', '.join(f.bag for f in fleet.failures)
         report += f'\n  skipped, as bad: {skipped}'

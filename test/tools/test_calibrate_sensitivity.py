@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from typing import TYPE_CHECKING
@@ -11,7 +12,7 @@ import pytest
 from campaigns import simulated_bags
 
 from tirefriction_ros.cli import main
-from tirefriction_ros.core.params import VehicleParams
+from tirefriction_ros.core.params import EstimatorConfig, VehicleParams
 from tirefriction_ros.core.radius import RadiusEstimate
 from tirefriction_ros.tools.calibrate import (
     SENSITIVITY_PARAMETERS,
@@ -19,6 +20,7 @@ from tirefriction_ros.tools.calibrate import (
     ParameterSensitivity,
     format_radius,
     format_sensitivity,
+    rolling_radius,
 )
 
 if TYPE_CHECKING:
@@ -100,3 +102,15 @@ def test_format_radius_asks_for_a_check_beyond_three_percent() -> None:
     far = format_radius(RadiusEstimate(0.2917, math.nan, 1), vehicle)
     assert '0.2917 m (1 bags), configured 0.31 m (-5.9%); check vehicle.wheel_radius_m' in far
     assert 'not estimated' in format_radius(RadiusEstimate(math.nan, math.nan, 0), vehicle)
+
+
+def test_rolling_radius_passes_over_a_bag_this_process_cannot_read(
+        labelled: Path, tmp_path: Path) -> None:
+    bags = sorted(p for p in labelled.iterdir() if p.is_dir())
+    estimate = rolling_radius([*bags, tmp_path / 'only_on_a_worker'], EstimatorConfig())
+    assert estimate.recordings == len(bags) == 9
+    assert estimate.radius_m == pytest.approx(0.31, rel=0.02)
+    # every wheel braking: no free-rolling wheel to read the radius from
+    all_wheel = EstimatorConfig().replace(wheels=dataclasses.replace(
+        EstimatorConfig().wheels, braked=EstimatorConfig().wheels.names, reference=()))
+    assert rolling_radius(bags, all_wheel).recordings == 0

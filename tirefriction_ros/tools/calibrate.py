@@ -23,7 +23,7 @@ from tirefriction_ros.core.classifier import (
     calibrate_unlabelled,
     make_classifier,
 )
-from tirefriction_ros.core.errors import EstimationError
+from tirefriction_ros.core.errors import EstimationError, TireFrictionError
 from tirefriction_ros.core.paramfile import write_parameter_file
 from tirefriction_ros.core.radius import RadiusEstimate, combine_radii, recording_radius
 from tirefriction_ros.interfaces import NS_PER_S
@@ -428,13 +428,15 @@ RADIUS_CHECK = 0.03
 
 
 def rolling_radius(paths: Sequence[Path], config: EstimatorConfig, *,
-                   wheel_topic: str | None = None,
-                   imu_topic: str | None = None) -> RadiusEstimate:
+                   wheel_topic: str | None = None, imu_topic: str | None = None,
+                   advance: Callable[[str], None] | None = None) -> RadiusEstimate:
     """The rolling radius from the bags' IMU and free-rolling reference wheels.
 
     Each bag gives `tirefriction_ros.core.radius.recording_radius`; the estimate
     is their median (`tirefriction_ros.core.radius.combine_radii`). Without
-    reference wheels (every wheel brakes) or an IMU, no bag tells.
+    reference wheels (every wheel brakes) or an IMU, no bag tells; nor does a
+    bag this process cannot read (one that only a cluster's workers see).
+    ``advance`` is called with each bag's path (a progress bar).
     """
     names = config.wheels.names
     reference = [names.index(w) for w in config.wheels.reference]
@@ -442,8 +444,13 @@ def rolling_radius(paths: Sequence[Path], config: EstimatorConfig, *,
         return combine_radii([])
     radii = []
     for path in paths:
-        rec = read_recording(resolve_bag(path), names, wheel_topic=wheel_topic,
-                             imu_topic=imu_topic)
+        if advance is not None:
+            advance(str(path))
+        try:
+            rec = read_recording(resolve_bag(path), names, wheel_topic=wheel_topic,
+                                 imu_topic=imu_topic)
+        except (TireFrictionError, OSError):
+            continue
         radii.append(recording_radius(
             rec.wheel_stamps_ns / NS_PER_S, rec.omega_radps[:, reference].mean(axis=1),
             rec.imu_stamps_ns / NS_PER_S, rec.imu_accel_mps2, config.vehicle))
