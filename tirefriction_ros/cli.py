@@ -185,6 +185,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """Fit thresholds from bags, with truth or without; exit status 1 if a bag was bad."""
+    import dataclasses
+
     from tirefriction_ros.tools.calibrate import (
         calibrate,
         calibrate_without_labels,
@@ -200,6 +202,20 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         raise ConfigError(msg)
     if args.unlabelled:
         args.labels = None  # no --labels, and the truth topic is never read
+    # the radius first: with --fit-radius the estimator runs with the one the bags show
+    paths = expand_bags(args.bags)
+    bar = None if args.quiet or len(paths) < 2 else Progress('rolling radius', len(paths))
+    radius = rolling_radius(paths, config, wheel_topic=args.wheel_topic,
+                            imu_topic=args.imu_topic,
+                            advance=None if bar is None else bar.advance)
+    configured = config.vehicle
+    if args.fit_radius:
+        if radius.recordings == 0:
+            msg = ('--fit-radius: no bag shows the rolling radius (no IMU, or no free-rolling '
+                   'reference wheels)')
+            raise ConfigError(msg)
+        config = config.replace(vehicle=dataclasses.replace(
+            config.vehicle, wheel_radius_m=round(radius.radius_m, 4)))
     fleet = _evaluate(args, config)
     if fleet.failures and (args.strict or not fleet.results):
         return 1  # nothing good to calibrate from: each bad bag has had its line
@@ -209,11 +225,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         calibrated, report = calibrate(fleet.results, config)
         if args.sensitivity:
             report += '\n' + _sensitivity(args, calibrated, fleet.results)
-    paths = [r.path for r in fleet.results]
-    bar = None if args.quiet or len(paths) < 2 else Progress('rolling radius', len(paths))
-    report += '\n' + format_radius(
-        rolling_radius(paths, config, wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
-                       advance=None if bar is None else bar.advance), config.vehicle)
+    report += '\n' + format_radius(radius, configured, fitted=args.fit_radius)
     if fleet.failures:
         skipped = ', '.join(f.bag for f in fleet.failures)
         report += f'\n  skipped, as bad: {skipped}'
@@ -469,6 +481,9 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument('--unlabelled', action='store_true',
                            help='learn the classes from ordinary brakings on unknown surfaces; '
                            'ignores /vehicle/truth/mu_max')
+            p.add_argument('--fit-radius', action='store_true',
+                           help='calibrate with the rolling radius the bags\' IMU shows, and '
+                           'write it (vehicle.wheel_radius_m)')
             p.add_argument('--sensitivity', action='store_true',
                            help='also report how the decisions move with the vehicle mass, CG '
                            'height, wheel radius and inertia 10%% off (runs the estimator 9 '

@@ -5,13 +5,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-from typing import TYPE_CHECKING
+from pathlib import Path
 
 import numpy as np
 import pytest
 from campaigns import simulated_bags
 
 from tirefriction_ros.cli import main
+from tirefriction_ros.core.paramfile import load_config
 from tirefriction_ros.core.params import EstimatorConfig, VehicleParams
 from tirefriction_ros.core.radius import RadiusEstimate
 from tirefriction_ros.tools.calibrate import (
@@ -23,8 +24,7 @@ from tirefriction_ros.tools.calibrate import (
     rolling_radius,
 )
 
-if TYPE_CHECKING:
-    from pathlib import Path
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope='module')
@@ -114,3 +114,28 @@ def test_rolling_radius_passes_over_a_bag_this_process_cannot_read(
     all_wheel = EstimatorConfig().replace(wheels=dataclasses.replace(
         EstimatorConfig().wheels, braked=EstimatorConfig().wheels.names, reference=()))
     assert rolling_radius(bags, all_wheel).recordings == 0
+
+
+def test_fit_radius_calibrates_with_the_radius_the_imu_shows(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # the compact car rolls on 0.29 m; the shipped parameters say 0.31 m
+    compact = ROOT / 'config' / 'campaign_compact.yaml'
+    bags = simulated_bags(tmp_path, '--jobs', '1', seed=4, counts=(3, 3), base=compact)
+    written = {}
+    for fit in (False, True):
+        out = tmp_path / f'p_{fit}.yaml'
+        options = ['--fit-radius'] if fit else []
+        assert main(['calibrate', str(bags), '--out', str(out), '--quiet', *options]) == 0
+        config = load_config(out)
+        written[fit] = (config.vehicle.wheel_radius_m, config.classifier.k_threshold[0])
+    printed = capsys.readouterr().out
+    assert written[False][0] == 0.31 and 'check vehicle.wheel_radius_m' in printed
+    assert written[True][0] == pytest.approx(0.29, rel=0.02) and 'calibrated with it' in printed
+    # the slopes, and so the threshold, scale with the radius
+    assert written[True][1] / written[False][1] == pytest.approx(
+        written[True][0] / written[False][0], rel=0.03)
+    # without a free-rolling wheel there is no radius to fit
+    all_wheel = ROOT / 'config' / 'all_wheel_params.yaml'
+    assert main(['calibrate', str(bags), '--out', str(tmp_path / 'x.yaml'), '--quiet',
+                 '--params', str(all_wheel), '--fit-radius']) == 1
+    assert '--fit-radius: no bag shows the rolling radius' in capsys.readouterr().err

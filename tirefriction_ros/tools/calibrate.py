@@ -457,8 +457,12 @@ def rolling_radius(paths: Sequence[Path], config: EstimatorConfig, *,
     return combine_radii(radii)
 
 
-def format_radius(estimate: RadiusEstimate, vehicle: VehicleParams) -> str:
-    """The report line of `rolling_radius`, against the configured radius."""
+def format_radius(estimate: RadiusEstimate, vehicle: VehicleParams,
+                  fitted: bool = False) -> str:
+    """The report line of `rolling_radius`, against ``vehicle``'s configured radius.
+
+    ``fitted``: the calibration ran with the estimate, and wrote it.
+    """
     if estimate.recordings == 0:
         return ('  rolling radius: not estimated (no IMU in the bags, or no free-rolling '
                 'reference wheels)')
@@ -467,6 +471,8 @@ def format_radius(estimate: RadiusEstimate, vehicle: VehicleParams) -> str:
     doubt = f' +- {estimate.std_m:.4f}' if math.isfinite(estimate.std_m) else ''
     line = (f'  rolling radius from the IMU: {estimate.radius_m:.4f} m{doubt} '
             f'({estimate.recordings} bags), configured {configured:g} m ({100 * off:+.1f}%)')
-    if abs(off) > RADIUS_CHECK:
-        line += '; check vehicle.wheel_radius_m: the slopes scale with it'
+    if fitted:
+        line += f'; calibrated with it: vehicle.wheel_radius_m {estimate.radius_m:.4f}'
+    elif abs(off) > RADIUS_CHECK:
+        line += '; check vehicle.wheel_radius_m (or --fit-radius): the slopes scale with it'
     return line
