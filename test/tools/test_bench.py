@@ -14,12 +14,18 @@ import numpy as np
 import pytest
 
 from tirefriction_ros.cli import main
+from tirefriction_ros.core.params import EstimatorConfig
+from tirefriction_ros.interfaces import NS_PER_S
+from tirefriction_ros.sim.scenario import load_campaign
 from tirefriction_ros.tools.bench import (
     LAYOUTS,
     TONE_RING_LAYOUT,
+    _paper_campaign,
     completion_latency,
     decision_latency,
+    expected_points,
     format_bench,
+    held_out_stream,
     layout_config,
     loglog_slope,
     rows_at,
@@ -117,13 +123,30 @@ def test_the_tone_ring_layout_runs_the_composed_pipeline_with_the_correction_on(
 def test_latency_counts_from_the_input_that_completed_each_output() -> None:
     sent = np.array([100, 200, 300, 400, 500], dtype=np.int64)
     # points stamped with samples 0 and 2, completed two samples later
+    completed_by = np.array([2, -1, 4, -1, -1], dtype=np.intp)
     rows = np.array([[100, 350], [300, 560]], dtype=np.int64)
-    assert completion_latency(rows, sent, 2).tolist() == [50, 60]
-    # an output whose completing sample was never sent is left out
-    assert completion_latency(np.array([[400, 900]]), sent, 2).size == 0
+    assert completion_latency(rows, sent, completed_by).tolist() == [50, 60]
+    # an output that no sent input completed is left out
+    assert completion_latency(np.array([[400, 900]]), sent, completed_by).size == 0
     # a decision stamped 100 (its event's last sample) was ended by the point at 300
     decisions = np.array([[100, 620]], dtype=np.int64)
-    assert decision_latency(decisions, rows, sent, 2).tolist() == [120]
+    assert decision_latency(decisions, rows, sent, completed_by).tolist() == [120]
+    # a point held back by the validator for two more samples counts from the later one
+    held = np.array([4, -1, -1, -1, -1], dtype=np.intp)
+    assert completion_latency(np.array([[100, 530]]), sent, held).tolist() == [30]
+
+
+def test_expected_points_name_the_input_that_completed_each_point() -> None:
+    names, omega = held_out_stream(load_campaign(_paper_campaign()), 1)
+    rows = rows_at(omega, 100.0, 100.0, 300)
+    sent = 1_700_000_000 * NS_PER_S + np.arange(300, dtype=np.int64) * 10_000_000
+    points, completed_by = expected_points(names, sent, rows)
+    stamped = np.flatnonzero(completed_by >= 0)
+    assert points == stamped.size > 200
+    # the differentiator's centring: a point is completed half a window after its sample
+    half = (EstimatorConfig().observer.derivative_window - 1) // 2
+    assert np.all(completed_by[stamped] >= stamped + half)
+    assert np.median(completed_by[stamped] - stamped) == half
 
 
 def test_rows_at_resamples_in_data_time() -> None:

@@ -29,10 +29,12 @@ processes); the idle CPU; and the latency from the send time of the
 wheel-speed message that completed a slip-curve point (or a decision) to its
 arrival at the sink, p50, p99 and max, at 100 Hz and 1 kHz. The publisher
 puts its wall-clock send time in the stamp, and the pipeline keeps source
-stamps end to end; a slip-curve point stamped with sample i is completed by
-sample i + (window - 1) / 2 (the differentiator's centring, 0.1 s at 100 Hz,
-is the algorithm's lag, not processing), and a decision stamped with an
-event's last sample is completed by the next point.
+stamps end to end. Which message completed each slip-curve point is known
+offline from the same messages (`expected_points`): mostly sample
+i + (window - 1) / 2 for a point stamped with sample i (the differentiator's
+centring, 0.1 s at 100 Hz, is the algorithm's lag, not processing), later
+where the validator held samples back to tell a jump from a glitch; a
+decision stamped with an event's last sample is completed by the next point.
 
 Offline (`run_offline`): the estimator (streaming, as the live nodes run
 it, and vectorised, as `evaluate` runs it), bag reading and the simulator as
@@ -225,10 +227,19 @@ def rows_at(omega: NDArray[np.float64], source_hz: float, rate_hz: float,
 
 
 def expected_points(names: tuple[str, ...], sent_ns: NDArray[np.int64],
-                    rows: NDArray[np.float64], config: EstimatorConfig | None = None) -> int:
+                    rows: NDArray[np.float64], config: EstimatorConfig | None = None,
+                    ) -> tuple[int, NDArray[np.intp]]:
     """Slip-curve points the estimator makes offline from exactly the messages sent.
 
     ``config`` is the one the pipeline runs with; default the shipped one.
+
+    Returns
+    -------
+    points : int
+        How many.
+    completed_by : ndarray of intp, shape (len(sent_ns),)
+        For a point stamped ``sent_ns[i]``, the index of the message whose
+        arrival completed it; -1 where no point has that stamp.
     """
     import dataclasses
 
@@ -239,12 +250,19 @@ def expected_points(names: tuple[str, ...], sent_ns: NDArray[np.int64],
     ingestion = dataclasses.replace(config.ingestion, nominal_rate_hz=10000.0)
     validator = WheelSpeedValidator(config.wheels, ingestion)
     observer = SlipCurveObserver(config)
+    completed_by = np.full(sent_ns.size, -1, dtype=np.intp)
     points = 0
-    for stamp, row in zip(sent_ns.tolist(), rows, strict=True):
+    for j, (stamp, row) in enumerate(zip(sent_ns.tolist(), rows, strict=True)):
         verdict = validator.check(stamp, names, row, ())
-        if verdict.omega_radps is not None:
-            points += observer.push(WheelSample(stamp, verdict.omega_radps)) is not None
-    return points
+        if verdict.omega_radps is None:
+            continue
+        point = observer.push(WheelSample(stamp, verdict.omega_radps))
+        if point is not None:
+            points += 1
+            i = int(np.searchsorted(sent_ns, point.stamp_ns))
+            if i < sent_ns.size and sent_ns[i] == point.stamp_ns:
+                completed_by[i] = j
+    return points, completed_by
 
 
 # -- processes ------------------------------------------------------------------------------
@@ -368,28 +386,32 @@ def percentiles_ms(latency_ns: NDArray[np.int64]) -> dict[str, Any]:
 
 
 def completion_latency(rows: NDArray[np.int64], sent: NDArray[np.int64],
-                       lag: int) -> NDArray[np.int64]:
-    """Arrival minus the send time of the input ``lag`` messages after each output's stamp.
+                       completed_by: NDArray[np.intp]) -> NDArray[np.int64]:
+    """Arrival minus the send time of the input that completed each output.
 
-    Outputs whose stamp is no sent stamp, or whose completing input lies past
-    the end of ``sent``, are left out.
+    ``completed_by[i]`` is the index in ``sent`` of the input that completed
+    an output stamped ``sent[i]`` (`expected_points`; the relay's outputs
+    complete themselves), -1 for none. Outputs whose stamp is no sent stamp,
+    or that no input is known to complete, are left out.
     """
     if rows.size == 0 or sent.size == 0:
         return np.zeros(0, dtype=np.int64)
     index = np.searchsorted(sent, rows[:, 0])
     ok = index < sent.size
     ok[ok] = sent[index[ok]] == rows[ok, 0]
-    done = index + lag
-    ok &= done < sent.size
+    done = np.full(index.size, -1, dtype=np.intp)
+    done[ok] = completed_by[index[ok]]
+    ok &= done >= 0
     return rows[ok, 1] - sent[done[ok]]
 
 
 def decision_latency(decisions: NDArray[np.int64], points: NDArray[np.int64],
-                     sent: NDArray[np.int64], lag: int) -> NDArray[np.int64]:
+                     sent: NDArray[np.int64], completed_by: NDArray[np.intp],
+                     ) -> NDArray[np.int64]:
     """Latency of each decision from the input that completed the point which ended it.
 
     A decision is stamped with its event's last sample; the event ended on
-    the next slip-curve point, which sample ``lag`` messages later completed.
+    the next slip-curve point, which input ``completed_by`` names completed.
     """
     if decisions.size == 0 or points.size == 0:
         return np.zeros(0, dtype=np.int64)
@@ -397,7 +419,7 @@ def decision_latency(decisions: NDArray[np.int64], points: NDArray[np.int64],
     after = np.searchsorted(stamps, decisions[:, 0], side='right')
     ok = after < stamps.size
     trigger = np.column_stack([stamps[after[ok]], decisions[ok, 1]])
-    return completion_latency(trigger, sent, lag)
+    return completion_latency(trigger, sent, completed_by)
 
 
 def _in_trial(rows: NDArray[np.int64], sent: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -412,12 +434,12 @@ def measure_layout(name: str, harness: Harness,
                    rates_hz: Sequence[float], n: int, idle_s: float) -> dict[str, Any]:
     """Start one layout, run the rate search against it, stop it; return its figures."""
     key = 'relay' if name == 'relay' else 'slip_curve'
-    lag = 0 if name == 'relay' else (EstimatorConfig().observer.derivative_window - 1) // 2
     topic = '/bench/relay' if name == 'relay' else '/tirefriction/slip_curve'
     layout = Layout(LAYOUTS[name])
     trials: dict[str, dict[str, Any]] = {}
     all_sent: list[NDArray[np.int64]] = []
     sents: dict[str, NDArray[np.int64]] = {}
+    completions: dict[str, NDArray[np.intp]] = {}
     try:
         _wait(lambda: harness.subscribers() >= 1 and harness.publishers()[topic] >= 1
               and layout.alive(), 60.0, f'discovery of {name}')
@@ -429,13 +451,16 @@ def measure_layout(name: str, harness: Harness,
             time.sleep(PAUSE_S)
             cpu0, wall0 = layout.cpu_s(), time.monotonic()
             sent = harness.send(rate, rows)
-            # the estimator's own count from the same messages, made offline
-            expected = n if name == 'relay' else expected_points(stream[0], sent, rows,
-                                                                 layout_config(name))
+            # the estimator's own count from the same messages, made offline, and which
+            # message completed each point; a relayed message completes itself
+            expected, completed_by = ((n, np.arange(n, dtype=np.intp)) if name == 'relay'
+                                      else expected_points(stream[0], sent, rows,
+                                                           layout_config(name)))
             delivered = _settle(harness, key, expected, int(sent[0]))
             cpu_s, wall_s = layout.cpu_s() - cpu0, time.monotonic() - wall0
             all_sent.append(sent)
             sents[f'{rate:g}'] = sent
+            completions[f'{rate:g}'] = completed_by
             per_message = delivered / n
             if per_message_100 is None:
                 per_message_100 = per_message
@@ -465,15 +490,20 @@ def measure_layout(name: str, harness: Harness,
             raise RuntimeError(msg)
     finally:
         layout.stop()
-    sent_all = np.sort(np.concatenate(all_sent))
+    # the trials follow each other: their messages in order, each trial's indices shifted
+    sent_all = np.concatenate(all_sent)
+    offsets = np.cumsum([0, *(s.size for s in all_sent)])[:-1]
+    completed_all = np.concatenate([np.where(c >= 0, c + o, -1) for c, o in zip(
+        completions.values(), offsets, strict=True)])
     for label, trial in trials.items():
         sent = sents[label]
         outputs = _in_trial(records[key], sent)
-        latency: dict[str, Any] = {key: percentiles_ms(completion_latency(outputs, sent, lag))}
+        latency: dict[str, Any] = {
+            key: percentiles_ms(completion_latency(outputs, sent, completions[label]))}
         if name != 'relay':
             decisions = _in_trial(records['decision'], sent)
-            latency['decision'] = percentiles_ms(
-                decision_latency(decisions, records['slip_curve'], sent_all, lag))
+            latency['decision'] = percentiles_ms(decision_latency(
+                decisions, records['slip_curve'], sent_all, completed_all))
         trial['latency'] = latency
     lossless_rates = [t['rate_hz'] for t in trials.values() if t['lossless']]
     # the highest rate below which every rate was lossless
@@ -506,7 +536,6 @@ def measure_paired(names: Sequence[str], harness: Harness,
     one pipeline unless the others publish elsewhere (a comparison of two
     builds of one layout does not: their points would mix).
     """
-    lag = (EstimatorConfig().observer.derivative_window - 1) // 2
     layouts = {'relay': Layout(LAYOUTS['relay'])}
     layouts.update({name: Layout(LAYOUTS[name]) for name in names})
     rates: dict[str, dict[str, Any]] = {}
@@ -521,21 +550,23 @@ def measure_paired(names: Sequence[str], harness: Harness,
             time.sleep(PAUSE_S)
             cpu0 = {name: x.cpu_s() for name, x in layouts.items()}
             sent = harness.send(rate, rows)
-            expected = expected_points(stream[0], sent, rows, layout_config(names[0]))
+            expected, completed_by = expected_points(stream[0], sent, rows,
+                                                     layout_config(names[0]))
             _settle(harness, 'slip_curve', expected * len(names), int(sent[0]))
             _settle(harness, 'relay', n, int(sent[0]))
             cpu = {name: x.cpu_s() - cpu0[name] for name, x in layouts.items()}
             records = harness.records()
             both: dict[str, Any] = {}
             for name in layouts:
-                key, lag_, expect = (('relay', 0, n) if name == 'relay'
-                                     else ('slip_curve', lag, expected))
+                key, completing, expect = (
+                    ('relay', np.arange(n, dtype=np.intp), n) if name == 'relay'
+                    else ('slip_curve', completed_by, expected))
                 outputs = _in_trial(records[key], sent)
                 both[name] = {
                     'expected': expect,
                     'delivered': int(outputs.shape[0]),
                     'cpu_us_per_message': 1e6 * cpu[name] / n,
-                    'latency': percentiles_ms(completion_latency(outputs, sent, lag_)),
+                    'latency': percentiles_ms(completion_latency(outputs, sent, completing)),
                 }
                 if name != 'relay':
                     ceiling = both['relay']
