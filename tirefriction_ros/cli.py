@@ -194,31 +194,26 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         rolling_radius,
         write_calibration,
     )
-    from tirefriction_ros.tools.progress import Progress
-
     config = _with_method(_config(args.params), args.method)
     if args.unlabelled and args.sensitivity:
         msg = '--sensitivity scores the decisions against the truth: not with --unlabelled'
         raise ConfigError(msg)
     if args.unlabelled:
         args.labels = None  # no --labels, and the truth topic is never read
-    # the radius first: with --fit-radius the estimator runs with the one the bags show
-    paths = expand_bags(args.bags)
-    bar = None if args.quiet or len(paths) < 2 else Progress('rolling radius', len(paths))
-    radius = rolling_radius(paths, config, wheel_topic=args.wheel_topic,
-                            imu_topic=args.imu_topic,
-                            advance=None if bar is None else bar.advance)
+    fleet = _evaluate(args, config)
+    if fleet.failures and (args.strict or not fleet.results):
+        return 1  # nothing good to calibrate from: each bad bag has had its line
+    radius = rolling_radius(fleet.results)
     configured = config.vehicle
     if args.fit_radius:
         if radius.recordings == 0:
             msg = ('--fit-radius: no bag shows the rolling radius (no IMU, or no free-rolling '
                    'reference wheels)')
             raise ConfigError(msg)
+        # the estimator again, with the radius the bags show
         config = config.replace(vehicle=dataclasses.replace(
             config.vehicle, wheel_radius_m=round(radius.radius_m, 4)))
-    fleet = _evaluate(args, config)
-    if fleet.failures and (args.strict or not fleet.results):
-        return 1  # nothing good to calibrate from: each bad bag has had its line
+        fleet = dataclasses.replace(fleet, results=_evaluate_again(args, config, fleet.results))
     if args.unlabelled:
         calibrated, report = calibrate_without_labels(fleet.results, config)
     else:
@@ -236,32 +231,34 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 1 if fleet.failures else 0
 
 
+def _evaluate_again(args: argparse.Namespace, config: EstimatorConfig,
+                    good: Sequence[BagResult]) -> list[BagResult]:
+    """The bags already found good, in order, evaluated again with ``config``, quietly."""
+    from tirefriction_ros.core.errors import EstimationError
+    from tirefriction_ros.tools.evaluate import default_workers, evaluate_fleet
+
+    fleet = evaluate_fleet(
+        [result.path for result in good], config, labels=_labels(args.labels), quiet=True,
+        strict=True, wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
+        workers=args.workers or default_workers(), scheduler=args.scheduler,
+        carry_rings=args.carry_rings)
+    if fleet.failures:
+        raise EstimationError(fleet.failures[0].line())
+    return fleet.results
+
+
 def _sensitivity(args: argparse.Namespace, calibrated: EstimatorConfig,
                  good: Sequence[BagResult]) -> str:
     """`calibrate --sensitivity`: the calibrated decisions with each vehicle parameter off."""
-    from tirefriction_ros.core.errors import EstimationError
     from tirefriction_ros.tools.calibrate import (
         SENSITIVITY_PARAMETERS,
         format_sensitivity,
         sensitivity,
     )
-    from tirefriction_ros.tools.evaluate import default_workers, evaluate_fleet
     from tirefriction_ros.tools.progress import Progress
 
-    paths = [result.path for result in good]  # the bags already found good, in order
     bar = None if args.quiet else Progress('sensitivity', 1 + 2 * len(SENSITIVITY_PARAMETERS))
-
-    def evaluate(config: EstimatorConfig) -> list[BagResult]:
-        fleet = evaluate_fleet(
-            paths, config, labels=_labels(args.labels), quiet=True, strict=True,
-            wheel_topic=args.wheel_topic, imu_topic=args.imu_topic,
-            workers=args.workers or default_workers(), scheduler=args.scheduler,
-            carry_rings=args.carry_rings)
-        if fleet.failures:
-            raise EstimationError(fleet.failures[0].line())
-        return fleet.results
-
-    nominal, rows = sensitivity(evaluate, calibrated,
+    nominal, rows = sensitivity(lambda config: _evaluate_again(args, config, good), calibrated,
                                 advance=None if bar is None else bar.advance)
     return format_sensitivity(nominal, rows)
 

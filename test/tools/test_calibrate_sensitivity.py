@@ -23,6 +23,7 @@ from tirefriction_ros.tools.calibrate import (
     format_sensitivity,
     rolling_radius,
 )
+from tirefriction_ros.tools.evaluate import evaluate_bags
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -104,16 +105,15 @@ def test_format_radius_asks_for_a_check_beyond_three_percent() -> None:
     assert 'not estimated' in format_radius(RadiusEstimate(math.nan, math.nan, 0), vehicle)
 
 
-def test_rolling_radius_passes_over_a_bag_this_process_cannot_read(
-        labelled: Path, tmp_path: Path) -> None:
+def test_rolling_radius_is_read_with_each_bag_that_is_evaluated(labelled: Path) -> None:
     bags = sorted(p for p in labelled.iterdir() if p.is_dir())
-    estimate = rolling_radius([*bags, tmp_path / 'only_on_a_worker'], EstimatorConfig())
+    estimate = rolling_radius(evaluate_bags(bags, EstimatorConfig(), quiet=True))
     assert estimate.recordings == len(bags) == 9
     assert estimate.radius_m == pytest.approx(0.31, rel=0.02)
     # every wheel braking: no free-rolling wheel to read the radius from
     all_wheel = EstimatorConfig().replace(wheels=dataclasses.replace(
         EstimatorConfig().wheels, braked=EstimatorConfig().wheels.names, reference=()))
-    assert rolling_radius(bags, all_wheel).recordings == 0
+    assert rolling_radius(evaluate_bags(bags, all_wheel, quiet=True)).recordings == 0
 
 
 def test_fit_radius_calibrates_with_the_radius_the_imu_shows(

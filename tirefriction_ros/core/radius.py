@@ -33,13 +33,15 @@ import numpy as np
 
 from tirefriction_ros.core.acceleration import differentiate
 from tirefriction_ros.core.params import GRAVITY_MPS2
+from tirefriction_ros.interfaces import NS_PER_S
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from numpy.typing import ArrayLike
 
-    from tirefriction_ros.core.params import VehicleParams
+    from tirefriction_ros.core.params import EstimatorConfig, VehicleParams
+    from tirefriction_ros.core.recording import VehicleRecording
 
 #: Samples of the Savitzky-Golay differentiator of the wheels' speed and the IMU's integral.
 WINDOW = 41
@@ -121,6 +123,20 @@ def recording_radius(
     design = np.column_stack([rate, np.ones(rate.size)])
     (slope, _), *_ = np.linalg.lstsq(design, force, rcond=None)
     return float(slope) / pitch_gain(vehicle)
+
+
+def reference_radius(recording: VehicleRecording, config: EstimatorConfig) -> float:
+    """`recording_radius` of the free-rolling reference wheels of ``config``; NaN without any.
+
+    ``recording``'s wheels are in the order of ``config.wheels.names``.
+    """
+    names = config.wheels.names
+    reference = [names.index(w) for w in config.wheels.reference]
+    if not reference:
+        return math.nan
+    return recording_radius(
+        recording.wheel_stamps_ns / NS_PER_S, recording.omega_radps[:, reference].mean(axis=1),
+        recording.imu_stamps_ns / NS_PER_S, recording.imu_accel_mps2, config.vehicle)
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 `sensitivity` then reports how the calibrated decisions move when one of the
 vehicle parameters that are hard to know (mass, CG height, ...) is off, and
-`rolling_radius` estimates the one that matters most from the bags' IMU.
+`rolling_radius` gives the one that matters most, as the bags' IMU shows it.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tirefriction_ros.bagio import read_recording, resolve_bag
 from tirefriction_ros.core.classifier import (
     best_threshold,
     calibrate_classifier,
@@ -23,10 +22,9 @@ from tirefriction_ros.core.classifier import (
     calibrate_unlabelled,
     make_classifier,
 )
-from tirefriction_ros.core.errors import EstimationError, TireFrictionError
+from tirefriction_ros.core.errors import EstimationError
 from tirefriction_ros.core.paramfile import write_parameter_file
-from tirefriction_ros.core.radius import RadiusEstimate, combine_radii, recording_radius
-from tirefriction_ros.interfaces import NS_PER_S
+from tirefriction_ros.core.radius import RadiusEstimate, combine_radii
 from tirefriction_ros.nodes.names import node_parameters
 
 if TYPE_CHECKING:
@@ -427,34 +425,14 @@ def format_sensitivity(nominal: Decisions, rows: Sequence[ParameterSensitivity])
 RADIUS_CHECK = 0.03
 
 
-def rolling_radius(paths: Sequence[Path], config: EstimatorConfig, *,
-                   wheel_topic: str | None = None, imu_topic: str | None = None,
-                   advance: Callable[[str], None] | None = None) -> RadiusEstimate:
-    """The rolling radius from the bags' IMU and free-rolling reference wheels.
+def rolling_radius(results: Sequence[BagResult]) -> RadiusEstimate:
+    """The rolling radius of the evaluated bags: the median of theirs.
 
-    Each bag gives `tirefriction_ros.core.radius.recording_radius`; the estimate
-    is their median (`tirefriction_ros.core.radius.combine_radii`). Without
-    reference wheels (every wheel brakes) or an IMU, no bag tells; nor does a
-    bag this process cannot read (one that only a cluster's workers see).
-    ``advance`` is called with each bag's path (a progress bar).
+    Each bag's comes from the reading that evaluated it
+    (`tirefriction_ros.tools.evaluate.BagResult`); without reference wheels
+    (every wheel brakes) or an IMU, no bag tells.
     """
-    names = config.wheels.names
-    reference = [names.index(w) for w in config.wheels.reference]
-    if not reference:
-        return combine_radii([])
-    radii = []
-    for path in paths:
-        if advance is not None:
-            advance(str(path))
-        try:
-            rec = read_recording(resolve_bag(path), names, wheel_topic=wheel_topic,
-                                 imu_topic=imu_topic)
-        except (TireFrictionError, OSError):
-            continue
-        radii.append(recording_radius(
-            rec.wheel_stamps_ns / NS_PER_S, rec.omega_radps[:, reference].mean(axis=1),
-            rec.imu_stamps_ns / NS_PER_S, rec.imu_accel_mps2, config.vehicle))
-    return combine_radii(radii)
+    return combine_radii([result.rolling_radius_m for result in results])
 
 
 def format_radius(estimate: RadiusEstimate, vehicle: VehicleParams,

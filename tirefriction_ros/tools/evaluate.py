@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import multiprocessing
 import os
 import shutil
@@ -23,6 +24,7 @@ from tirefriction_ros.bagio import (
 )
 from tirefriction_ros.core.errors import ConfigError, TireFrictionError
 from tirefriction_ros.core.pipeline import estimate_recording
+from tirefriction_ros.core.radius import reference_radius
 from tirefriction_ros.core.tonering import RingMemory
 from tirefriction_ros.tools.progress import Progress
 
@@ -39,12 +41,17 @@ DASK_CONNECT_TIMEOUT_S = 30.0
 
 @dataclass(frozen=True)
 class BagResult:
-    """The estimates of one bag and the true mu_max of each, where known."""
+    """The estimates of one bag and the true mu_max of each, where known.
+
+    ``rolling_radius_m``: the rolling radius its IMU shows
+    (`tirefriction_ros.core.radius.reference_radius`), NaN where it cannot tell.
+    """
 
     bag: str
     path: Path
     estimates: list[EventEstimate]
     truths: list[float | None]
+    rolling_radius_m: float = math.nan
 
     @property
     def has_truth(self) -> bool:
@@ -146,6 +153,7 @@ def evaluate_bag(
         recording = read_recording(resolve_bag(path), config.wheels.names,
                                    wheel_topic=wheel_topic, imu_topic=imu_topic)
         estimates, _ = estimate_recording(recording, config, ring_memory=ring_memory)
+        radius = reference_radius(recording, config)
     except ConfigError:
         raise  # the configuration is shared by every bag: not this bag's fault
     except Exception as err:  # any damage of one bag is that bag's failure alone
@@ -160,7 +168,7 @@ def evaluate_bag(
         else (label_truth(label, e.t_end) if label is not None else None)
         for e in estimates
     ]
-    return BagResult(name, path, estimates, truths)
+    return BagResult(name, path, estimates, truths, radius)
 
 
 def default_workers() -> int:
