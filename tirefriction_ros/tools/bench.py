@@ -70,7 +70,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tirefriction_ros.bagio import read_recording, write_recording
-from tirefriction_ros.core.paramfile import write_parameter_file
+from tirefriction_ros.core.paramfile import load_config
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
 from tirefriction_ros.core.regression import RecursiveSlipSlope, fit_slip_slope
@@ -115,13 +115,21 @@ QUIET_S = 1.0
 PAUSE_S = 0.5
 
 
+def tone_ring_params() -> Path:
+    """``config/tone_ring_params.yaml``: the shipped parameters with the correction on."""
+    from tirefriction_ros.core.errors import ConfigError
+    from tirefriction_ros.resources import find_share
+
+    found = find_share('config/tone_ring_params.yaml')
+    if found is None:
+        msg = 'the parameter file config/tone_ring_params.yaml is not installed'
+        raise ConfigError(msg)
+    return found
+
+
 def tone_ring_config() -> EstimatorConfig:
     """The shipped configuration with ``observer.tone_ring_correction`` on."""
-    import dataclasses
-
-    config = EstimatorConfig()
-    return config.replace(observer=dataclasses.replace(config.observer,
-                                                       tone_ring_correction=True))
+    return load_config(tone_ring_params())
 
 
 def layout_config(name: str) -> EstimatorConfig:
@@ -766,8 +774,8 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
     not start-up, take the time. Each command is a fresh process (start-up
     and imports included), and evaluate runs with its default workers (every
     core); the fastest of ``repeats`` runs counts. A ratio above 1 means
-    evaluate is the faster. With ``tone_ring``, evaluate also runs with a
-    parameter file that turns ``observer.tone_ring_correction`` on.
+    evaluate is the faster. With ``tone_ring``, evaluate also runs with
+    `tone_ring_params`, which turns ``observer.tone_ring_correction`` on.
     """
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / 'bags'
@@ -788,11 +796,9 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
             'decode_rosbags': [sys.executable, '-c', DECODE_ROSBAGS, str(folder)],
         }
         if tone_ring:
-            params = Path(tmp) / 'tone_ring.yaml'
-            write_parameter_file(params, {'/**': {'observer.tone_ring_correction': True}})
             commands['evaluate_tone_ring'] = [
                 *commands['evaluate'][:-1], str(Path(tmp) / 'evaluate_tone_ring.json'),
-                '--params', str(params)]
+                '--params', str(tone_ring_params())]
         seconds = {}
         for name, command in commands.items():
             def work(command: list[str] = command) -> None:
