@@ -47,6 +47,23 @@ def find_share(relative: str) -> Path | None:
     return next((p for p in share_candidates(relative) if p.exists()), None)
 
 
+def shipped_file(relative: str, what: str) -> Path:
+    """The shipped file ``relative`` (``config/...``), from the source tree or the share directory.
+
+    Raises
+    ------
+    ConfigError
+        If it is installed in none of the places of `share_candidates`; the
+        message names it as ``what``.
+    """
+    found = find_share(relative)
+    if found is None:
+        looked = [str(p) for p in share_candidates(relative)]
+        msg = f'{what} is not installed; looked in {looked!r}'
+        raise ConfigError(msg)
+    return found
+
+
 def default_campaign_path() -> Path:
     """The embedded paper campaign, from the source tree or the installed share directory.
 
@@ -55,13 +72,7 @@ def default_campaign_path() -> Path:
     ConfigError
         If the campaign is installed in none of the places of `share_candidates`.
     """
-    relative = f'config/{DEFAULT_CAMPAIGN}'
-    found = find_share(relative)
-    if found is None:
-        looked = [str(p) for p in share_candidates(relative)]
-        msg = f'the default campaign is not installed; looked in {looked!r}'
-        raise ConfigError(msg)
-    return found
+    return shipped_file(f'config/{DEFAULT_CAMPAIGN}', 'the default campaign')
 
 
 def campaign_path(name: str) -> Path:
@@ -72,10 +83,4 @@ def campaign_path(name: str) -> Path:
     ConfigError
         If it is installed in none of the places of `share_candidates`.
     """
-    relative = f'config/campaign_{name}.yaml'
-    found = find_share(relative)
-    if found is None:
-        looked = [str(p) for p in share_candidates(relative)]
-        msg = f'the campaign {name!r} is not installed; looked in {looked!r}'
-        raise ConfigError(msg)
-    return found
+    return shipped_file(f'config/campaign_{name}.yaml', f'the campaign {name!r}')

@@ -117,14 +117,9 @@ PAUSE_S = 0.5
 
 def tone_ring_params() -> Path:
     """``config/tone_ring_params.yaml``: the shipped parameters with the correction on."""
-    from tirefriction_ros.core.errors import ConfigError
-    from tirefriction_ros.resources import find_share
+    from tirefriction_ros.resources import shipped_file
 
-    found = find_share('config/tone_ring_params.yaml')
-    if found is None:
-        msg = 'the parameter file config/tone_ring_params.yaml is not installed'
-        raise ConfigError(msg)
-    return found
+    return shipped_file('config/tone_ring_params.yaml', 'the parameter file tone_ring_params.yaml')
 
 
 def tone_ring_config() -> EstimatorConfig:
@@ -868,14 +863,9 @@ def run_scaling(events: Sequence[SimulatedEvent], counts: Sequence[int],
 
 def _paper_campaign() -> Path:
     """The shipped paper campaign, from the source tree or the installed share directory."""
-    from tirefriction_ros.core.errors import ConfigError
-    from tirefriction_ros.resources import find_share
+    from tirefriction_ros.resources import campaign_path
 
-    found = find_share('config/campaign_paper.yaml')
-    if found is None:
-        msg = 'the paper campaign config/campaign_paper.yaml is not installed'
-        raise ConfigError(msg)
-    return found
+    return campaign_path('paper')
 
 
 def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: bool = False,
