@@ -185,9 +185,13 @@ def test_calibrate_with_workers_writes_the_serial_file(fleet: Path, tmp_path: Pa
 
 @pytest.fixture(scope='module')
 def evaluate_imports(tmp_path_factory: pytest.TempPathFactory) -> set[str]:
-    """Every module that a whole `tirefriction evaluate` process imported."""
+    """Every module that a whole `tirefriction evaluate` process imported.
+
+    On one worker, so that the evaluation itself runs in this process whatever the cores.
+    """
     code = ('import sys; from tirefriction_ros.cli import main; '
-            f'status = main(["evaluate", {str(ROOT / "bags" / "paper")!r}, "--quiet"]); '
+            f'status = main(["evaluate", {str(ROOT / "bags" / "paper")!r}, "--quiet", '
+            '"--workers", "1"]); '
             'print(status, *sorted(sys.modules))')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                             timeout=300, check=False, cwd=tmp_path_factory.mktemp('imports'))

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tirefriction_ros.core.acceleration import differentiate
+from tirefriction_ros.core.acceleration import derivative_taps
 from tirefriction_ros.core.params import GRAVITY_MPS2
 from tirefriction_ros.interfaces import NS_PER_S
 
@@ -113,11 +113,13 @@ def recording_radius(
         return math.nan
     dt = float(np.median(np.diff(t)))
     # the IMU's integral through the same differentiator as the wheels: one filter for both,
-    # so a force that is G r times the wheels' rate stays so, sample by sample
-    rate = differentiate(omega, dt, window)
-    force = differentiate(np.cumsum(np.interp(t, imu_t, imu)) * dt, dt, window)
-    inner = slice(window, t.size - window)
-    rate, force = rate[inner], force[inner]
+    # so a force that is G r times the wheels' rate stays so, sample by sample; its numpy
+    # taps (scipy.signal costs seconds of start-up in evaluate), whole windows only
+    taps = derivative_taps(window, 2)[::-1] / dt
+    integral = np.cumsum(np.interp(t, imu_t, imu)) * dt
+    inner = slice(window - window // 2, t.size - window - window // 2)
+    rate = np.convolve(omega, taps, mode='valid')[inner]
+    force = np.convolve(integral, taps, mode='valid')[inner]
     if float(np.ptp(rate)) < MIN_RATE_SPREAD_RADPS2:
         return math.nan
     design = np.column_stack([rate, np.ones(rate.size)])
