@@ -8,6 +8,7 @@ the same context, so it is published, as under the bench's sink. Timers and DDS
 delivery do not run: what remains is the Python work per message.
 
     python bench/profile_pipeline.py [--messages 4000] [--profile OUT.pstats] [--top 30]
+                                     [-p observer.tone_ring_correction:=true]
 
 It also reports the garbage collector's pauses in the last run: with the
 start-up heap frozen (`tirefriction_ros.nodes.common.settle_heap`, as the
@@ -61,9 +62,12 @@ def main() -> None:
     parser.add_argument('--period', type=float, default=0.0,
                         help='sleep between messages, s, as at a real rate (cold caches); '
                              'the figure is then CPU time per message')
+    parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='a parameter of the nodes, as after --ros-args -p (repeatable)')
     args = parser.parse_args()
     data = frames(args.messages, args.rate)
-    rclpy.init(args=['--ros-args', '-p', 'ingestion.nominal_rate_hz:=10000.0',
+    params = [a for p in args.param for a in ('-p', p)]
+    rclpy.init(args=['--ros-args', '-p', 'ingestion.nominal_rate_hz:=10000.0', *params,
                      '--log-level', 'warn'])
     try:
         best = float('inf')
