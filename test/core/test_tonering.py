@@ -265,3 +265,35 @@ def test_a_burst_of_samples_does_not_make_every_later_one_look_lost() -> None:
     # measured: 0.06 of the raw error rolling, 0.52 braking, as the regular stream
     assert ratio(corrected, slice(100, 200)) < 0.2
     assert ratio(corrected, slice(200, 300)) < 1.05 * ratio(regular, slice(200, 300))
+
+
+@pytest.mark.parametrize('lost', [True, False])
+def test_a_ring_is_placed_again_after_a_lock(lost: bool) -> None:
+    # rolling at 20 m/s, a lock at 2 m/s (too slow to count two edges in a period), rolling
+    # again, the first sample after the lock lost or not. Spread in time at the lock's
+    # speed, the positions would span ten pitches at 20 m/s; a lost sample, counted by the
+    # timing alone, carried that into their numbering, so that several rotations of the
+    # memory fitted alike and the ring was learnt afresh. They are spread at the first
+    # sample that counts again.
+    ring = ToothWheel.random(50, 0.005, np.random.default_rng(0))
+    t = np.arange(0.0, 4.0, 1e-4)
+    omega = np.where((t >= 2.0) & (t < 2.2), 2.0, 20.0) / 0.31
+    angle = np.cumsum(omega) * 1e-4 + 0.37
+    samples = np.arange(0.01, 4.0, 0.01)
+    if lost:
+        samples = samples[np.abs(samples - 2.21) > 1e-6]
+    measured = abs_wheel_speed(edge_times(t, angle, ring, 1e-6), samples, ring.pitch_rad)
+    memory = RingMemory(50, 1)
+    first = ToneRingCorrector(50, 1, 5.0, memory=memory)
+    learn(first, *ring_speeds(0.005)[:2])
+    first.fold()
+    corrector = ToneRingCorrector(50, 1, 5.0, memory=memory)
+    lock = int(np.searchsorted(samples, 2.0))
+    learn(corrector, samples[:lock], measured[:lock])
+    assert corrector.tracking.tolist() == [True] and memory.matches[0] == 1
+    later = int(np.searchsorted(samples, 2.8))
+    learn(corrector, samples[lock:later], measured[lock:later])
+    # placed again from the memory, not learnt afresh
+    assert memory.matches[0] == 2, memory.matches
+    assert corrector.tracking.tolist() == [True]
+    assert corrector._bank is None

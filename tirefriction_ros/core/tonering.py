@@ -56,7 +56,9 @@ wheel needs it.
 **Placing a remembered ring.** A `RingMemory` keeps each wheel's errors from
 one restart (and one recording) to the next, since the ring stays with its
 wheel. After a restart a wheel with a memory counts at `PHASES` positions
-spread over one pitch, by the timing alone. After `ACQUIRE` samples, and
+spread over one pitch, by the timing alone; after a lost count, from the
+first sample it counts again (spread at the speed of the lock, they would
+span several pitches). After `ACQUIRE` samples, and
 every `ACQUIRE_EVERY` after, the last `TRY_SAMPLES` samples of every position
 test every rotation of the remembered errors: the truncated chi-square
 (`CLIP`) of the corrected speeds about a quadratic in time. A rotation is
@@ -842,6 +844,8 @@ class ToneRingCorrector:
         self._positions: list[list[_Position]] = [[] for _ in range(w)]
         self._race = [0] * w
         self._counted = [0] * w
+        # whether each wheel's positions were spread at a sample it counted
+        self._anchored = [True] * w
         # the errors (lists, for indexing in the per-sample loop), their variances, and
         # their information and information vector, in each wheel's own numbering
         self._e = [[0.0] * n for _ in range(w)]
@@ -878,14 +882,15 @@ class ToneRingCorrector:
             e[learning] = self._bank.errors[learning]
         return np.asarray(e - e.mean(axis=1, keepdims=True), dtype=np.float64)
 
-    def _restart(self, w: int, raw: float) -> None:
+    def _restart(self, w: int, raw: float, anchored: bool = True) -> None:
         """Start wheel ``w`` afresh at speed ``raw``: the prior errors, its ring to be found.
 
         With a memory of its ring, the wheel counts at every position until a
-        rotation fits; without, the learning bank learns it.
+        rotation fits; without, the learning bank learns it. Not ``anchored``
+        (the count was lost at this sample), the positions are spread again
+        at the first sample the wheel counts.
         """
-        ph, p = self.phases, self.pitch
-        prior = (PRIOR_EDGE_ERROR * p) ** 2
+        prior = (PRIOR_EDGE_ERROR * self.pitch) ** 2
         self._e[w] = [0.0] * self.teeth
         self._v[w] = [prior] * self.teeth
         self._info[w] = np.eye(self.teeth) / prior
@@ -894,13 +899,18 @@ class ToneRingCorrector:
         self._rolled[w] = None
         self._race[w] = 0
         self._counted[w] = 0
+        self._anchored[w] = anchored
         if self.memory.known[w]:
-            speed = max(raw, 1e-9)
-            self._positions[w] = [_Position((i + 0.5) / ph * p / speed, raw)
-                                  for i in range(ph)]
+            self._spread(w, raw)
             self._mode[w] = _COUNTING
         else:
             self._learn_afresh(w)
+
+    def _spread(self, w: int, raw: float) -> None:
+        """Wheel ``w``'s positions, spread evenly over one pitch at speed ``raw``."""
+        ph, p = self.phases, self.pitch
+        speed = max(raw, 1e-9)
+        self._positions[w] = [_Position((i + 0.5) / ph * p / speed, raw) for i in range(ph)]
 
     def _learn_afresh(self, w: int) -> None:
         """Hand wheel ``w`` to the learning bank; start one if none runs."""
@@ -950,9 +960,16 @@ class ToneRingCorrector:
                 # count is lost, and the wheel starts again (what it learnt folded first)
                 if self._locked(w):
                     self.fold(np.arange(self.n_wheels) == w)
-                    self._restart(w, raw)
+                    self._restart(w, raw, anchored=False)
                 continue
             if mode == _LEARNING:
+                continue
+            if mode == _COUNTING and not self._anchored[w]:
+                # spread in time at the speed the count was lost at, the positions would span
+                # several pitches at this one, and a lost sample, counted by the timing
+                # alone, would carry that into their numbering: they start here instead
+                self._spread(w, raw)
+                self._anchored[w] = True
                 continue
             positions = self._positions[w]
             if mode == _COUNTING:
