@@ -297,3 +297,51 @@ def test_a_ring_is_placed_again_after_a_lock(lost: bool) -> None:
     assert memory.matches[0] == 2, memory.matches
     assert corrector.tracking.tolist() == [True]
     assert corrector._bank is None
+
+
+def test_the_sample_clock_follows_the_sensor_not_the_stamps() -> None:
+    rng = np.random.default_rng(1)
+    true = 0.01 * np.arange(300) + 1e-4 * np.arange(300) / 300  # the sensor's clock drifts
+    stamps = true + rng.uniform(-1e-3, 1e-3, true.size)
+    stamps[150] = stamps[149] + 0.002  # a burst
+    stamps = np.delete(stamps, 200)  # a lost sample
+    true = np.delete(true, 200)
+    clock = tonering._SampleClock()
+    times = np.array([clock.time(t) for t in stamps])
+    steps = np.round(np.diff(times) / 0.01)
+    assert steps[199] == 2 and np.all(np.delete(steps[30:], [119, 120, 169]) == 1)
+    assert times[150] == stamps[150]
+    # once locked, the periods are the sensor's to within 0.05 ms, against 0.8 ms stamped
+    periods = np.diff(times)[60:]
+    kept = np.abs(periods - 0.01) < 0.003
+    assert np.std(periods[kept]) < 5e-5 < 8e-4 < np.std(np.diff(stamps)[60:][kept])
+    # the sensor's rate halves: the period is found again
+    later = stamps[-1] + 0.02 * np.arange(1, 60)
+    times = [clock.time(t) for t in later]
+    assert np.allclose(np.diff(times)[-20:], 0.02)
+
+
+def test_stamps_that_jitter_about_the_sample_times_are_corrected_nearly_as_regular_ones(
+) -> None:
+    # a remembered ring, then the same stream stamped on receipt, each stamp up to 1 ms off
+    # its sample's time (the speeds are the sensor's, over its own period)
+    memory = RingMemory(50, 1)
+    first = ToneRingCorrector(50, 1, 5.0, memory=memory)
+    learn(first, *ring_speeds(0.005)[:2])
+    first.fold()
+    samples, measured, truth = ring_speeds(0.005)
+
+    def ratio(speeds: np.ndarray, part: slice) -> float:
+        return float(np.std(speeds[part] / truth[part] - 1.0)
+                     / np.std(measured[part] / truth[part] - 1.0))
+
+    ratios = []
+    for seed in range(3, 8):
+        stamps = samples + np.random.default_rng(seed).uniform(-1e-3, 1e-3, samples.size)
+        corrected = learn(ToneRingCorrector(50, 1, 5.0, memory=memory.copy()), stamps,
+                          measured)
+        ratios.append((ratio(corrected, slice(100, 200)), ratio(corrected, slice(200, 300))))
+    rolling, braking = np.mean(ratios, axis=0)
+    # measured: 0.36 rolling and 0.48 braking (0.06 and 0.52 on the sample times; 0.63 and
+    # 0.64 when the stamps were taken for the sample times)
+    assert rolling < 0.45 and braking < 0.55, ratios

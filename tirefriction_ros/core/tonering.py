@@ -157,6 +157,11 @@ MAX_PERIOD_RATIO = 1.5
 #: The usual period is the median of this many recent ones: a burst of samples close
 #: together, or a late one, does not move it.
 PERIOD_MEMORY = 9
+#: The sensor's period is first the stamps' mean over this many periods.
+CLOCK_PERIODS = 20
+#: The gain of the phase-locked loop by which the sample times and the sensor's period follow
+#: the stamps: the stamps' jitter passes at this share.
+CLOCK_GAIN = 0.05
 #: Samples a wheel counts at every position before the memory's rotations are tried, and the
 #: recent samples that try them.
 ACQUIRE = 30
@@ -258,6 +263,79 @@ class _Period:
         if dt_s > 0.0:
             self._recent.append(dt_s)
         return lost
+
+
+class _SampleClock:
+    """The sensor's sample times, from stamps that may jitter about them.
+
+    An ABS sensor samples at a fixed period; a stamp taken on receipt adds
+    the bus's and the scheduler's jitter, which the counting of the teeth
+    (it reads the period as the time between two samples' edges) would take
+    for the wheel's motion. So each sample's time is a whole number of the
+    sensor's periods after the last one's, the number nearest its stamp.
+    The period is first the stamps' mean over `CLOCK_PERIODS` periods, each
+    counted as the whole number of their median nearest it (a burst as
+    none); then a
+    phase-locked loop (`CLOCK_GAIN`, critically damped) makes the times and
+    the period follow the stamps, so that the sensor's clock and the
+    stamps' may drift apart slowly while the jitter passes at that share. A
+    stamp within half a period of the last time (a burst) keeps its own
+    time; `PERIOD_MEMORY` samples in a row off the period (the rate changed)
+    start the estimate again. Until the period is known, and for regular
+    stamps, the times are the stamps.
+
+    Examples
+    --------
+    Stamps 10 ms apart, each up to 0.5 ms late or early, the last after a
+    lost sample:
+
+    >>> clock = _SampleClock()
+    >>> jitter = np.random.default_rng(0).uniform(-5e-4, 5e-4, 60)
+    >>> stamps = [0.01 * k + j for k, j in enumerate(jitter)]
+    >>> stamps[-1] += 0.01
+    >>> times = [clock.time(t) for t in stamps]
+    >>> [round(1e3 * (b - a), 1) for a, b in zip(times[-4:], times[-3:])]
+    [10.0, 10.0, 20.0]
+    """
+
+    def __init__(self) -> None:
+        self._stamps: list[float] = []
+        self._time = 0.0
+        self._period: float | None = None
+        self._irregular = 0
+
+    def time(self, stamp_s: float) -> float:
+        """The sensor's time of the sample stamped ``stamp_s``, s."""
+        stamp_s = float(stamp_s)
+        period = self._period
+        if period is None:
+            self._stamps.append(stamp_s)
+            self._time = stamp_s
+            if len(self._stamps) > CLOCK_PERIODS:
+                dt = np.diff(self._stamps)
+                median = float(np.median(dt))
+                if median > 0.0:
+                    # a burst, under half the median, is none of the sensor's periods
+                    counts = np.round(dt / median)
+                    whole = counts >= 1.0
+                    if whole.any():
+                        self._period = float(dt[whole].sum() / counts[whole].sum())
+                self._stamps = [] if self._period is not None else self._stamps[1:]
+            return stamp_s
+        ahead = stamp_s - self._time
+        n = round(ahead / period)
+        self._irregular = 0 if n == 1 else self._irregular + 1
+        if self._irregular >= PERIOD_MEMORY:
+            # so many samples in a row off the period: the sensor's rate changed
+            self._period, self._stamps, self._irregular = None, [stamp_s], 0
+            self._time = stamp_s
+            return stamp_s
+        if n < 1:
+            return max(stamp_s, self._time)
+        residual = ahead - n * period
+        self._time += n * period + CLOCK_GAIN * residual
+        self._period = period + CLOCK_GAIN**2 / 4.0 * residual / n
+        return self._time
 
 
 class RingStateError(TireFrictionError):
@@ -862,6 +940,7 @@ class ToneRingCorrector:
         self._bank_updates = 0
         self._last_s = 0.0
         self._period = _Period()
+        self._clock = _SampleClock()
 
     @property
     def updates(self) -> int:
@@ -936,6 +1015,8 @@ class ToneRingCorrector:
         """
         omega = np.asarray(omega, dtype=np.float64)
         raws: list[float] = omega.tolist()
+        # the sensor's time, not the stamp's (`_SampleClock`); the bank runs on it too
+        t_s = self._clock.time(t_s)
         if not self._started:
             self._started = True
             self._last_s = t_s
