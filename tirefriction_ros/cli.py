@@ -467,7 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument('--carry-rings', action='store_true',
                        help="the bags are one vehicle's, in order: with "
                        'observer.tone_ring_correction its tone rings learnt from each bag '
-                       'carry to the next (one process)')
+                       'carry to the next (one process); without it, each bag starts '
+                       'from the rings of observer.tone_ring_state_file if it names a '
+                       "file the node wrote (read only), else afresh")
         common(p)
         if name == 'evaluate':
             p.add_argument('--json', type=Path, metavar='OUT')

@@ -22,10 +22,11 @@ from tirefriction_ros.bagio import (
     resolve_bag,
     write_estimates,
 )
+from tirefriction_ros.core.baseline import BaselineStateError, load_state
 from tirefriction_ros.core.errors import ConfigError, TireFrictionError
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.radius import reference_radius
-from tirefriction_ros.core.tonering import RingMemory
+from tirefriction_ros.core.tonering import RingMemory, RingStateError
 from tirefriction_ros.tools.progress import Progress
 
 if TYPE_CHECKING:
@@ -251,12 +252,37 @@ def _dask_result(future: Any, path: Path) -> BagResult | BagFailure:
     return outcome
 
 
+def known_rings(config: EstimatorConfig) -> RingMemory | None:
+    """The vehicle's tone rings in ``observer.tone_ring_state_file``, as the node keeps them.
+
+    The file is only read. None without the correction or a file named, and
+    while the file does not exist yet (the node writes it once it has learnt).
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be read, or holds other rings or damaged numbers.
+    """
+    obs = config.observer
+    if not (obs.tone_ring_correction and obs.tone_ring_state_file):
+        return None
+    try:
+        state = load_state(obs.tone_ring_state_file, 'tone-ring')
+        if state is None:
+            return None
+        return RingMemory.from_state(state, obs.tone_ring_teeth, len(config.wheels.names))
+    except (BaselineStateError, RingStateError) as err:
+        msg = f'observer.tone_ring_state_file: {err}'
+        raise ConfigError(msg) from None
+
+
 @dataclass(frozen=True)
 class _BagWork:
     """`evaluate_bag` with every argument but the path bound: picklable, for any worker.
 
     With a ``ring_memory`` the bags are one vehicle's, evaluated in order in
-    this process: the memory carries its tone rings from bag to bag.
+    this process: the memory carries its tone rings from bag to bag. Else
+    each bag starts from a copy of ``rings`` (`known_rings`), or afresh.
     """
 
     config: EstimatorConfig
@@ -264,11 +290,15 @@ class _BagWork:
     wheel_topic: str | None
     imu_topic: str | None
     ring_memory: RingMemory | None = None
+    rings: RingMemory | None = None
 
     def __call__(self, path: Path) -> BagResult | BagFailure:
+        memory = self.ring_memory
+        if memory is None and self.rings is not None:
+            memory = self.rings.copy()
         return evaluate_bag(Path(path), self.config, labels=self.labels,
                             wheel_topic=self.wheel_topic, imu_topic=self.imu_topic,
-                            ring_memory=self.ring_memory)
+                            ring_memory=memory)
 
 
 def evaluate_fleet(
@@ -312,7 +342,9 @@ def evaluate_fleet(
         tone rings as learnt from each bag carry to the next, in the order of
         ``paths``, in this process (`tirefriction_ros.core.tonering.RingMemory`,
         as a live node keeps them over a drive). False by default: each bag
-        starts afresh.
+        starts afresh, or from the rings of ``observer.tone_ring_state_file``
+        where it names a file the slip-estimator node wrote (`known_rings`;
+        read, never written), as the carried rings do too.
 
     Returns
     -------
@@ -324,15 +356,19 @@ def evaluate_fleet(
     ------
     ConfigError
         If ``workers`` is below 1, the scheduler cannot be reached or Dask is
-        not installed, or the configuration does not suit a bag.
+        not installed, the configuration does not suit a bag, or
+        ``observer.tone_ring_state_file`` cannot be used.
     """
     if workers < 1:
         msg = f'workers must be at least 1, got {workers}'
         raise ConfigError(msg)
     carry = carry_rings and config.observer.tone_ring_correction
     obs = config.observer
-    memory = RingMemory(obs.tone_ring_teeth, len(config.wheels.names)) if carry else None
-    work = _BagWork(config, labels, wheel_topic, imu_topic, memory)
+    known = known_rings(config)
+    memory = None
+    if carry:
+        memory = known or RingMemory(obs.tone_ring_teeth, len(config.wheels.names))
+    work = _BagWork(config, labels, wheel_topic, imu_topic, memory, None if carry else known)
     bar = None if quiet or len(paths) < 2 else Progress('evaluate', len(paths))
     fleet = FleetEvaluation([], [])
     if carry:
