@@ -57,9 +57,10 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
         positive(doc['offline'][key], key)
     for key in ('bags', 'events_per_bag', 'messages', 'evaluate_workers', 'evaluate_s',
                 'decode_mcap_ros2_s', 'decode_rosbags_s', 'evaluate_vs_mcap_ros2',
-                'evaluate_vs_rosbags', 'evaluate_tone_ring_s', 'evaluate_tone_ring_vs_mcap_ros2'):
+                'evaluate_vs_rosbags', 'evaluate_tone_ring_s', 'evaluate_tone_ring_vs_mcap_ros2',
+                'evaluate_tone_ring_known_s', 'evaluate_tone_ring_known_vs_mcap_ros2'):
         positive(doc['offline_processes'][key], key)
-    for section in ('scaling', 'scaling_tone_ring'):
+    for section in ('scaling', 'scaling_tone_ring', 'scaling_tone_ring_known'):
         scaling = doc[section]
         assert scaling['events'] == [1, 10]
         # one braking replayed: each copy is found as one event
@@ -194,10 +195,32 @@ def test_format_bench_names_the_scaling_exponent() -> None:
 
 def test_format_bench_puts_the_tone_ring_figures_beside_the_shipped_ones() -> None:
     processes = {**format_document()['offline_processes'], 'evaluate_tone_ring_s': 5.0,
-                 'evaluate_tone_ring_vs_mcap_ros2': 0.8}
+                 'evaluate_tone_ring_vs_mcap_ros2': 0.8, 'evaluate_tone_ring_known_s': 4.0,
+                 'evaluate_tone_ring_known_vs_mcap_ros2': 1.0}
     text = format_bench(format_document(
         offline_processes=processes,
-        scaling_tone_ring={'events': [1, 10], 'seconds': [0.2, 0.8], 'exponent': 0.6}))
+        scaling_tone_ring={'events': [1, 10], 'seconds': [0.2, 0.8], 'exponent': 0.6},
+        scaling_tone_ring_known={'events': [1, 10], 'seconds': [0.1, 1.0], 'exponent': 1.0}))
     assert 'with the tone-ring correction on: evaluate 5.00 s (0.80x mcap_ros2)' in text
+    assert 'the rings known (a node\'s state file): evaluate 4.00 s (1.00x mcap_ros2)' in text
     assert 'scaling, tone-ring correction on, estimate_recording' in text
     assert '1: 0.2 s, 10: 0.8 s; exponent 0.60' in text
+    assert 'the same, the rings known, estimate_recording against events per recording: ' \
+        '1: 0.1 s, 10: 1 s; exponent 1.00' in text
+
+
+def test_the_known_rings_reach_evaluate_through_the_parameter_file(tmp_path: Path) -> None:
+    from tirefriction_ros.core.paramfile import load_config
+    from tirefriction_ros.sim.scenario import load_campaign, simulate_event
+    from tirefriction_ros.tools.bench import _paper_campaign, known_rings_params, learnt_rings
+    from tirefriction_ros.tools.evaluate import known_rings
+
+    campaign = load_campaign(_paper_campaign())
+    rings = learnt_rings([simulate_event(campaign, campaign.events()[-1])])
+    assert rings.known.all()
+    config = load_config(known_rings_params(tmp_path, rings))
+    assert config.observer.tone_ring_correction
+    read = known_rings(config)
+    assert read is not None
+    assert np.array_equal(read.errors_rad, rings.errors_rad)
+    assert np.array_equal(read.variance_rad2, rings.variance_rad2)

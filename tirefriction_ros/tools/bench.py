@@ -50,7 +50,10 @@ With ``tone_ring`` (``--tone-ring``), the same run also measures the
 estimator with ``observer.tone_ring_correction`` on, beside the shipped one:
 `evaluate` with a parameter file that turns it on, the scaling, and the
 composed pipeline live (``composed_tone_ring``, alone and at the same time as
-the relay). So what turning it on costs is a ratio of one run.
+the relay); `evaluate` and the scaling once more with the vehicle's rings
+known (``*_known``: learnt from another of its brakings, as the node's
+``observer.tone_ring_state_file`` keeps them), where no recording learns its
+rings from nothing. So what turning it on costs is a ratio of one run.
 """
 
 from __future__ import annotations
@@ -74,6 +77,7 @@ from tirefriction_ros.core.paramfile import load_config
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
 from tirefriction_ros.core.regression import RecursiveSlipSlope, fit_slip_slope
+from tirefriction_ros.core.tonering import RingMemory
 from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.drive import join_events
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
@@ -125,6 +129,35 @@ def tone_ring_params() -> Path:
 def tone_ring_config() -> EstimatorConfig:
     """The shipped configuration with ``observer.tone_ring_correction`` on."""
     return load_config(tone_ring_params())
+
+
+def learnt_rings(events: Sequence[SimulatedEvent]) -> RingMemory:
+    """The tone rings the correction learns from ``events``, in order: the vehicle's, known."""
+    config = tone_ring_config()
+    memory = RingMemory(config.observer.tone_ring_teeth, len(config.wheels.names))
+    for event in events:
+        estimate_recording(event.recording, config, ring_memory=memory)
+    return memory
+
+
+def known_rings_params(folder: Path, memory: RingMemory) -> Path:
+    """`tone_ring_params` and a ring state file of ``memory``, as a node writes it, in ``folder``.
+
+    Returns the parameter file, which names the state file
+    (``observer.tone_ring_state_file``).
+    """
+    import yaml
+
+    from tirefriction_ros.core.baseline import save_state
+
+    state = folder / 'tone_rings.json'
+    save_state(state, memory.to_state())
+    tree = yaml.safe_load(tone_ring_params().read_text())
+    for node in tree.values():
+        node['ros__parameters']['observer.tone_ring_state_file'] = str(state)
+    params = folder / 'tone_ring_known_params.yaml'
+    params.write_text(yaml.safe_dump(tree))
+    return params
 
 
 def layout_config(name: str) -> EstimatorConfig:
@@ -761,7 +794,8 @@ def _bag_messages(bag: Path) -> int:
 
 
 def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_per_bag: int,
-                          repeats: int, *, tone_ring: bool = False) -> dict[str, Any]:
+                          repeats: int, *, tone_ring: bool = False,
+                          rings: RingMemory | None = None) -> dict[str, Any]:
     """``tirefriction evaluate`` on a folder of bags against bare decoding, as whole processes.
 
     The folder holds ``bags`` copies of one drive of ``events_per_bag``
@@ -770,7 +804,9 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
     and imports included), and evaluate runs with its default workers (every
     core); the fastest of ``repeats`` runs counts. A ratio above 1 means
     evaluate is the faster. With ``tone_ring``, evaluate also runs with
-    `tone_ring_params`, which turns ``observer.tone_ring_correction`` on.
+    `tone_ring_params`, which turns ``observer.tone_ring_correction`` on, and
+    with ``rings`` once more, each bag starting from those rings as a node's
+    state file keeps them (`known_rings_params`).
     """
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / 'bags'
@@ -794,6 +830,10 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
             commands['evaluate_tone_ring'] = [
                 *commands['evaluate'][:-1], str(Path(tmp) / 'evaluate_tone_ring.json'),
                 '--params', str(tone_ring_params())]
+            if rings is not None:
+                commands['evaluate_tone_ring_known'] = [
+                    *commands['evaluate'][:-1], str(Path(tmp) / 'evaluate_known.json'),
+                    '--params', str(known_rings_params(Path(tmp), rings))]
         seconds = {}
         for name, command in commands.items():
             def work(command: list[str] = command) -> None:
@@ -809,8 +849,8 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
         **{f'{name}_s': value for name, value in seconds.items()},
         'evaluate_vs_mcap_ros2': seconds['decode_mcap_ros2'] / seconds['evaluate'],
         'evaluate_vs_rosbags': seconds['decode_rosbags'] / seconds['evaluate'],
-        **({'evaluate_tone_ring_vs_mcap_ros2':
-            seconds['decode_mcap_ros2'] / seconds['evaluate_tone_ring']} if tone_ring else {}),
+        **({f'{name}_vs_mcap_ros2': seconds['decode_mcap_ros2'] / seconds[name]
+            for name in ('evaluate_tone_ring', 'evaluate_tone_ring_known') if name in seconds}),
     }
 
 
@@ -828,14 +868,16 @@ def loglog_slope(x: Sequence[float], y: Sequence[float]) -> float:
 
 
 def run_scaling(events: Sequence[SimulatedEvent], counts: Sequence[int],
-                repeats: int, config: EstimatorConfig | None = None) -> dict[str, Any]:
+                repeats: int, config: EstimatorConfig | None = None,
+                rings: RingMemory | None = None) -> dict[str, Any]:
     """`estimate_recording` time against the number of events in one recording.
 
     Each recording replays ``events`` in turn, 1 s apart (`drive_of`), so a
     thousand brakings cost a few simulations. Recordings of up to 10 events
     take the fastest of ``repeats`` runs, longer ones one run. The exponent is
     the log-log slope of time against events: 1 is linear. ``config``:
-    default the shipped one.
+    default the shipped one. ``rings``: each recording starts from a copy of
+    these tone rings (known, as a node's state file keeps them), not afresh.
     """
     config = config or EstimatorConfig()
     seconds, found, samples = [], [], []
@@ -844,7 +886,8 @@ def run_scaling(events: Sequence[SimulatedEvent], counts: Sequence[int],
         estimates: list[Any] = []
 
         def work(recording: VehicleRecording = recording, out: list[Any] = estimates) -> None:
-            out[:] = estimate_recording(recording, config)[0]
+            memory = None if rings is None else rings.copy()
+            out[:] = estimate_recording(recording, config, ring_memory=memory)[0]
 
         seconds.append(_best_of(repeats if count <= 10 else 1, work))
         found.append(len(estimates))
@@ -908,14 +951,18 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
     document: dict[str, Any] = {'machine': machine(), 'quick': quick}
     document['offline'] = run_offline(campaign, repeats)
     events = distinct_events(campaign, 1 if quick else 4)
+    # the vehicle's rings as a node would have learnt them, from a braking of its own
+    rings = learnt_rings([simulate_event(campaign, campaign.events()[-1])]) if tone_ring else None
     document['offline_processes'] = run_offline_processes(
         events, bags=2 if quick else 8, events_per_bag=2 if quick else 12,
-        repeats=1 if quick else 3, tone_ring=tone_ring)
+        repeats=1 if quick else 3, tone_ring=tone_ring, rings=rings)
     counts = SCALING_QUICK if quick else SCALING_EVENTS
     document['scaling'] = run_scaling(events, counts, repeats)
     if tone_ring:
         document['scaling_tone_ring'] = run_scaling(events, counts, repeats,
                                                     tone_ring_config())
+        document['scaling_tone_ring_known'] = run_scaling(events, counts, repeats,
+                                                          tone_ring_config(), rings)
     if live:
         chosen = tuple(layouts or (('relay', 'composed', 'separate') if quick
                                    else DEFAULT_LAYOUTS))
@@ -969,7 +1016,13 @@ def format_bench(document: dict[str, Any]) -> str:
             lines.append(
                 f"  with the tone-ring correction on: evaluate {proc['evaluate_tone_ring_s']:.2f}"
                 f" s ({proc['evaluate_tone_ring_vs_mcap_ros2']:.2f}x mcap_ros2)")
-    for key, label in (('scaling', ''), ('scaling_tone_ring', ', tone-ring correction on')):
+        if 'evaluate_tone_ring_known_s' in proc:
+            lines.append(
+                f"  the same, the rings known (a node's state file): evaluate "
+                f"{proc['evaluate_tone_ring_known_s']:.2f} s "
+                f"({proc['evaluate_tone_ring_known_vs_mcap_ros2']:.2f}x mcap_ros2)")
+    for key, label in (('scaling', ''), ('scaling_tone_ring', ', tone-ring correction on'),
+                       ('scaling_tone_ring_known', ', the same, the rings known')):
         scaling = document.get(key)
         if scaling:
             pairs = ', '.join(f'{n}: {t:.3g} s' for n, t in zip(
