@@ -249,7 +249,8 @@ class ObserverParams(ParamGroup):
     tone_ring_state_file: str = param(
         '', 'File that keeps the learnt tone rings across restarts of the slip estimator '
         'node, written atomically when they change and reloaded at start; empty keeps them '
-        'in memory only.', read_only=True,
+        'in memory only. evaluate starts each bag from it (and only reads it).',
+        read_only=True,
     )
     tone_ring_teeth: int = param(
         50, 'Teeth per revolution of the ABS tone rings, for the tone-ring correction.',
