@@ -275,10 +275,10 @@ class _SampleClock:
     sensor's periods after the last one's, the number nearest its stamp.
     The period is first the stamps' mean over `CLOCK_PERIODS` periods, each
     counted as the whole number of their median nearest it (a burst as
-    none); then a
-    phase-locked loop (`CLOCK_GAIN`, critically damped) makes the times and
-    the period follow the stamps, so that the sensor's clock and the
-    stamps' may drift apart slowly while the jitter passes at that share. A
+    none); then a phase-locked loop (`CLOCK_GAIN`, critically damped) makes
+    the times and the period follow the stamps, so that the sensor's clock
+    and the stamps' may drift apart slowly while the jitter passes at that
+    share. A
     stamp within half a period of the last time (a burst) keeps its own
     time; `PERIOD_MEMORY` samples in a row off the period (the rate changed)
     start the estimate again. Until the period is known, and for regular
@@ -328,8 +328,8 @@ class _SampleClock:
         if self._irregular >= PERIOD_MEMORY:
             # so many samples in a row off the period: the sensor's rate changed
             self._period, self._stamps, self._irregular = None, [stamp_s], 0
-            self._time = stamp_s
-            return stamp_s
+            self._time = max(stamp_s, self._time)
+            return self._time
         if n < 1:
             return max(stamp_s, self._time)
         residual = ahead - n * period
