@@ -112,6 +112,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy.special import ndtr
 
+from tirefriction_ros.core.baseline import load_state
 from tirefriction_ros.core.errors import TireFrictionError
 
 if TYPE_CHECKING:
@@ -430,6 +431,20 @@ class RingMemory:
             msg = f'ring state is malformed: {err}'
             raise RingStateError(msg) from None
         return out
+
+    @classmethod
+    def read(cls, path: str, teeth: int, n_wheels: int) -> RingMemory | None:
+        """The memory kept in the state file ``path`` (`to_state`); None while there is none.
+
+        Raises
+        ------
+        BaselineStateError
+            If the file cannot be read or holds no JSON object.
+        RingStateError
+            If it holds other rings or damaged numbers (`from_state`).
+        """
+        state = load_state(path, 'tone-ring')
+        return None if state is None else cls.from_state(state, teeth, n_wheels)
 
     def assign(self, other: RingMemory) -> None:
         """Take ``other``'s contents."""

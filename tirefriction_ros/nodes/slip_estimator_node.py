@@ -44,7 +44,7 @@ import numpy as np
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from sensor_msgs.msg import Imu, JointState
 
-from tirefriction_ros.core.baseline import BaselineStateError, load_state, save_state
+from tirefriction_ros.core.baseline import BaselineStateError, save_state
 from tirefriction_ros.core.observer import (
     AID_MAX_AGE_S,
     IMU_MAX_AGE_S,
@@ -261,9 +261,8 @@ class SlipEstimatorNode(EstimatorNode):
             return None
         teeth, wheels = obs.tone_ring_teeth, len(self.config.wheels.names)
         try:
-            state = load_state(path, 'tone-ring')
-            if state is not None:
-                memory = RingMemory.from_state(state, teeth, wheels)
+            memory = RingMemory.read(path, teeth, wheels)
+            if memory is not None:
                 known = int(memory.known.sum())
                 self.get_logger().info(
                     f'tone rings reloaded from {path!r}: {known} of {wheels} wheels known')

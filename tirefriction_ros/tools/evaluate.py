@@ -22,7 +22,7 @@ from tirefriction_ros.bagio import (
     resolve_bag,
     write_estimates,
 )
-from tirefriction_ros.core.baseline import BaselineStateError, load_state
+from tirefriction_ros.core.baseline import BaselineStateError
 from tirefriction_ros.core.errors import ConfigError, TireFrictionError
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.radius import reference_radius
@@ -267,10 +267,8 @@ def known_rings(config: EstimatorConfig) -> RingMemory | None:
     if not (obs.tone_ring_correction and obs.tone_ring_state_file):
         return None
     try:
-        state = load_state(obs.tone_ring_state_file, 'tone-ring')
-        if state is None:
-            return None
-        return RingMemory.from_state(state, obs.tone_ring_teeth, len(config.wheels.names))
+        return RingMemory.read(obs.tone_ring_state_file, obs.tone_ring_teeth,
+                               len(config.wheels.names))
     except (BaselineStateError, RingStateError) as err:
         msg = f'observer.tone_ring_state_file: {err}'
         raise ConfigError(msg) from None
