@@ -1049,6 +1049,9 @@ class ToneRingCorrector:
                  math.exp(-dt / RATE_MEMORY_S), math.exp(-dt / SCORE_MEMORY_S),
                  self.pitch, self.teeth, _SQRT2 * TRACK_ANGLE_STD * self.pitch)
         out = list(raws)
+        # the wheels that try the memory, and those with a window to learn: each in one stack
+        trying: list[int] = []
+        windows: list[tuple[int, _Position]] = []
         for w, raw in enumerate(raws):
             mode = self._mode[w]
             if not (raw * dt > 1.5 * self.pitch and raw > self.min_speed_radps):
@@ -1072,7 +1075,7 @@ class ToneRingCorrector:
                 for position in positions:
                     self._step(position, w, t_s, raw, tracked, steps, False)
                 self._counted[w] += 1
-                self._acquire(w)
+                trying.append(w)
                 continue
             if len(positions) == 1:
                 best = positions[0]
@@ -1086,7 +1089,11 @@ class ToneRingCorrector:
                 if self._race[w] <= 0:
                     self._positions[w] = [best]
             if len(best.samples) >= WINDOW:
-                self._learn(w, best)
+                windows.append((w, best))
+        if trying:
+            self._acquire(trying)
+        if windows:
+            self._learn(windows)
         if self._bank is not None:
             self._push_bank(t_s, omega, out)
         return np.array(out)
@@ -1260,118 +1267,186 @@ class ToneRingCorrector:
 
     @staticmethod
     def _speed_basis(samples: NDArray[np.float64]) -> NDArray[np.float64]:
-        """An orthonormal basis of the whitened quadratics in time over ``samples``' rows."""
-        t, sigma = samples[:, 0], RELATIVE_NOISE * samples[:, 1]
-        tau = (t - t.mean()) / max(float(np.ptp(t)), 1e-9)
-        q, _ = np.linalg.qr(np.vander(tau, 3, increasing=True) / sigma[:, None])
+        """An orthonormal basis of the whitened quadratics in time over ``samples``' rows.
+
+        ``samples`` is (rows, 5), or a stack of such (..., rows, 5) with a
+        basis for each.
+        """
+        t, sigma = samples[..., 0], RELATIVE_NOISE * samples[..., 1]
+        span = np.maximum(np.ptp(t, axis=-1, keepdims=True), 1e-9)
+        tau = (t - t.mean(axis=-1, keepdims=True)) / span
+        vander = tau[..., None] ** np.arange(3)
+        q, _ = np.linalg.qr(vander / sigma[..., None])
         return np.asarray(q, dtype=np.float64)
 
     def _design(self, samples: NDArray[np.float64], q: NDArray[np.float64] | None = None,
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The whitened design of the errors and the observations, the speed eliminated.
 
-        ``samples`` holds rows (time, speed, c, last edge, first edge). The
-        speed over them is a quadratic in time (``q``, its `_speed_basis`);
+        ``samples`` holds rows (time, speed, c, last edge, first edge), or is
+        a stack of such, (..., rows, 5), each with its own design. The speed
+        over them is a quadratic in time (``q``, its `_speed_basis`);
         projecting its columns out of the weighted least squares leaves what
         only the errors explain.
         """
         if q is None:
             q = self._speed_basis(samples)
-        raw, c = samples[:, 1], samples[:, 2]
-        li, fi = samples[:, 3].astype(np.intp), samples[:, 4].astype(np.intp)
+        raw, c = samples[..., 1], samples[..., 2]
+        li, fi = samples[..., 3].astype(np.intp), samples[..., 4].astype(np.intp)
         sigma = RELATIVE_NOISE * raw
         rows = np.arange(raw.size)
-        d = np.zeros((raw.size, self.teeth))
+        d = np.zeros((*raw.shape, self.teeth))
+        flat = d.reshape(raw.size, self.teeth)
         # omega_k = w_bar - c (e_l - e_f): the errors' columns, whitened
-        d[rows, li] -= c / sigma
-        d[rows, fi] += c / sigma
-        y = raw / sigma
-        return d - q @ (q.T @ d), y - q @ (q.T @ y)
+        flat[rows, li.ravel()] -= (c / sigma).ravel()
+        flat[rows, fi.ravel()] += (c / sigma).ravel()
+        y = (raw / sigma)[..., None]
+        qt = np.swapaxes(q, -1, -2)
+        return d - q @ (qt @ d), (y - q @ (qt @ y))[..., 0]
 
-    def _add(self, w: int, d: NDArray[np.float64], y: NDArray[np.float64]) -> None:
-        """Add a design's information to wheel ``w``'s, and solve for its errors."""
-        self._info[w] += d.T @ d
-        self._eta[w] += d.T @ y
-        cov = np.asarray(np.linalg.inv(self._info[w]), dtype=np.float64)
-        e = cov @ self._eta[w]
-        self._e[w] = e.tolist()
-        self._v[w] = _centred(e, cov)[1].tolist()
+    def _add(self, wheels: list[int], samples: list[list[tuple[float, float, float, int, int]]],
+             ) -> None:
+        """Add each wheel's samples' information (`_design`), and solve for their errors.
 
-    def _learn(self, w: int, best: _Position) -> None:
-        """Learn from the window of ``best``, the wheel's best position."""
-        self._add(w, *self._design(np.array(best.samples)))
-        for position in self._positions[w]:
-            position.samples = []
-        self._windows += 1
-        if abs(best.rate) <= ROLLING_RATE_RADPS2:
-            self._rolled[w] = (np.array(self._e[w]), np.array(self._v[w]), self._rotation[w])
+        The wheels are solved in one stack: their windows mostly fill at the
+        same sample.
+        """
+        lengths = [len(rows) for rows in samples]
+        for length in sorted(set(lengths)):
+            at = [i for i, n in enumerate(lengths) if n == length]
+            d, y = self._design(np.array([samples[i] for i in at]))
+            dt = np.swapaxes(d, -1, -2)
+            info, eta = dt @ d, (dt @ y[..., None])[..., 0]
+            for j, i in enumerate(at):
+                self._info[wheels[i]] += info[j]
+                self._eta[wheels[i]] += eta[j]
+        cov = np.asarray(np.linalg.inv(np.array([self._info[w] for w in wheels])),
+                         dtype=np.float64)
+        e = (cov @ np.array([self._eta[w] for w in wheels])[..., None])[..., 0]
+        v = _centred(e, cov)[1]
+        for j, w in enumerate(wheels):
+            self._e[w] = e[j].tolist()
+            self._v[w] = v[j].tolist()
 
-    def _acquire(self, w: int) -> None:
-        """Once enough samples are counted, find the ring's rotation, or fit it afresh."""
-        counted = self._counted[w]
-        if (self.memory.known[w] and counted >= ACQUIRE and counted % ACQUIRE_EVERY == 0
-                and self._match(w)):
-            return
-        if counted >= ACQUIRE_FREE:
-            self._learn_afresh(w)
+    def _learn(self, windows: list[tuple[int, _Position]]) -> None:
+        """Learn from the window of each wheel's best position."""
+        self._add([w for w, _ in windows], [best.samples for _, best in windows])
+        for w, best in windows:
+            for position in self._positions[w]:
+                position.samples = []
+            self._windows += 1
+            if abs(best.rate) <= ROLLING_RATE_RADPS2:
+                self._rolled[w] = (np.array(self._e[w]), np.array(self._v[w]),
+                                   self._rotation[w])
 
-    def _match(self, w: int) -> bool:
-        """Try every rotation of the memory at every position; take one that fits."""
+    def _acquire(self, wheels: list[int]) -> None:
+        """Once enough samples are counted, find each wheel's rotation, or fit it afresh."""
+        trying = [w for w in wheels if self.memory.known[w] and self._counted[w] >= ACQUIRE
+                  and self._counted[w] % ACQUIRE_EVERY == 0]
+        placed = self._match(trying) if trying else []
+        for w in wheels:
+            if w not in placed and self._counted[w] >= ACQUIRE_FREE:
+                self._learn_afresh(w)
+
+    def _match(self, wheels: list[int]) -> list[int]:
+        """Try every rotation of the memory at every position of ``wheels``; take those that fit.
+
+        Returns the wheels placed.
+        """
         mem, n_teeth = self.memory, self.teeth
-        positions = self._positions[w]
+        rows = [(w, i) for w in wheels for i, position in enumerate(self._positions[w])
+                if position.samples]  # none: every sample lost, or none plausible
+        tries = [self._positions[w][i].samples[-TRY_SAMPLES:] for w, i in rows]
         # rotation r: the wheel's tooth j is the memory's tooth (j + r) mod N
-        rotated = mem.errors_rad[w][self._turn].T
-        doubt = mem.variance_rad2[w][self._turn].T
-        tried, chi2_rows, fit, designs = [], [], [], []
-        basis: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-        for i, position in enumerate(positions):
-            if not position.samples:
-                continue  # every sample lost, or none plausible
-            tried.append(i)
-            samples = np.array(position.samples[-TRY_SAMPLES:])
-            # the positions mostly keep the same samples: their speed basis is one
-            if basis is None or not np.array_equal(basis[0], samples[:, :2]):
-                basis = (samples[:, :2], self._speed_basis(samples))
-            d, y = self._design(samples, basis[1])
-            designs.append((d, y))
-            # corrected speeds w_bar = omega + c (e_l - e_f): the residual y - D e
-            r2 = (y[:, None] - d @ rotated) ** 2
-            chi2_rows.append(np.minimum(r2, CLIP**2).sum(axis=0))
-            # ... as uncertain as the remembered errors too, for how well it fits
-            li, fi = samples[:, 3].astype(np.intp), samples[:, 4].astype(np.intp)
-            c = samples[:, 2] / (RELATIVE_NOISE * samples[:, 1])
-            spread = 1.0 + (c * c)[:, None] * (doubt[li] + doubt[fi])
-            fit.append(np.minimum(r2 / spread, CLIP**2).mean(axis=0))
-        if not tried:
-            return False
-        chi2 = np.array(chi2_rows)
-        per_rotation = chi2.min(axis=0)
-        best = int(np.argmin(per_rotation))
-        # a rotation by one tooth is a position one pitch on: the neighbours do not compete
-        others = np.delete(per_rotation, [best, (best + 1) % n_teeth, (best - 1) % n_teeth])
-        at_best = int(np.argmin(chi2[:, best]))
-        if (others.min() - per_rotation[best] < ROTATION_MARGIN
-                or fit[at_best][best] > ROTATION_CHI2):
-            return False
-        at = (np.arange(n_teeth) + best) % n_teeth
-        variance = mem.variance_rad2[w, at]
-        # the memory is a measurement of the errors, independent of these samples
-        self._info[w] += np.diag(1.0 / variance)
-        self._eta[w] += mem.errors_rad[w, at] / variance
-        run = _tied_run(chi2[:, best], TIE_CHI2)
-        self._track(w, np.array(tried)[run], designs[int(run[run.size // 2])], best)
-        mem.matches[w] += 1
-        return True
+        rotated = np.swapaxes(mem.errors_rad[:, self._turn], -1, -2)
+        chi2 = np.empty((len(rows), n_teeth))
+        r2: list[NDArray[np.float64]] = [np.empty(0)] * len(rows)
+        # the positions mostly hold as many samples: each count is one stack
+        lengths = [len(samples) for samples in tries]
+        for length in sorted(set(lengths)):
+            at = [k for k, n in enumerate(lengths) if n == length]
+            wheel = np.array([rows[k][0] for k in at])
+            chi2[at], residual = self._rotation_fits(np.array([tries[k] for k in at]),
+                                                     rotated[wheel])
+            for j, k in enumerate(at):
+                r2[k] = residual[j]
+        placed: list[tuple[int, list[int], int, int]] = []
+        for w in wheels:
+            mine = [k for k, (v, _) in enumerate(rows) if v == w]
+            if not mine:
+                continue
+            own = chi2[mine]
+            per_rotation = own.min(axis=0)
+            best = int(np.argmin(per_rotation))
+            # a rotation by one tooth is a position one pitch on: the neighbours do not compete
+            others = np.delete(per_rotation, [best, (best + 1) % n_teeth, (best - 1) % n_teeth])
+            k = mine[int(np.argmin(own[:, best]))]
+            if (others.min() - per_rotation[best] < ROTATION_MARGIN
+                    or self._fit(w, tries[k], r2[k][:, best], best) > ROTATION_CHI2):
+                continue
+            teeth = (np.arange(n_teeth) + best) % n_teeth
+            variance = mem.variance_rad2[w, teeth]
+            # the memory is a measurement of the errors, independent of these samples
+            self._info[w] += np.diag(1.0 / variance)
+            self._eta[w] += mem.errors_rad[w, teeth] / variance
+            run = _tied_run(own[:, best], TIE_CHI2)
+            placed.append((w, [rows[mine[j]][1] for j in run.tolist()],
+                           mine[int(run[run.size // 2])], best))
+        if placed:
+            self._add([w for w, *_ in placed], [tries[middle] for _, _, middle, _ in placed])
+        for w, spread, middle, rotation in placed:
+            self._track(w, spread, rows[middle][1], rotation)
+            mem.matches[w] += 1
+        return [w for w, *_ in placed]
 
-    def _track(self, w: int, run: NDArray[np.intp], design: tuple[NDArray[np.float64],
-               NDArray[np.float64]], rotation: int) -> None:
-        """Learn from the middle of ``run`` and race up to `RACE` positions spread over it."""
+    def _rotation_fits(self, samples: NDArray[np.float64], rotated: NDArray[np.float64],
+                       ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """How well each rotation of the memory explains a stack of positions' samples.
+
+        ``samples`` (positions, rows, 5) as `_design`'s; ``rotated``
+        (positions, teeth, rotations) the rotated errors of each position's
+        wheel. Returns the truncated chi-square of the corrected speeds
+        (`CLIP`), (positions, rotations), and the squared residuals,
+        (positions, rows, rotations).
+        """
+        q = self._speed_basis(samples)
+        raw = samples[..., 1]
+        li, fi = samples[..., 3].astype(np.intp), samples[..., 4].astype(np.intp)
+        cs = samples[..., 2] / (RELATIVE_NOISE * raw)
+        qt = np.swapaxes(q, -1, -2)
+        # the design's rows have two entries (`_design`): D @ rotated gathers two rows of it
+        stack = np.arange(raw.shape[0])[:, None]
+        dr = cs[..., None] * (rotated[stack, fi] - rotated[stack, li])
+        dr -= q @ (qt @ dr)
+        y = (raw / (RELATIVE_NOISE * raw))[..., None]
+        y -= q @ (qt @ y)
+        # corrected speeds w_bar = omega + c (e_l - e_f): the residual y - D e
+        r2 = (y - dr) ** 2
+        return np.minimum(r2, CLIP**2).sum(axis=-2), r2
+
+    def _fit(self, w: int, samples: list[tuple[float, float, float, int, int]],
+             r2: NDArray[np.float64], rotation: int) -> float:
+        """How well ``rotation`` fits ``samples``: their squared residuals ``r2``'s mean.
+
+        Truncated at `CLIP`, and as uncertain as the remembered errors too.
+        """
+        rows = np.array(samples)
+        li, fi = rows[:, 3].astype(np.intp), rows[:, 4].astype(np.intp)
+        doubt = self.memory.variance_rad2[w]
+        c = rows[:, 2] / (RELATIVE_NOISE * rows[:, 1])
+        spread = 1.0 + c * c * (doubt[(li + rotation) % self.teeth]
+                                + doubt[(fi + rotation) % self.teeth])
+        return float(np.minimum(r2 / spread, CLIP**2).mean())
+
+    def _track(self, w: int, run: list[int], middle: int, rotation: int) -> None:
+        """Race up to `RACE` positions spread over ``run``; ``middle`` has been learnt from."""
         positions = self._positions[w]
-        middle = positions[int(run[run.size // 2])]
-        if run.size > RACE:
-            run = run[np.round(np.linspace(0, run.size - 1, RACE)).astype(np.intp)]
+        centre = positions[middle]
+        if len(run) > RACE:
+            run = [run[i] for i in np.round(np.linspace(0, len(run) - 1, RACE)).astype(int)
+                   .tolist()]
         # positions counting other edges now are numbered otherwise: they do not race
-        racing = [positions[i] for i in run if positions[i].last == middle.last]
+        racing = [positions[i] for i in run if positions[i].last == centre.last]
         for position in racing:
             position.samples = []
             position.score = 0.0
@@ -1379,8 +1454,7 @@ class ToneRingCorrector:
         self._mode[w] = _TRACKING
         self._race[w] = RACE_SAMPLES
         self._rotation[w] = rotation
-        self._add(w, *design)
-        if abs(middle.rate) <= ROLLING_RATE_RADPS2:
+        if abs(centre.rate) <= ROLLING_RATE_RADPS2:
             self._rolled[w] = (np.array(self._e[w]), np.array(self._v[w]), rotation)
 
     def fold(self, wheels: NDArray[np.bool_] | None = None) -> None:
