@@ -924,6 +924,9 @@ class ToneRingCorrector:
         self.min_speed_radps = float(min_speed_radps)
         self.memory = _memory_of(memory, self.teeth, self.n_wheels)
         self._turn = _rotations(self.teeth)
+        # two errors' variances at the prior (`_restart`), as `_count` adds them
+        prior = (PRIOR_EDGE_ERROR * self.pitch) ** 2
+        self._twice_prior = prior + prior
         self._started = False
         self.reset()
 
@@ -1072,8 +1075,7 @@ class ToneRingCorrector:
                 continue
             positions = self._positions[w]
             if mode == _COUNTING:
-                for position in positions:
-                    self._step(position, w, t_s, raw, tracked, steps, False)
+                self._count(positions, t_s, raw, tracked, steps)
                 self._counted[w] += 1
                 trying.append(w)
                 continue
@@ -1162,9 +1164,10 @@ class ToneRingCorrector:
               steps: _Steps, choose: bool) -> float:
         """Count one sample at ``pos``; return the speed corrected by the wheel's errors.
 
-        Without ``choose`` the last edge is the one the timing predicts (the
-        errors are not known yet); with it, the one of three the errors
-        explain best.
+        Without ``choose`` the last edge is the one the timing predicts;
+        with it, the one of three the errors explain best. A wheel still
+        counting for its ring's rotation takes `_count`, the same step with
+        the errors at their prior.
         """
         dt, q3, q2, q1, rate_decay, score_decay, p, n_teeth, scale = steps
         e, v = self._e[w], self._v[w]
@@ -1262,6 +1265,70 @@ class ToneRingCorrector:
             nis = _MAX_NIS
         pos.score = score_decay * pos.score + (1.0 - score_decay) * (nis + excess * excess)
         return corrected
+
+    def _count(self, positions: list[_Position], t_s: float, raw: float, tracked: bool,
+               steps: _Steps) -> None:
+        """`_step` at each of ``positions``, without ``choose``, for errors still at the prior.
+
+        The errors are then 0 and their variances the prior's, so the edges
+        are the timing's, every sample is its raw speed, and the positions'
+        scores are not kept (`_track` starts them afresh): what is left of
+        `_step`, the same operations in the same order.
+        """
+        dt, q3, q2, q1, rate_decay, _, p, n_teeth, _ = steps
+        speed = raw if raw > 1e-9 else 1e-9
+        noise = (RELATIVE_NOISE * raw) ** 2
+        pitches = raw * dt / p
+        twice_prior = self._twice_prior
+        for pos in positions:
+            wd = pos.wd
+            pos.w += wd * dt
+            p01, p11 = pos.p01, pos.p11
+            p00 = pos.p00 + dt * (2.0 * p01 + dt * p11) + q3
+            p01 += dt * p11 + q2
+            p11 += q1
+            first = pos.last + 1
+            gap_speed = speed - wd * 0.5 * dt if pos.locked else speed
+            if gap_speed < 1e-9:
+                gap_speed = 1e-9
+            gap = p / gap_speed
+            theta = first * p + (pos.since + dt - gap) * speed
+            if not tracked:
+                drift = _floor(theta / p)
+                pos.since = (theta - drift * p) / speed
+                pos.last = drift
+                pos.p00, pos.p01, pos.p11 = p00, p01, p11
+                continue
+            most = first + _floor(pitches + 1e-3)
+            last = _floor(theta / p)
+            least = first + _ceil(pitches - 2.0 - LEAST_SLACK)
+            if last < least:
+                last = least
+            if last > most:
+                last = most
+            if last <= first:
+                last = first + 1
+            n = last - first
+            c = raw / (n * p)
+            s = p00 + noise + c * c * twice_prior
+            nu = raw - pos.w
+            k0, k1 = p00 / s, p01 / s
+            pos.w += k0 * nu
+            pos.wd = wd + k1 * nu
+            pos.p00, pos.p01, pos.p11 = p00 - k0 * p00, p01 - k0 * p01, p11 - k1 * p01
+            pos.rate = rate_decay * pos.rate + (1.0 - rate_decay) * pos.wd
+            window = p / speed
+            after = pos.since + dt - gap - n * p / speed
+            if after < 1e-3 * window:
+                pos.since = 1e-3 * window
+            elif after > (1.0 - 1e-3) * window:
+                pos.since = (1.0 - 1e-3) * window
+            else:
+                pos.since = after
+            pos.last = last
+            pos.locked = True
+            if nu * nu / s < _MAX_NIS:
+                pos.samples.append((t_s, raw, c, last % n_teeth, first % n_teeth))
 
     # -- the errors, by least squares over windows -----------------------------------------
 
