@@ -1081,7 +1081,7 @@ class ToneRingCorrector:
                 continue
             if len(positions) == 1:
                 best = positions[0]
-                out[w] = self._step(best, w, t_s, raw, tracked, steps, True)
+                out[w] = self._step(best, w, t_s, raw, tracked, steps, False)
             else:
                 values = [self._step(position, w, t_s, raw, tracked, steps, True)
                           for position in positions]
@@ -1161,13 +1161,13 @@ class ToneRingCorrector:
         self._race[w] = RACE_SAMPLES
 
     def _step(self, pos: _Position, w: int, t_s: float, raw: float, tracked: bool,
-              steps: _Steps, choose: bool) -> float:
+              steps: _Steps, scored: bool) -> float:
         """Count one sample at ``pos``; return the speed corrected by the wheel's errors.
 
-        Without ``choose`` the last edge is the one the timing predicts;
-        with it, the one of three the errors explain best. A wheel still
+        The last edge is the one of three the errors explain best. Only a
+        position that races (``scored``) keeps its score. A wheel still
         counting for its ring's rotation takes `_count`, the same step with
-        the errors at their prior.
+        the errors at their prior and the timing's edge.
         """
         dt, q3, q2, q1, rate_decay, score_decay, p, n_teeth, scale = steps
         e, v = self._e[w], self._v[w]
@@ -1198,27 +1198,32 @@ class ToneRingCorrector:
         noise = (RELATIVE_NOISE * raw) ** 2
         predicted = _floor(theta / p)
         last = predicted
-        if choose:
-            # innovation of each candidate, plus the prior that the position lies in its
-            # pitch, theta ~ N(theta, ANGLE_STD p): erfc differences are twice those odds
-            ef, vf, w_pred = e[fi], v[fi], pos.w
-            x = (predicted - 1) * p - theta
-            b0 = _erfc(-x / scale)
-            b1 = _erfc(-(x + p) / scale)
-            b2 = _erfc(-(x + 2.0 * p) / scale)
-            b3 = _erfc(-(x + 3.0 * p) / scale)
-            cost_least = _INF
-            for candidate, odds in ((predicted - 1, b1 - b0), (predicted, b2 - b1),
-                                    (predicted + 1, b3 - b2)):
-                if candidate <= first or candidate > most or odds <= 1e-300:
-                    continue
-                c = raw / ((candidate - first) * p)
-                li = candidate % n_teeth
-                nu = raw - w_pred + c * (e[li] - ef)
-                chi2 = nu * nu / (p00 + c * c * (v[li] + vf) + noise)
-                cost = 0.5 * (chi2 if chi2 < 50.0 else 50.0) - _log(0.5 * odds)
-                if cost < cost_least:
-                    cost_least, last = cost, candidate
+        # innovation of each candidate, plus the prior that the position lies in its
+        # pitch, theta ~ N(theta, ANGLE_STD p): erfc differences are twice those odds
+        ef, vf, w_pred = e[fi], v[fi], pos.w
+        x = (predicted - 1) * p - theta
+        b0 = _erfc(-x / scale)
+        b1 = _erfc(-(x + p) / scale)
+        b2 = _erfc(-(x + 2.0 * p) / scale)
+        b3 = _erfc(-(x + 3.0 * p) / scale)
+        cost_least = _INF
+        # the timing's edge first: a neighbour whose prior alone loses to it is not tried
+        # (ties go to the earlier edge)
+        for candidate, odds in ((predicted, b2 - b1), (predicted - 1, b1 - b0),
+                                (predicted + 1, b3 - b2)):
+            if candidate <= first or candidate > most or odds <= 1e-300:
+                continue
+            prior = -_log(0.5 * odds)
+            earlier = candidate < predicted
+            if prior > cost_least or (prior == cost_least and not earlier):
+                continue
+            c = raw / ((candidate - first) * p)
+            li = candidate % n_teeth
+            nu = raw - w_pred + c * (e[li] - ef)
+            chi2 = nu * nu / (p00 + c * c * (v[li] + vf) + noise)
+            cost = 0.5 * (chi2 if chi2 < 50.0 else 50.0) + prior
+            if cost < cost_least or (earlier and cost == cost_least):
+                cost_least, last = cost, candidate
         least = first + _ceil(pitches - 2.0 - LEAST_SLACK)
         if last < least:
             last = least
@@ -1247,28 +1252,32 @@ class ToneRingCorrector:
         # where the errors, not the timing, chose the edge: re-anchored to it, and the
         # position scored by how far (a share of the pitch) its timing was out
         if after < 1e-3 * window:
-            excess = -after * speed / p if after < 0.0 else 0.0
             pos.since = 1e-3 * window
         elif after > (1.0 - 1e-3) * window:
-            excess = (after - window) * speed / p if after > window else 0.0
             pos.since = (1.0 - 1e-3) * window
         else:
-            excess = 0.0
             pos.since = after
         pos.last = last
         pos.locked = True
-        excess = min(excess / EXCESS_STD, MAX_INNOVATION_STD)
         nis = nu * nu / s
         if nis < _MAX_NIS:
             pos.samples.append((t_s, raw, c, li, fi))
         else:
             nis = _MAX_NIS
-        pos.score = score_decay * pos.score + (1.0 - score_decay) * (nis + excess * excess)
+        if scored:
+            if after < 0.0:
+                excess = -after * speed / p
+            elif after > window:
+                excess = (after - window) * speed / p
+            else:
+                excess = 0.0
+            excess = min(excess / EXCESS_STD, MAX_INNOVATION_STD)
+            pos.score = score_decay * pos.score + (1.0 - score_decay) * (nis + excess * excess)
         return corrected
 
     def _count(self, positions: list[_Position], t_s: float, raw: float, tracked: bool,
                steps: _Steps) -> None:
-        """`_step` at each of ``positions``, without ``choose``, for errors still at the prior.
+        """`_step` at each of ``positions`` for errors still at the prior: the timing's edges.
 
         The errors are then 0 and their variances the prior's, so the edges
         are the timing's, every sample is its raw speed, and the positions'
