@@ -110,6 +110,7 @@ from collections import deque
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.linalg import lapack
 from scipy.special import ndtr
 
 from tirefriction_ros.core.baseline import load_state
@@ -242,6 +243,43 @@ def _centred(e: NDArray[np.float64], pe: NDArray[np.float64],
     var = (np.einsum('...jj->...j', pe) - 2.0 * pe.mean(axis=-1)
            + pe.mean(axis=(-2, -1))[..., None])
     return e - e.mean(axis=-1, keepdims=True), np.maximum(var, 0.0)
+
+
+def _solved(info: NDArray[np.float64], eta: NDArray[np.float64],
+            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The errors of information ``info`` (N, N) and vector ``eta``, and `_centred` variances.
+
+    By the Cholesky factor :math:`L` of the information, without the whole
+    covariance :math:`P = L^{-T} L^{-1}`: its diagonal is the column sums of
+    :math:`(L^{-1})^2`, and its row means come from :math:`P 1`.
+
+    Examples
+    --------
+    >>> info = np.array([[4.0, 1.0], [1.0, 3.0]])
+    >>> e, v = _solved(info, np.array([1.0, 2.0]))
+    >>> cov = np.linalg.inv(info)
+    >>> bool(np.allclose(e, cov @ [1.0, 2.0]) and np.allclose(v, _centred(e, cov)[1]))
+    True
+
+    An information that is not positive definite is inverted as it is:
+
+    >>> odd = np.array([[1.0, 2.0], [2.0, 1.0]])
+    >>> bool(np.allclose(_solved(odd, np.array([1.0, 0.0]))[0], np.linalg.inv(odd) @ [1.0, 0.0]))
+    True
+    """
+    factor, failed = lapack.dpotrf(info, lower=True, clean=True)
+    if failed:
+        cov = np.asarray(np.linalg.inv(info), dtype=np.float64)  # not positive definite
+        e = cov @ eta
+        return e, _centred(e, cov)[1]
+    inverse, _ = lapack.dtrtri(factor, lower=True)
+    n = eta.size
+    # L^-1 [eta, 1], then P [eta, 1] = L^-T L^-1 [eta, 1]
+    half = inverse @ np.column_stack([eta, np.ones(n)])
+    both = inverse.T @ half
+    diagonal = np.einsum('ij,ij->j', inverse, inverse)
+    var = diagonal - 2.0 * both[:, 1] / n + (half[:, 1] @ half[:, 1]) / n**2
+    return both[:, 0], np.maximum(var, 0.0)
 
 
 class _Period:
@@ -1396,13 +1434,10 @@ class ToneRingCorrector:
             for j, i in enumerate(at):
                 self._info[wheels[i]] += info[j]
                 self._eta[wheels[i]] += eta[j]
-        cov = np.asarray(np.linalg.inv(np.array([self._info[w] for w in wheels])),
-                         dtype=np.float64)
-        e = (cov @ np.array([self._eta[w] for w in wheels])[..., None])[..., 0]
-        v = _centred(e, cov)[1]
-        for j, w in enumerate(wheels):
-            self._e[w] = e[j].tolist()
-            self._v[w] = v[j].tolist()
+        for w in wheels:
+            e, v = _solved(self._info[w], self._eta[w])
+            self._e[w] = e.tolist()
+            self._v[w] = v.tolist()
 
     def _learn(self, windows: list[tuple[int, _Position]]) -> None:
         """Learn from the window of each wheel's best position."""
