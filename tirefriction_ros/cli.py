@@ -556,11 +556,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--rates', type=float, nargs='+', metavar='HZ', help='offered rates, Hz')
     p.add_argument('--layouts', nargs='+', metavar='NAME',
                    choices=('relay', 'composed', 'separate', 'composed_dds',
-                            'composed_tone_ring'),
-                   help='live layouts to measure (default: all but composed_tone_ring)')
+                            'composed_tone_ring', 'composed_tone_ring_known'),
+                   help='live layouts to measure (default: all but the composed_tone_ring '
+                        'ones)')
     p.add_argument('--tone-ring', action='store_true',
                    help='also measure evaluate, the scaling and the composed pipeline with '
-                        'observer.tone_ring_correction on, side by side')
+                        'observer.tone_ring_correction on, side by side, and once more with '
+                        'the rings known')
     p.set_defaults(func=cmd_bench)
     return parser
 

@@ -14,10 +14,13 @@ import numpy as np
 import pytest
 
 from tirefriction_ros.cli import main
+from tirefriction_ros.core.baseline import save_state
 from tirefriction_ros.core.params import EstimatorConfig
+from tirefriction_ros.core.tonering import RingMemory
 from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.scenario import load_campaign
 from tirefriction_ros.tools.bench import (
+    KNOWN_RINGS_LAYOUT,
     LAYOUTS,
     TONE_RING_LAYOUT,
     _paper_campaign,
@@ -27,6 +30,7 @@ from tirefriction_ros.tools.bench import (
     format_bench,
     held_out_stream,
     layout_config,
+    layout_setup,
     loglog_slope,
     rows_at,
 )
@@ -224,3 +228,25 @@ def test_the_known_rings_reach_evaluate_through_the_parameter_file(tmp_path: Pat
     assert read is not None
     assert np.array_equal(read.errors_rad, rings.errors_rad)
     assert np.array_equal(read.variance_rad2, rings.variance_rad2)
+
+
+def test_the_known_rings_layout_starts_from_the_ring_state_file(tmp_path: Path) -> None:
+    memory = RingMemory(50, 4)
+    memory.errors_rad[:] = np.random.default_rng(3).normal(0.0, 1e-3, (4, 50))
+    memory.variance_rad2[:] = 1e-6
+    memory.known[:] = True
+    state = tmp_path / 'tone_rings.json'
+    save_state(state, memory.to_state())
+    setup = layout_setup(KNOWN_RINGS_LAYOUT, state)
+    (command,) = setup.commands
+    assert command[:len(LAYOUTS[TONE_RING_LAYOUT][0])] == LAYOUTS[TONE_RING_LAYOUT][0]
+    assert command[-2:] == ['-p', f'observer.tone_ring_state_file:={state}']
+    assert setup.config.observer.tone_ring_correction
+    # its expected points are counted from the same rings
+    assert setup.rings is not None and setup.rings.known.all()
+    assert np.allclose(setup.rings.errors_rad, memory.errors_rad)
+    with pytest.raises(ValueError, match='ring state file'):
+        layout_setup(KNOWN_RINGS_LAYOUT)
+    # the other layouts start as they are
+    assert layout_setup('composed').commands == LAYOUTS['composed']
+    assert layout_setup('composed').rings is None

@@ -50,15 +50,17 @@ With ``tone_ring`` (``--tone-ring``), the same run also measures the
 estimator with ``observer.tone_ring_correction`` on, beside the shipped one:
 `evaluate` with a parameter file that turns it on, the scaling, and the
 composed pipeline live (``composed_tone_ring``, alone and at the same time as
-the relay); `evaluate` and the scaling once more with the vehicle's rings
-known (``*_known``: learnt from another of its brakings, as the node's
-``observer.tone_ring_state_file`` keeps them), where no recording learns its
-rings from nothing. So what turning it on costs is a ratio of one run.
+the relay); `evaluate`, the scaling and the composed pipeline once more with
+the vehicle's rings known (``*_known``: learnt from another of its
+brakings, as the node's ``observer.tone_ring_state_file`` keeps them), where
+no recording and no node learns its rings from nothing. So what turning it
+on costs is a ratio of one run.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import multiprocessing
 import os
@@ -83,7 +85,7 @@ from tirefriction_ros.sim.drive import join_events
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Sequence
+    from collections.abc import Callable, Mapping, Sequence
 
     from numpy.typing import NDArray
 
@@ -105,11 +107,16 @@ LAYOUTS: dict[str, list[list[str]]] = {
                       'dds-composed']],
     'composed_tone_ring': [[sys.executable, '-m', 'tirefriction_ros.nodes.pipeline',
                             '--ros-args', '-p', 'observer.tone_ring_correction:=true']],
+    # and the state file of the rings (`layout_setup`)
+    'composed_tone_ring_known': [[sys.executable, '-m', 'tirefriction_ros.nodes.pipeline',
+                                  '--ros-args', '-p', 'observer.tone_ring_correction:=true']],
 }
 #: The layouts of a full run; ``composed_tone_ring`` runs with ``tone_ring``.
 DEFAULT_LAYOUTS = ('relay', 'composed', 'separate', 'composed_dds')
-#: The composed pipeline with the tone-ring correction on (`tone_ring_config`).
+#: The composed pipeline with the tone-ring correction on (`tone_ring_config`) ...
 TONE_RING_LAYOUT = 'composed_tone_ring'
+#: ... and the same with the vehicle's rings known, from a ring state file.
+KNOWN_RINGS_LAYOUT = 'composed_tone_ring_known'
 #: Every process under test: no rate limit in the validator (the publisher's stamps are
 #: its send times, which may come closer than half of 100 Hz), quiet logs.
 ROS_ARGS = ['--ros-args', '-p', 'ingestion.nominal_rate_hz:=10000.0', '--log-level', 'warn']
@@ -162,7 +169,39 @@ def known_rings_params(folder: Path, memory: RingMemory) -> Path:
 
 def layout_config(name: str) -> EstimatorConfig:
     """The estimator configuration that layout ``name`` runs with."""
-    return tone_ring_config() if name == TONE_RING_LAYOUT else EstimatorConfig()
+    return (tone_ring_config() if name in (TONE_RING_LAYOUT, KNOWN_RINGS_LAYOUT)
+            else EstimatorConfig())
+
+
+@dataclasses.dataclass(frozen=True)
+class LayoutSetup:
+    """How a layout starts, and what its expected points are counted with."""
+
+    #: One command per process.
+    commands: list[list[str]]
+    #: The estimator configuration it runs with.
+    config: EstimatorConfig
+    #: The tone rings it starts from (its state file's), if any.
+    rings: RingMemory | None = None
+
+
+def layout_setup(name: str, rings_state: Path | None = None) -> LayoutSetup:
+    """`LAYOUTS` ``name``, its `layout_config`, and for `KNOWN_RINGS_LAYOUT` its rings.
+
+    That layout reads the ring state file ``rings_state`` (the node's
+    ``observer.tone_ring_state_file``), and so do its expected points.
+    """
+    commands = LAYOUTS[name]
+    if name != KNOWN_RINGS_LAYOUT:
+        return LayoutSetup(commands, layout_config(name))
+    if rings_state is None:
+        msg = f'bench: {name} needs a ring state file'
+        raise ValueError(msg)
+    config = layout_config(name)
+    rings = RingMemory.read(str(rings_state), config.observer.tone_ring_teeth,
+                            len(config.wheels.names))
+    return LayoutSetup([[*command, '-p', f'observer.tone_ring_state_file:={rings_state}']
+                        for command in commands], config, rings)
 
 
 # -- the machine ----------------------------------------------------------------------------
@@ -264,10 +303,11 @@ def rows_at(omega: NDArray[np.float64], source_hz: float, rate_hz: float,
 
 def expected_points(names: tuple[str, ...], sent_ns: NDArray[np.int64],
                     rows: NDArray[np.float64], config: EstimatorConfig | None = None,
-                    ) -> tuple[int, NDArray[np.intp]]:
+                    rings: RingMemory | None = None) -> tuple[int, NDArray[np.intp]]:
     """Slip-curve points the estimator makes offline from exactly the messages sent.
 
     ``config`` is the one the pipeline runs with; default the shipped one.
+    ``rings``: the tone rings it starts from (a copy is used).
 
     Returns
     -------
@@ -277,15 +317,13 @@ def expected_points(names: tuple[str, ...], sent_ns: NDArray[np.int64],
         For a point stamped ``sent_ns[i]``, the index of the message whose
         arrival completed it; -1 where no point has that stamp.
     """
-    import dataclasses
-
     from tirefriction_ros.core.observer import SlipCurveObserver, WheelSample
     from tirefriction_ros.core.validation import WheelSpeedValidator
 
     config = config or EstimatorConfig()
     ingestion = dataclasses.replace(config.ingestion, nominal_rate_hz=10000.0)
     validator = WheelSpeedValidator(config.wheels, ingestion)
-    observer = SlipCurveObserver(config)
+    observer = SlipCurveObserver(config, ring_memory=rings.copy() if rings else None)
     completed_by = np.full(sent_ns.size, -1, dtype=np.intp)
     points = 0
     for j, (stamp, row) in enumerate(zip(sent_ns.tolist(), rows, strict=True)):
@@ -467,11 +505,16 @@ def _in_trial(rows: NDArray[np.int64], sent: NDArray[np.int64]) -> NDArray[np.in
 
 def measure_layout(name: str, harness: Harness,
                    stream: tuple[tuple[str, ...], NDArray[np.float64], float],
-                   rates_hz: Sequence[float], n: int, idle_s: float) -> dict[str, Any]:
-    """Start one layout, run the rate search against it, stop it; return its figures."""
+                   rates_hz: Sequence[float], n: int, idle_s: float,
+                   setup: LayoutSetup | None = None) -> dict[str, Any]:
+    """Start one layout, run the rate search against it, stop it; return its figures.
+
+    ``setup`` defaults to `layout_setup` of ``name``.
+    """
+    setup = setup or layout_setup(name)
     key = 'relay' if name == 'relay' else 'slip_curve'
     topic = '/bench/relay' if name == 'relay' else '/tirefriction/slip_curve'
-    layout = Layout(LAYOUTS[name])
+    layout = Layout(setup.commands)
     trials: dict[str, dict[str, Any]] = {}
     all_sent: list[NDArray[np.int64]] = []
     sents: dict[str, NDArray[np.int64]] = {}
@@ -491,7 +534,7 @@ def measure_layout(name: str, harness: Harness,
             # message completed each point; a relayed message completes itself
             expected, completed_by = ((n, np.arange(n, dtype=np.intp)) if name == 'relay'
                                       else expected_points(stream[0], sent, rows,
-                                                           layout_config(name)))
+                                                           setup.config, setup.rings))
             delivered = _settle(harness, key, expected, int(sent[0]))
             cpu_s, wall_s = layout.cpu_s() - cpu0, time.monotonic() - wall0
             all_sent.append(sent)
@@ -551,7 +594,7 @@ def measure_layout(name: str, harness: Harness,
         highest = min(t['rate_hz'], t['achieved_hz'])
     at_100 = trials.get('100', {})
     return {
-        'processes': len(LAYOUTS[name]),
+        'processes': len(setup.commands),
         'trials': trials,
         'highest_lossless_hz': highest,
         'lossless_rates_hz': lossless_rates,
@@ -562,7 +605,8 @@ def measure_layout(name: str, harness: Harness,
 
 def measure_paired(names: Sequence[str], harness: Harness,
                    stream: tuple[tuple[str, ...], NDArray[np.float64], float],
-                   rates_hz: Sequence[float], n: int) -> dict[str, Any]:
+                   rates_hz: Sequence[float], n: int,
+                   setups: Mapping[str, LayoutSetup] | None = None) -> dict[str, Any]:
     """Run the relay and the pipeline layouts ``names`` at once on the same messages.
 
     All take every message of the one publisher, in the same seconds of the
@@ -570,10 +614,12 @@ def measure_paired(names: Sequence[str], harness: Harness,
     and their latencies compare fairly even when the machine is shared.
     Each pipeline layout must publish its own slip curve, so ``names`` holds
     one pipeline unless the others publish elsewhere (a comparison of two
-    builds of one layout does not: their points would mix).
+    builds of one layout does not: their points would mix). ``setups`` holds
+    each layout's `LayoutSetup` (default: `layout_setup`).
     """
+    chosen = {name: (setups or {}).get(name) or layout_setup(name) for name in names}
     layouts = {'relay': Layout(LAYOUTS['relay'])}
-    layouts.update({name: Layout(LAYOUTS[name]) for name in names})
+    layouts.update({name: Layout(setup.commands) for name, setup in chosen.items()})
     rates: dict[str, dict[str, Any]] = {}
     try:
         _wait(lambda: harness.subscribers() >= len(layouts) and all(
@@ -586,8 +632,9 @@ def measure_paired(names: Sequence[str], harness: Harness,
             time.sleep(PAUSE_S)
             cpu0 = {name: x.cpu_s() for name, x in layouts.items()}
             sent = harness.send(rate, rows)
-            expected, completed_by = expected_points(stream[0], sent, rows,
-                                                     layout_config(names[0]))
+            first = chosen[names[0]]
+            expected, completed_by = expected_points(stream[0], sent, rows, first.config,
+                                                     first.rings)
             _settle(harness, 'slip_curve', expected * len(names), int(sent[0]))
             _settle(harness, 'relay', n, int(sent[0]))
             cpu = {name: x.cpu_s() - cpu0[name] for name, x in layouts.items()}
@@ -642,11 +689,13 @@ def _stderr(layout: Layout) -> str:
 def run_live(campaign: Campaign, *, messages: int, rates_hz: Sequence[float],
              layouts: Sequence[str], events: int, idle_s: float,
              paired: Sequence[str] = (),
-             paired_rates_hz: Sequence[float] = (100.0, 1000.0)) -> dict[str, Any]:
+             paired_rates_hz: Sequence[float] = (100.0, 1000.0),
+             rings_state: Path | None = None) -> dict[str, Any]:
     """Measure every layout against the relay with one publisher and one sink.
 
     Then each layout of ``paired`` runs at the same time as the relay
-    (`measure_paired`), at ``paired_rates_hz``.
+    (`measure_paired`), at ``paired_rates_hz``. `KNOWN_RINGS_LAYOUT` starts
+    from the ring state file ``rings_state``, a fresh copy each time.
     """
     os.environ.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -654,13 +703,23 @@ def run_live(campaign: Campaign, *, messages: int, rates_hz: Sequence[float],
     harness = Harness(names)
     results: dict[str, Any] = {}
     try:
-        for name in layouts:
-            results[name] = measure_layout(
-                name, harness, (names, omega, campaign.sensors.sample_rate_hz), rates_hz,
-                messages, idle_s)
-        side_by_side = {name: measure_paired(
-            [name], harness, (names, omega, campaign.sensors.sample_rate_hz), paired_rates_hz,
-            messages) for name in paired}
+        with tempfile.TemporaryDirectory() as tmp:
+
+            def setup(name: str) -> LayoutSetup:
+                if name != KNOWN_RINGS_LAYOUT or rings_state is None:
+                    return layout_setup(name)
+                # the node writes what it learns back: each run starts from the same rings
+                state = Path(tmp) / 'tone_rings.json'
+                shutil.copyfile(rings_state, state)
+                return layout_setup(name, state)
+
+            for name in layouts:
+                results[name] = measure_layout(
+                    name, harness, (names, omega, campaign.sensors.sample_rate_hz), rates_hz,
+                    messages, idle_s, setup(name))
+            side_by_side = {name: measure_paired(
+                [name], harness, (names, omega, campaign.sensors.sample_rate_hz),
+                paired_rates_hz, messages, {name: setup(name)}) for name in paired}
     finally:
         harness.close()
     relay = results.get('relay')
@@ -937,13 +996,15 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
         Offered rates. Default `RATES_HZ` (100 and 1000 with ``quick``).
     layouts : sequence of str, optional
         Keys of `LAYOUTS`. Default `DEFAULT_LAYOUTS` (no ``composed_dds``
-        with ``quick``), and `TONE_RING_LAYOUT` with ``tone_ring``. Each
+        with ``quick``), and with ``tone_ring`` `TONE_RING_LAYOUT` and (not
+        with ``quick``) `KNOWN_RINGS_LAYOUT`. Each
         composed pipeline among them also runs at the same time as the
         relay, at 100 Hz and 1 kHz (`measure_paired`).
     tone_ring : bool, optional
         Also measure with ``observer.tone_ring_correction`` on: `evaluate`
         (``evaluate_tone_ring`` in ``offline_processes``), the scaling
-        (``scaling_tone_ring``) and `TONE_RING_LAYOUT` live. Default False.
+        (``scaling_tone_ring``) and `TONE_RING_LAYOUT` live; each once more
+        with the vehicle's rings known (``*_known``). Default False.
     """
     campaign = load_campaign(campaign_path or _paper_campaign())
     if quick:
@@ -966,18 +1027,30 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
     if live:
         chosen = tuple(layouts or (('relay', 'composed', 'separate') if quick
                                    else DEFAULT_LAYOUTS))
-        if tone_ring and TONE_RING_LAYOUT not in chosen:
-            chosen = (*chosen, TONE_RING_LAYOUT)
-        document['live'] = run_live(
-            campaign,
-            messages=messages or (200 if quick else 4000),
-            rates_hz=tuple(rates_hz or ((100.0, 1000.0) if quick else RATES_HZ)),
-            layouts=chosen,
-            events=1 if quick else 2,
-            idle_s=1.0 if quick else 3.0,
-            # each composed pipeline once more, at the same time as the relay
-            paired=tuple(name for name in chosen if name in ('composed', TONE_RING_LAYOUT)),
-        )
+        if tone_ring:
+            # the rings known only in a full run: a quick one holds too few samples to place them
+            extra = (TONE_RING_LAYOUT,) if quick else (TONE_RING_LAYOUT, KNOWN_RINGS_LAYOUT)
+            chosen = (*chosen, *(name for name in extra if name not in chosen))
+        with tempfile.TemporaryDirectory() as tmp:
+            rings_state = None
+            if KNOWN_RINGS_LAYOUT in chosen:
+                from tirefriction_ros.core.baseline import save_state
+
+                rings_state = Path(tmp) / 'tone_rings.json'
+                save_state(rings_state, (rings or learnt_rings(
+                    [simulate_event(campaign, campaign.events()[-1])])).to_state())
+            document['live'] = run_live(
+                campaign,
+                messages=messages or (200 if quick else 4000),
+                rates_hz=tuple(rates_hz or ((100.0, 1000.0) if quick else RATES_HZ)),
+                layouts=chosen,
+                events=1 if quick else 2,
+                idle_s=1.0 if quick else 3.0,
+                # each composed pipeline once more, at the same time as the relay
+                paired=tuple(name for name in chosen if name in (
+                    'composed', TONE_RING_LAYOUT, KNOWN_RINGS_LAYOUT)),
+                rings_state=rings_state,
+            )
     return document
 
 
@@ -1032,7 +1105,7 @@ def format_bench(document: dict[str, Any]) -> str:
     live = document.get('live')
     if live:
         lines.append(f"live: {live['messages_per_rate']} messages per rate")
-        header = (f"{'layout':<19}{'procs':>6}{'lossless Hz':>12}{'x relay':>8}"
+        header = (f"{'layout':<26}{'procs':>6}{'lossless Hz':>12}{'x relay':>8}"
                   f"{'CPU us/msg':>11}{'x relay':>8}{'idle %':>7}"
                   f"{'slip p50/p99/max ms (100 Hz | 1 kHz)':>42}"
                   f"{'decision p99 ms':>16}")
@@ -1052,7 +1125,7 @@ def format_bench(document: dict[str, Any]) -> str:
                     _num(r['trials'][rate]['latency']['decision']['p99_ms'], '.2f')
                     for rate in ('100', '1000') if rate in r['trials'])
             lines.append(
-                f"{name:<19}{r['processes']:>6}{r['highest_lossless_hz']:>12.0f}"
+                f"{name:<26}{r['processes']:>6}{r['highest_lossless_hz']:>12.0f}"
                 f"{_num(r.get('highest_lossless_ratio_to_relay'), '.2f'):>8}"
                 f"{r['cpu_us_per_message_100hz']:>11.0f}"
                 f"{_num(r.get('cpu_ratio_to_relay_100hz'), '.2f'):>8}"
