@@ -861,7 +861,8 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
     brakings (``events`` replayed in turn), so that reading and estimating,
     not start-up, take the time. Each command is a fresh process (start-up
     and imports included), and evaluate runs with its default workers (every
-    core); the fastest of ``repeats`` runs counts. A ratio above 1 means
+    core); the commands take turns, ``repeats`` rounds, and the fastest run
+    of each counts. A ratio above 1 means
     evaluate is the faster. With ``tone_ring``, evaluate also runs with
     `tone_ring_params`, which turns ``observer.tone_ring_correction`` on, and
     with ``rings`` once more, each bag starting from those rings as a node's
@@ -893,11 +894,15 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
                 commands['evaluate_tone_ring_known'] = [
                     *commands['evaluate'][:-1], str(Path(tmp) / 'evaluate_known.json'),
                     '--params', str(known_rings_params(Path(tmp), rings))]
-        seconds = {}
-        for name, command in commands.items():
-            def work(command: list[str] = command) -> None:
+        # each round runs every command once, so that a busy spell of the machine slows
+        # them alike; the fastest round of each counts
+        runs: dict[str, list[float]] = {name: [] for name in commands}
+        for _ in range(repeats):
+            for name, command in commands.items():
+                start = time.perf_counter()
                 subprocess.run(command, check=True, capture_output=True, timeout=1800)
-            seconds[name] = _best_of(repeats, work)
+                runs[name].append(time.perf_counter() - start)
+        seconds = {name: min(times) for name, times in runs.items()}
     from tirefriction_ros.tools.evaluate import default_workers
 
     return {
