@@ -79,7 +79,11 @@ operations in plain Python (numpy's call overhead would be most of the cost
 of arrays this small). Every `WINDOW` samples the wheel adds them to the
 errors' information: weighted least squares against a quadratic speed over
 the window, the speed eliminated, so only the ring's pattern is learnt; the
-errors are solved again, exact least squares of all seen since the restart.
+errors are solved again, exact least squares of all seen since the restart
+(by the information's Cholesky factor: the variances need only the
+covariance's diagonal and row means). The wheels whose windows fill at the
+same sample, as do most, are solved in one stack, and so are those that try
+the memory's rotations at the same sample.
 The count is lost in a sample period without two edges, and the wheel
 starts again; a sample lost in between (a glitch dropped: a period longer
 than `MAX_PERIOD_RATIO` times the median of the last `PERIOD_MEMORY`) teaches
@@ -95,7 +99,7 @@ On the paper campaign (seeds 2003-2005, 16 brakings in order, one memory),
 the corrected speeds' relative error from the ring-free ones while braking
 is 1.80e-4, against 2.25e-4 when the bank corrected every braking
 (2.19e-4 against 2.54e-4 on the SUV, 1.89e-4 against 2.02e-4 on the
-compact); uncorrected it is 1.9e-3. Past the first braking, it costs a seventh
+compact); uncorrected it is 1.9e-3. Past the first braking, it costs a ninth
 of the bank's CPU per sample (``bench/tonering.py``).
 
 References
