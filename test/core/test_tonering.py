@@ -345,3 +345,37 @@ def test_stamps_that_jitter_about_the_sample_times_are_corrected_nearly_as_regul
     # measured: 0.36 rolling and 0.48 braking (0.06 and 0.52 on the sample times; 0.63 and
     # 0.64 when the stamps were taken for the sample times)
     assert rolling < 0.45 and braking < 0.55, ratios
+
+
+def test_wheels_solved_in_one_stack_are_solved_as_each_alone() -> None:
+    rng = np.random.default_rng(11)
+    pitch = 2 * np.pi / 50
+
+    def window(rows: int) -> list[tuple[float, float, float, int, int]]:
+        """Samples of a ring of its own, rolling at a speed that rises in time."""
+        ring = rng.normal(0.0, 0.01 * pitch, 50)
+        t = 0.01 * np.arange(rows)
+        n = rng.integers(4, 7, rows)
+        last = rng.integers(0, 50, rows)
+        first = (last - n) % 50
+        c = (60.0 + 5.0 * t) / (n * pitch)
+        raw = 60.0 + 5.0 * t - c * (ring[last] - ring[first])
+        return [(float(a), float(b), float(k), int(li), int(fi))
+                for a, b, k, li, fi in zip(t, raw, c, last, first, strict=True)]
+
+    stacked = ToneRingCorrector(50, 3, 5.0)
+    alone = ToneRingCorrector(50, 3, 5.0)
+    for c in (stacked, alone):
+        for w in range(3):
+            c._restart(w, 60.0)
+    # two windows of 40 samples and one of 35: the stack holds two counts of rows
+    windows = [window(40), window(35), window(40)]
+    stacked._add([2, 0, 1], [windows[2], windows[0], windows[1]])
+    for w in range(3):
+        alone._add([w], [windows[w]])
+    for w in range(3):
+        assert np.allclose(stacked._e[w], alone._e[w], rtol=1e-12, atol=1e-15), w
+        assert np.allclose(stacked._v[w], alone._v[w], rtol=1e-12, atol=1e-18), w
+        assert np.allclose(stacked._info[w], alone._info[w], rtol=1e-12), w
+    # and each wheel learnt from its own window: the solutions differ
+    assert not np.allclose(stacked._e[0], stacked._e[1])
