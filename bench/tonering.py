@@ -16,7 +16,10 @@ braking.
 
 Then the whole vectorised estimator (`estimate_recording`, as `evaluate`
 runs it) on the same brakings, with the correction off and on, alternating:
-what turning it on costs offline.
+what turning it on costs offline. Last, the corrector alone on the stream
+that `tirefriction bench` publishes live (4000 messages at 100 Hz), from
+nothing and with the rings known (learnt on another braking, as a node's
+state file keeps them), alternating: its own work per message in a node.
 
     python bench/tonering.py [--events 8] [--repeats 3]
 """
@@ -37,7 +40,13 @@ from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.tonering import RingMemory, ToneRingCorrector
 from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
-from tirefriction_ros.tools.bench import cpu_model
+from tirefriction_ros.tools.bench import (
+    _paper_campaign,
+    cpu_model,
+    held_out_stream,
+    learnt_rings,
+    rows_at,
+)
 
 if TYPE_CHECKING:
     from tirefriction_ros.core.recording import VehicleRecording
@@ -97,6 +106,17 @@ def run_estimator(recordings: list[tuple[VehicleRecording, VehicleRecording]],
     return spent / samples
 
 
+def run_live_stream(stamps_s: list[float], rows: list[np.ndarray],
+                    memory: RingMemory | None) -> float:
+    """CPU seconds per message of one corrector over the live stream, from ``memory``."""
+    corrector = ToneRingCorrector(50, 4, MIN_SPEED_RADPS,
+                                  memory=memory.copy() if memory is not None else None)
+    start = time.process_time()
+    for t, omega in zip(stamps_s, rows, strict=True):
+        corrector.push(t, omega)
+    return (time.process_time() - start) / len(rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--events', type=int, default=8)
@@ -127,6 +147,17 @@ def main() -> None:
     print(f'  correction off              {1e3 * min(off):>10.3f}')
     print(f'  correction on               {1e3 * min(on):>10.3f}')
     print(f'ratio bank / shipped: {b / a:.2f}; estimator on / off: {min(on) / min(off):.1f}')
+    paper = load_campaign(_paper_campaign())
+    _, speeds = held_out_stream(paper, 2)
+    stream = list(rows_at(speeds, paper.sensors.sample_rate_hz, 100.0, 4000))
+    stamps = (1.7e9 + np.arange(len(stream)) / 100.0).tolist()
+    rings = learnt_rings([simulate_event(paper, paper.events()[-1])])
+    afresh, known = [], []
+    for _ in range(args.repeats):
+        afresh.append(run_live_stream(stamps, stream, None))
+        known.append(run_live_stream(stamps, stream, rings))
+    print(f'the live stream (bench, 100 Hz), us per message: from nothing '
+          f'{1e6 * min(afresh):.1f}, the rings known {1e6 * min(known):.1f}')
 
 
 if __name__ == '__main__':
