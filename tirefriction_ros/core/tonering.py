@@ -121,7 +121,7 @@ from tirefriction_ros.core.baseline import load_state
 from tirefriction_ros.core.errors import TireFrictionError
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping
+    from collections.abc import Mapping, Sequence, Sized
 
     from numpy.typing import NDArray
 
@@ -893,6 +893,18 @@ class _LearningBank:
 
 
 
+def _by_length(lists: Sequence[Sized]) -> list[list[int]]:
+    """The indices of ``lists``, grouped by length: each group stacks into one array.
+
+    Examples
+    --------
+    >>> _by_length([[1, 2], [3], [4, 5], []])
+    [[3], [1], [0, 2]]
+    """
+    lengths = [len(item) for item in lists]
+    return [[i for i, n in enumerate(lengths) if n == length] for length in sorted(set(lengths))]
+
+
 def _tied_run(chi2: NDArray[np.float64], tol: float) -> NDArray[np.intp]:
     """The positions (on the circle of one pitch) within ``tol`` of the best, as one run.
 
@@ -966,9 +978,9 @@ class ToneRingCorrector:
         self.min_speed_radps = float(min_speed_radps)
         self.memory = _memory_of(memory, self.teeth, self.n_wheels)
         self._turn = _rotations(self.teeth)
-        # two errors' variances at the prior (`_restart`), as `_count` adds them
-        prior = (PRIOR_EDGE_ERROR * self.pitch) ** 2
-        self._twice_prior = prior + prior
+        # an error's variance at the prior (`_restart`), and two of them as `_count` adds them
+        self._prior = (PRIOR_EDGE_ERROR * self.pitch) ** 2
+        self._twice_prior = self._prior + self._prior
         self._started = False
         self.reset()
 
@@ -1029,7 +1041,7 @@ class ToneRingCorrector:
         (the count was lost at this sample), the positions are spread again
         at the first sample the wheel counts.
         """
-        prior = (PRIOR_EDGE_ERROR * self.pitch) ** 2
+        prior = self._prior
         self._e[w] = [0.0] * self.teeth
         self._v[w] = [prior] * self.teeth
         self._info[w] = np.eye(self.teeth) / prior
@@ -1397,18 +1409,17 @@ class ToneRingCorrector:
         q, _ = np.linalg.qr(vander / sigma[..., None])
         return np.asarray(q, dtype=np.float64)
 
-    def _design(self, samples: NDArray[np.float64], q: NDArray[np.float64] | None = None,
+    def _design(self, samples: NDArray[np.float64],
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The whitened design of the errors and the observations, the speed eliminated.
 
         ``samples`` holds rows (time, speed, c, last edge, first edge), or is
         a stack of such, (..., rows, 5), each with its own design. The speed
-        over them is a quadratic in time (``q``, its `_speed_basis`);
+        over them is a quadratic in time (its `_speed_basis`);
         projecting its columns out of the weighted least squares leaves what
         only the errors explain.
         """
-        if q is None:
-            q = self._speed_basis(samples)
+        q = self._speed_basis(samples)
         raw, c = samples[..., 1], samples[..., 2]
         li, fi = samples[..., 3].astype(np.intp), samples[..., 4].astype(np.intp)
         sigma = RELATIVE_NOISE * raw
@@ -1429,9 +1440,7 @@ class ToneRingCorrector:
         The wheels are solved in one stack: their windows mostly fill at the
         same sample.
         """
-        lengths = [len(rows) for rows in samples]
-        for length in sorted(set(lengths)):
-            at = [i for i, n in enumerate(lengths) if n == length]
+        for at in _by_length(samples):
             d, y = self._design(np.array([samples[i] for i in at]))
             dt = np.swapaxes(d, -1, -2)
             info, eta = dt @ d, (dt @ y[..., None])[..., 0]
@@ -1477,9 +1486,7 @@ class ToneRingCorrector:
         chi2 = np.empty((len(rows), n_teeth))
         r2: list[NDArray[np.float64]] = [np.empty(0)] * len(rows)
         # the positions mostly hold as many samples: each count is one stack
-        lengths = [len(samples) for samples in tries]
-        for length in sorted(set(lengths)):
-            at = [k for k, n in enumerate(lengths) if n == length]
+        for at in _by_length(tries):
             wheel = np.array([rows[k][0] for k in at])
             chi2[at], residual = self._rotation_fits(np.array([tries[k] for k in at]),
                                                      rotated[wheel])
