@@ -41,7 +41,6 @@ from tirefriction_ros.core.tonering import RingMemory, ToneRingCorrector
 from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 from tirefriction_ros.tools.bench import (
-    _paper_campaign,
     cpu_model,
     held_out_stream,
     learnt_rings,
@@ -147,11 +146,11 @@ def main() -> None:
     print(f'  correction off              {1e3 * min(off):>10.3f}')
     print(f'  correction on               {1e3 * min(on):>10.3f}')
     print(f'ratio bank / shipped: {b / a:.2f}; estimator on / off: {min(on) / min(off):.1f}')
-    paper = load_campaign(_paper_campaign())
-    _, speeds = held_out_stream(paper, 2)
-    stream = list(rows_at(speeds, paper.sensors.sample_rate_hz, 100.0, 4000))
+    # the paper campaign of seed 2003 is the one the bench streams
+    _, speeds = held_out_stream(campaign, 2)
+    stream = list(rows_at(speeds, campaign.sensors.sample_rate_hz, 100.0, 4000))
     stamps = (1.7e9 + np.arange(len(stream)) / 100.0).tolist()
-    rings = learnt_rings([simulate_event(paper, paper.events()[-1])])
+    rings = learnt_rings([simulate_event(campaign, campaign.events()[-1])])
     afresh, known = [], []
     for _ in range(args.repeats):
         afresh.append(run_live_stream(stamps, stream, None))

@@ -75,6 +75,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tirefriction_ros.bagio import read_recording, write_recording
+from tirefriction_ros.core.baseline import save_state
 from tirefriction_ros.core.paramfile import load_config
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
@@ -97,6 +98,9 @@ SCALING_EVENTS = (1, 10, 100, 1000)
 SCALING_QUICK = (1, 10)
 #: Offered rates of the search, Hz.
 RATES_HZ = (100.0, 300.0, 1000.0, 2000.0, 3000.0)
+#: The composed pipeline with the tone-ring correction on.
+_TONE_RING_PIPELINE = [sys.executable, '-m', 'tirefriction_ros.nodes.pipeline',
+                       '--ros-args', '-p', 'observer.tone_ring_correction:=true']
 #: The layouts measured, and how each one starts: a list of commands.
 LAYOUTS: dict[str, list[list[str]]] = {
     'relay': [[sys.executable, '-m', 'tirefriction_ros.tools.bench_live', 'relay']],
@@ -105,11 +109,9 @@ LAYOUTS: dict[str, list[list[str]]] = {
         'wheel_speed_node', 'slip_estimator_node', 'mu_max_classifier_node')],
     'composed_dds': [[sys.executable, '-m', 'tirefriction_ros.tools.bench_live',
                       'dds-composed']],
-    'composed_tone_ring': [[sys.executable, '-m', 'tirefriction_ros.nodes.pipeline',
-                            '--ros-args', '-p', 'observer.tone_ring_correction:=true']],
+    'composed_tone_ring': [_TONE_RING_PIPELINE],
     # and the state file of the rings (`layout_setup`)
-    'composed_tone_ring_known': [[sys.executable, '-m', 'tirefriction_ros.nodes.pipeline',
-                                  '--ros-args', '-p', 'observer.tone_ring_correction:=true']],
+    'composed_tone_ring_known': [_TONE_RING_PIPELINE],
 }
 #: The layouts of a full run; ``composed_tone_ring`` runs with ``tone_ring``.
 DEFAULT_LAYOUTS = ('relay', 'composed', 'separate', 'composed_dds')
@@ -154,8 +156,6 @@ def known_rings_params(folder: Path, memory: RingMemory) -> Path:
     (``observer.tone_ring_state_file``).
     """
     import yaml
-
-    from tirefriction_ros.core.baseline import save_state
 
     state = folder / 'tone_rings.json'
     save_state(state, memory.to_state())
@@ -690,12 +690,12 @@ def run_live(campaign: Campaign, *, messages: int, rates_hz: Sequence[float],
              layouts: Sequence[str], events: int, idle_s: float,
              paired: Sequence[str] = (),
              paired_rates_hz: Sequence[float] = (100.0, 1000.0),
-             rings_state: Path | None = None) -> dict[str, Any]:
+             rings: RingMemory | None = None) -> dict[str, Any]:
     """Measure every layout against the relay with one publisher and one sink.
 
     Then each layout of ``paired`` runs at the same time as the relay
     (`measure_paired`), at ``paired_rates_hz``. `KNOWN_RINGS_LAYOUT` starts
-    from the ring state file ``rings_state``, a fresh copy each time.
+    from a ring state file of ``rings``, written afresh for each run.
     """
     os.environ.setdefault('ROS_DOMAIN_ID', str(101 + os.getpid() % 100))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -706,11 +706,11 @@ def run_live(campaign: Campaign, *, messages: int, rates_hz: Sequence[float],
         with tempfile.TemporaryDirectory() as tmp:
 
             def setup(name: str) -> LayoutSetup:
-                if name != KNOWN_RINGS_LAYOUT or rings_state is None:
+                if name != KNOWN_RINGS_LAYOUT or rings is None:
                     return layout_setup(name)
                 # the node writes what it learns back: each run starts from the same rings
                 state = Path(tmp) / 'tone_rings.json'
-                shutil.copyfile(rings_state, state)
+                save_state(state, rings.to_state())
                 return layout_setup(name, state)
 
             for name in layouts:
@@ -1018,7 +1018,8 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
     document['offline'] = run_offline(campaign, repeats)
     events = distinct_events(campaign, 1 if quick else 4)
     # the vehicle's rings as a node would have learnt them, from a braking of its own
-    rings = learnt_rings([simulate_event(campaign, campaign.events()[-1])]) if tone_ring else None
+    rings = (learnt_rings([simulate_event(campaign, campaign.events()[-1])])
+             if tone_ring or KNOWN_RINGS_LAYOUT in (layouts or ()) else None)
     document['offline_processes'] = run_offline_processes(
         events, bags=2 if quick else 8, events_per_bag=2 if quick else 12,
         repeats=1 if quick else 3, tone_ring=tone_ring, rings=rings)
@@ -1036,26 +1037,18 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
             # the rings known only in a full run: a quick one holds too few samples to place them
             extra = (TONE_RING_LAYOUT,) if quick else (TONE_RING_LAYOUT, KNOWN_RINGS_LAYOUT)
             chosen = (*chosen, *(name for name in extra if name not in chosen))
-        with tempfile.TemporaryDirectory() as tmp:
-            rings_state = None
-            if KNOWN_RINGS_LAYOUT in chosen:
-                from tirefriction_ros.core.baseline import save_state
-
-                rings_state = Path(tmp) / 'tone_rings.json'
-                save_state(rings_state, (rings or learnt_rings(
-                    [simulate_event(campaign, campaign.events()[-1])])).to_state())
-            document['live'] = run_live(
-                campaign,
-                messages=messages or (200 if quick else 4000),
-                rates_hz=tuple(rates_hz or ((100.0, 1000.0) if quick else RATES_HZ)),
-                layouts=chosen,
-                events=1 if quick else 2,
-                idle_s=1.0 if quick else 3.0,
-                # each composed pipeline once more, at the same time as the relay
-                paired=tuple(name for name in chosen if name in (
-                    'composed', TONE_RING_LAYOUT, KNOWN_RINGS_LAYOUT)),
-                rings_state=rings_state,
-            )
+        document['live'] = run_live(
+            campaign,
+            messages=messages or (200 if quick else 4000),
+            rates_hz=tuple(rates_hz or ((100.0, 1000.0) if quick else RATES_HZ)),
+            layouts=chosen,
+            events=1 if quick else 2,
+            idle_s=1.0 if quick else 3.0,
+            # each composed pipeline once more, at the same time as the relay
+            paired=tuple(name for name in chosen if name in (
+                'composed', TONE_RING_LAYOUT, KNOWN_RINGS_LAYOUT)),
+            rings=rings,
+        )
     return document
 
 
