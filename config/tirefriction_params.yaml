@@ -34,6 +34,7 @@ slip_estimator_node:
     wheels.reference: [wheel_rl, wheel_rr]
     observer.derivative_window: 41
     observer.derivative_polyorder: 2
+    observer.matched_slip: false
     observer.use_imu: false
     observer.use_reference_speed: false
     observer.reference_noise_mps: 0.03
@@ -70,6 +71,7 @@ mu_max_classifier_node:
     wheels.reference: [wheel_rl, wheel_rr]
     observer.derivative_window: 41
     observer.derivative_polyorder: 2
+    observer.matched_slip: false
     observer.use_imu: false
     observer.use_reference_speed: false
     observer.reference_noise_mps: 0.03

@@ -3,7 +3,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tirefriction_ros.core.acceleration import StreamingDifferentiator, differentiate
+from tirefriction_ros.core.acceleration import (
+    StreamingDifferentiator,
+    StreamingSmoother,
+    derivative_taps,
+    differentiate,
+    matched_taps,
+)
 
 
 def test_differentiate_is_exact_for_a_quadratic() -> None:
@@ -74,8 +80,8 @@ def test_ring_buffer_equals_scipy_savgol_derivative(window: int, order: int) -> 
         if n < window - 1:
             assert out is None
             continue
-        buffer = stream._values if buffer is None else buffer
-        assert stream._values is buffer, 'the ring buffer is allocated once'
+        buffer = stream._ring._values if buffer is None else buffer
+        assert stream._ring._values is buffer, 'the ring buffer is allocated once'
         np.testing.assert_allclose(out, expected[n - half], rtol=1e-9, atol=1e-9,
                                    err_msg=f'sample {n}, window {window}, order {order}')
 
@@ -113,3 +119,44 @@ def test_numpy_smoothing_taps_equal_scipy_savgol_coeffs(window: int, order: int)
 
     np.testing.assert_allclose(savgol_taps(window, order, 0),
                                savgol_coeffs(window, order, deriv=0, use='dot'), atol=1e-12)
+
+
+@pytest.mark.parametrize(('window', 'polyorder'), [(5, 1), (11, 2), (41, 2), (41, 3)])
+def test_matched_taps_are_a_symmetric_weighting(window: int, polyorder: int) -> None:
+    taps = matched_taps(window, polyorder)
+    assert taps.shape == (window,)
+    assert taps.sum() == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(taps, taps[::-1], atol=1e-12)
+    if polyorder <= 2:
+        assert (taps >= 0).all()
+
+
+def test_the_matched_mean_of_a_rate_is_the_derivative_of_its_integral() -> None:
+    """What the differentiator makes of a speed, the matched taps make of its rate.
+
+    The rate bends at the window's middle, as a braking's deceleration does
+    when the brakes come on: the differentiator smears the bend, and so do
+    the matched taps, where the rate's own middle value does not.
+    """
+    dt, w = 0.01, 41
+    t = np.arange(w) * dt
+    rate = np.where(t < t[w // 2], -0.2, -0.2 - 8.0 * (t - t[w // 2]))
+    # the speed whose samples' differences are the rate at the midpoints
+    speed = np.concatenate([[20.0], 20.0 + np.cumsum(0.5 * (rate[1:] + rate[:-1]) * dt)])
+    derivative = float(derivative_taps(w, 2) @ speed / dt)
+    matched = float(matched_taps(w, 2) @ rate)
+    assert abs(derivative - rate[w // 2]) > 0.05
+    assert matched == pytest.approx(derivative, abs=0.005)
+
+
+def test_streaming_smoother_is_the_weighted_mean_of_each_window() -> None:
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(60, 3))
+    taps = matched_taps(9, 2)
+    smoother = StreamingSmoother(taps)
+    out = [smoother.push(row) for row in x]
+    assert all(v is None for v in out[:8])
+    expected = np.array([taps @ x[i:i + 9] for i in range(52)])
+    np.testing.assert_array_equal(np.array(out[8:]), expected)
+    smoother.reset()
+    assert smoother.push(x[0]) is None

@@ -104,9 +104,17 @@ def test_shipped_parameter_files_load() -> None:
     for path in files:
         load_config(path)
     assert ROOT / 'config' / 'tone_ring_params.yaml' in files
+    assert ROOT / 'config' / 'matched_slip_params.yaml' in files
 
 
 def test_the_tone_ring_parameter_file_changes_only_the_correction() -> None:
     shipped, on = load_config(None), load_config(ROOT / 'config' / 'tone_ring_params.yaml')
     assert not shipped.observer.tone_ring_correction and on.observer.tone_ring_correction
     assert on.to_flat() == {**shipped.to_flat(), 'observer.tone_ring_correction': True}
+
+
+def test_the_matched_slip_parameter_file_adds_the_matched_slip_to_the_correction() -> None:
+    ring = load_config(ROOT / 'config' / 'tone_ring_params.yaml')
+    both = load_config(ROOT / 'config' / 'matched_slip_params.yaml')
+    assert not ring.observer.matched_slip and both.observer.matched_slip
+    assert both.to_flat() == {**ring.to_flat(), 'observer.matched_slip': True}

@@ -129,6 +129,136 @@ def savgol_taps(window: int, polyorder: int, deriv: int) -> NDArray[np.float64]:
     return taps
 
 
+def matched_taps(window: int, polyorder: int) -> NDArray[np.float64]:
+    r"""Weights of a window's samples that filter a signal as the differentiator filters a rate.
+
+    With derivative taps :math:`c_j` (oldest first, unit spacing, `derivative_taps`),
+    :math:`\sum_j c_j = 0` turns the derivative into a weighted mean of the
+    rates between neighbouring samples,
+
+    .. math::
+        \dot x = \sum_{j=0}^{W-1} c_j \frac{x_j}{\Delta t}
+                = \sum_{j=0}^{W-2} w_j \frac{x_{j+1} - x_j}{\Delta t},
+        \qquad w_j = -\sum_{i \le j} c_i, \qquad \sum_j w_j = 1,
+
+    the rate between samples :math:`j` and :math:`j+1` weighted by
+    :math:`w_j`. So the deceleration of Eq. (10-11) of [1]_, and with it mu,
+    is the true one averaged over the window with these weights. The weights
+    of whole samples, :math:`(w_{j-1} + w_j)/2` (:math:`w_{-1} = w_{W-1} = 0`),
+    average another signal (the slip of Eq. 4) the same way, about the same
+    middle sample, so that the pair (mu, s) of a point sees one filter.
+
+    Parameters
+    ----------
+    window : int
+        Filter length in samples; odd, at least 3.
+    polyorder : int
+        Order of the local polynomial, in [1, window).
+
+    Returns
+    -------
+    taps : ndarray, shape (window,)
+        Non-negative for polyorder 1 and 2, summing to 1, symmetric about the middle.
+
+    Raises
+    ------
+    ValueError
+        If ``window`` or ``polyorder`` is out of range.
+
+    Examples
+    --------
+    >>> matched_taps(5, 2).round(4).tolist()
+    [0.1, 0.25, 0.3, 0.25, 0.1]
+    >>> round(float(matched_taps(41, 2).sum()), 12)
+    1.0
+    """
+    _check_window(window, polyorder)
+    increments = -np.cumsum(derivative_taps(window, polyorder))[:-1]
+    taps = np.convolve(increments, [0.5, 0.5])
+    return np.asarray(taps / taps.sum(), dtype=np.float64)
+
+
+class StreamingSmoother:
+    """Weighted mean of a sample stream over a window, at its middle sample.
+
+    The ring buffer of `StreamingDifferentiator`, without stamps: each
+    `push` returns ``taps @ window`` once ``len(taps)`` samples are held,
+    the product the batch path forms for each window.
+
+    Parameters
+    ----------
+    taps : array_like, shape (window,)
+        Weights, oldest sample first.
+
+    Examples
+    --------
+    >>> m = StreamingSmoother([0.25, 0.5, 0.25])
+    >>> [m.push([x]) for x in (1.0, 2.0)]
+    [None, None]
+    >>> m.push([4.0]).tolist()
+    [2.25]
+    """
+
+    def __init__(self, taps: ArrayLike) -> None:
+        self._taps = np.array(taps, dtype=np.float64)
+        self.window = self._taps.size
+        self._ring = _Ring(self.window)
+
+    def reset(self) -> None:
+        """Forget every sample, for example after a gap."""
+        self._ring.reset()
+
+    def push(self, value: ArrayLike) -> NDArray[np.float64] | None:
+        """Add one sample; return the weighted mean of the last window, or None."""
+        if not self._ring.push(0.0, np.asarray(value, dtype=np.float64)):
+            return None
+        mean: NDArray[np.float64] = self._taps @ self._ring.values()
+        return mean
+
+
+class _Ring:
+    """The last ``window`` samples of a stream and their stamps, each one contiguous slice.
+
+    Every sample is written twice, at ``i`` and ``i + window``, in a buffer
+    allocated once (again only if the samples' shape changes), so the last
+    ``window`` are always rows ``next .. next + window - 1``, oldest first.
+    """
+
+    def __init__(self, window: int) -> None:
+        self.window = window
+        self._stamps = np.zeros(2 * window)
+        self._values: NDArray[np.float64] | None = None
+        self._next = 0
+        self._held = 0
+
+    def reset(self) -> None:
+        """Forget every sample."""
+        self._next = 0
+        self._held = 0
+
+    def push(self, stamp_s: float, row: NDArray[np.float64]) -> bool:
+        """Add one sample; return whether ``window`` samples are held."""
+        w = self.window
+        if self._values is None or self._values.shape[1:] != row.shape:
+            self._values = np.zeros((2 * w, *row.shape))
+            self._held = 0
+        i = self._next
+        self._stamps[i] = self._stamps[i + w] = stamp_s
+        self._values[i] = self._values[i + w] = row
+        self._next = (i + 1) % w
+        self._held = min(self._held + 1, w)
+        return self._held == w
+
+    def stamps(self) -> NDArray[np.float64]:
+        """The last window's stamps, oldest first."""
+        return self._stamps[self._next:self._next + self.window]
+
+    def values(self) -> NDArray[np.float64]:
+        """The last window's samples, oldest first."""
+        assert self._values is not None
+        return self._values[self._next:self._next + self.window]
+
+
 class StreamingDifferentiator:
     r"""Savitzky-Golay derivative of a sample stream, delayed by half a window.
 
@@ -170,35 +300,21 @@ class StreamingDifferentiator:
         self.window = window
         self.half = (window - 1) // 2
         self._taps = derivative_taps(window, polyorder)
-        self._stamps = np.zeros(2 * window)
-        self._values: NDArray[np.float64] | None = None
-        self._next = 0
-        self._held = 0
+        self._ring = _Ring(window)
 
     def reset(self) -> None:
         """Forget every sample, for example after a gap."""
-        self._next = 0
-        self._held = 0
+        self._ring.reset()
 
     def push(self, stamp_s: float, value: ArrayLike) -> NDArray[np.float64] | None:
         """Add one sample; return the derivative at the window's middle, or None."""
         w = self.window
-        row = np.asarray(value, dtype=np.float64)
-        if self._values is None or self._values.shape[1:] != row.shape:
-            self._values = np.zeros((2 * w, *row.shape))
-            self._held = 0
-        i = self._next
-        self._stamps[i] = self._stamps[i + w] = stamp_s
-        self._values[i] = self._values[i + w] = row
-        self._next = (i + 1) % w
-        self._held = min(self._held + 1, w)
-        if self._held < w:
+        if not self._ring.push(stamp_s, np.asarray(value, dtype=np.float64)):
             return None
-        # the last w samples, oldest first: rows next .. next + w - 1 of the doubled buffer
-        first = self._next
-        dt_s = (self._stamps[first + w - 1] - self._stamps[first]) / (w - 1)
+        stamps = self._ring.stamps()
+        dt_s = (stamps[w - 1] - stamps[0]) / (w - 1)
         if not dt_s > 0:
             return None
         # xdot = sum_j c_j x_{n+j} / dt
-        rates: NDArray[np.float64] = self._taps @ self._values[first:first + w] / dt_s
+        rates: NDArray[np.float64] = self._taps @ self._ring.values() / dt_s
         return rates

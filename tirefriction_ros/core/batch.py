@@ -64,7 +64,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from tirefriction_ros.core.acceleration import derivative_taps
+from tirefriction_ros.core.acceleration import derivative_taps, matched_taps
 from tirefriction_ros.core.belief import RoadBelief
 from tirefriction_ros.core.classifier import make_classifier
 from tirefriction_ros.core.estimator import EventEstimate, close_event
@@ -252,6 +252,7 @@ class _Observed:
     accel: NDArray[np.float64]
     speed_std: NDArray[np.float64]
     state: NDArray[np.float64]      # (m, 4) load-model state after each window
+    slip: NDArray[np.float64] | None = None  # (m, 4) matched slips (observer.matched_slip)
 
 
 def observe(
@@ -333,16 +334,27 @@ def observe(
         step_dt[1:] = np.where(same, np.diff(point_stamps) / NS_PER_S, 0.0)
     states = np.zeros((m, 4))
     if config.uses_state_estimator:
-        speed, accel, speed_std = _run_with_filter(
+        speed, accel, speed_std, every_speed = _run_with_filter(
             config, stamps_ns[appended], x, accel_mps2[appended], ref_speed_mps[appended],
             None if ref_stamp_ns is None else ref_stamp_ns[appended], segment, middle,
             step_dt, plausible, imu, states,
         )
     else:
-        speed = np.asarray(reference_speed(x[middle], r, reference), dtype=np.float64)
+        every_speed = np.asarray(reference_speed(x, r, reference), dtype=np.float64)
+        speed = every_speed[middle]
         accel = r * np.mean(rates[:, reference], axis=1) if m else np.zeros(0)
         _run_loads(p, speed, accel, step_dt, plausible, imu, states)
-    return _Observed(rows, point_stamps, rates, x[middle], speed, accel, speed_std, states)
+    matched = None
+    if obs.matched_slip:
+        # every sample's slip, weighted over each window as the derivative weighs the rate
+        slips = slip(np.maximum(x, 0.0) * r, np.maximum(every_speed, 0.0)[:, None])
+        matched = np.zeros((m, omega.shape[1]))
+        if m:
+            blocks = np.ascontiguousarray(
+                sliding_window_view(slips, w, axis=0)[lo].transpose(0, 2, 1))
+            matched = np.matmul(_matched_taps(w, obs.derivative_polyorder), blocks)
+    return _Observed(rows, point_stamps, rates, x[middle], speed, accel, speed_std, states,
+                     matched)
 
 
 @functools.lru_cache(maxsize=8)
@@ -355,6 +367,12 @@ def _load_model(vehicle: VehicleParams) -> SuspensionModel:
 def _taps(window: int, polyorder: int) -> NDArray[np.float64]:
     """The differentiator's taps, as `StreamingDifferentiator` makes them."""
     return derivative_taps(window, polyorder)
+
+
+@functools.lru_cache(maxsize=8)
+def _matched_taps(window: int, polyorder: int) -> NDArray[np.float64]:
+    """The matched slip's weights, as the observer's `StreamingSmoother` holds them."""
+    return matched_taps(window, polyorder)
 
 
 def _scalar_product_is_exact(ad: NDArray[np.float64]) -> bool:
@@ -475,8 +493,12 @@ def _run_with_filter(
     ref_stamp_ns: NDArray[np.int64] | None, segment: NDArray[np.intp],
     middle: NDArray[np.intp], step_dt: NDArray[np.float64], plausible: NDArray[np.bool_],
     imu_at_points: NDArray[np.float64], states: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+           NDArray[np.float64]]:
     """The ground-speed filter over every appended sample, interleaved with the loads.
+
+    Returns the speed, acceleration and speed deviation at each window's
+    middle, and the speed at every appended sample.
 
     The filter pitch-compensates the IMU with the load model's state, which
     the windows completed so far have advanced, so one loop does both. It
@@ -547,7 +569,7 @@ def _run_with_filter(
         speed[k], accel[k], speed_std[k] = e.speed_mps, a, e.speed_std_mps
         loads.step(a, e.speed_mps, dts[k])
         states[k] = loads.x
-    return speed, accel, speed_std
+    return speed, accel, speed_std, np.array([e.speed_mps for e in estimates])
 
 
 # -- events ----------------------------------------------------------------------------------
@@ -896,7 +918,10 @@ def estimate_batch(
     keep = np.flatnonzero(~(v < config.observer.min_speed_mps))
     fx, nz, x = fx[keep], nz[keep], x[keep]
     v_k = v[keep]
-    slips = slip(np.maximum(x, 0.0) * p.wheel_radius_m, v_k[:, None])
+    if observed.slip is None:
+        slips = slip(np.maximum(x, 0.0) * p.wheel_radius_m, v_k[:, None])
+    else:
+        slips = observed.slip[keep]
     mu = friction_coefficient(fx, nz)
     point_stamps = observed.stamps_ns[keep]
     std = observed.speed_std[keep]

@@ -19,7 +19,11 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from tirefriction_ros.core.acceleration import StreamingDifferentiator
+from tirefriction_ros.core.acceleration import (
+    StreamingDifferentiator,
+    StreamingSmoother,
+    matched_taps,
+)
 from tirefriction_ros.core.forces import (
     MIN_NORMAL_FORCE_N,
     SuspensionModel,
@@ -201,6 +205,11 @@ class SlipCurveObserver:
         self.differentiator = StreamingDifferentiator(
             obs.derivative_window, obs.derivative_polyorder
         )
+        # the slips of the window, weighted as the derivative weighs the deceleration
+        self.matched: StreamingSmoother | None = (
+            StreamingSmoother(matched_taps(obs.derivative_window, obs.derivative_polyorder))
+            if obs.matched_slip else None)
+        self._matched_slip: NDArray[np.float64] | None = None
         self._pending: deque[WheelSample] = deque(maxlen=obs.derivative_window)
         self._speeds: deque[SpeedEstimate | None] = deque(maxlen=obs.derivative_window)
         self._last_stamp_ns: int | None = None
@@ -240,9 +249,11 @@ class SlipCurveObserver:
         old = self.config
         self.config = config
         filters = (config.observer.derivative_window, config.observer.derivative_polyorder,
-                   config.observer.tone_ring_correction, config.observer.tone_ring_teeth)
+                   config.observer.matched_slip, config.observer.tone_ring_correction,
+                   config.observer.tone_ring_teeth)
         old_filters = (old.observer.derivative_window, old.observer.derivative_polyorder,
-                       old.observer.tone_ring_correction, old.observer.tone_ring_teeth)
+                       old.observer.matched_slip, old.observer.tone_ring_correction,
+                       old.observer.tone_ring_teeth)
         if filters != old_filters or config.wheels.names != old.wheels.names:
             self._new_filters(config)
         else:
@@ -263,6 +274,8 @@ class SlipCurveObserver:
     def reset(self) -> None:
         """Forget the sample history (the load model keeps its state)."""
         self.differentiator.reset()
+        if self.matched is not None:
+            self.matched.reset()
         self._pending.clear()
         self._speeds.clear()
         self.speed_filter.reset()
@@ -297,7 +310,13 @@ class SlipCurveObserver:
             omega = self.tone_ring.push(sample.stamp_ns / NS_PER_S, omega)
             sample = sample._replace(omega_radps=omega)
         self._pending.append(sample)
-        self._speeds.append(self._filter_speed(sample, omega))
+        speed = self._filter_speed(sample, omega)
+        self._speeds.append(speed)
+        if self.matched is not None:
+            values = omega.tolist()
+            v = max(self._ground_speed(values, speed), 0.0)
+            self._matched_slip = self.matched.push(
+                _slips(values, v, self.config.vehicle.wheel_radius_m))
         rates = self.differentiator.push(sample.stamp_ns / NS_PER_S, omega)
         if rates is None:
             return None
@@ -332,6 +351,15 @@ class SlipCurveObserver:
             sample.stamp_ns, ref_mps=ref, ref_age_s=age_s, imu_mps2=imu,
             wheel_speeds_mps=r * np.maximum(wheels, 0.0), free_rolling=free,
         )
+
+    def _ground_speed(self, omega: list[float], speed: SpeedEstimate | None) -> float:
+        """The ground speed of a sample: the state estimator's, or the reference wheels' mean."""
+        if speed is not None:
+            return speed.speed_mps
+        # reference_speed (Sec. 4.1.1)
+        r = self.config.vehicle.wheel_radius_m
+        ref = self._reference
+        return _sum([omega[i] * r for i in ref]) / len(ref)
 
     def _glitch(self, omega: list[float], dt_ns: float) -> bool:
         """Whether ``omega`` jumped from the last used speeds: a one-sample glitch.
@@ -404,14 +432,13 @@ class SlipCurveObserver:
         omega = np.asarray(sample.omega_radps, dtype=np.float64).tolist()
         omega_dot = rates[:4].tolist()
         speed_std = 0.0
+        v = self._ground_speed(omega, speed)
         if speed is not None:
-            v = speed.speed_mps
             accel = speed.accel_mps2
             speed_std = speed.speed_std_mps
         else:
-            # reference_speed (Sec. 4.1.1), and the reference wheels' mean rate
+            # the reference wheels' mean rate
             ref = self._reference
-            v = _sum([omega[i] * r for i in ref]) / len(ref)
             accel = r * (_sum([omega_dot[i] for i in ref]) / len(ref))
         if self.config.observer.use_imu and plausible_imu(sample.accel_mps2):
             accel = imu_to_acceleration(sample.accel_mps2, float(self.suspension.state[2]))
@@ -452,12 +479,8 @@ class SlipCurveObserver:
         nz = self.suspension.step(traction, dt_s)
         if v < self.config.observer.min_speed_mps:
             return None
-        # slip, Eq. (4), of the wheel speeds r max(omega, 0), as np.maximum and np.where
-        s = []
-        for w in omega:
-            wheel = (w if w >= 0.0 or w != w else 0.0) * r
-            den = wheel if wheel >= v or wheel != wheel else v
-            s.append((wheel - v) / den if den > 0.0 else 0.0)
+        matched = self._matched_slip
+        s = _slips(omega, v, r) if matched is None else matched
         # friction_coefficient, Eq. (2): NaN below MIN_NORMAL_FORCE_N
         mu = [f / n if n >= MIN_NORMAL_FORCE_N else math.nan
               for f, n in zip(fx, nz.tolist(), strict=True)]
@@ -471,6 +494,16 @@ class SlipCurveObserver:
             mu=np.array(mu),
             speed_std_mps=speed_std,
         )
+
+
+def _slips(omega: list[float], v: float, r: float) -> list[float]:
+    """Slip, Eq. (4), of the wheel speeds r max(omega, 0), as `slip` computes it (np.where)."""
+    out = []
+    for w in omega:
+        wheel = (w if w >= 0.0 or w != w else 0.0) * r
+        den = wheel if wheel >= v or wheel != wheel else v
+        out.append((wheel - v) / den if den > 0.0 else 0.0)
+    return out
 
 
 def _sum(values: list[float]) -> float:

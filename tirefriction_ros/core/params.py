@@ -207,6 +207,11 @@ class ObserverParams(ParamGroup):
     derivative_polyorder: int = param(
         2, 'Savitzky-Golay polynomial order.', low=1, high=6, integer=True
     )
+    matched_slip: bool = param(
+        False, 'Average each point\'s slip over the differentiator\'s window with the weights '
+        'its derivative gives the deceleration (core/acceleration.py matched_taps), so that '
+        'slip and mu pass through one filter.',
+    )
     use_imu: bool = param(False, 'Take the acceleration from /vehicle/imu instead of wheels.')
     use_reference_speed: bool = param(
         False, 'Take the ground speed from the state estimator, which fuses '

@@ -1,0 +1,14 @@
+# Estimator parameters with both measurement refinements on: the tone-ring correction
+# (core/tonering.py) and each point's slip averaged with the weights the differentiator gives
+# the deceleration (observer.matched_slip, core/acceleration.py matched_taps), so that slip
+# and mu pass through one filter. tirefriction_params.yaml leaves both off (README). Used
+# alone, the other parameters keep their defaults:
+# `tirefriction accuracy --params config/matched_slip_params.yaml`.
+slip_estimator_node:
+  ros__parameters:
+    observer.tone_ring_correction: true
+    observer.matched_slip: true
+mu_max_classifier_node:
+  ros__parameters:
+    observer.tone_ring_correction: true
+    observer.matched_slip: true
