@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tirefriction_ros.core.paramfile import load_config
@@ -33,3 +34,30 @@ def test_shape_makes_no_more_errors_than_the_papers_rule_and_rarely_abstains(nam
     assert shape['undecided'] <= 0.1, result
     # its probabilities are sharper and truer than the paper rule's 0 or 1
     assert shape['brier'] < paper['brier'], result
+
+
+def test_the_matched_slip_parts_the_curvature_of_the_stiff_tyres_classes_better() -> None:
+    """On the SUV's calibration brakings, with the tone rings corrected and remembered.
+
+    Measured: the curvature b tells soapy from dry brakings with an AUC of 0.65 at mu_cut
+    0.3 and 0.78 at 0.4 with the slip of the window's middle sample, 0.81 and 0.86 with
+    the slip matched to mu's filter.
+    """
+    campaign = load_campaign(ROOT / 'config' / 'campaign_suv.yaml')
+    ring = dataclasses.replace(load_config(ROOT / 'config' / 'tone_ring_params.yaml'),
+                               vehicle=campaign.vehicle, wheels=campaign.wheels)
+    both = dataclasses.replace(load_config(ROOT / 'config' / 'matched_slip_params.yaml'),
+                               vehicle=campaign.vehicle, wheels=campaign.wheels)
+    events = run_events(campaign, {'ring': ring, 'matched': both}, [1], jobs=1, quiet=True)
+    lag = ring.observer.derivative_window
+    for mu_cut in (0.3, 0.4):
+        auc = {}
+        for name, by_seed in events.items():
+            soapy, dry = [], []
+            for e in by_seed[1]:
+                fit = e.shape_at(mu_cut, lag)
+                if fit.valid:
+                    (soapy if e.truth_mu_max < 0.8 else dry).append(fit.curvature)
+            # the share of (soapy, dry) pairs in which the soapy braking bends more
+            auc[name] = float(np.mean(np.array(soapy)[:, None] > np.array(dry)[None, :]))
+        assert auc['matched'] >= auc['ring'] + 0.05, (mu_cut, auc)
