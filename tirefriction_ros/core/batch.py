@@ -340,12 +340,15 @@ def observe(
             step_dt, plausible, imu, states,
         )
     else:
-        every_speed = np.asarray(reference_speed(x, r, reference), dtype=np.float64)
-        speed = every_speed[middle]
+        # the matched slip needs every sample's speed, the rest only the middles'
+        every_speed = (np.asarray(reference_speed(x, r, reference), dtype=np.float64)
+                       if obs.matched_slip else None)
+        speed = (every_speed[middle] if every_speed is not None
+                 else np.asarray(reference_speed(x[middle], r, reference), dtype=np.float64))
         accel = r * np.mean(rates[:, reference], axis=1) if m else np.zeros(0)
         _run_loads(p, speed, accel, step_dt, plausible, imu, states)
     matched = None
-    if obs.matched_slip:
+    if every_speed is not None:
         # every sample's slip, weighted over each window as the derivative weighs the rate
         slips = slip(np.maximum(x, 0.0) * r, np.maximum(every_speed, 0.0)[:, None])
         matched = np.zeros((m, omega.shape[1]))
@@ -494,11 +497,12 @@ def _run_with_filter(
     middle: NDArray[np.intp], step_dt: NDArray[np.float64], plausible: NDArray[np.bool_],
     imu_at_points: NDArray[np.float64], states: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
-           NDArray[np.float64]]:
+           NDArray[np.float64] | None]:
     """The ground-speed filter over every appended sample, interleaved with the loads.
 
     Returns the speed, acceleration and speed deviation at each window's
-    middle, and the speed at every appended sample.
+    middle, and with ``observer.matched_slip`` the speed at every appended
+    sample (else None).
 
     The filter pitch-compensates the IMU with the load model's state, which
     the windows completed so far have advanced, so one loop does both. It
@@ -569,7 +573,9 @@ def _run_with_filter(
         speed[k], accel[k], speed_std[k] = e.speed_mps, a, e.speed_std_mps
         loads.step(a, e.speed_mps, dts[k])
         states[k] = loads.x
-    return speed, accel, speed_std, np.array([e.speed_mps for e in estimates])
+    every = (np.array([e.speed_mps for e in estimates]) if config.observer.matched_slip
+             else None)
+    return speed, accel, speed_std, every
 
 
 # -- events ----------------------------------------------------------------------------------
