@@ -1,9 +1,11 @@
 # Estimator parameters with both measurement refinements on: the tone-ring correction
 # (core/tonering.py) and each point's slip averaged with the weights the differentiator gives
 # the deceleration (observer.matched_slip, core/acceleration.py matched_taps), so that slip
-# and mu pass through one filter. tirefriction_params.yaml leaves both off (README). Used
-# alone, the other parameters keep their defaults:
-# `tirefriction accuracy --params config/matched_slip_params.yaml`.
+# and mu pass through one filter. With them the curvature below mu_cut is informative, so
+# the labelled calibration keeps it (classifier.shape_curvature_test: false): its test on a
+# few dozen brakings would drop it from some calibrations. tirefriction_params.yaml leaves
+# all three as they are without the refinements (README). Used alone, the other parameters
+# keep their defaults: `tirefriction accuracy --params config/matched_slip_params.yaml`.
 slip_estimator_node:
   ros__parameters:
     observer.tone_ring_correction: true
@@ -12,3 +14,4 @@ mu_max_classifier_node:
   ros__parameters:
     observer.tone_ring_correction: true
     observer.matched_slip: true
+    classifier.shape_curvature_test: false

@@ -256,6 +256,28 @@ def test_shape_never_does_much_worse_than_the_paper_rule_when_the_curvature_is_n
         assert 1.0 - decided.mean() <= 0.15
 
 
+def test_the_curvature_test_can_be_turned_off_to_keep_the_curvature() -> None:
+    from tirefriction_ros.core.classifier import calibrate_shape
+
+    rng = np.random.default_rng(5)
+    train, k, y = _slope_events(rng, 10, 18)
+    # the curvature is noise: the left-out events score better without it, so it cancels
+    tested = calibrate_shape(train, y, ClassifierParams(), k, np.full(k.size, 1.0))
+    low, high = np.asarray(tested.shape_mean).reshape(-1, 2)[:, 1]
+    assert low == high
+    kept = calibrate_shape(train, y, ClassifierParams(shape_curvature_test=False), k,
+                           np.full(k.size, 1.0))
+    b = np.array([f.curvature for f in train])
+    means = np.asarray(kept.shape_mean).reshape(-1, 2)[:, 1]
+    # kept, each class has its own (robust) mean curvature, near its plain mean
+    assert means[0] != means[1]
+    for c in (0, 1):
+        assert abs(means[c] - b[y == c].mean()) < 0.5 * b[y == c].std(), (means, c)
+    assert tested.shape_cov[1] == 0.0
+    # the slope's statistics do not depend on the test
+    assert kept.shape_mean[0::2] == tested.shape_mean[0::2]
+
+
 def test_shrinkage_keeps_a_covariance_of_few_events_well_conditioned() -> None:
     from tirefriction_ros.core.classifier import shrink_covariance, shrinkage_intensity
 

@@ -61,3 +61,38 @@ def test_the_matched_slip_parts_the_curvature_of_the_stiff_tyres_classes_better(
             # the share of (soapy, dry) pairs in which the soapy braking bends more
             auc[name] = float(np.mean(np.array(soapy)[:, None] > np.array(dry)[None, :]))
         assert auc['matched'] >= auc['ring'] + 0.05, (mu_cut, auc)
+
+
+def test_keeping_the_curvature_the_refinements_inform_beats_the_papers_rule_a_step_lower() -> None:
+    """The SUV at mu_cut 0.3, with the tone rings corrected and the slip matched.
+
+    On its 28 labelled calibration brakings the leave-one-out test drops the curvature,
+    which then decides 27% wrong and leaves 14% undecided on two further seeds. Kept
+    (config/matched_slip_params.yaml), it decides 20% wrong: fewer than the paper's rule
+    does at mu_cut 0.4 (22%), although it decides at less demand.
+    """
+    campaign = load_campaign(ROOT / 'config' / 'campaign_suv.yaml')
+    kept = dataclasses.replace(load_config(ROOT / 'config' / 'matched_slip_params.yaml'),
+                               vehicle=campaign.vehicle, wheels=campaign.wheels)
+    assert not kept.classifier.shape_curvature_test
+    tested = dataclasses.replace(kept, classifier=dataclasses.replace(
+        kept.classifier, shape_curvature_test=True))
+    events = run_events(campaign, {'paper': kept}, [1, 3003, 3004], jobs=1, quiet=True)['paper']
+    calibration = events.pop(1)
+    tests = [e for seed in events.values() for e in seed]
+    result = {}
+    for name, config in (('kept', kept), ('tested', tested)):
+        classifier = calibrated('shape', calibration, config, 0.3)
+        means = np.asarray(classifier.params.shape_mean).reshape(-1, 2)
+        result[name] = score(classifier, tests, config)
+        result[name]['curvature_means'] = means[:, 1].tolist()
+    result['paper'] = score(calibrated('paper', calibration, kept, 0.4), tests, kept)
+    # the test cancels the curvature (one mean for both classes); kept, soapy bends more
+    low, high = result['tested']['curvature_means']
+    assert low == high, result
+    low, high = result['kept']['curvature_means']
+    assert low > 2.0 * high, result
+    assert result['kept']['error'] < result['tested']['error'], result
+    assert result['kept']['error'] <= result['paper']['error'], result
+    assert result['kept']['undecided'] <= 0.1, result
+    assert result['kept']['brier'] < result['tested']['brier'] < result['paper']['brier'], result

@@ -867,8 +867,8 @@ def calibrate_shape(
     label : array_like of int, shape (n,)
         Each event's class index.
     template : ClassifierParams
-        Gives the classes, ``shape_shrinkage``, ``min_probability`` and
-        ``max_undecided``.
+        Gives the classes, ``shape_shrinkage``, ``shape_curvature_test``,
+        ``min_probability`` and ``max_undecided``.
     k, k_std : array_like, shape (n,), optional
         Each event's k_cut and its standard deviation. Default: the fit's
         tangent slope 1/a and no slope noise.
@@ -884,9 +884,10 @@ def calibrate_shape(
         out), are calibrated (`_platt`), ``shape_sharpness`` the factor on
         the log-likelihoods that calibrates them as well, and ``min_probability``
         lowered (never raised) until at most ``max_undecided`` of them are
-        undecided. When the curvature does not raise the left-out events'
-        log score above the slope's alone, its class means are one and its
-        correlation 0: it cancels, and the slope decides.
+        undecided. With ``shape_curvature_test``, when the curvature does
+        not raise the left-out events' log score above the slope's alone,
+        its class means are one and its correlation 0: it cancels, and the
+        slope decides.
 
     Raises
     ------
@@ -912,7 +913,7 @@ def calibrate_shape(
     slope = _leave_one_out(x[:, :1], r, variance[ok][:, :1], noise[:1], floor)
     mean, pooled, intensity = _pooled(x, r)
     cov = _regularised(pooled, intensity, floor)
-    if slope[2] > score:
+    if template.shape_curvature_test and slope[2] > score:
         # the curvature does not help these classes: one mean for all, uncorrelated, so that
         # it cancels from every likelihood ratio and the slope decides alone
         mean[:, 1] = np.mean(x[:, 1])

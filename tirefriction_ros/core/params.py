@@ -398,6 +398,13 @@ class ClassifierParams(ParamGroup):
         '(Schaefer-Strimmer) when larger, so that a few brakings give a well-conditioned one.',
         low=0.0, high=1.0,
     )
+    shape_curvature_test: bool = param(
+        True, "Calibration of method 'shape': keep the curvature only where the calibration "
+        'events, each judged by the classes of the others, score better with it than with the '
+        'slope alone; false keeps it always. On a few dozen brakings the test is noisy: it '
+        'rightly drops a curvature that the tone rings blur, and wrongly one that '
+        'observer.tone_ring_correction and observer.matched_slip make informative.',
+    )
     prior: tuple[float, ...] = param(
         (0.5, 0.5), "Prior probability of each class (method 'shape'), from calibration: the "
         'labelled share, or the mixture weight; equal priors when it does not hold one per '
