@@ -2,10 +2,11 @@
 # (core/tonering.py) and each point's slip averaged with the weights the differentiator gives
 # the deceleration (observer.matched_slip, core/acceleration.py matched_taps), so that slip
 # and mu pass through one filter. With them the curvature below mu_cut is informative, so
-# the labelled calibration keeps it (classifier.shape_curvature_test: false): its test on a
-# few dozen brakings would drop it from some calibrations. tirefriction_params.yaml leaves
-# all three as they are without the refinements (README). Used alone, the other parameters
-# keep their defaults: `tirefriction accuracy --params config/matched_slip_params.yaml`.
+# the calibrations trust it (classifier.trust_curvature): the labelled one keeps it, where
+# its test on a few dozen brakings would drop it from some, and the label-free one finds
+# the classes by slope and curvature together. tirefriction_params.yaml leaves all three
+# off (README). Used alone, the other parameters keep their defaults:
+# `tirefriction accuracy --params config/matched_slip_params.yaml`.
 slip_estimator_node:
   ros__parameters:
     observer.tone_ring_correction: true
@@ -14,4 +15,4 @@ mu_max_classifier_node:
   ros__parameters:
     observer.tone_ring_correction: true
     observer.matched_slip: true
-    classifier.shape_curvature_test: false
+    classifier.trust_curvature: true

@@ -111,7 +111,7 @@ mu_max_classifier_node:
     classifier.shape_cov: [0.01195, 0.0, 0.0003646]
     classifier.shape_noise_cov: [0.001695, 0.0, 0.0001968]
     classifier.shape_shrinkage: 0.0
-    classifier.shape_curvature_test: true
+    classifier.trust_curvature: false
     classifier.prior: [0.5, 0.5]
     classifier.shape_sharpness: 1.0
     classifier.unlabelled_gap_std: 0.1

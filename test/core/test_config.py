@@ -117,6 +117,6 @@ def test_the_matched_slip_parameter_file_adds_the_matched_slip_to_the_correction
     ring = load_config(ROOT / 'config' / 'tone_ring_params.yaml')
     both = load_config(ROOT / 'config' / 'matched_slip_params.yaml')
     assert not ring.observer.matched_slip and both.observer.matched_slip
-    assert ring.classifier.shape_curvature_test and not both.classifier.shape_curvature_test
+    assert not ring.classifier.trust_curvature and both.classifier.trust_curvature
     assert both.to_flat() == {**ring.to_flat(), 'observer.matched_slip': True,
-                              'classifier.shape_curvature_test': False}
+                              'classifier.trust_curvature': True}

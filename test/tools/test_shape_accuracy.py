@@ -68,15 +68,16 @@ def test_keeping_the_curvature_the_refinements_inform_beats_the_papers_rule_a_st
 
     On its 28 labelled calibration brakings the leave-one-out test drops the curvature,
     which then decides 27% wrong and leaves 14% undecided on two further seeds. Kept
-    (config/matched_slip_params.yaml), it decides 20% wrong: fewer than the paper's rule
-    does at mu_cut 0.4 (22%), although it decides at less demand.
+    (classifier.trust_curvature in config/matched_slip_params.yaml), it decides 20% wrong:
+    fewer than the paper's rule does at mu_cut 0.4 (22%), although it decides at less
+    demand.
     """
     campaign = load_campaign(ROOT / 'config' / 'campaign_suv.yaml')
     kept = dataclasses.replace(load_config(ROOT / 'config' / 'matched_slip_params.yaml'),
                                vehicle=campaign.vehicle, wheels=campaign.wheels)
-    assert not kept.classifier.shape_curvature_test
+    assert kept.classifier.trust_curvature
     tested = dataclasses.replace(kept, classifier=dataclasses.replace(
-        kept.classifier, shape_curvature_test=True))
+        kept.classifier, trust_curvature=False))
     events = run_events(campaign, {'paper': kept}, [1, 3003, 3004], jobs=1, quiet=True)['paper']
     calibration = events.pop(1)
     tests = [e for seed in events.values() for e in seed]

@@ -398,12 +398,16 @@ class ClassifierParams(ParamGroup):
         '(Schaefer-Strimmer) when larger, so that a few brakings give a well-conditioned one.',
         low=0.0, high=1.0,
     )
-    shape_curvature_test: bool = param(
-        True, "Calibration of method 'shape': keep the curvature only where the calibration "
-        'events, each judged by the classes of the others, score better with it than with the '
-        'slope alone; false keeps it always. On a few dozen brakings the test is noisy: it '
-        'rightly drops a curvature that the tone rings blur, and wrongly one that '
-        'observer.tone_ring_correction and observer.matched_slip make informative.',
+    trust_curvature: bool = param(
+        False, "Calibration of method 'shape', labelled and label-free: trust the curvature "
+        'below mu_cut, as observer.tone_ring_correction and observer.matched_slip make it. '
+        'False: the labelled calibration keeps it only where the calibration events, each '
+        'judged by the classes of the others, score better with it than with the slope '
+        "alone, and the label-free one finds the classes by the slope and sets the "
+        "curvature's class means in the brush model's ratio. True: both keep it, and the "
+        'label-free calibration finds the classes by slope and curvature together. On a few '
+        'dozen brakings the test is noisy: it rightly drops a curvature that the tone rings '
+        'blur, and wrongly one that the refinements make informative.',
     )
     prior: tuple[float, ...] = param(
         (0.5, 0.5), "Prior probability of each class (method 'shape'), from calibration: the "
