@@ -291,6 +291,8 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
         METHODS,
         SCENARIOS,
         accuracy,
+        draw_caption,
+        draw_table_rows,
         drive_summary,
         format_table,
         write_accuracy_report,
@@ -311,11 +313,16 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
         methods=args.method or METHODS, jobs=args.jobs, quiet=args.quiet, drives=drives,
         vehicles=vehicles, calibration_seed=calibration_seed,
         drive_seeds=None if drives is None else [drives.seed + i for i in range(args.seeds)],
+        calibration_draws=args.calibration_draws,
     ))
     print(format_table(document['table']))
     if document.get('traction_table'):
         print()
         print(format_table(document['traction_table']))
+    if caption := draw_caption(document):
+        print()
+        print(caption)
+        print(format_table(draw_table_rows(document)))
     if summary := drive_summary(document):
         print(summary)
     if args.json is not None:
@@ -509,6 +516,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--calibration-seed', type=int, metavar='SEED',
                    help='seed of the labelled calibration campaign (default 1; the '
                    'label-free method sees it without its labels)')
+    p.add_argument('--calibration-draws', type=int, default=1, metavar='N',
+                   help='also calibrate the paper protocol and each further vehicle on the '
+                   'N-1 calibration campaigns after that seed, each scored on the same test '
+                   'seeds, and report the means over the N draws (default 1: none)')
     p.add_argument('--scenario', action='append', choices=ACCURACY_SCENARIOS,
                    help='run only this scenario (repeatable; default all); surface_change: '
                    'the fused road belief on dry -> soapy -> dry drives')

@@ -213,3 +213,35 @@ def test_with_the_tone_ring_correction_each_seed_carries_its_ring_memory() -> No
         assert by_bag[spec.name] == carried.k
         if i:
             assert alone.k != carried.k, 'the memory changed nothing'
+
+
+def test_calibration_draws_average_every_method_over_labelled_calibrations(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    args = ['accuracy', '--seeds', '1', '--scenario', 'paper', '--vehicle', 'none', '--method',
+            'paper', '--method', 'shape', '--quiet', '--jobs', '1']
+    assert main([*args, '--calibration-draws', '0']) == 1
+    assert 'calibration draws must be at least 1' in capsys.readouterr().err
+    # a draw's seed may not be a test seed either
+    assert main([*args, '--calibration-seed', '2002', '--calibration-draws', '2']) == 1
+    assert 'calibration seed 2003 is one of the test seeds' in capsys.readouterr().err
+    out = tmp_path / 'a.json'
+    assert main([*args, '--calibration-draws', '3', '--json', str(out),
+                 '--report', str(tmp_path / 'r')]) == 0
+    printed = capsys.readouterr().out
+    assert 'mean over 3 labelled calibration draws (seeds 1 to 3)' in printed
+    document = json.loads(out.read_text())
+    paper = document['scenarios']['paper']
+    draws = paper['calibration_draws']
+    assert draws['seeds'] == [1, 2, 3]
+    for method in ('paper', 'shape'):
+        cell = draws[method]['0.4']
+        by_draw = cell['error_by_draw']
+        assert len(by_draw) == 3 and cell['draws'] == 3
+        # the first draw is the run of record's own calibration
+        own = paper['results'][method]['0.4']['error_mean_over_seeds']
+        assert by_draw[0] == pytest.approx(own)
+        assert cell['error_mean'] == pytest.approx(sum(by_draw) / 3)
+        assert 0.0 <= cell['undecided_mean'] <= 1.0
+    # the draws are different calibrations: the paper rule's threshold moves with them
+    assert len(set(draws['paper']['0.4']['error_by_draw'])) > 1
+    assert 'labelled calibration draws' in (tmp_path / 'r' / 'accuracy.txt').read_text()

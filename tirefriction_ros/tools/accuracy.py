@@ -462,7 +462,7 @@ def accuracy(
     scenarios: Sequence[str] = SCENARIOS, methods: Sequence[str] = METHODS,
     calibration_seed: int = CALIBRATION_SEED, jobs: int | None = None, quiet: bool = False,
     drives: Campaign | None = None, drive_seeds: Sequence[int] | None = None,
-    vehicles: Mapping[str, Campaign] | None = None,
+    vehicles: Mapping[str, Campaign] | None = None, calibration_draws: int = 1,
 ) -> dict[str, Any]:
     """Run every scenario and method; return the JSON document.
 
@@ -491,10 +491,15 @@ def accuracy(
     vehicles : mapping of str to Campaign, optional
         Further vehicles, scored by `vehicle_accuracy` under the paper's
         protocol with as many seeds. Default none.
+    calibration_draws : int, optional
+        Labelled calibration campaigns, from ``calibration_seed`` on: with more
+        than one, the paper's protocol and each further vehicle also get
+        ``calibration_draws`` (`draw_summary`), every method calibrated on
+        each draw and scored on the same test seeds. Default 1.
     """
     scenarios = [n for n in scenarios if n != DRIVES]
     test_seeds = list(seeds) if seeds is not None else [campaign.seed + i for i in range(5)]
-    check_calibration_seed(calibration_seed, test_seeds)
+    draws = draw_seeds(calibration_seed, calibration_draws, test_seeds)
     document: dict[str, Any] = {
         'seeds': test_seeds, 'calibration_seed': calibration_seed,
         'methods': list(methods), 'mu_cuts': list(TABLE_MU_CUTS), 'scenarios': {},
@@ -513,12 +518,14 @@ def accuracy(
             # one simulation with every aid; each scenario takes what it has
             shared = dataclasses.replace(shared, sensors=dataclasses.replace(
                 shared.sensors, reference_rate_hz=REFERENCE_RATE_HZ, brake_torque=True))
+        extra = draws[1:] if group[0] == 'paper' else []
         events = run_events(shared, {n: setups[n][1] for n in group},
-                            [calibration_seed, *test_seeds], jobs=jobs,
+                            [*draws[:1], *extra, *test_seeds], jobs=jobs,
                             label=f"accuracy {', '.join(group)}", quiet=quiet)
         for name in group:
             scenario_campaign, scenario_config = setups[name]
             by_seed = events[name]
+            further = {seed: by_seed.pop(seed) for seed in extra}
             calibration = by_seed.pop(calibration_seed)
             if name == 'paper':
                 paper_calibration = calibration
@@ -531,11 +538,16 @@ def accuracy(
                 'brake_torque': scenario_campaign.sensors.brake_torque,
                 'results': evaluate_scenario(calibration, by_seed, scenario_config, methods),
             }
+            if further:
+                document['scenarios'][name]['calibration_draws'] = draw_summary(
+                    {calibration_seed: calibration, **further}, by_seed, scenario_config,
+                    methods)
     document['scenarios'] = {n: document['scenarios'][n] for n in scenarios}
     if vehicles:
         document['vehicles'] = vehicle_accuracy(
             vehicles, config, seeds=len(test_seeds), methods=methods,
-            calibration_seed=calibration_seed, jobs=jobs, quiet=quiet)
+            calibration_seed=calibration_seed, jobs=jobs, quiet=quiet,
+            calibration_draws=calibration_draws)
     document['table'] = table_rows(document)
     document['traction_table'] = traction_table_rows(document)
     if drives is not None:
@@ -584,7 +596,7 @@ def fixed_defaults(
 def vehicle_accuracy(
     campaigns: Mapping[str, Campaign], config: EstimatorConfig, *, seeds: int = 5,
     methods: Sequence[str] = METHODS, calibration_seed: int = CALIBRATION_SEED,
-    jobs: int | None = None, quiet: bool = False,
+    jobs: int | None = None, quiet: bool = False, calibration_draws: int = 1,
 ) -> dict[str, Any]:
     """Every method on further vehicles, under the paper's protocol; their part of the JSON.
 
@@ -609,22 +621,26 @@ def vehicle_accuracy(
         Processes; default one per core.
     quiet : bool, optional
         Draw no progress bar.
+    calibration_draws : int, optional
+        As `accuracy`'s. Default 1.
 
     Returns
     -------
     dict
         Per vehicle: its tyre model and mass, ``results`` as `evaluate_scenario`
-        gives them, and ``fixed_defaults``, the shipped parameters uncalibrated.
+        gives them, ``fixed_defaults``, the shipped parameters uncalibrated, and
+        with more than one draw ``calibration_draws`` (`draw_summary`).
     """
     out: dict[str, Any] = {}
     for name, campaign in campaigns.items():
         vehicle_config = dataclasses.replace(config, vehicle=campaign.vehicle,
                                              wheels=campaign.wheels)
         test_seeds = [campaign.seed + i for i in range(seeds)]
-        check_calibration_seed(calibration_seed, test_seeds)
-        by_seed = run_events(campaign, {'paper': vehicle_config}, [calibration_seed, *test_seeds],
+        draws = draw_seeds(calibration_seed, calibration_draws, test_seeds)
+        by_seed = run_events(campaign, {'paper': vehicle_config}, [*draws, *test_seeds],
                              jobs=jobs, label=f'accuracy {name}', quiet=quiet)['paper']
-        calibration = by_seed.pop(calibration_seed)
+        calibrations = {seed: by_seed.pop(seed) for seed in draws}
+        calibration = calibrations[calibration_seed]
         out[name] = {
             'tire_model': campaign.tire_model,
             'mass_kg': campaign.vehicle.mass_kg,
@@ -633,6 +649,69 @@ def vehicle_accuracy(
             'results': evaluate_scenario(calibration, by_seed, vehicle_config, methods),
             'fixed_defaults': fixed_defaults(by_seed, vehicle_config, methods),
         }
+        if len(draws) > 1:
+            out[name]['calibration_draws'] = draw_summary(calibrations, by_seed,
+                                                          vehicle_config, methods)
+    return out
+
+
+def draw_seeds(calibration_seed: int, draws: int, test_seeds: Sequence[int]) -> list[int]:
+    """The seeds of ``draws`` labelled calibration campaigns from ``calibration_seed`` on.
+
+    Raises
+    ------
+    ConfigError
+        If ``draws`` is below 1, or a draw's seed is one of ``test_seeds``.
+
+    Examples
+    --------
+    >>> draw_seeds(1, 3, [2003, 2004])
+    [1, 2, 3]
+    """
+    if draws < 1:
+        msg = f'calibration draws must be at least 1, got {draws}'
+        raise ConfigError(msg)
+    seeds = [calibration_seed + i for i in range(draws)]
+    for seed in seeds:
+        check_calibration_seed(seed, test_seeds)
+    return seeds
+
+
+def draw_summary(
+    calibrations: Mapping[int, Sequence[WheelEvent]], tests: dict[int, list[WheelEvent]],
+    config: EstimatorConfig, methods: Sequence[str],
+) -> dict[str, Any]:
+    """Every method calibrated on each labelled draw, scored on the same ``tests``.
+
+    One draw of 28 calibration brakings moves a method's error by several
+    points, and a ratio of two methods' errors more: the mean over draws is
+    the steadier figure.
+
+    Returns
+    -------
+    dict
+        ``seeds``, the draws' seeds, and per method and table demand (as in
+        ``results``): ``error_mean`` and ``undecided_mean``, each draw's
+        error (`evaluate_scenario`'s mean over the test seeds) and undecided
+        share averaged over the draws that calibrated, ``error_by_draw``
+        (None where a draw did not calibrate) and ``draws`` (those that did).
+    """
+    by_draw = {seed: evaluate_scenario(events, tests, config, methods, TABLE_MU_CUTS)
+               for seed, events in calibrations.items()}
+    out: dict[str, Any] = {'seeds': list(calibrations)}
+    for method in methods:
+        out[method] = {}
+        for mu_cut in TABLE_MU_CUTS:
+            key = f'{mu_cut:g}'
+            cells = [by_draw[seed][method][key] for seed in calibrations]
+            errors = [c.get('error_mean_over_seeds') for c in cells]
+            done = [c for c in cells if 'error_mean_over_seeds' in c]
+            out[method][key] = {
+                'error_mean': _mean([c['error_mean_over_seeds'] for c in done]),
+                'undecided_mean': _mean([c['undecided'] for c in done]),
+                'error_by_draw': errors,
+                'draws': len(done),
+            }
     return out
 
 
@@ -793,6 +872,34 @@ def traction_table_rows(document: dict[str, Any]) -> list[dict[str, str]]:
     return rows
 
 
+def draw_table_rows(document: dict[str, Any]) -> list[dict[str, str]]:
+    """One row per section with calibration draws and method: the means over the draws."""
+    rows = []
+    for name, section in _sections(document).items():
+        draws = section.get('calibration_draws')
+        if draws is None:
+            continue
+        for method in [m for m in draws if m != 'seeds']:
+            row = {'scenario': name, 'method': method}
+            for mu_cut in TABLE_MU_CUTS:
+                r = draws[method][f'{mu_cut:g}']
+                row[f'{mu_cut:g}'] = (
+                    f"{_pct(r['error_mean'])} wrong, {_pct(r['undecided_mean'])} undecided "
+                    f"({r['draws']} of {len(draws['seeds'])} draws)")
+            rows.append(row)
+    return rows
+
+
+def draw_caption(document: dict[str, Any]) -> str:
+    """What `draw_table_rows` shows, or '' without calibration draws."""
+    for section in _sections(document).values():
+        if 'calibration_draws' in section:
+            seeds = section['calibration_draws']['seeds']
+            return (f'mean over {len(seeds)} labelled calibration draws (seeds {seeds[0]} to '
+                    f"{seeds[-1]}), each scored on the same test seeds:")
+    return ''
+
+
 def _cell(r: dict[str, Any]) -> str:
     if 'error' not in r:
         return 'not calibrated'
@@ -853,6 +960,8 @@ def write_accuracy_report(document: dict[str, Any], out: Path) -> list[Path]:
     text = format_table(document['table']) + '\n'
     if document.get('traction_table'):
         text += '\n' + format_table(document['traction_table']) + '\n'
+    if caption := draw_caption(document):
+        text += f'\n{caption}\n' + format_table(draw_table_rows(document)) + '\n'
     summary = drive_summary(document)
     if summary:
         text += f'\n{summary}\n\n' + '\n'.join(drive_brakings(document)) + '\n'
