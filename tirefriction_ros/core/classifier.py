@@ -1223,7 +1223,8 @@ def calibrate_shape_unlabelled(
                f'got {x.shape[0]}')
         raise EstimationError(msg)
     # the classes are found by the slope, the paper's statistic, in a mixture of log k_cut
-    # (slopes rise with mu_max); the curvature's statistics are then learnt given them
+    # (slopes rise with mu_max), or by slope and a trusted curvature together; the
+    # curvature's statistics are then learnt given them
     gap = np.diff(np.log(np.asarray(template.k_mean, dtype=np.float64)))
     statistic = _combined_statistic(x) if template.trust_curvature else x[:, 0]
     r = _slope_mixture(statistic, gap, template.unlabelled_gap_std, iterations)
