@@ -2,10 +2,9 @@
 # (core/tonering.py) and each point's slip averaged with the weights the differentiator gives
 # the deceleration (observer.matched_slip, core/acceleration.py matched_taps), so that slip
 # and mu pass through one filter. With them the curvature below mu_cut is informative, so
-# the calibrations trust it (classifier.trust_curvature): the labelled one keeps it, where
-# its test on a few dozen brakings would drop it from some, and the label-free one finds
-# the classes by slope and curvature together. tirefriction_params.yaml leaves all three
-# off (README). Used alone, the other parameters keep their defaults:
+# the labelled calibration keeps it (classifier.trust_curvature), where its test on a few
+# dozen brakings would drop it from some. tirefriction_params.yaml leaves all three off
+# (README). Used alone, the other parameters keep their defaults:
 # `tirefriction accuracy --params config/matched_slip_params.yaml`.
 slip_estimator_node:
   ros__parameters:

@@ -422,34 +422,3 @@ def test_shape_statistics_must_be_a_covariance() -> None:
     with pytest.raises(ConfigError, match=r'classifier\.shape_mean'):
         ClassifierParams(shape_mean=(0.04, 0.02, 0.03))
 
-
-def test_unlabelled_calibration_trusting_the_curvature_finds_the_classes_better() -> None:
-    from tirefriction_ros.core.classifier import (
-        ShapeClassifier,
-        calibrate_shape,
-        calibrate_shape_unlabelled,
-    )
-
-    # the slopes overlap (log k 0.2 wide about a gap of 0.37); the curvature follows the
-    # secant effect: measured (seed 1) 19.5% wrong from the slope's classes, 13.0% from
-    # slope and curvature together, and 12.6% labelled
-    rng = np.random.default_rng(1)
-    test, k_test, y_test = _secant_events(rng, 400, 600)
-    errors: dict[tuple[str, bool], list[float]] = {}
-    for _ in range(5):
-        train, k, y = _secant_events(rng, 10, 18)
-        for trust in (False, True):
-            template = ClassifierParams(trust_curvature=trust)
-            fitted = {'unlabelled': calibrate_shape_unlabelled(train, template, k,
-                                                                np.full(k.size, 1.0)),
-                      'labelled': calibrate_shape(train, y, template, k, np.full(k.size, 1.0))}
-            for name, params in fitted.items():
-                c = ShapeClassifier(params)
-                d = [c.classify(v, 0.5, 1.0, f) for v, f in zip(k_test, test, strict=True)]
-                pairs = [(x.surface == 'dry', t) for x, t in zip(d, y_test, strict=True)
-                         if x.decided]
-                errors.setdefault((name, trust), []).append(
-                    float(np.mean([p != t for p, t in pairs])))
-    mean = {key: float(np.mean(v)) for key, v in errors.items()}
-    assert mean['unlabelled', True] < 0.8 * mean['unlabelled', False], mean
-    assert mean['unlabelled', True] <= 1.2 * mean['labelled', True], mean

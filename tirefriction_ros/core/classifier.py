@@ -1097,40 +1097,6 @@ def _secant_means(
                       dtype=np.float64)
 
 
-def _robust_standardised(values: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``values`` less their median, over their median absolute deviation (as a std)."""
-    centre = np.median(values)
-    spread = 1.4826 * float(np.median(np.abs(values - centre)))
-    return np.asarray((values - centre) / max(spread, 1e-300), dtype=np.float64)
-
-
-def _combined_statistic(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    r"""One statistic of (log k, b) that parts the classes better than log k alone.
-
-    Both features move with mu_max: log k rises with it and the curvature b
-    falls (the secant effect). Each is standardised robustly (median and
-    median absolute deviation, so that neither scale nor a few wild fits
-    weigh), and the statistic is their difference, rescaled to the robust
-    spread of log k, so that the prior on the classes' gap in log k
-    (`_slope_mixture`) keeps its units. With :math:`R` the robust
-    standardisation and :math:`s_k` the robust spread of log k,
-
-    .. math::
-        z_i = s_k \, R\big(R(\log k)_i - R(b)_i\big) .
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> x = np.array([[3.0, 0.04], [3.1, 0.03], [3.4, 0.01], [3.5, 0.012], [3.3, 0.015]])
-    >>> bool(np.all(np.diff(_combined_statistic(x)[[0, 1, 4, 2]]) > 0))
-    True
-    """
-    combined = _robust_standardised(x[:, 0]) - _robust_standardised(x[:, 1])
-    log_k = x[:, 0]
-    scale = 1.4826 * float(np.median(np.abs(log_k - np.median(log_k))))
-    return np.asarray(_robust_standardised(combined) * scale, dtype=np.float64)
-
-
 def calibrate_shape_unlabelled(
     shape: Sequence[CurvatureFit | None],
     template: ClassifierParams,
@@ -1154,14 +1120,6 @@ def calibrate_shape_unlabelled(
     surfaces' ratio is the secant effect's (`secant_curvature`), the scale
     the tyre's. Where that model explains the curvature no better than one
     mean, the curvature has one mean for all classes and cancels.
-
-    With ``template.trust_curvature`` the curvature helps find the classes:
-    the mixture is of `_combined_statistic`, which falls with b as log k
-    rises, and the curvature's class means are the responsibilities' robust
-    moments, as the slope's are. On the 28 calibration brakings of each
-    vehicle of `tirefriction accuracy` (nine draws, both refinements of the
-    measurement on) a mixture of log k alone misplaces 11% to 19% of them,
-    one of this statistic 10% to 16%.
 
     Parameters
     ----------
@@ -1223,17 +1181,15 @@ def calibrate_shape_unlabelled(
                f'got {x.shape[0]}')
         raise EstimationError(msg)
     # the classes are found by the slope, the paper's statistic, in a mixture of log k_cut
-    # (slopes rise with mu_max), or by slope and a trusted curvature together; the
-    # curvature's statistics are then learnt given them
+    # (slopes rise with mu_max); the curvature's statistics are then learnt given them
     gap = np.diff(np.log(np.asarray(template.k_mean, dtype=np.float64)))
-    statistic = _combined_statistic(x) if template.trust_curvature else x[:, 0]
-    r = _slope_mixture(statistic, gap, template.unlabelled_gap_std, iterations)
+    r = _slope_mixture(x[:, 0], gap, template.unlabelled_gap_std, iterations)
     weight = (r.sum(axis=0) + 1.0) / (x.shape[0] + n_class)
-    curvature = None if template.trust_curvature else _secant_means(
-        x[:, 1], np.exp(-x[:, 0]), r, secant_curvature(template.mu_max, template.mu_cut))
+    curvature = _secant_means(x[:, 1], np.exp(-x[:, 0]), r,
+                              secant_curvature(template.mu_max, template.mu_cut))
     mean, pooled, intensity = _pooled(x, r, curvature)
     cov = _regularised(pooled, intensity, template.shape_shrinkage)
-    if curvature is None and not template.trust_curvature:
+    if curvature is None:
         # a curvature without the secant effect: one mean for all, so that it cancels
         mean[:, 1] = np.mean(x[:, 1])
     cov[0, 1] = cov[1, 0] = 0.0

@@ -399,15 +399,12 @@ class ClassifierParams(ParamGroup):
         low=0.0, high=1.0,
     )
     trust_curvature: bool = param(
-        False, "Calibration of method 'shape', labelled and label-free: trust the curvature "
-        'below mu_cut, as observer.tone_ring_correction and observer.matched_slip make it. '
-        'False: the labelled calibration keeps it only where the calibration events, each '
-        'judged by the classes of the others, score better with it than with the slope '
-        "alone, and the label-free one finds the classes by the slope and sets the "
-        "curvature's class means in the brush model's ratio. True: both keep it, and the "
-        'label-free calibration finds the classes by slope and curvature together. On a few '
-        'dozen brakings the test is noisy: it rightly drops a curvature that the tone rings '
-        'blur, and wrongly one that the refinements make informative.',
+        False, "Labelled calibration of method 'shape': keep the curvature below mu_cut "
+        'always, as observer.tone_ring_correction and observer.matched_slip make it '
+        'informative. False keeps it only where the calibration events, each judged by the '
+        'classes of the others, score better with it than with the slope alone: on a few '
+        'dozen brakings that test is noisy, and it rightly drops a curvature that the tone '
+        'rings blur, and wrongly one that the refinements make informative.',
     )
     prior: tuple[float, ...] = param(
         (0.5, 0.5), "Prior probability of each class (method 'shape'), from calibration: the "
