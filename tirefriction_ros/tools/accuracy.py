@@ -518,15 +518,15 @@ def accuracy(
             # one simulation with every aid; each scenario takes what it has
             shared = dataclasses.replace(shared, sensors=dataclasses.replace(
                 shared.sensors, reference_rate_hz=REFERENCE_RATE_HZ, brake_torque=True))
-        extra = draws[1:] if group[0] == 'paper' else []
+        calibration_seeds = draws if group[0] == 'paper' else draws[:1]
         events = run_events(shared, {n: setups[n][1] for n in group},
-                            [*draws[:1], *extra, *test_seeds], jobs=jobs,
+                            [*calibration_seeds, *test_seeds], jobs=jobs,
                             label=f"accuracy {', '.join(group)}", quiet=quiet)
         for name in group:
             scenario_campaign, scenario_config = setups[name]
             by_seed = events[name]
-            further = {seed: by_seed.pop(seed) for seed in extra}
-            calibration = by_seed.pop(calibration_seed)
+            calibrations = {seed: by_seed.pop(seed) for seed in calibration_seeds}
+            calibration = calibrations[calibration_seed]
             if name == 'paper':
                 paper_calibration = calibration
             document['scenarios'][name] = {
@@ -538,10 +538,10 @@ def accuracy(
                 'brake_torque': scenario_campaign.sensors.brake_torque,
                 'results': evaluate_scenario(calibration, by_seed, scenario_config, methods),
             }
-            if further:
+            if len(calibrations) > 1:
                 document['scenarios'][name]['calibration_draws'] = draw_summary(
-                    {calibration_seed: calibration, **further}, by_seed, scenario_config,
-                    methods)
+                    calibrations, by_seed, scenario_config, methods,
+                    document['scenarios'][name]['results'])
     document['scenarios'] = {n: document['scenarios'][n] for n in scenarios}
     if vehicles:
         document['vehicles'] = vehicle_accuracy(
@@ -650,8 +650,8 @@ def vehicle_accuracy(
             'fixed_defaults': fixed_defaults(by_seed, vehicle_config, methods),
         }
         if len(draws) > 1:
-            out[name]['calibration_draws'] = draw_summary(calibrations, by_seed,
-                                                          vehicle_config, methods)
+            out[name]['calibration_draws'] = draw_summary(
+                calibrations, by_seed, vehicle_config, methods, out[name]['results'])
     return out
 
 
@@ -679,13 +679,14 @@ def draw_seeds(calibration_seed: int, draws: int, test_seeds: Sequence[int]) -> 
 
 def draw_summary(
     calibrations: Mapping[int, Sequence[WheelEvent]], tests: dict[int, list[WheelEvent]],
-    config: EstimatorConfig, methods: Sequence[str],
+    config: EstimatorConfig, methods: Sequence[str], record: dict[str, Any],
 ) -> dict[str, Any]:
     """Every method calibrated on each labelled draw, scored on the same ``tests``.
 
     One draw of 28 calibration brakings moves a method's error by several
     points, and a ratio of two methods' errors more: the mean over draws is
-    the steadier figure.
+    the steadier figure. The first draw is the run of record's, whose
+    `evaluate_scenario` results ``record`` already holds every table demand.
 
     Returns
     -------
@@ -696,8 +697,10 @@ def draw_summary(
         share averaged over the draws that calibrated, ``error_by_draw``
         (None where a draw did not calibrate) and ``draws`` (those that did).
     """
-    by_draw = {seed: evaluate_scenario(events, tests, config, methods, TABLE_MU_CUTS)
-               for seed, events in calibrations.items()}
+    first, *others = calibrations
+    by_draw = {first: record, **{seed: evaluate_scenario(calibrations[seed], tests, config,
+                                                         methods, TABLE_MU_CUTS)
+                                 for seed in others}}
     out: dict[str, Any] = {'seeds': list(calibrations)}
     for method in methods:
         out[method] = {}
