@@ -1,41 +1,58 @@
-"""bag_recorder_node as its own process: a signal mid-stream loses no recorded message."""
+"""bag_recorder_node as its own process: a signal mid-stream or a stall loses no message."""
 
 from __future__ import annotations
 
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import IO, TYPE_CHECKING
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_fixtures import spin_until
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from tirefriction_ros.bagio import make_typestore
-from tirefriction_ros.nodes.common import LATCHED_QOS, ns_to_stamp
+from tirefriction_ros.nodes.bag_recorder_node import QUEUE_DEPTH, BagRecorderNode
+from tirefriction_ros.nodes.common import EVENT_QOS, LATCHED_QOS, ns_to_stamp
+from tirefriction_ros.nodes.mu_max_classifier_node import MuMaxClassifierNode
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
 
     from rclpy.context import Context
 
 RECORDER = Path(sys.executable).with_name('bag_recorder_node')
 WHEELS = '/vehicle/wheel_speeds'
 TRUTH = '/vehicle/truth/mu_max'
+DECISIONS = '/tirefriction/road_estimate'
 T0 = 1_700_000_000_000_000_000
 PERIOD_S = 0.01
 #: Messages sent in the last this many seconds before the signal may be missing.
 GRACE_S = 0.1
 
 
+
+
+def start_recorder(bag: Path, topics: Sequence[str], log: IO[str]) -> subprocess.Popen[bytes]:
+    """The recorder as its own process, recording ``topics`` to ``bag``, its output to ``log``."""
+    return subprocess.Popen(
+        [str(RECORDER), '--ros-args', '-p', f'output:={bag}',
+         '-p', f"topics:=[{', '.join(repr(t) for t in topics)}]"],
+        stdout=log, stderr=subprocess.STDOUT,
+    )
 
 
 def bag_stamps(bag: Path) -> tuple[dict[str, list[int]], dict[str, int]]:
@@ -56,17 +73,110 @@ def bag_stamps(bag: Path) -> tuple[dict[str, list[int]], dict[str, int]]:
     return stamps, counts
 
 
+def decision(i: int) -> DiagnosticArray:
+    """A stand-in road estimate, numbered ``i``."""
+    return DiagnosticArray(status=[DiagnosticStatus(name='tirefriction: road estimate',
+                                                    message=str(i))])
+
+
+def bag_decisions(bag: Path) -> list[str]:
+    """The numbers of the stand-in road estimates in ``bag``, in recorded order."""
+    with AnyReader([bag], default_typestore=make_typestore()) as reader:
+        return [reader.deserialize(raw, c.msgtype).status[0].message
+                for c, _, raw in reader.messages() if c.topic == DECISIONS]
+
+
+def test_drain_writes_the_messages_waiting_at_the_stop(ros_context: Context,
+                                                       tmp_path: Path) -> None:
+    """What the executor had not served yet when the node stopped still reaches the bag."""
+    bag = tmp_path / 'recording'
+    probe = Node('recorder_probe', context=ros_context)
+    reliable = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+    wheels = probe.create_publisher(JointState, WHEELS, reliable)
+    decisions = probe.create_publisher(DiagnosticArray, DECISIONS, EVENT_QOS)
+    recorder = BagRecorderNode(context=ros_context, parameter_overrides=[
+        Parameter('output', value=str(bag)), Parameter('topics', value=[WHEELS, DECISIONS])])
+    try:
+        deadline = time.monotonic() + 10.0
+        while len(recorder.stats) < 2 and time.monotonic() < deadline:
+            recorder.discover()  # the recorder is never spun: nothing is served
+            time.sleep(0.05)
+        assert spin_until(SingleThreadedExecutor(context=ros_context), lambda: (
+            wheels.get_subscription_count() == decisions.get_subscription_count() == 1))
+        n = 300
+        for i in range(n):
+            msg = JointState(name=['wheel_fl'], velocity=[float(i)])
+            ns_to_stamp(T0 + i * 1_000_000, msg.header.stamp)
+            wheels.publish(msg)
+            if i % 100 == 99:
+                decisions.publish(decision(i // 100))
+        for publisher in (wheels, decisions):
+            assert publisher.wait_for_all_acked(Duration(seconds=10))
+        assert recorder.drain() == n + 3
+        assert recorder.drain() == 0
+    finally:
+        recorder.destroy_node()
+        probe.destroy_node()
+    stamps, counts = bag_stamps(bag)
+    assert stamps['rosbags'] == [T0 % 1_000_000_000 + i * 1_000_000 for i in range(n)]
+    assert bag_decisions(bag) == ['0', '1', '2']
+    assert counts == {WHEELS: n, DECISIONS: 3}
+
+
+def test_a_recorder_that_stalls_loses_no_decision(ros_context: Context, tmp_path: Path) -> None:
+    """Stopped while a flood and the decisions are sent, then stopped for good at once.
+
+    The flood overflows what the stalled reader's transport holds, so samples
+    are dropped and sent again; a decision is sent again only if the
+    publisher still has it (`EVENT_QOS`), and the backlog the executor has not
+    served at the signal is written before the bag is closed.
+    """
+    bag = tmp_path / 'recording'
+    log = (tmp_path / 'recorder.log').open('w')
+    process = start_recorder(bag, [WHEELS, DECISIONS], log)
+    probe = Node('recorder_probe', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(probe)
+    n, every = 900, 90
+    try:
+        reliable = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+        wheels = probe.create_publisher(JointState, WHEELS, reliable)
+        decisions = probe.create_publisher(DiagnosticArray, DECISIONS, EVENT_QOS)
+        assert spin_until(executor, lambda: (
+            wheels.get_subscription_count() == decisions.get_subscription_count() == 1), 30.0), \
+            'the recorder did not subscribe'
+        process.send_signal(signal.SIGSTOP)
+        for i in range(n):
+            msg = JointState(name=['wheel_fl'], velocity=[float(i)] * 64)
+            ns_to_stamp(T0 + i * 1_000_000, msg.header.stamp)
+            wheels.publish(msg)
+            if i % every == every - 1:
+                decisions.publish(decision(i // every))
+        process.send_signal(signal.SIGCONT)
+        for publisher in (wheels, decisions):
+            assert publisher.wait_for_all_acked(Duration(seconds=60))
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=60) == 0, (tmp_path / 'recorder.log').read_text()
+    finally:
+        if process.poll() is None:
+            process.send_signal(signal.SIGCONT)
+            process.kill()
+        log.close()
+        executor.remove_node(probe)
+        probe.destroy_node()
+    stamps, counts = bag_stamps(bag)
+    assert bag_decisions(bag) == [str(i) for i in range(n // every)]
+    assert stamps['rosbags'] == [T0 % 1_000_000_000 + i * 1_000_000 for i in range(n)]
+    assert counts == {WHEELS: n, DECISIONS: n // every}
+
+
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_signal_closes_bag_with_every_message(
     ros_context: Context, tmp_path: Path, signum: signal.Signals
 ) -> None:
     bag = tmp_path / 'recording'
     log = (tmp_path / 'recorder.log').open('w')
-    process = subprocess.Popen(
-        [str(RECORDER), '--ros-args', '-p', f'output:={bag}',
-         '-p', f"topics:=['{WHEELS}', '{TRUTH}']"],
-        stdout=log, stderr=subprocess.STDOUT,
-    )
+    process = start_recorder(bag, [WHEELS, TRUTH], log)
     probe = Node('recorder_probe', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(probe)
@@ -110,15 +220,49 @@ def test_signal_closes_bag_with_every_message(
     assert counts[TRUTH] == 1
 
 
+def test_the_classifier_stops_once_a_stalled_recorder_has_its_last_decision(
+        ros_context: Context, tmp_path: Path) -> None:
+    bag = tmp_path / 'recording'
+    log = (tmp_path / 'recorder.log').open('w')
+    process = start_recorder(bag, [DECISIONS], log)
+    classifier = MuMaxClassifierNode(context=ros_context, upstream=False)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(classifier)
+    resumed: list[float] = []
+
+    def resume() -> None:
+        resumed.append(time.monotonic())
+        process.send_signal(signal.SIGCONT)
+
+    try:
+        assert spin_until(executor, lambda: classifier.road_pub.get_subscription_count() == 1,
+                          30.0), 'the recorder did not subscribe'
+        classifier.road_pub.publish(decision(0))
+        # acknowledged: the recorder's side of the match is complete too
+        assert classifier.road_pub.wait_for_all_acked(Duration(seconds=30))
+        process.send_signal(signal.SIGSTOP)
+        classifier.road_pub.publish(decision(1))
+        threading.Timer(1.0, resume).start()
+        executor.remove_node(classifier)
+        classifier.destroy_node()
+        destroyed_at = time.monotonic()
+        assert resumed and destroyed_at > resumed[0], 'destroyed before the recorder could ack'
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=30) == 0, (tmp_path / 'recorder.log').read_text()
+    finally:
+        if process.poll() is None:
+            process.send_signal(signal.SIGCONT)
+            process.kill()
+        log.close()
+    assert bag_decisions(bag) == ['0', '1']
+
+
 def test_sigkill_loses_at_most_the_last_flush_period(ros_context: Context, tmp_path: Path) -> None:
     """A recorder killed outright: after `tirefriction reindex`, both readers hold every
     message published more than 1 s before the kill (the flush period is 0.5 s)."""
     bag = tmp_path / 'recording'
     log = (tmp_path / 'recorder.log').open('w')
-    process = subprocess.Popen(
-        [str(RECORDER), '--ros-args', '-p', f'output:={bag}', '-p', f"topics:=['{WHEELS}']"],
-        stdout=log, stderr=subprocess.STDOUT,
-    )
+    process = start_recorder(bag, [WHEELS], log)
     probe = Node('recorder_probe', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(probe)

@@ -9,7 +9,9 @@ receive time on the node's ROS clock, so with ``use_sim_time`` it is the
 simulated time. Header stamps stay inside the messages.
 
 SIGINT and SIGTERM end the node the same way: the signal only sets a flag,
-the message in hand is written whole, and the bag is closed (summary,
+the message in hand is written whole, the messages already waiting in the
+subscriptions are written too (`BagRecorderNode.drain`: on a busy machine
+the executor may be seconds behind), and the bag is closed (summary,
 ``metadata.yaml``, chunk CRCs) before the process exits. Against SIGKILL or
 a power loss, the pending chunk goes to disk at least every
 ``flush_period_s`` (0.5 s by default), on a wall-time timer that runs even
@@ -173,6 +175,31 @@ class BagRecorderNode(Node):
         stats.meter.tick()
         stats.bytes += len(data)
 
+    def drain(self) -> int:
+        """Write the messages already waiting in the subscriptions; return how many.
+
+        They are taken straight from each subscription, at most `QUEUE_DEPTH`
+        per topic (what its history can hold, so a publisher that goes on
+        cannot keep the node here), and written in the order they were
+        received. Called once the node stops spinning.
+        """
+        waiting: list[tuple[int, str, _Recorded, bytes]] = []
+        for topic, stats in self.stats.items():
+            sub = stats.subscription
+            if sub is None:
+                continue
+            for _ in range(QUEUE_DEPTH):
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                data, info = taken
+                waiting.append((info['received_timestamp'], topic, stats, data))
+        waiting.sort(key=lambda w: w[0])
+        for _, topic, stats, data in waiting:
+            self._write(topic, stats, data)
+        return len(waiting)
+
     def report(self) -> tuple[int, str, dict[str, Any]]:
         """Health for `Diagnostics`: level, message and values."""
         missing = [t for t in self.topics if t not in self.stats]
@@ -222,6 +249,8 @@ def main(args: Sequence[str] | None = None) -> None:
         node.get_logger().info('started')  # as `run_nodes` logs it
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
+        if rclpy.ok():
+            node.get_logger().info(f'wrote {node.drain()} waiting messages at the stop')
     except ExternalShutdownException:
         pass  # a launch shutdown is a normal exit
     except ConfigError as err:

@@ -103,6 +103,46 @@ LATCHED_QOS = QoSProfile(
     reliability=QoSReliabilityPolicy.RELIABLE,
     durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
 )
+#: One message per braking event, the decisions: latched as well, with a history deep enough
+#: that a reader which stalls gets every event once it catches up. At depth 1 a decision that
+#: a stalled reader had not yet acknowledged was replaced by the next one: the demo's
+#: recorder, stopped for 0.6 s of every 1.6 s, lost 7 of 28. A late joiner gets as many of the
+#: last `EVENT_HISTORY` as its own depth holds.
+EVENT_HISTORY = 100
+EVENT_QOS = QoSProfile(
+    history=QoSHistoryPolicy.KEEP_LAST,
+    depth=EVENT_HISTORY,
+    reliability=QoSReliabilityPolicy.RELIABLE,
+    durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+#: Longest wait at a node's stop for subscribers to acknowledge what it published, s. A reader
+#: that resumed after a stall got a message it had missed up to 6 s later (two heartbeats of
+#: Fast DDS, 3 s apart).
+ACK_TIMEOUT_S = 10.0
+
+
+def wait_for_acknowledgement(node: Node, publishers: Sequence[Publisher], what: str) -> bool:
+    """Wait until reliable subscribers have acknowledged everything ``publishers`` sent.
+
+    A subscriber that dropped a message (its process stalled) gets it again
+    after the publisher's next heartbeats; a node destroyed before then
+    loses it for that subscriber. No wait when all is acknowledged, at most
+    `ACK_TIMEOUT_S` otherwise, with a log line naming ``what`` is waited for.
+    Returns whether everything was acknowledged.
+    """
+    if not node.context.ok() or all(p.wait_for_all_acked(Duration(seconds=0)) for p in publishers):
+        return True
+    node.get_logger().info(f'waiting for subscribers to acknowledge the last {what}')
+    deadline = time.monotonic() + ACK_TIMEOUT_S
+    # in short slices: the wait holds the GIL
+    while not all(p.wait_for_all_acked(Duration(seconds=0.1)) for p in publishers):
+        if time.monotonic() > deadline:
+            node.get_logger().warning(
+                f'a subscriber did not acknowledge all of the {what} in {ACK_TIMEOUT_S:g} s')
+            return False
+    return True
 
 
 def stamp_to_ns(stamp: Time) -> int:

@@ -107,6 +107,7 @@ from tirefriction_ros.interfaces import (
     ns_to_seconds_text,
 )
 from tirefriction_ros.nodes.common import (
+    EVENT_QOS,
     LATCHED_QOS,
     OK,
     PIPELINE_QOS,
@@ -116,6 +117,7 @@ from tirefriction_ros.nodes.common import (
     ns_to_stamp,
     run,
     stamp_to_ns,
+    wait_for_acknowledgement,
 )
 from tirefriction_ros.nodes.names import MU_MAX_CLASSIFIER_NODE
 
@@ -222,7 +224,7 @@ class MuMaxClassifierNode(EstimatorNode):
         self._last_stamp_ns: int | None = None
         self.sample_rate = RateMeter()
         self.k_cut_pub = self.create_publisher(Vector3Stamped, K_CUT_TOPIC, PIPELINE_QOS)
-        self.road_pub = self.create_publisher(DiagnosticArray, ROAD_ESTIMATE_TOPIC, LATCHED_QOS)
+        self.road_pub = self.create_publisher(DiagnosticArray, ROAD_ESTIMATE_TOPIC, EVENT_QOS)
         self.mu_max_pub = self.create_publisher(Vector3Stamped, MU_MAX_TOPIC, LATCHED_QOS)
         self.surface_pub = self.create_publisher(String, SURFACE_TOPIC, LATCHED_QOS)
         self.belief_pub = self.create_publisher(DiagnosticArray, ROAD_BELIEF_TOPIC, LATCHED_QOS)
@@ -454,6 +456,11 @@ class MuMaxClassifierNode(EstimatorNode):
         if self.last_decision is None:
             return OK, 'no decision yet', values
         return OK, road_estimate_status(self.last_decision).message, values
+
+    def destroy_node(self) -> None:
+        """Let reliable subscribers get the decisions they missed, then destroy the node."""
+        wait_for_acknowledgement(self, [self.road_pub, self.k_cut_pub], 'decisions')
+        super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> None:

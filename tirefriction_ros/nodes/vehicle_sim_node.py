@@ -60,6 +60,7 @@ from tirefriction_ros.nodes.common import (
     ns_to_stamp,
     run,
     sensor_qos,
+    wait_for_acknowledgement,
 )
 from tirefriction_ros.nodes.names import VEHICLE_SIM_NODE
 from tirefriction_ros.resources import default_campaign_path
@@ -243,8 +244,13 @@ class VehicleSimNode(Node):
             )
 
     def _exit(self) -> None:
+        self._acknowledged()
         # ends the spin loop of `run`, which then destroys the node
         rclpy.try_shutdown(context=self.context)
+
+    def _acknowledged(self) -> None:
+        streams = (self.wheel_publisher, self.imu_publisher, self.truth_publisher)
+        wait_for_acknowledgement(self, [p for p in streams if p is not None], 'vehicle data')
 
     def _publish_wheels(self, p: _Playing, i: int) -> None:
         rec = p.event.recording
@@ -291,13 +297,18 @@ class VehicleSimNode(Node):
         }
 
     def destroy_node(self) -> None:
-        """Stop the background simulation (waiting at most 1 s), then destroy the node."""
+        """Stop the simulation, let subscribers get what they missed, destroy the node.
+
+        The simulation gets at most 1 s to stop; the subscribers, see
+        `wait_for_acknowledgement`.
+        """
         if self.simulation.running:
             if self.simulation.stop(timeout_s=1.0):
                 self.get_logger().info('simulation stopped before the campaign was simulated')
             else:
                 # a daemon thread: it does not keep the process alive
                 self.get_logger().warning('simulation thread did not stop within 1 s')
+        self._acknowledged()
         super().destroy_node()
 
 
