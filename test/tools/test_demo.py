@@ -6,11 +6,18 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
 from tirefriction_ros.core.errors import ConfigError
-from tirefriction_ros.tools.demo import MARKER, child_environment, pipeline_argv, prepare
+from tirefriction_ros.tools.demo import (
+    MARKER,
+    child_environment,
+    compare,
+    pipeline_argv,
+    prepare,
+)
 
 
 def test_prepare_replaces_a_demo_output_but_refuses_other_folders(tmp_path: Path) -> None:
@@ -41,6 +48,24 @@ def test_demo_runs_live_and_agrees_with_offline(tmp_path: Path) -> None:
     assert (out / 'recording' / 'metadata.yaml').exists()
     assert len(list((out / 'report').glob('*.png'))) == 3
     assert 'live decisions equal to the offline evaluation' in result.stdout
+
+
+def test_a_decision_missing_from_the_recording_costs_one_event() -> None:
+    def offline(t_end: float, surface: str | None, k: float) -> SimpleNamespace:
+        return SimpleNamespace(t_end=t_end, k=k, decision=SimpleNamespace(surface=surface))
+
+    result = SimpleNamespace(estimates=[offline(4.5, 'dry', 80.0), offline(9.25, None, 30.0),
+                                        offline(13.5, 'lubricated', 20.0),
+                                        offline(17.0, None, float('nan'))])
+    live = [{'t_end': '4.500000000', 'surface': 'dry', 'k': '80.0'},
+            # 9.25 is missing; 13.5 disagrees on the surface
+            {'t_end': '13.500000000', 'surface': 'dry', 'k': '20.0'},
+            {'t_end': '17.000000000', 'surface': '', 'k': ''}]
+    assert compare(live, result) == (2, 4)  # type: ignore[arg-type]
+    live[1]['surface'] = 'lubricated'
+    assert compare(live, result) == (3, 4)  # type: ignore[arg-type]
+    live[1]['k'] = '20.1'
+    assert compare(live, result) == (2, 4)  # type: ignore[arg-type]
 
 
 def test_child_environment_stays_on_this_machine(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -10,6 +10,7 @@ offline ones, event for event.
 
 from __future__ import annotations
 
+import bisect
 import os
 import shutil
 import signal
@@ -49,6 +50,9 @@ LOSSLESS_DEPTH = 1000
 DECISION_LOG = 'mu_max_classifier_node]: wheel_'
 #: Longest wait for the pipeline to decide the last event after the vehicle is done, s.
 DECISION_TIMEOUT_S = 120.0
+#: Longest wait for a process to exit after SIGINT, s: the pipeline waits for its last
+#: decisions to be acknowledged, and the recorder writes its backlog before it closes the bag.
+STOP_TIMEOUT_S = 60.0
 
 
 def executable(name: str) -> str:
@@ -132,12 +136,12 @@ class Processes:
         return proc
 
     def stop(self) -> None:
-        """SIGINT each process, last started first; kill what does not exit in 15 s."""
+        """SIGINT each process, last started first; kill what does not exit in time."""
         for _, proc in reversed(self.running):
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
             try:
-                proc.wait(timeout=15)
+                proc.wait(timeout=STOP_TIMEOUT_S)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
@@ -201,15 +205,24 @@ def run_live(out: Path, events: int, rate: float, params_file: Path | None = Non
 
 
 def compare(live: Sequence[dict[str, str]], result: BagResult) -> tuple[int, int]:
-    """Count the offline events whose live decision is the same: (agreeing, total)."""
+    """Count the offline events whose live decision is the same: (agreeing, total).
+
+    Each offline event is matched with the live decision that ends at the
+    same time, so a decision missing from the recording costs one event, not
+    the ones after it.
+    """
+    ends = sorted((float(values['t_end']), i) for i, values in enumerate(live))
     agree = 0
-    for values, event in zip(live, result.estimates, strict=False):
-        same_time = abs(float(values['t_end']) - event.t_end) < 1e-6
+    for event in result.estimates:
+        at = bisect.bisect_left(ends, (event.t_end - 1e-6, -1))
+        if at == len(ends) or abs(ends[at][0] - event.t_end) >= 1e-6:
+            continue
+        values = live[ends[at][1]]
         same_surface = values['surface'] == (event.decision.surface or '')
         k_live = float(values['k']) if values['k'] else float('nan')
         same_k = abs(k_live - event.k) <= 1e-9 * abs(event.k) or (k_live != k_live
                                                                    and event.k != event.k)
-        agree += same_time and same_surface and same_k
+        agree += same_surface and same_k
     return agree, max(len(live), len(result.estimates))
 
 
