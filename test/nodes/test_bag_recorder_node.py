@@ -55,6 +55,17 @@ def start_recorder(bag: Path, topics: Sequence[str], log: IO[str]) -> subprocess
     )
 
 
+def stop(process: subprocess.Popen[bytes]) -> None:
+    """SIGSTOP ``process`` and wait until it is stopped: no thread of it runs from here on."""
+    process.send_signal(signal.SIGSTOP)
+    stat = Path(f'/proc/{process.pid}/stat')
+    deadline = time.monotonic() + 10.0
+    # the state follows the parenthesised command name
+    while stat.read_text().rpartition(')')[2].split()[0] != 'T':
+        assert time.monotonic() < deadline, 'the recorder did not stop'
+        time.sleep(0.001)
+
+
 def bag_stamps(bag: Path) -> tuple[dict[str, list[int]], dict[str, int]]:
     """Header stamps of the wheel speeds, by reader, and message counts per topic."""
     stamps: dict[str, list[int]] = {}
@@ -145,7 +156,7 @@ def test_a_recorder_that_stalls_loses_no_decision(ros_context: Context, tmp_path
         assert spin_until(executor, lambda: (
             wheels.get_subscription_count() == decisions.get_subscription_count() == 1), 30.0), \
             'the recorder did not subscribe'
-        process.send_signal(signal.SIGSTOP)
+        stop(process)
         for i in range(n):
             msg = JointState(name=['wheel_fl'], velocity=[float(i)] * 64)
             ns_to_stamp(T0 + i * 1_000_000, msg.header.stamp)
@@ -240,7 +251,7 @@ def test_the_classifier_stops_once_a_stalled_recorder_has_its_last_decision(
         classifier.road_pub.publish(decision(0))
         # acknowledged: the recorder's side of the match is complete too
         assert classifier.road_pub.wait_for_all_acked(Duration(seconds=30))
-        process.send_signal(signal.SIGSTOP)
+        stop(process)
         classifier.road_pub.publish(decision(1))
         threading.Timer(1.0, resume).start()
         executor.remove_node(classifier)
