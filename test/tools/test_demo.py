@@ -9,7 +9,9 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+import yaml
 
+from tirefriction_ros.bagio import read_road_estimates
 from tirefriction_ros.core.errors import ConfigError
 from tirefriction_ros.tools.demo import (
     MARKER,
@@ -34,6 +36,22 @@ def test_prepare_replaces_a_demo_output_but_refuses_other_folders(tmp_path: Path
     assert (mine / 'keep.txt').exists()
 
 
+def demo_evidence(out: Path, summary: dict[str, object]) -> str:
+    """What a failed demo leaves to read: the summary, the recorded counts, the logs' ends."""
+    lines = [f'summary: {summary}']
+    metadata = out / 'recording' / 'metadata.yaml'
+    if metadata.exists():
+        info = yaml.safe_load(metadata.read_text())['rosbag2_bagfile_information']
+        lines.append('recorded: ' + ', '.join(
+            f"{t['topic_metadata']['name']} {t['message_count']}"
+            for t in info['topics_with_message_count']))
+        live = read_road_estimates(out / 'recording')
+        lines.append('live decisions end at: ' + ' '.join(v['t_end'] for v in live))
+    for log in sorted((out / 'logs').glob('*.log')):
+        lines += [f'--- {log.name}', *log.read_text().splitlines()[-8:]]
+    return '\n'.join(lines)
+
+
 def test_demo_runs_live_and_agrees_with_offline(tmp_path: Path) -> None:
     out = tmp_path / 'demo'
     exe = Path(sys.executable).with_name('tirefriction')
@@ -42,9 +60,10 @@ def test_demo_runs_live_and_agrees_with_offline(tmp_path: Path) -> None:
                             capture_output=True, text=True, timeout=1200, check=False)
     assert result.returncode == 0, result.stdout + result.stderr
     summary = json.loads((out / 'evaluation.json').read_text())['summary']
-    assert summary['events'] == summary['live_decisions'] == 28
-    assert summary['live_equals_offline'] == summary['compared'] == 28
-    assert summary['accuracy'] >= 0.7  # thresholds calibrated on another seed
+    evidence = demo_evidence(out, summary)
+    assert summary['events'] == summary['live_decisions'] == 28, evidence
+    assert summary['live_equals_offline'] == summary['compared'] == 28, evidence
+    assert summary['accuracy'] >= 0.7, evidence  # thresholds calibrated on another seed
     assert (out / 'recording' / 'metadata.yaml').exists()
     assert len(list((out / 'report').glob('*.png'))) == 3
     assert 'live decisions equal to the offline evaluation' in result.stdout
