@@ -19,7 +19,8 @@ that entry it counts as 0). Publishes:
   live event: frame_id = wheel, x = current k (NaN before a fit), y = delta,
   z = friction demand so far; for observers, so published while
   ``publish_intermediate`` is true and it has subscribers;
-- ``/tirefriction/road_estimate`` (diagnostic_msgs/DiagnosticArray, latched),
+- ``/tirefriction/road_estimate`` (diagnostic_msgs/DiagnosticArray, latched with the last
+  100 events),
   per event, stamped with the event's last sample: one DiagnosticStatus named
   ``tirefriction: road estimate``, also sent once to ``/diagnostics``;
 - ``/tirefriction/mu_max`` (geometry_msgs/Vector3Stamped, latched): frame_id =
