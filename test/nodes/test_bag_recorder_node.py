@@ -46,13 +46,32 @@ GRACE_S = 0.1
 
 
 
-def start_recorder(bag: Path, topics: Sequence[str], log: IO[str]) -> subprocess.Popen[bytes]:
-    """The recorder as its own process, recording ``topics`` to ``bag``, its output to ``log``."""
-    return subprocess.Popen(
+def start_recorder(tmp_path: Path, topics: Sequence[str]
+                   ) -> tuple[Path, IO[str], subprocess.Popen[bytes]]:
+    """The recorder as its own process, recording ``topics``: its bag, log and process."""
+    bag = tmp_path / 'recording'
+    log = (tmp_path / 'recorder.log').open('w')
+    process = subprocess.Popen(
         [str(RECORDER), '--ros-args', '-p', f'output:={bag}',
          '-p', f"topics:=[{', '.join(repr(t) for t in topics)}]"],
         stdout=log, stderr=subprocess.STDOUT,
     )
+    return bag, log, process
+
+
+def interrupt(process: subprocess.Popen[bytes], log: Path) -> None:
+    """SIGINT ``process``; it must exit with status 0 (``log`` says why not)."""
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=60) == 0, log.read_text()
+
+
+def end(process: subprocess.Popen[bytes], log: IO[str]) -> None:
+    """Kill ``process`` if it still runs, stopped or not, then close its log."""
+    if process.poll() is None:
+        process.send_signal(signal.SIGCONT)
+        process.kill()
+        process.wait()
+    log.close()
 
 
 def stop(process: subprocess.Popen[bytes]) -> None:
@@ -142,9 +161,7 @@ def test_a_recorder_that_stalls_loses_no_decision(ros_context: Context, tmp_path
     publisher still has it (`EVENT_QOS`), and the backlog the executor has not
     served at the signal is written before the bag is closed.
     """
-    bag = tmp_path / 'recording'
-    log = (tmp_path / 'recorder.log').open('w')
-    process = start_recorder(bag, [WHEELS, DECISIONS], log)
+    bag, log, process = start_recorder(tmp_path, [WHEELS, DECISIONS])
     probe = Node('recorder_probe', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(probe)
@@ -166,13 +183,9 @@ def test_a_recorder_that_stalls_loses_no_decision(ros_context: Context, tmp_path
         process.send_signal(signal.SIGCONT)
         for publisher in (wheels, decisions):
             assert publisher.wait_for_all_acked(Duration(seconds=60))
-        process.send_signal(signal.SIGINT)
-        assert process.wait(timeout=60) == 0, (tmp_path / 'recorder.log').read_text()
+        interrupt(process, tmp_path / 'recorder.log')
     finally:
-        if process.poll() is None:
-            process.send_signal(signal.SIGCONT)
-            process.kill()
-        log.close()
+        end(process, log)
         executor.remove_node(probe)
         probe.destroy_node()
     stamps, counts = bag_stamps(bag)
@@ -185,9 +198,7 @@ def test_a_recorder_that_stalls_loses_no_decision(ros_context: Context, tmp_path
 def test_signal_closes_bag_with_every_message(
     ros_context: Context, tmp_path: Path, signum: signal.Signals
 ) -> None:
-    bag = tmp_path / 'recording'
-    log = (tmp_path / 'recorder.log').open('w')
-    process = start_recorder(bag, [WHEELS, TRUTH], log)
+    bag, log, process = start_recorder(tmp_path, [WHEELS, TRUTH])
     probe = Node('recorder_probe', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(probe)
@@ -212,9 +223,7 @@ def test_signal_closes_bag_with_every_message(
                 signalled_at = time.monotonic()
         assert process.wait(timeout=15) == 0, (tmp_path / 'recorder.log').read_text()
     finally:
-        if process.poll() is None:
-            process.kill()
-        log.close()
+        end(process, log)
         executor.remove_node(probe)
         probe.destroy_node()
     assert signalled_at is not None
@@ -233,9 +242,7 @@ def test_signal_closes_bag_with_every_message(
 
 def test_the_classifier_stops_once_a_stalled_recorder_has_its_last_decision(
         ros_context: Context, tmp_path: Path) -> None:
-    bag = tmp_path / 'recording'
-    log = (tmp_path / 'recorder.log').open('w')
-    process = start_recorder(bag, [DECISIONS], log)
+    bag, log, process = start_recorder(tmp_path, [DECISIONS])
     classifier = MuMaxClassifierNode(context=ros_context, upstream=False)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(classifier)
@@ -258,22 +265,16 @@ def test_the_classifier_stops_once_a_stalled_recorder_has_its_last_decision(
         classifier.destroy_node()
         destroyed_at = time.monotonic()
         assert resumed and destroyed_at > resumed[0], 'destroyed before the recorder could ack'
-        process.send_signal(signal.SIGINT)
-        assert process.wait(timeout=30) == 0, (tmp_path / 'recorder.log').read_text()
+        interrupt(process, tmp_path / 'recorder.log')
     finally:
-        if process.poll() is None:
-            process.send_signal(signal.SIGCONT)
-            process.kill()
-        log.close()
+        end(process, log)
     assert bag_decisions(bag) == ['0', '1']
 
 
 def test_sigkill_loses_at_most_the_last_flush_period(ros_context: Context, tmp_path: Path) -> None:
     """A recorder killed outright: after `tirefriction reindex`, both readers hold every
     message published more than 1 s before the kill (the flush period is 0.5 s)."""
-    bag = tmp_path / 'recording'
-    log = (tmp_path / 'recorder.log').open('w')
-    process = start_recorder(bag, [WHEELS], log)
+    bag, log, process = start_recorder(tmp_path, [WHEELS])
     probe = Node('recorder_probe', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(probe)
@@ -293,9 +294,7 @@ def test_sigkill_loses_at_most_the_last_flush_period(ros_context: Context, tmp_p
         killed_at = time.monotonic()
         assert process.wait(timeout=15) == -signal.SIGKILL
     finally:
-        if process.poll() is None:
-            process.kill()
-        log.close()
+        end(process, log)
         executor.remove_node(probe)
         probe.destroy_node()
     assert not (bag / 'metadata.yaml').exists(), 'SIGKILL left the bag closed: the test is void'
