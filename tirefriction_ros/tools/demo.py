@@ -197,9 +197,9 @@ def run_live(out: Path, events: int, rate: float, params_file: Path | None = Non
             if pipeline.poll() is not None:
                 break
             time.sleep(0.2)
-        # the last decision travels to the recorder
-        time.sleep(1.5)
     finally:
+        # the last decisions reach the recorder all the same: the pipeline, stopped first,
+        # waits until they are acknowledged, and the recorder writes its backlog at its stop
         procs.stop()
     return bag
 
