@@ -422,3 +422,86 @@ def test_shape_statistics_must_be_a_covariance() -> None:
     with pytest.raises(ConfigError, match=r'classifier\.shape_mean'):
         ClassifierParams(shape_mean=(0.04, 0.02, 0.03))
 
+
+
+def _spread_events(rng: np.random.Generator, n_low: int, n_high: int,
+                   secant: bool = True) -> tuple[list, np.ndarray, np.ndarray]:
+    """Fits like a stiff Magic-Formula tyre's with the slip matched and the rings corrected:
+    the slopes overlap; the low-mu_max curvature is wide and falls with the slope, the
+    dry one tight (``secant`` False swaps the classes' curvatures)."""
+    from tirefriction_ros.core.regression import CurvatureFit
+
+    y = np.concatenate([np.zeros(n_low, int), np.ones(n_high, int)])
+    z = rng.normal(size=(y.size, 2))
+    log_k = np.where(y == 0, 4.0 + 0.14 * z[:, 0], 4.15 + 0.12 * z[:, 0])
+    wide = 0.016 + 0.006 * (-0.7 * z[:, 0] + 0.71 * z[:, 1])
+    tight = 0.0036 + 0.0025 * z[:, 1]
+    b = np.where(y == 0, wide, tight) if secant else np.where(y == 0, tight, wide)
+    k = np.exp(log_k)
+    fits = [CurvatureFit(1.0 / v, w, (1e-6, 0.0, 1e-6), 80) for v, w in zip(k, b, strict=True)]
+    return fits, k, y
+
+
+def test_a_trusted_curvature_finds_the_classes_that_the_slope_mixes() -> None:
+    from tirefriction_ros.core.classifier import calibrate_shape, calibrate_shape_unlabelled
+
+    rng = np.random.default_rng(5)
+    test, k_test, y_test = _spread_events(rng, 360, 640)
+    template = ClassifierParams(k_mean=(55.0, 72.0))
+    trusted = dataclasses.replace(template, trust_curvature=True)
+    joint, slope, labelled = [], [], []
+    for _ in range(5):
+        train, k, y = _spread_events(rng, 40, 72)
+        spread = np.full(k.size, 1.0)
+        joint.append(_error(calibrate_shape_unlabelled(train, trusted, k, spread),
+                            test, k_test, y_test))
+        slope.append(_error(calibrate_shape_unlabelled(train, template, k, spread),
+                            test, k_test, y_test))
+        labelled.append(_error(calibrate_shape(train, y, trusted, k, spread),
+                               test, k_test, y_test))
+    # the classes of the slope alone misplace many events; with the curvature, few
+    assert np.mean(joint) <= 1.5 * np.mean(labelled), (joint, labelled)
+    assert np.mean(joint) <= 0.6 * np.mean(slope), (joint, slope)
+
+
+def test_classes_without_the_secant_effect_are_the_slopes() -> None:
+    from tirefriction_ros.core.classifier import unlabelled_classes
+
+    rng = np.random.default_rng(6)
+    template = ClassifierParams(k_mean=(55.0, 72.0), trust_curvature=True)
+    train, k, _ = _spread_events(rng, 40, 72)
+    assert unlabelled_classes(train, template, k).by_curvature
+    # a curvature that rises with the slope is not the secant effect: the slope decides
+    swapped, k, _ = _spread_events(rng, 40, 72, secant=False)
+    found = unlabelled_classes(swapped, template, k)
+    assert not found.by_curvature
+    slope = unlabelled_classes(swapped, dataclasses.replace(template, trust_curvature=False), k)
+    np.testing.assert_array_equal(found.responsibility, slope.responsibility)
+
+
+def test_the_shape_statistics_take_classes_found_elsewhere() -> None:
+    from tirefriction_ros.core.classifier import (
+        UnlabelledClasses,
+        calibrate_shape,
+        calibrate_shape_unlabelled,
+    )
+
+    rng = np.random.default_rng(7)
+    template = ClassifierParams(k_mean=(55.0, 72.0), trust_curvature=True)
+    train, k, y = _spread_events(rng, 40, 72)
+    given = np.eye(2)[y]
+    given[:4] = math.nan
+    params = calibrate_shape_unlabelled(train, template, k, np.full(k.size, 1.0),
+                                        classes=UnlabelledClasses(given, by_curvature=True))
+    # the given classes are the truth: their means are the labelled calibration's
+    keep = slice(4, None)
+    labelled = calibrate_shape(train[keep], y[keep], template, k[keep], np.full(k.size - 4, 1.0))
+    np.testing.assert_allclose(params.shape_mean, labelled.shape_mean, rtol=0.02, atol=5e-4)
+    with pytest.raises(ValueError, match='one row of 2 per event'):
+        calibrate_shape_unlabelled(train, template, k,
+                                   classes=UnlabelledClasses(given[1:], by_curvature=True))
+    few = np.full(given.shape, math.nan)
+    few[4:10] = given[4:10]
+    with pytest.raises(EstimationError, match='with a class, got 6'):
+        calibrate_shape_unlabelled(train, template, k,
+                                   classes=UnlabelledClasses(few, by_curvature=True))

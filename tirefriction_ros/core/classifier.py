@@ -1097,29 +1097,175 @@ def _secant_means(
                       dtype=np.float64)
 
 
-def calibrate_shape_unlabelled(
+#: Degrees of freedom of the joint (log k_cut, b) mixture's components. Nearly
+#: normal: each class has its own covariance, so a class's spread is not a tail.
+JOINT_DOF = 30.0
+#: The friction demand at which the label-free calibration finds the classes, for
+#: every mu_cut below it: a braking's road does not depend on the cut, and the
+#: curvature below the cut tells the roads apart best where the demand is highest.
+CLASS_MU_CUT = 0.4
+
+
+def _joint_mixture(
+    x: NDArray[np.float64], r: NDArray[np.float64], iterations: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    r"""Responsibilities and means of a mixture of (log k_cut, b), from responsibilities ``r``.
+
+    Student-t components (`JOINT_DOF`) with a full covariance each: the
+    curvature of a low-mu_max road spreads several times as widely as a
+    dry road's and falls with its slope, so one shared covariance would
+    part the events by their spread, not by their road. Weights with a
+    Dirichlet(2) prior, as in `_slope_mixture`.
+
+    Raises
+    ------
+    EstimationError
+        If a class keeps too few events for its covariance.
+    """
+    n, dim = x.shape
+    n_class = r.shape[1]
+    u = np.ones_like(r)
+    mean = np.zeros((n_class, dim))
+    for _ in range(iterations):
+        total = r.sum(axis=0)
+        if np.any(total < dim + 1):
+            msg = 'unlabelled calibration: a class of the joint mixture lost its events'
+            raise EstimationError(msg)
+        weight = (total + 1.0) / (n + n_class)
+        r_w = r * u
+        mean = (r_w.T @ x) / r_w.sum(axis=0)[:, None]
+        d = x[:, None, :] - mean[None]
+        cov = (np.einsum('nc,nci,ncj->cij', r_w, d, d) / total[:, None, None]
+               + np.eye(dim)[None] * 1e-12)
+        maha = np.einsum('nci,cij,ncj->nc', d, np.linalg.inv(cov), d)
+        u = (JOINT_DOF + dim) / (JOINT_DOF + maha)
+        log_p = (np.log(weight)[None] - 0.5 * np.linalg.slogdet(cov)[1][None]
+                 - 0.5 * (JOINT_DOF + dim) * np.log1p(maha / JOINT_DOF))
+        log_p -= log_p.max(axis=1, keepdims=True)
+        r = np.exp(log_p)
+        r /= r.sum(axis=1, keepdims=True)
+    return np.asarray(r, dtype=np.float64), np.asarray(mean, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class UnlabelledClasses:
+    """The classes the label-free calibration found for its events.
+
+    Attributes
+    ----------
+    responsibility : ndarray, shape (n, c)
+        Each event's class probabilities, the classes in the template's
+        order (slopes rising); NaN rows for events without usable features.
+    by_curvature : bool
+        Whether the curvature helped find them (`unlabelled_classes`); if
+        not, the slope alone did.
+    """
+
+    responsibility: NDArray[np.float64]
+    by_curvature: bool
+
+
+def unlabelled_classes(
     shape: Sequence[CurvatureFit | None],
     template: ClassifierParams,
     k: ArrayLike | None = None,
     k_std: ArrayLike | None = None,
     *,
     iterations: int = 300,
+) -> UnlabelledClasses:
+    r"""The classes of unlabelled events: the slope mixture, refined by the curvature.
+
+    First the paper's statistic alone: a mixture of log k_cut with priors on
+    the classes' gaps and weights (`_slope_mixture`). Where the curvature is
+    trusted (``classifier.trust_curvature``: measured with the slip matched
+    to mu's filter and the tone rings corrected), a mixture of
+    (log k_cut, b) with a covariance per class follows from it
+    (`_joint_mixture`), kept where its classes show the secant effect: the
+    curvature falls as the slope rises, class by class. Where they do not
+    (a curvature that is mostly noise, as at a low mu_cut), or a class loses
+    its events, the slope's classes stand. An untrusted curvature, mostly
+    noise, would let the joint mixture part the events by that noise.
+
+    Parameters
+    ----------
+    shape, k, k_std
+        As `calibrate_shape_unlabelled`'s.
+    template : ClassifierParams
+        Gives the classes, ``k_mean`` (for the gaps' prior) and
+        ``unlabelled_gap_std``.
+    iterations : int, optional
+        EM iterations of each mixture. Default 300.
+
+    Raises
+    ------
+    EstimationError
+        If there are fewer than 4 fits per class, or a slope class loses its events.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from tirefriction_ros.core.params import ClassifierParams
+    >>> from tirefriction_ros.core.regression import CurvatureFit
+    >>> rng = np.random.default_rng(0)
+    >>> k = np.concatenate([rng.normal(22, 2, 20), rng.normal(32, 3, 30)])
+    >>> b = np.concatenate([rng.normal(0.04, 0.01, 20), rng.normal(0.01, 0.002, 30)])
+    >>> fits = [CurvatureFit(1 / v, c, (1e-6, 0.0, 1e-6), 80) for v, c in zip(k, b)]
+    >>> found = unlabelled_classes(fits, ClassifierParams(trust_curvature=True), k)
+    >>> found.by_curvature, found.responsibility.argmax(axis=1).tolist() == [0] * 20 + [1] * 30
+    (True, True)
+    >>> unlabelled_classes(fits, ClassifierParams(), k).by_curvature
+    False
+    """
+    vectors, _, ok = _shape_arrays(shape, len(shape), k, k_std)
+    x = vectors[ok]
+    n_class = len(template.surfaces)
+    if x.shape[0] < 4 * n_class:
+        msg = (f'unlabelled calibration needs at least {4 * n_class} curvature fits, '
+               f'got {x.shape[0]}')
+        raise EstimationError(msg)
+    gap = np.diff(np.log(np.asarray(template.k_mean, dtype=np.float64)))
+    r = _slope_mixture(x[:, 0], gap, template.unlabelled_gap_std, iterations)
+    by_curvature = False
+    try:
+        joint, mean = (_joint_mixture(x, r, iterations) if template.trust_curvature
+                       else (r, None))
+    except EstimationError:
+        pass
+    else:
+        if mean is not None:
+            order = np.argsort(mean[:, 0])
+            if np.all(np.diff(mean[order, 1]) < 0):
+                r, by_curvature = joint[:, order], True
+    responsibility = np.full((len(shape), n_class), math.nan)
+    responsibility[ok] = r
+    return UnlabelledClasses(responsibility, by_curvature)
+
+
+def calibrate_shape_unlabelled(
+    shape: Sequence[CurvatureFit | None],
+    template: ClassifierParams,
+    k: ArrayLike | None = None,
+    k_std: ArrayLike | None = None,
+    *,
+    classes: UnlabelledClasses | None = None,
+    iterations: int = 300,
 ) -> ClassifierParams:
     r"""The (log k, b) statistics of method 'shape' from unlabelled events.
 
-    The classes are found by the paper's statistic: a mixture of Student-t
-    components in log k_cut (`_slope_mixture`), fitted by EM with a prior
-    on the gaps between the classes (centred on those of
-    ``template.k_mean``, ``classifier.unlabelled_gap_std`` wide) and on the
-    weights, so that a heavy tail of very stiff brakings cannot pass for a
-    class of its own and the classes cannot swap. Given the mixture's
-    responsibilities, the (log k, b) statistics are the weighted robust
-    moments of `calibrate_shape`, uncorrelated: the classes found by the
-    slope would lend the curvature a spurious gap and correlation. So the
-    curvature's class means are the brush model's (`_secant_means`): the
-    surfaces' ratio is the secant effect's (`secant_curvature`), the scale
-    the tyre's. Where that model explains the curvature no better than one
-    mean, the curvature has one mean for all classes and cancels.
+    The classes are `unlabelled_classes`: a mixture of Student-t components
+    in log k_cut (`_slope_mixture`), fitted by EM with a prior on the gaps
+    between the classes (centred on those of ``template.k_mean``,
+    ``classifier.unlabelled_gap_std`` wide) and on the weights, so that a
+    heavy tail of very stiff brakings cannot pass for a class of its own
+    and the classes cannot swap; then refined by a mixture of (log k_cut, b)
+    where that shows the secant effect. Given the responsibilities, the
+    (log k, b) statistics are the weighted robust moments of
+    `calibrate_shape`, uncorrelated. Classes found by the slope alone would
+    lend the curvature a spurious gap and correlation, so their curvature
+    means are the brush model's (`_secant_means`): the surfaces' ratio is
+    the secant effect's (`secant_curvature`), the scale the tyre's. Where
+    that model explains the curvature no better than one mean, the
+    curvature has one mean for all classes and cancels.
 
     Parameters
     ----------
@@ -1133,6 +1279,10 @@ def calibrate_shape_unlabelled(
     k, k_std : array_like, shape (n,), optional
         Each event's k_cut and its standard deviation. Default: the fit's
         tangent slope 1/a and no slope noise.
+    classes : UnlabelledClasses, optional
+        The events' classes, found elsewhere: at `CLASS_MU_CUT` for a lower
+        mu_cut. Events without a class are left out. Default: found here,
+        by `unlabelled_classes`.
     iterations : int, optional
         EM iterations. Default 300.
 
@@ -1173,23 +1323,29 @@ def calibrate_shape_unlabelled(
     >>> [round(float(np.exp(m))) for m in p.shape_mean[::2]]
     [22, 33]
     """
+    if classes is None:
+        classes = unlabelled_classes(shape, template, k, k_std, iterations=iterations)
     vectors, variance, ok = _shape_arrays(shape, len(shape), k, k_std)
+    if classes.responsibility.shape != (len(shape), len(template.surfaces)):
+        msg = (f'classes must hold one row of {len(template.surfaces)} per event '
+               f'({len(shape)}), got shape {classes.responsibility.shape}')
+        raise ValueError(msg)
+    ok &= np.all(np.isfinite(classes.responsibility), axis=1)
     x = vectors[ok]
+    r = classes.responsibility[ok]
     n_class = len(template.surfaces)
     if x.shape[0] < 4 * n_class:
-        msg = (f'unlabelled calibration needs at least {4 * n_class} curvature fits, '
-               f'got {x.shape[0]}')
+        msg = (f'unlabelled calibration needs at least {4 * n_class} curvature fits '
+               f'with a class, got {x.shape[0]}')
         raise EstimationError(msg)
-    # the classes are found by the slope, the paper's statistic, in a mixture of log k_cut
-    # (slopes rise with mu_max); the curvature's statistics are then learnt given them
-    gap = np.diff(np.log(np.asarray(template.k_mean, dtype=np.float64)))
-    r = _slope_mixture(x[:, 0], gap, template.unlabelled_gap_std, iterations)
     weight = (r.sum(axis=0) + 1.0) / (x.shape[0] + n_class)
-    curvature = _secant_means(x[:, 1], np.exp(-x[:, 0]), r,
-                              secant_curvature(template.mu_max, template.mu_cut))
+    curvature = None
+    if not classes.by_curvature:
+        curvature = _secant_means(x[:, 1], np.exp(-x[:, 0]), r,
+                                  secant_curvature(template.mu_max, template.mu_cut))
     mean, pooled, intensity = _pooled(x, r, curvature)
     cov = _regularised(pooled, intensity, template.shape_shrinkage)
-    if curvature is None:
+    if curvature is None and not classes.by_curvature:
         # a curvature without the secant effect: one mean for all, so that it cancels
         mean[:, 1] = np.mean(x[:, 1])
     cov[0, 1] = cov[1, 0] = 0.0

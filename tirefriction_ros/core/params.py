@@ -399,12 +399,14 @@ class ClassifierParams(ParamGroup):
         low=0.0, high=1.0,
     )
     trust_curvature: bool = param(
-        False, "Labelled calibration of method 'shape': keep the curvature below mu_cut "
-        'always, as observer.tone_ring_correction and observer.matched_slip make it '
-        'informative. False keeps it only where the calibration events, each judged by the '
-        'classes of the others, score better with it than with the slope alone: on a few '
-        'dozen brakings that test is noisy, and it rightly drops a curvature that the tone '
-        'rings blur, and wrongly one that the refinements make informative.',
+        False, "Calibration of method 'shape': keep the curvature below mu_cut always, as "
+        'observer.tone_ring_correction and observer.matched_slip make it informative, and '
+        'let the label-free calibration find the classes with it as well as with the slope. '
+        'False keeps it only where the calibration events, each judged by the classes of the '
+        'others, score better with it than with the slope alone (on a few dozen brakings that '
+        'test is noisy, and it rightly drops a curvature that the tone rings blur, and '
+        'wrongly one that the refinements make informative), and the label-free classes '
+        'are found by the slope alone.',
     )
     prior: tuple[float, ...] = param(
         (0.5, 0.5), "Prior probability of each class (method 'shape'), from calibration: the "
