@@ -20,12 +20,16 @@ from typing import TYPE_CHECKING, Any
 
 from tirefriction_ros.core.belief import RoadBelief
 from tirefriction_ros.core.classifier import (
+    CLASS_MU_CUT,
     Decision,
     LikelihoodClassifier,
     SurfaceClassifier,
+    UnlabelledClasses,
     make_classifier,
     undecided,
+    unlabelled_classes,
 )
+from tirefriction_ros.core.errors import EstimationError
 from tirefriction_ros.core.events import BrakingEventDetector, EndReason, SlipSample
 from tirefriction_ros.core.regression import (
     NO_CURVATURE,
@@ -250,6 +254,40 @@ def cut_fit(config: EstimatorConfig, samples: Sequence[SlipSample], chosen: Slop
     behind_mu, behind_s = [x.mu for x in behind], [x.s for x in behind]
     return CutFit(speed_std, slip_slope_std(behind_mu, behind_s, lag),
                   fit_slip_curvature(behind_mu, behind_s, lag))
+
+
+def features_at(config: EstimatorConfig, estimate: EventEstimate,
+                mu_cut: float) -> tuple[float, float, CurvatureFit]:
+    """An event's k_cut, k_std and curvature fit at another ``mu_cut``.
+
+    NaN, NaN and `NO_CURVATURE` where its demand never reached ``mu_cut``, it
+    kept no samples, or its ground speed was too uncertain.
+    """
+    if not (estimate.demand >= mu_cut and estimate.samples
+            and estimate.speed_std_mps <= config.observer.max_speed_std_mps):
+        return math.nan, math.nan, NO_CURVATURE
+    chosen = estimate.curve.fit_at(mu_cut)
+    fit = cut_fit(config, estimate.samples, chosen)
+    return chosen.k, fit.k_std, fit.shape
+
+
+def classes_at_cut(config: EstimatorConfig,
+                   estimates: Sequence[EventEstimate]) -> UnlabelledClasses | None:
+    """The label-free classes of brakings, found at `CLASS_MU_CUT` (`unlabelled_classes`).
+
+    None where ``classifier.mu_cut`` is not below it (the classes are then
+    found at mu_cut itself) or they cannot be found there. A braking that
+    never reached `CLASS_MU_CUT` gets no class.
+    """
+    if config.classifier.mu_cut >= CLASS_MU_CUT:
+        return None
+    deep = [features_at(config, e, CLASS_MU_CUT) for e in estimates]
+    try:
+        return unlabelled_classes(
+            [d[2] for d in deep], dataclasses.replace(config.classifier, mu_cut=CLASS_MU_CUT),
+            [d[0] for d in deep], [d[1] for d in deep])
+    except EstimationError:
+        return None
 
 
 def usable_slope(config: EstimatorConfig, chosen: SlopeFit, fit: CutFit, demand: float,

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from tirefriction_ros.core.classifier import (
+    CLASS_MU_CUT,
     best_threshold,
     calibrate_classifier,
     calibrate_shape,
@@ -23,6 +24,7 @@ from tirefriction_ros.core.classifier import (
     make_classifier,
 )
 from tirefriction_ros.core.errors import EstimationError
+from tirefriction_ros.core.estimator import classes_at_cut
 from tirefriction_ros.core.paramfile import write_parameter_file
 from tirefriction_ros.core.radius import RadiusEstimate, combine_radii
 from tirefriction_ros.nodes.names import node_parameters
@@ -163,13 +165,9 @@ def unlabelled_slopes(
     return slopes, spread
 
 
-def unlabelled_events(
-    results: Sequence[BagResult], mu_cut: float
-) -> tuple[np.ndarray, np.ndarray, list[CurvatureFit | None]]:
-    """As `unlabelled_slopes`, with each event's curvature fit (None where k_cut is NaN)."""
-    slopes: list[float] = []
-    spread: list[float] = []
-    shapes: list[CurvatureFit | None] = []
+def unlabelled_brakings(results: Sequence[BagResult]) -> list[EventEstimate]:
+    """Every braked wheel's braking of highest demand, per bag, in bag and wheel order."""
+    out: list[EventEstimate] = []
     for result in results:
         best: dict[str, EventEstimate] = {}
         for e in result.estimates:
@@ -177,11 +175,22 @@ def unlabelled_events(
                 continue
             if e.wheel not in best or e.demand > best[e.wheel].demand:
                 best[e.wheel] = e
-        for event in best.values():
-            reached = event.demand >= mu_cut and math.isfinite(event.k)
-            slopes.append(event.k if reached else math.nan)
-            spread.append(event.k_std if reached else math.nan)
-            shapes.append(event.shape if reached else None)
+        out.extend(best.values())
+    return out
+
+
+def unlabelled_events(
+    results: Sequence[BagResult], mu_cut: float
+) -> tuple[np.ndarray, np.ndarray, list[CurvatureFit | None]]:
+    """As `unlabelled_slopes`, with each event's curvature fit (None where k_cut is NaN)."""
+    slopes: list[float] = []
+    spread: list[float] = []
+    shapes: list[CurvatureFit | None] = []
+    for event in unlabelled_brakings(results):
+        reached = event.demand >= mu_cut and math.isfinite(event.k)
+        slopes.append(event.k if reached else math.nan)
+        spread.append(event.k_std if reached else math.nan)
+        shapes.append(event.shape if reached else None)
     return (np.asarray(slopes, dtype=np.float64), np.asarray(spread, dtype=np.float64),
             shapes)
 
@@ -216,9 +225,10 @@ def calibrate_without_labels(
     """
     target = config.classifier.mu_cut
     k, k_std, shapes = unlabelled_events(results, target)
+    classes = classes_at_cut(config, unlabelled_brakings(results))
     # the shape's prior on the classes' gap comes from the configured k_mean
     fitted = _with_shape(config.classifier, lambda template: calibrate_shape_unlabelled(
-        shapes, template, k, k_std))
+        shapes, template, k, k_std, classes=classes))
     fitted = calibrate_unlabelled(k, fitted, k_std)
     lines = [f'calibrated without labels on {int(np.isfinite(k).sum())} of {k.size} events '
              f'at mu_cut {target:g} (truth ignored):']
@@ -227,6 +237,9 @@ def calibrate_without_labels(
                      f'(mu_max {fitted.mu_max[i]:g}, nominal)')
     lines.append('  thresholds k = ' + ', '.join(f'{t:.2f}' for t in fitted.k_threshold))
     lines.append(_shape_line(fitted))
+    if classes is not None:
+        by = 'the slope and the curvature' if classes.by_curvature else 'the slope alone'
+        lines.append(f'  classes found at mu_cut {CLASS_MU_CUT:g}, by {by}')
     return dataclasses.replace(config, classifier=fitted), '\n'.join(lines)
 
 
