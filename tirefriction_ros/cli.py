@@ -314,6 +314,8 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
         vehicles=vehicles, calibration_seed=calibration_seed,
         drive_seeds=None if drives is None else [drives.seed + i for i in range(args.seeds)],
         calibration_draws=args.calibration_draws,
+        **({} if args.unlabelled_campaigns is None
+           else {'unlabelled_campaigns': args.unlabelled_campaigns}),
     ))
     print(format_table(document['table']))
     if document.get('traction_table'):
@@ -520,6 +522,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='also calibrate the paper protocol and each further vehicle on the '
                    'N-1 calibration campaigns after that seed, each scored on the same test '
                    'seeds, and report the means over the N draws (default 1: none)')
+    p.add_argument('--unlabelled-campaigns', type=int, metavar='N',
+                   help='campaigns whose brakings the label-free method learns from, without '
+                   'their truth: the calibration campaign and the N-1 after it (default 9)')
     p.add_argument('--scenario', action='append', choices=ACCURACY_SCENARIOS,
                    help='run only this scenario (repeatable; default all); surface_change: '
                    'the fused road belief on dry -> soapy -> dry drives')

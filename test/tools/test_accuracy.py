@@ -45,22 +45,43 @@ def document(tmp_path_factory: pytest.TempPathFactory) -> dict:
 def test_every_method_at_every_table_demand(document: dict) -> None:
     assert document['seeds'] == [40]
     assert document['calibration_seed'] == 1
+    # the label-free method learns from the brakings of nine campaigns, the labelled from one
+    assert document['unlabelled_seeds'] == list(range(1, 10))
     assert list(document['scenarios']) == ['paper', 'all_wheel_reference', 'traction_fwd']
     for name in ('paper', 'all_wheel_reference'):
         results = document['scenarios'][name]['results']
         assert set(results) == {'paper', 'likelihood', 'shape', 'unlabelled'}
-        for method, by_cut in results.items():
+        for by_cut in results.values():
             for cut in ('0.2', '0.3', '0.4'):
                 r = by_cut[cut]
-                if name == 'paper' and method == 'unlabelled':
-                    # 4 brakings are too few to learn two classes without labels
-                    assert 'needs at least 8' in r['calibration']
-                    continue
                 assert {'error', 'undecided', 'brier', 'events', 'decided'} <= set(r), r
                 assert 0.0 <= r['undecided'] <= 1.0
     rows = {(r['scenario'], r['method']): r for r in document['table']}
     assert ('all_wheel_reference', 'paper') in rows
-    assert rows['paper', 'unlabelled']['0.4'] == 'not calibrated'
+    assert 'undecided' in rows['paper', 'unlabelled']['0.4']
+    # the traction scenario's label-free method has its 4 accelerations alone: too few
+    traction = document['scenarios']['traction_fwd']['results']['unlabelled']['0.15']
+    assert 'needs at least 8' in traction['calibration']
+
+
+def test_the_unlabelled_pools_follow_each_calibration_seed() -> None:
+    from tirefriction_ros.core.errors import ConfigError
+    from tirefriction_ros.tools.accuracy import seeds_to_run, split_calibrations, unlabelled_pools
+
+    assert unlabelled_pools([1, 2], 3, [2003], ['paper']) == {}
+    pools = unlabelled_pools([1, 2], 3, [2003], ['paper', 'unlabelled'])
+    assert pools == {1: [1, 2, 3], 2: [2, 3, 4]}
+    assert seeds_to_run([1, 2], pools, [2003]) == [1, 2, 3, 4, 2003]
+    with pytest.raises(ConfigError, match='unlabelled campaigns must be at least 1'):
+        unlabelled_pools([1], 0, [2003], ['unlabelled'])
+    with pytest.raises(ConfigError, match='calibration seed 2003 is one of the test seeds'):
+        unlabelled_pools([2000], 4, [2003], ['unlabelled'])
+    by_seed = {s: [f'event of {s}'] for s in (1, 2, 3, 4, 2003)}
+    calibrations, unlabelled = split_calibrations(by_seed, [1, 2], pools)
+    assert calibrations == {1: ['event of 1'], 2: ['event of 2']}
+    assert unlabelled == {1: ['event of 1', 'event of 2', 'event of 3'],
+                          2: ['event of 2', 'event of 3', 'event of 4']}
+    assert by_seed == {2003: ['event of 2003']}
 
 
 def test_the_calibration_seed_is_chosen_and_never_a_test_seed(

@@ -49,7 +49,7 @@ from tirefriction_ros.core.classifier import (
     make_classifier,
 )
 from tirefriction_ros.core.errors import ConfigError, EstimationError
-from tirefriction_ros.core.estimator import evidence_stamp, fit_samples
+from tirefriction_ros.core.estimator import classes_at_cut, evidence_stamp, fit_samples
 from tirefriction_ros.core.params import WheelParams
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.regression import (
@@ -104,6 +104,10 @@ STRETCH_BRAKINGS = 5
 SETTLE_BRAKINGS = 2
 #: Seconds between one braking's last sample and the next braking's first on a drive.
 DRIVE_GAP_S = 3.0
+#: Campaigns whose brakings ``unlabelled`` learns from, the labelled calibration campaign
+#: first. A vehicle brakes on unknown roads every day, so it has many more brakings without
+#: labels than with, and a mixture needs more events than a labelled fit.
+UNLABELLED_CAMPAIGNS = 9
 
 
 def check_calibration_seed(calibration_seed: int, test_seeds: Sequence[int]) -> None:
@@ -303,7 +307,9 @@ def calibrated(
     )
     if method == 'unlabelled':
         # the shape's prior on the classes' gap comes from the template's k_mean
-        params = calibrate_shape_unlabelled(shape, template, k, k_std)
+        classes = classes_at_cut(config.replace(classifier=template),
+                                 [e.estimate for e in events])
+        params = calibrate_shape_unlabelled(shape, template, k, k_std, classes=classes)
         params = calibrate_unlabelled(k, params, k_std)
     else:
         truth = np.array([e.truth_mu_max for e in events])
@@ -429,10 +435,13 @@ def _mean(values: Sequence[float]) -> float:
 def evaluate_scenario(
     calibration: Sequence[WheelEvent], tests: dict[int, list[WheelEvent]],
     config: EstimatorConfig, methods: Sequence[str], mu_cuts: Sequence[float] | None = None,
+    unlabelled: Sequence[WheelEvent] | None = None,
 ) -> dict[str, Any]:
     """Every method at every demand: pooled over the test seeds, and their per-seed mean.
 
     ``mu_cuts`` default: the table's and the plot's demands of the brakings.
+    ``unlabelled``: the events ``unlabelled`` learns from, without their
+    truth; default ``calibration``.
     """
     out: dict[str, Any] = {}
     pooled_events = [e for seed in tests for e in tests[seed]]
@@ -442,7 +451,9 @@ def evaluate_scenario(
         for mu_cut in cuts:
             key = f'{mu_cut:g}'
             try:
-                classifier = calibrated(method, calibration, config, mu_cut)
+                learnt_from = (unlabelled if method == 'unlabelled' and unlabelled is not None
+                               else calibration)
+                classifier = calibrated(method, learnt_from, config, mu_cut)
             except (EstimationError, ConfigError) as err:
                 # e.g. a class spread past the schema's range from near-singular low-demand fits
                 by_demand[key] = {'calibration': str(err)}
@@ -457,12 +468,54 @@ def evaluate_scenario(
     return out
 
 
+def unlabelled_pools(
+    calibration_seeds: Sequence[int], campaigns: int, test_seeds: Sequence[int],
+    methods: Sequence[str],
+) -> dict[int, list[int]]:
+    """Each labelled calibration seed's unlabelled campaigns: ``campaigns`` seeds from it on.
+
+    Empty when ``unlabelled`` is not among ``methods``.
+
+    Raises
+    ------
+    ConfigError
+        As `draw_seeds`.
+    """
+    if 'unlabelled' not in methods:
+        return {}
+    return {seed: draw_seeds(seed, campaigns, test_seeds, 'unlabelled campaigns')
+            for seed in calibration_seeds}
+
+
+def seeds_to_run(calibration_seeds: Sequence[int], pools: Mapping[int, Sequence[int]],
+                 test_seeds: Sequence[int]) -> list[int]:
+    """The calibration seeds, then the further seeds of the unlabelled pools, then the tests."""
+    pooled = dict.fromkeys(s for seeds in pools.values() for s in seeds)
+    extra = [s for s in pooled if s not in calibration_seeds]
+    return [*calibration_seeds, *extra, *test_seeds]
+
+
+def split_calibrations(
+    by_seed: dict[int, list[WheelEvent]], calibration_seeds: Sequence[int],
+    pools: Mapping[int, Sequence[int]],
+) -> tuple[dict[int, list[WheelEvent]], dict[int, list[WheelEvent]]]:
+    """Take the calibration seeds' and the pools' events out of ``by_seed``.
+
+    Returns the labelled calibrations by seed, and by the same seeds the
+    events of their unlabelled pools; ``by_seed`` keeps the test seeds.
+    """
+    known = {s: by_seed.pop(s) for s in seeds_to_run(calibration_seeds, pools, [])}
+    calibrations = {s: known[s] for s in calibration_seeds}
+    return calibrations, {s: [e for p in pool for e in known[p]] for s, pool in pools.items()}
+
+
 def accuracy(
     campaign: Campaign, config: EstimatorConfig, *, seeds: Sequence[int] | None = None,
     scenarios: Sequence[str] = SCENARIOS, methods: Sequence[str] = METHODS,
     calibration_seed: int = CALIBRATION_SEED, jobs: int | None = None, quiet: bool = False,
     drives: Campaign | None = None, drive_seeds: Sequence[int] | None = None,
     vehicles: Mapping[str, Campaign] | None = None, calibration_draws: int = 1,
+    unlabelled_campaigns: int = UNLABELLED_CAMPAIGNS,
 ) -> dict[str, Any]:
     """Run every scenario and method; return the JSON document.
 
@@ -496,12 +549,19 @@ def accuracy(
         than one, the paper's protocol and each further vehicle also get
         ``calibration_draws`` (`draw_summary`), every method calibrated on
         each draw and scored on the same test seeds. Default 1.
+    unlabelled_campaigns : int, optional
+        Campaigns whose brakings ``unlabelled`` learns from, without their
+        truth: each labelled calibration campaign and those after it
+        (`unlabelled_pools`). The traction scenario's ``unlabelled`` learns
+        from its calibration campaign alone. Default `UNLABELLED_CAMPAIGNS`.
     """
     scenarios = [n for n in scenarios if n != DRIVES]
     test_seeds = list(seeds) if seeds is not None else [campaign.seed + i for i in range(5)]
     draws = draw_seeds(calibration_seed, calibration_draws, test_seeds)
     document: dict[str, Any] = {
         'seeds': test_seeds, 'calibration_seed': calibration_seed,
+        'unlabelled_seeds': unlabelled_pools([calibration_seed], unlabelled_campaigns,
+                                             test_seeds, methods).get(calibration_seed, []),
         'methods': list(methods), 'mu_cuts': list(TABLE_MU_CUTS), 'scenarios': {},
     }
     paper_calibration: list[WheelEvent] | None = None
@@ -519,13 +579,14 @@ def accuracy(
             shared = dataclasses.replace(shared, sensors=dataclasses.replace(
                 shared.sensors, reference_rate_hz=REFERENCE_RATE_HZ, brake_torque=True))
         calibration_seeds = draws if group[0] == 'paper' else draws[:1]
+        pools = unlabelled_pools(calibration_seeds, unlabelled_campaigns, test_seeds, methods)
         events = run_events(shared, {n: setups[n][1] for n in group},
-                            [*calibration_seeds, *test_seeds], jobs=jobs,
+                            seeds_to_run(calibration_seeds, pools, test_seeds), jobs=jobs,
                             label=f"accuracy {', '.join(group)}", quiet=quiet)
         for name in group:
             scenario_campaign, scenario_config = setups[name]
             by_seed = events[name]
-            calibrations = {seed: by_seed.pop(seed) for seed in calibration_seeds}
+            calibrations, unlabelled = split_calibrations(by_seed, calibration_seeds, pools)
             calibration = calibrations[calibration_seed]
             if name == 'paper':
                 paper_calibration = calibration
@@ -536,18 +597,19 @@ def accuracy(
                     f'{scenario_campaign.sensors.reference_rate_hz:g} Hz, '
                     f'{scenario_campaign.sensors.reference_noise_mps:g} m/s'),
                 'brake_torque': scenario_campaign.sensors.brake_torque,
-                'results': evaluate_scenario(calibration, by_seed, scenario_config, methods),
+                'results': evaluate_scenario(calibration, by_seed, scenario_config, methods,
+                                             unlabelled=unlabelled.get(calibration_seed)),
             }
             if len(calibrations) > 1:
                 document['scenarios'][name]['calibration_draws'] = draw_summary(
                     calibrations, by_seed, scenario_config, methods,
-                    document['scenarios'][name]['results'])
+                    document['scenarios'][name]['results'], unlabelled)
     document['scenarios'] = {n: document['scenarios'][n] for n in scenarios}
     if vehicles:
         document['vehicles'] = vehicle_accuracy(
             vehicles, config, seeds=len(test_seeds), methods=methods,
             calibration_seed=calibration_seed, jobs=jobs, quiet=quiet,
-            calibration_draws=calibration_draws)
+            calibration_draws=calibration_draws, unlabelled_campaigns=unlabelled_campaigns)
     document['table'] = table_rows(document)
     document['traction_table'] = traction_table_rows(document)
     if drives is not None:
@@ -597,6 +659,7 @@ def vehicle_accuracy(
     campaigns: Mapping[str, Campaign], config: EstimatorConfig, *, seeds: int = 5,
     methods: Sequence[str] = METHODS, calibration_seed: int = CALIBRATION_SEED,
     jobs: int | None = None, quiet: bool = False, calibration_draws: int = 1,
+    unlabelled_campaigns: int = UNLABELLED_CAMPAIGNS,
 ) -> dict[str, Any]:
     """Every method on further vehicles, under the paper's protocol; their part of the JSON.
 
@@ -623,6 +686,8 @@ def vehicle_accuracy(
         Draw no progress bar.
     calibration_draws : int, optional
         As `accuracy`'s. Default 1.
+    unlabelled_campaigns : int, optional
+        As `accuracy`'s. Default `UNLABELLED_CAMPAIGNS`.
 
     Returns
     -------
@@ -637,31 +702,36 @@ def vehicle_accuracy(
                                              wheels=campaign.wheels)
         test_seeds = [campaign.seed + i for i in range(seeds)]
         draws = draw_seeds(calibration_seed, calibration_draws, test_seeds)
-        by_seed = run_events(campaign, {'paper': vehicle_config}, [*draws, *test_seeds],
+        pools = unlabelled_pools(draws, unlabelled_campaigns, test_seeds, methods)
+        by_seed = run_events(campaign, {'paper': vehicle_config},
+                             seeds_to_run(draws, pools, test_seeds),
                              jobs=jobs, label=f'accuracy {name}', quiet=quiet)['paper']
-        calibrations = {seed: by_seed.pop(seed) for seed in draws}
+        calibrations, unlabelled = split_calibrations(by_seed, draws, pools)
         calibration = calibrations[calibration_seed]
         out[name] = {
             'tire_model': campaign.tire_model,
             'mass_kg': campaign.vehicle.mass_kg,
             'stiffness': {s.name: list(s.stiffness) for s in campaign.surfaces},
             'seeds': test_seeds,
-            'results': evaluate_scenario(calibration, by_seed, vehicle_config, methods),
+            'results': evaluate_scenario(calibration, by_seed, vehicle_config, methods,
+                                         unlabelled=unlabelled.get(calibration_seed)),
             'fixed_defaults': fixed_defaults(by_seed, vehicle_config, methods),
         }
         if len(draws) > 1:
             out[name]['calibration_draws'] = draw_summary(
-                calibrations, by_seed, vehicle_config, methods, out[name]['results'])
+                calibrations, by_seed, vehicle_config, methods, out[name]['results'], unlabelled)
     return out
 
 
-def draw_seeds(calibration_seed: int, draws: int, test_seeds: Sequence[int]) -> list[int]:
-    """The seeds of ``draws`` labelled calibration campaigns from ``calibration_seed`` on.
+def draw_seeds(calibration_seed: int, draws: int, test_seeds: Sequence[int],
+               what: str = 'calibration draws') -> list[int]:
+    """The seeds of ``draws`` calibration campaigns from ``calibration_seed`` on.
 
     Raises
     ------
     ConfigError
-        If ``draws`` is below 1, or a draw's seed is one of ``test_seeds``.
+        If ``draws`` is below 1 (the message names ``what``), or a draw's
+        seed is one of ``test_seeds``.
 
     Examples
     --------
@@ -669,7 +739,7 @@ def draw_seeds(calibration_seed: int, draws: int, test_seeds: Sequence[int]) -> 
     [1, 2, 3]
     """
     if draws < 1:
-        msg = f'calibration draws must be at least 1, got {draws}'
+        msg = f'{what} must be at least 1, got {draws}'
         raise ConfigError(msg)
     seeds = [calibration_seed + i for i in range(draws)]
     for seed in seeds:
@@ -680,6 +750,7 @@ def draw_seeds(calibration_seed: int, draws: int, test_seeds: Sequence[int]) -> 
 def draw_summary(
     calibrations: Mapping[int, Sequence[WheelEvent]], tests: dict[int, list[WheelEvent]],
     config: EstimatorConfig, methods: Sequence[str], record: dict[str, Any],
+    unlabelled: Mapping[int, Sequence[WheelEvent]] | None = None,
 ) -> dict[str, Any]:
     """Every method calibrated on each labelled draw, scored on the same ``tests``.
 
@@ -687,6 +758,8 @@ def draw_summary(
     points, and a ratio of two methods' errors more: the mean over draws is
     the steadier figure. The first draw is the run of record's, whose
     `evaluate_scenario` results ``record`` already holds every table demand.
+    ``unlabelled`` gives each draw's unlabelled pool (`split_calibrations`);
+    default the draw itself.
 
     Returns
     -------
@@ -698,8 +771,9 @@ def draw_summary(
         (None where a draw did not calibrate) and ``draws`` (those that did).
     """
     first, *others = calibrations
+    pools = unlabelled or {}
     by_draw = {first: record, **{seed: evaluate_scenario(calibrations[seed], tests, config,
-                                                         methods, TABLE_MU_CUTS)
+                                                         methods, TABLE_MU_CUTS, pools.get(seed))
                                  for seed in others}}
     out: dict[str, Any] = {'seeds': list(calibrations)}
     for method in methods:
