@@ -471,6 +471,9 @@ def test_classes_without_the_secant_effect_are_the_slopes() -> None:
     template = ClassifierParams(k_mean=(55.0, 72.0), trust_curvature=True)
     train, k, _ = _spread_events(rng, 40, 72)
     assert unlabelled_classes(train, template, k).by_curvature
+    # below the class cut the curvature is mostly noise: the slope decides there
+    low = dataclasses.replace(template, mu_cut=0.3)
+    assert not unlabelled_classes(train, low, k).by_curvature
     # a curvature that rises with the slope is not the secant effect: the slope decides
     swapped, k, _ = _spread_events(rng, 40, 72, secant=False)
     found = unlabelled_classes(swapped, template, k)

@@ -1178,13 +1178,13 @@ def unlabelled_classes(
     First the paper's statistic alone: a mixture of log k_cut with priors on
     the classes' gaps and weights (`_slope_mixture`). Where the curvature is
     trusted (``classifier.trust_curvature``: measured with the slip matched
-    to mu's filter and the tone rings corrected), a mixture of
-    (log k_cut, b) with a covariance per class follows from it
-    (`_joint_mixture`), kept where its classes show the secant effect: the
-    curvature falls as the slope rises, class by class. Where they do not
-    (a curvature that is mostly noise, as at a low mu_cut), or a class loses
-    its events, the slope's classes stand. An untrusted curvature, mostly
-    noise, would let the joint mixture part the events by that noise.
+    to mu's filter and the tone rings corrected) and taken at a demand of at
+    least `CLASS_MU_CUT`, a mixture of (log k_cut, b) with a covariance per
+    class follows from it (`_joint_mixture`), kept where its classes show
+    the secant effect: the curvature falls as the slope rises, class by
+    class. Where they do not, or a class loses its events, the slope's
+    classes stand. A curvature that is mostly noise (untrusted, or from a
+    lower demand) would let the joint mixture part the events by that noise.
 
     Parameters
     ----------
@@ -1227,7 +1227,8 @@ def unlabelled_classes(
     r = _slope_mixture(x[:, 0], gap, template.unlabelled_gap_std, iterations)
     by_curvature = False
     try:
-        joint, mean = (_joint_mixture(x, r, iterations) if template.trust_curvature
+        joint, mean = (_joint_mixture(x, r, iterations)
+                       if template.trust_curvature and template.mu_cut >= CLASS_MU_CUT
                        else (r, None))
     except EstimationError:
         pass

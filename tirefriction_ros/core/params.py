@@ -401,7 +401,8 @@ class ClassifierParams(ParamGroup):
     trust_curvature: bool = param(
         False, "Calibration of method 'shape': keep the curvature below mu_cut always, as "
         'observer.tone_ring_correction and observer.matched_slip make it informative, and '
-        'let the label-free calibration find the classes with it as well as with the slope. '
+        'let the label-free calibration find the classes with it as well as with the slope '
+        '(at a mu_cut of 0.4 or more). '
         'False keeps it only where the calibration events, each judged by the classes of the '
         'others, score better with it than with the slope alone (on a few dozen brakings that '
         'test is noisy, and it rightly drops a curvature that the tone rings blur, and '
