@@ -35,7 +35,7 @@ def document(tmp_path_factory: pytest.TempPathFactory) -> dict:
                  '--scenario', 'all_wheel_reference', '--scenario', 'traction_fwd',
                  '--json', str(out),
                  '--report', str(tmp / 'report'), '--quiet', '--jobs', '1',
-                 '--vehicle', 'none']) == 0
+                 '--vehicle', 'none', '--unlabelled-campaigns', '3']) == 0
     assert (tmp / 'report' / 'error_vs_demand.png').stat().st_size > 0
     text = (tmp / 'report' / 'accuracy.txt').read_text()
     assert 'all_wheel_reference' in text and 'traction_fwd' in text
@@ -45,8 +45,8 @@ def document(tmp_path_factory: pytest.TempPathFactory) -> dict:
 def test_every_method_at_every_table_demand(document: dict) -> None:
     assert document['seeds'] == [40]
     assert document['calibration_seed'] == 1
-    # the label-free method learns from the brakings of nine campaigns, the labelled from one
-    assert document['unlabelled_seeds'] == list(range(1, 10))
+    # the label-free method learns from the brakings of three campaigns, the labelled from one
+    assert document['unlabelled_seeds'] == [1, 2, 3]
     assert list(document['scenarios']) == ['paper', 'all_wheel_reference', 'traction_fwd']
     for name in ('paper', 'all_wheel_reference'):
         results = document['scenarios'][name]['results']
@@ -266,3 +266,12 @@ def test_calibration_draws_average_every_method_over_labelled_calibrations(
     # the draws are different calibrations: the paper rule's threshold moves with them
     assert len(set(draws['paper']['0.4']['error_by_draw'])) > 1
     assert 'labelled calibration draws' in (tmp_path / 'r' / 'accuracy.txt').read_text()
+
+
+def test_the_help_gives_the_default_of_the_unlabelled_campaigns(
+        capsys: pytest.CaptureFixture) -> None:
+    from tirefriction_ros.tools.accuracy import UNLABELLED_CAMPAIGNS
+
+    with pytest.raises(SystemExit):
+        main(['accuracy', '--help'])
+    assert f'(default {UNLABELLED_CAMPAIGNS})' in ' '.join(capsys.readouterr().out.split())

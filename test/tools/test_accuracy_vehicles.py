@@ -24,9 +24,13 @@ def _reduced(name: str, dry: int, soapy: int) -> Campaign:
 
 @pytest.fixture(scope='module')
 def suv() -> dict[str, Any]:
-    """The SUV's part of the document, simulated once for the module: 2 x 7 brakings."""
+    """The SUV's part of the document, simulated once for the module: 2 x 7 brakings.
+
+    The label-free method learns from the calibration campaign alone here.
+    """
     campaigns = {'suv': _reduced('suv', 4, 3)}
-    return vehicle_accuracy(campaigns, load_config(None), seeds=1, jobs=2, quiet=True)['suv']
+    return vehicle_accuracy(campaigns, load_config(None), seeds=1, jobs=2, quiet=True,
+                            unlabelled_campaigns=1)['suv']
 
 
 def test_further_vehicles_are_shipped_with_other_tyres_and_a_much_stiffer_one() -> None:
