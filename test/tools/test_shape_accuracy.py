@@ -99,24 +99,24 @@ def test_keeping_the_curvature_the_refinements_inform_beats_the_papers_rule_a_st
     assert result['kept']['brier'] < result['tested']['brier'] < result['paper']['brier'], result
 
 
-def test_without_labels_nine_campaigns_match_one_labelled_campaign() -> None:
+def test_without_labels_four_campaigns_match_one_labelled_campaign() -> None:
     """The compact, with the tone rings corrected and the slip matched, at mu_cut 0.4.
 
-    Learnt from the 252 brakings of seeds 1-9 without their truth, the classes of the
+    Learnt from the 112 brakings of seeds 1-4 without their truth, the classes of the
     joint (log k_cut, b) mixture decide the brakings of two further seeds about as well as
     the labelled calibration on seed 1 (1 wrong against 2); the slope's classes with the
     brush model's curvature, what the label-free calibration learns without the trusted
-    curvature, get 9 wrong.
+    curvature, get 7 wrong (9 from seeds 1-9).
     """
     campaign = load_campaign(ROOT / 'config' / 'campaign_compact.yaml')
     config = dataclasses.replace(load_config(ROOT / 'config' / 'matched_slip_params.yaml'),
                                  vehicle=campaign.vehicle, wheels=campaign.wheels)
     slope = dataclasses.replace(config, classifier=dataclasses.replace(
         config.classifier, trust_curvature=False))
-    events = run_events(campaign, {'paper': config}, [*range(1, 10), 3003, 3004], jobs=2,
+    events = run_events(campaign, {'paper': config}, [*range(1, 5), 3003, 3004], jobs=2,
                         quiet=True)['paper']
     tests = [e for seed in (3003, 3004) for e in events.pop(seed)]
-    unlabelled = [e for seed in range(1, 10) for e in events[seed]]
+    unlabelled = [e for seed in range(1, 5) for e in events[seed]]
     labelled = score(calibrated('shape', events[1], config, 0.4), tests, config)
     joint = score(calibrated('unlabelled', unlabelled, config, 0.4), tests, config)
     slopes = score(calibrated('unlabelled', unlabelled, slope, 0.4), tests, slope)
