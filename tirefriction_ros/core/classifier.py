@@ -1226,14 +1226,12 @@ def unlabelled_classes(
     gap = np.diff(np.log(np.asarray(template.k_mean, dtype=np.float64)))
     r = _slope_mixture(x[:, 0], gap, template.unlabelled_gap_std, iterations)
     by_curvature = False
-    try:
-        joint, mean = (_joint_mixture(x, r, iterations)
-                       if template.trust_curvature and template.mu_cut >= CLASS_MU_CUT
-                       else (r, None))
-    except EstimationError:
-        pass
-    else:
-        if mean is not None:
+    if template.trust_curvature and template.mu_cut >= CLASS_MU_CUT:
+        try:
+            joint, mean = _joint_mixture(x, r, iterations)
+        except EstimationError:
+            pass
+        else:
             order = np.argsort(mean[:, 0])
             if np.all(np.diff(mean[order, 1]) < 0):
                 r, by_curvature = joint[:, order], True

@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tirefriction_ros.core.classifier import (
+    CLASS_MU_CUT,
     LikelihoodClassifier,
     ShapeClassifier,
     SurfaceClassifier,
@@ -49,7 +50,12 @@ from tirefriction_ros.core.classifier import (
     make_classifier,
 )
 from tirefriction_ros.core.errors import ConfigError, EstimationError
-from tirefriction_ros.core.estimator import classes_at_cut, evidence_stamp, fit_samples
+from tirefriction_ros.core.estimator import (
+    classes_at_cut,
+    evidence_stamp,
+    features_at,
+    fit_samples,
+)
 from tirefriction_ros.core.params import WheelParams
 from tirefriction_ros.core.pipeline import estimate_recording
 from tirefriction_ros.core.regression import (
@@ -68,6 +74,7 @@ if TYPE_CHECKING:
     from collections.abc import Mapping, Sequence
     from pathlib import Path
 
+    from tirefriction_ros.core.classifier import UnlabelledClasses
     from tirefriction_ros.core.estimator import EventEstimate
     from tirefriction_ros.core.params import ClassifierParams, EstimatorConfig
     from tirefriction_ros.core.recording import VehicleRecording
@@ -285,30 +292,33 @@ def _truth_index(mu_max: float, params: ClassifierParams) -> int:
 
 
 def calibrated(
-    method: str, events: Sequence[WheelEvent], config: EstimatorConfig, mu_cut: float
+    method: str, events: Sequence[WheelEvent], config: EstimatorConfig, mu_cut: float,
+    classes: UnlabelledClasses | None = None,
 ) -> SurfaceClassifier:
     """The classifier of ``method``, calibrated on labelled ``events`` at ``mu_cut``.
+
+    ``classes``: for ``unlabelled`` below `CLASS_MU_CUT`, the events' classes
+    found there (`classes_at_cut`), when the caller has them; default found
+    here.
 
     Raises
     ------
     EstimationError
         If a class has too few calibration events.
     """
-    lag = config.observer.derivative_window
-    limit = config.observer.max_speed_std_mps
-    pairs = [e.slope_at(mu_cut, lag) if e.usable(limit) else (math.nan, math.nan)
-             for e in events]
-    k = np.array([p[0] for p in pairs])
-    k_std = np.array([p[1] for p in pairs])
-    shape = [e.shape_at(mu_cut, lag) if e.usable(limit) else NO_CURVATURE for e in events]
+    features = [features_at(config, e.estimate, mu_cut) for e in events]
+    k = np.array([f[0] for f in features])
+    k_std = np.array([f[1] for f in features])
+    shape = [f[2] for f in features]
     template = dataclasses.replace(
         config.classifier, mu_cut=mu_cut,
         method='shape' if method == 'unlabelled' else method,
     )
     if method == 'unlabelled':
         # the shape's prior on the classes' gap comes from the template's k_mean
-        classes = classes_at_cut(config.replace(classifier=template),
-                                 [e.estimate for e in events])
+        if classes is None:
+            classes = classes_at_cut(config.replace(classifier=template),
+                                     [e.estimate for e in events])
         params = calibrate_shape_unlabelled(shape, template, k, k_std, classes=classes)
         params = calibrate_unlabelled(k, params, k_std)
     else:
@@ -448,12 +458,19 @@ def evaluate_scenario(
     cuts = sorted({*TABLE_MU_CUTS, *DEMANDS}) if mu_cuts is None else sorted(set(mu_cuts))
     for method in methods:
         by_demand: dict[str, Any] = {}
+        learnt_from = (unlabelled if method == 'unlabelled' and unlabelled is not None
+                       else calibration)
+        # the label-free classes of every cut below CLASS_MU_CUT are those found there, once
+        carried = None
+        if method == 'unlabelled' and cuts[0] < CLASS_MU_CUT:
+            below = config.replace(classifier=dataclasses.replace(config.classifier,
+                                                                  mu_cut=cuts[0]))
+            carried = classes_at_cut(below, [e.estimate for e in learnt_from])
         for mu_cut in cuts:
             key = f'{mu_cut:g}'
             try:
-                learnt_from = (unlabelled if method == 'unlabelled' and unlabelled is not None
-                               else calibration)
-                classifier = calibrated(method, learnt_from, config, mu_cut)
+                classes = carried if mu_cut < CLASS_MU_CUT else None
+                classifier = calibrated(method, learnt_from, config, mu_cut, classes)
             except (EstimationError, ConfigError) as err:
                 # e.g. a class spread past the schema's range from near-singular low-demand fits
                 by_demand[key] = {'calibration': str(err)}
