@@ -36,6 +36,32 @@ def test_shape_makes_no_more_errors_than_the_papers_rule_and_rarely_abstains(nam
     assert shape['brier'] < paper['brier'], result
 
 
+@pytest.mark.parametrize('name', ['paper', 'suv', 'compact'])
+def test_with_the_refinements_shape_makes_at_most_half_the_papers_rule_errors(name: str) -> None:
+    """Issue 7's first target, on two seeds outside `tirefriction accuracy`'s, at mu_cut 0.4.
+
+    With config/matched_slip_params.yaml (the tone rings corrected and remembered, the
+    slip matched, the curvature trusted), calibrated on seed 1, on the 56 brakings of
+    seeds 3003-3004: `shape` 1, 3 and 2 wrong against the paper rule's 11, 12 and 8 (paper
+    car, SUV, compact), at most 8.9% undecided. The shipped defaults, on the same seeds:
+    2, 9 and 5 against 6, 14 and 9.
+    """
+    campaign = load_campaign(ROOT / 'config' / f'campaign_{name}.yaml')
+    config = load_config(ROOT / 'config' / 'matched_slip_params.yaml')
+    if name != 'paper':
+        config = dataclasses.replace(config, vehicle=campaign.vehicle, wheels=campaign.wheels)
+    events = run_events(campaign, {'paper': config}, [1, 3003, 3004], jobs=2,
+                        quiet=True)['paper']
+    calibration = events.pop(1)
+    tests = [e for seed in events.values() for e in seed]
+    result = {method: score(calibrated(method, calibration, config, 0.4), tests, config)
+              for method in ('paper', 'shape')}
+    paper, shape = result['paper'], result['shape']
+    assert paper['wrong'] >= 4, result  # enough for half of it to mean something
+    assert shape['wrong'] <= 0.5 * paper['wrong'], result
+    assert shape['undecided'] <= 0.1, result
+
+
 def test_the_matched_slip_parts_the_curvature_of_the_stiff_tyres_classes_better() -> None:
     """On the SUV's calibration brakings, with the tone rings corrected and remembered.
 

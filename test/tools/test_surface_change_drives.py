@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from tirefriction_ros.core.paramfile import load_config
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.interfaces import NS_PER_S
 from tirefriction_ros.sim.scenario import SimulatedEvent, load_campaign
@@ -59,6 +60,24 @@ def test_fused_belief_beats_each_braking_and_follows_each_change_within_two(
     summary = drive_summary({DRIVES: {**result, 'stretch_brakings': 5}})
     assert 'of the 9 brakings not among the first 2 after a change' in summary
     assert 'at most 2' in summary
+
+
+def test_with_the_refinements_the_fused_belief_is_right_on_every_settled_braking(
+    drive: list[SimulatedEvent],
+) -> None:
+    """Issue 7's target of 95%, on this drive: the tone rings, learnt within the drive, corrected.
+
+    With config/matched_slip_params.yaml the brakings alone are right on 7 of the 9, the
+    fused belief on all 9 (the shipped defaults: 5 and 8).
+    """
+    refined = load_config(ROOT / 'config' / 'matched_slip_params.yaml')
+    assert refined.observer.tone_ring_correction
+    result = score_drives([drive], [SEED], refined)
+    shipped = score_drives([drive], [SEED], CONFIG)
+    assert result['settled'] == 9
+    assert result['fused_accuracy'] >= 0.95, result['by_seed']
+    assert result['fused_accuracy'] > shipped['fused_accuracy'], (result, shipped)
+    assert all(d is not None and d <= 2 for d in result['delays']), result['delays']
 
 
 def test_each_braking_is_reported_beside_a_belief_told_where_the_road_changes(

@@ -46,12 +46,14 @@ edge of each filter's sample is chosen as above (with `ANGLE_STD`), and each
 sample is corrected by the filter whose recent normalised innovations and
 timing misfits are smallest (`SCORE_MEMORY_S`). A sample further than
 `MAX_INNOVATION_STD` from the prediction (a lock, a bump) teaches nothing.
-Once the wheel's best filter has learnt `SETTLED_SAMPLES` samples (or
-`SETTLED_MATCHED_SAMPLES` after matching the memory, as below), its state
-(position, speed, errors and their covariance, whose inverse is their
-information) goes to the tracker, its `RACE` best filters that count the
-same edges racing on as positions (as below), and the bank stops once no
-wheel needs it.
+Once every wheel's best filter has learnt `PRUNE_SAMPLES` samples, the bank
+keeps only its `SETTLED_PHASES` best filters per wheel: those run on exactly
+as they would have, at a quarter of the cost. Once the wheel's best filter
+has learnt `SETTLED_SAMPLES` samples (or `SETTLED_MATCHED_SAMPLES` after
+matching the memory, as below), its state (position, speed, errors and their
+covariance, whose inverse is their information) goes to the tracker, its
+`RACE` best filters that count the same edges racing on as positions (as
+below), and the bank stops once no wheel needs it.
 
 **Placing a remembered ring.** A `RingMemory` keeps each wheel's errors from
 one restart (and one recording) to the next, since the ring stays with its
@@ -211,9 +213,13 @@ MATCH_SAMPLES = 10
 MATCH_CORRELATION = 0.6
 #: ... and this much better than with any other rotation.
 MATCH_MARGIN = 0.25
-#: Once every wheel's best filter has settled, the bank keeps only this many filters per
-#: wheel (the best by score) until a count is lost again: the bank's cost falls with it.
+#: Once every wheel's best filter has learnt `PRUNE_SAMPLES` samples (or settled), the bank
+#: keeps only this many filters per wheel (the best by score) until a count is lost again:
+#: the bank's cost falls with it.
 SETTLED_PHASES = 4
+#: Samples after which the bank keeps only `SETTLED_PHASES` filters per wheel, settled or
+#: not: by then the best filter is among them, and those kept run on as they would have.
+PRUNE_SAMPLES = 100
 #: A bank's filter has settled after learning this many samples, once matched to the
 #: memory, and hands its wheel to the tracker ...
 SETTLED_MATCHED_SAMPLES = 50
@@ -749,7 +755,8 @@ class _LearningBank:
         if learn.any():
             self.updates += 1
         out = np.asarray(corrected[best], dtype=np.float64)
-        if ph > SETTLED_PHASES and self.settled.all():
+        if ph > SETTLED_PHASES and (self._learnt[best].min() >= PRUNE_SAMPLES
+                                    or self.settled.all()):
             self._prune()
         return out
 
