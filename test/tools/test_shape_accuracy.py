@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -15,20 +16,28 @@ from tirefriction_ros.tools.accuracy import calibrated, run_events, score
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.mark.parametrize('name', ['paper', 'compact'])
-def test_shape_makes_no_more_errors_than_the_papers_rule_and_rarely_abstains(name: str) -> None:
+def paper_rule_and_shape(name: str, params: Path | None) -> dict[str, dict[str, Any]]:
+    """`paper` and `shape` calibrated on seed 1 of vehicle ``name``, scored at mu_cut 0.4.
+
+    Scored on seeds 3003-3004 (56 brakings), not among `tirefriction accuracy`'s seeds,
+    with the parameter file ``params`` (None: the shipped defaults) and the vehicle's own
+    parameters.
+    """
     campaign = load_campaign(ROOT / 'config' / f'campaign_{name}.yaml')
-    config = load_config(None)
+    config = load_config(params)
     if name != 'paper':
         config = dataclasses.replace(config, vehicle=campaign.vehicle, wheels=campaign.wheels)
-    # the labelled calibration campaign (seed 1, 28 brakings) and two others, not among the
-    # seeds of `tirefriction accuracy`
-    events = run_events(campaign, {'paper': config}, [1, 3003, 3004], jobs=1,
+    events = run_events(campaign, {'paper': config}, [1, 3003, 3004], jobs=2,
                         quiet=True)['paper']
     calibration = events.pop(1)
     tests = [e for seed in events.values() for e in seed]
-    result = {method: score(calibrated(method, calibration, config, 0.4), tests, config)
-              for method in ('paper', 'shape')}
+    return {method: score(calibrated(method, calibration, config, 0.4), tests, config)
+            for method in ('paper', 'shape')}
+
+
+@pytest.mark.parametrize('name', ['paper', 'compact'])
+def test_shape_makes_no_more_errors_than_the_papers_rule_and_rarely_abstains(name: str) -> None:
+    result = paper_rule_and_shape(name, None)
     paper, shape = result['paper'], result['shape']
     assert shape['wrong'] <= paper['wrong'], result
     assert shape['undecided'] <= 0.1, result
@@ -38,24 +47,14 @@ def test_shape_makes_no_more_errors_than_the_papers_rule_and_rarely_abstains(nam
 
 @pytest.mark.parametrize('name', ['paper', 'suv', 'compact'])
 def test_with_the_refinements_shape_makes_at_most_half_the_papers_rule_errors(name: str) -> None:
-    """Issue 7's first target, on two seeds outside `tirefriction accuracy`'s, at mu_cut 0.4.
+    """Issue 7's first target at mu_cut 0.4, with config/matched_slip_params.yaml.
 
-    With config/matched_slip_params.yaml (the tone rings corrected and remembered, the
-    slip matched, the curvature trusted), calibrated on seed 1, on the 56 brakings of
-    seeds 3003-3004: `shape` 1, 3 and 2 wrong against the paper rule's 11, 12 and 8 (paper
-    car, SUV, compact), at most 8.9% undecided. The shipped defaults, on the same seeds:
-    2, 9 and 5 against 6, 14 and 9.
+    With the tone rings corrected and remembered, the slip matched and the curvature
+    trusted, `shape` makes 1, 3 and 2 errors against the paper rule's 11, 12 and 8 (paper
+    car, SUV, compact), at most 8.9% undecided. The shipped defaults, on the same
+    brakings: 2, 9 and 5 against 6, 14 and 9.
     """
-    campaign = load_campaign(ROOT / 'config' / f'campaign_{name}.yaml')
-    config = load_config(ROOT / 'config' / 'matched_slip_params.yaml')
-    if name != 'paper':
-        config = dataclasses.replace(config, vehicle=campaign.vehicle, wheels=campaign.wheels)
-    events = run_events(campaign, {'paper': config}, [1, 3003, 3004], jobs=2,
-                        quiet=True)['paper']
-    calibration = events.pop(1)
-    tests = [e for seed in events.values() for e in seed]
-    result = {method: score(calibrated(method, calibration, config, 0.4), tests, config)
-              for method in ('paper', 'shape')}
+    result = paper_rule_and_shape(name, ROOT / 'config' / 'matched_slip_params.yaml')
     paper, shape = result['paper'], result['shape']
     assert paper['wrong'] >= 4, result  # enough for half of it to mean something
     assert shape['wrong'] <= 0.5 * paper['wrong'], result
