@@ -379,3 +379,30 @@ def test_wheels_solved_in_one_stack_are_solved_as_each_alone() -> None:
         assert np.allclose(stacked._info[w], alone._info[w], rtol=1e-12), w
     # and each wheel learnt from its own window: the solutions differ
     assert not np.allclose(stacked._e[0], stacked._e[1])
+
+
+def test_the_learning_bank_pruned_early_corrects_as_the_whole_bank(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The bank keeps its best filters once the best has learnt `PRUNE_SAMPLES` samples.
+
+    Those filters run on as they would have, so the corrected speeds equal the whole
+    bank's to the bit while the best filter stays among them (here to the end).
+    """
+    samples, measured, _ = ring_speeds(0.01)
+    prune_samples = tonering.PRUNE_SAMPLES
+    pruned = tonering._LearningBank(50, 1, 5.0)
+    out_pruned, phases = [], []
+    for t, w in zip(samples, measured, strict=True):
+        out_pruned.append(pruned.push(t, np.array([w]))[0])
+        phases.append(pruned.phases)
+    monkeypatch.setattr(tonering, 'PRUNE_SAMPLES', 10**9)
+    whole = tonering._LearningBank(50, 1, 5.0)
+    out_whole, whole_phases = [], []
+    for t, w in zip(samples, measured, strict=True):
+        out_whole.append(whole.push(t, np.array([w]))[0])
+        whole_phases.append(whole.phases)
+    pruned_at = phases.index(tonering.SETTLED_PHASES)
+    settled_at = whole_phases.index(tonering.SETTLED_PHASES)
+    # learnt from the first counted sample on: pruned early, long before the bank settles
+    assert pruned_at <= prune_samples + 2 < settled_at
+    assert np.array_equal(out_pruned, out_whole)

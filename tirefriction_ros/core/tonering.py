@@ -48,7 +48,7 @@ timing misfits are smallest (`SCORE_MEMORY_S`). A sample further than
 `MAX_INNOVATION_STD` from the prediction (a lock, a bump) teaches nothing.
 Once every wheel's best filter has learnt `PRUNE_SAMPLES` samples, the bank
 keeps only its `SETTLED_PHASES` best filters per wheel: those run on exactly
-as they would have, at a quarter of the cost. Once the wheel's best filter
+as they would have, at about half the cost. Once the wheel's best filter
 has learnt `SETTLED_SAMPLES` samples (or `SETTLED_MATCHED_SAMPLES` after
 matching the memory, as below), its state (position, speed, errors and their
 covariance, whose inverse is their information) goes to the tracker, its
@@ -218,7 +218,8 @@ MATCH_MARGIN = 0.25
 #: the bank's cost falls with it.
 SETTLED_PHASES = 4
 #: Samples after which the bank keeps only `SETTLED_PHASES` filters per wheel, settled or
-#: not: by then the best filter is among them, and those kept run on as they would have.
+#: not: those kept run on as they would have (a push costs about half: most of its cost is
+#: numpy's per call, not the filters' arithmetic).
 PRUNE_SAMPLES = 100
 #: A bank's filter has settled after learning this many samples, once matched to the
 #: memory, and hands its wheel to the tracker ...
