@@ -34,7 +34,7 @@ slip_estimator_node:
     wheels.reference: [wheel_rl, wheel_rr]
     observer.derivative_window: 41
     observer.derivative_polyorder: 2
-    observer.matched_slip: false
+    observer.matched_slip: true
     observer.use_imu: false
     observer.use_reference_speed: false
     observer.reference_noise_mps: 0.03
@@ -45,7 +45,7 @@ slip_estimator_node:
     observer.min_speed_mps: 2.0
     observer.max_gap_s: 0.1
     observer.max_wheel_accel_radps2: 2000.0
-    observer.tone_ring_correction: false
+    observer.tone_ring_correction: true
     observer.tone_ring_state_file: ''
     observer.tone_ring_teeth: 50
 mu_max_classifier_node:
@@ -71,7 +71,7 @@ mu_max_classifier_node:
     wheels.reference: [wheel_rl, wheel_rr]
     observer.derivative_window: 41
     observer.derivative_polyorder: 2
-    observer.matched_slip: false
+    observer.matched_slip: true
     observer.use_imu: false
     observer.use_reference_speed: false
     observer.reference_noise_mps: 0.03
@@ -82,7 +82,7 @@ mu_max_classifier_node:
     observer.min_speed_mps: 2.0
     observer.max_gap_s: 0.1
     observer.max_wheel_accel_radps2: 2000.0
-    observer.tone_ring_correction: false
+    observer.tone_ring_correction: true
     observer.tone_ring_state_file: ''
     observer.tone_ring_teeth: 50
     events.mu_start: 0.1
@@ -99,19 +99,19 @@ mu_max_classifier_node:
     classifier.mu_cut: 0.4
     classifier.surfaces: [lubricated, dry]
     classifier.mu_max: [0.6, 1.0]
-    classifier.k_mean: [20.7, 30.4]
-    classifier.k_std: [2.5, 3.8]
-    classifier.k_threshold: [22.8]
+    classifier.k_mean: [21.1, 30.1]
+    classifier.k_std: [2.2, 3.5]
+    classifier.k_threshold: [23.0]
     classifier.method: shape
     classifier.k_noise_std: 0.0
     classifier.change_hazard: 0.05
     classifier.min_probability: 0.6
     classifier.pool_track: true
-    classifier.shape_mean: [3.0200, 0.02868, 3.4358, 0.01085]
-    classifier.shape_cov: [0.01195, 0.0, 0.0003646]
-    classifier.shape_noise_cov: [0.001695, 0.0, 0.0001968]
+    classifier.shape_mean: [3.0480, 0.03682, 3.4100, 0.01468]
+    classifier.shape_cov: [0.009614, -9.143e-07, 3.290e-05]
+    classifier.shape_noise_cov: [0.0006172, 0.0, 5.262e-06]
     classifier.shape_shrinkage: 0.0
-    classifier.trust_curvature: false
+    classifier.trust_curvature: true
     classifier.prior: [0.5, 0.5]
     classifier.shape_sharpness: 1.0
     classifier.unlabelled_gap_std: 0.1
@@ -121,7 +121,7 @@ mu_max_classifier_node:
     baseline.min_brakings: 20
     baseline.window: 200
     traction.mu_cut: 0.15
-    traction.k_mean: [27.8, 42.0]
-    traction.k_std: [6.3, 27.0]
-    traction.k_threshold: [28.5]
-    traction.k_noise_std: 15.9
+    traction.k_mean: [27.4, 34.7]
+    traction.k_std: [2.3, 4.7]
+    traction.k_threshold: [30.8]
+    traction.k_noise_std: 1.1

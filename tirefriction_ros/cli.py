@@ -572,13 +572,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--rates', type=float, nargs='+', metavar='HZ', help='offered rates, Hz')
     p.add_argument('--layouts', nargs='+', metavar='NAME',
                    choices=('relay', 'composed', 'separate', 'composed_dds',
-                            'composed_tone_ring', 'composed_tone_ring_known'),
-                   help='live layouts to measure (default: all but the composed_tone_ring '
-                        'ones)')
+                            'composed_uncorrected', 'composed_known_rings'),
+                   help='live layouts to measure (default: all but composed_uncorrected and '
+                        'composed_known_rings)')
     p.add_argument('--tone-ring', action='store_true',
-                   help='also measure evaluate, the scaling and the composed pipeline with '
-                        'observer.tone_ring_correction on, side by side, and once more with '
-                        'the rings known')
+                   help="what the tone-ring correction costs: also measure evaluate, the "
+                        'scaling and the composed pipeline with the measurement refinements '
+                        'off (config/uncorrected_params.yaml), side by side, and the shipped '
+                        "ones once more with the vehicle's rings known")
     p.set_defaults(func=cmd_bench)
     return parser
 

@@ -128,10 +128,10 @@ def test_committed_bags(name: str) -> None:
     EstimatorConfig(wheels=WheelParams(braked=('wheel_fl', 'wheel_fr'))),
     EstimatorConfig(observer=ObserverParams(use_reference_speed=True, derivative_window=11,
                                             derivative_polyorder=3)),
-    EstimatorConfig(observer=ObserverParams(matched_slip=True)),
-    EstimatorConfig(observer=ObserverParams(use_reference_speed=True, matched_slip=True)),
+    EstimatorConfig(observer=ObserverParams(tone_ring_correction=False, matched_slip=False)),
+    EstimatorConfig(observer=ObserverParams(use_reference_speed=True, matched_slip=False)),
 ], ids=['use_imu', 'likelihood', 'forgetting', 'no_holds', 'two_braked', 'state_estimator',
-        'matched_slip', 'matched_slip_state_estimator'])
+        'uncorrected', 'unmatched_state_estimator'])
 def test_configurations(config: EstimatorConfig) -> None:
     assert_equivalent(bag('surface_change/surface_change'), config)
 
@@ -220,7 +220,8 @@ def test_hostile_recordings(seed: int) -> None:
     assert_equivalent(recording, EstimatorConfig(observer=ObserverParams(use_imu=True)))
     assert_equivalent(recording, EstimatorConfig(wheels=WheelParams(
         braked=('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr'), reference=())))
-    assert_equivalent(recording, EstimatorConfig(observer=ObserverParams(matched_slip=True)))
+    assert_equivalent(recording, EstimatorConfig(observer=ObserverParams(
+        tone_ring_correction=False, matched_slip=False)))
 
 
 @pytest.mark.parametrize('name', ['all_wheel_reference', 'all_wheel_torque'])
@@ -237,9 +238,9 @@ def test_hostile_aids(name: str) -> None:
     assert_equivalent(recording, config)
     imu = dataclasses.replace(config, observer=dataclasses.replace(config.observer, use_imu=True))
     assert_equivalent(recording, imu)
-    matched = dataclasses.replace(config, observer=dataclasses.replace(config.observer,
-                                                                     matched_slip=True))
-    assert_equivalent(recording, matched)
+    unmatched = dataclasses.replace(config, observer=dataclasses.replace(config.observer,
+                                                                       matched_slip=False))
+    assert_equivalent(recording, unmatched)
 
 
 def test_a_restart_inside_a_recording_falls_back_to_streaming() -> None:

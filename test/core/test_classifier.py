@@ -239,7 +239,7 @@ def test_shape_never_does_much_worse_than_the_paper_rule_when_the_curvature_is_n
     from tirefriction_ros.core.classifier import ShapeClassifier, calibrate_shape
 
     rng = np.random.default_rng(5)
-    template = ClassifierParams()
+    template = ClassifierParams(trust_curvature=False)
     test, k_test, y_test = _slope_events(rng, 400, 600)
     for _ in range(5):
         train, k, y = _slope_events(rng, 10, 18)
@@ -262,11 +262,11 @@ def test_the_curvature_test_can_be_turned_off_to_keep_the_curvature() -> None:
     rng = np.random.default_rng(5)
     train, k, y = _slope_events(rng, 10, 18)
     # the curvature is noise: the left-out events score better without it, so it cancels
-    tested = calibrate_shape(train, y, ClassifierParams(), k, np.full(k.size, 1.0))
+    tested = calibrate_shape(train, y, ClassifierParams(trust_curvature=False), k,
+                             np.full(k.size, 1.0))
     low, high = np.asarray(tested.shape_mean).reshape(-1, 2)[:, 1]
     assert low == high
-    kept = calibrate_shape(train, y, ClassifierParams(trust_curvature=True), k,
-                           np.full(k.size, 1.0))
+    kept = calibrate_shape(train, y, ClassifierParams(), k, np.full(k.size, 1.0))
     b = np.array([f.curvature for f in train])
     means = np.asarray(kept.shape_mean).reshape(-1, 2)[:, 1]
     # kept, each class has its own (robust) mean curvature, near its plain mean
@@ -356,7 +356,7 @@ def test_unlabelled_shape_calibration_learns_the_curvature_of_the_secant_effect(
     from tirefriction_ros.core.classifier import calibrate_shape_unlabelled
 
     rng = np.random.default_rng(11)
-    template = ClassifierParams()
+    template = ClassifierParams(trust_curvature=False)
     test, k_test, y_test = _secant_events(rng, 400, 600)
     unlabelled, slope_only = [], []
     for _ in range(5):
@@ -378,7 +378,7 @@ def test_a_curvature_that_is_noise_costs_the_unlabelled_classes_little() -> None
     from tirefriction_ros.core.classifier import calibrate_shape_unlabelled, calibrate_unlabelled
 
     rng = np.random.default_rng(12)
-    template = ClassifierParams()
+    template = ClassifierParams(trust_curvature=False)
     test, k_test, y_test = _slope_events(rng, 400, 600)
     shape, slope, cancelled = [], [], 0
     for _ in range(8):
@@ -447,7 +447,7 @@ def test_a_trusted_curvature_finds_the_classes_that_the_slope_mixes() -> None:
 
     rng = np.random.default_rng(5)
     test, k_test, y_test = _spread_events(rng, 360, 640)
-    template = ClassifierParams(k_mean=(55.0, 72.0))
+    template = ClassifierParams(k_mean=(55.0, 72.0), trust_curvature=False)
     trusted = dataclasses.replace(template, trust_curvature=True)
     joint, slope, labelled = [], [], []
     for _ in range(5):

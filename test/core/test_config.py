@@ -103,20 +103,21 @@ def test_shipped_parameter_files_load() -> None:
     files = sorted((ROOT / 'config').glob('*params*.yaml'))
     for path in files:
         load_config(path)
-    assert ROOT / 'config' / 'tone_ring_params.yaml' in files
-    assert ROOT / 'config' / 'matched_slip_params.yaml' in files
+    assert ROOT / 'config' / 'uncorrected_params.yaml' in files
 
 
-def test_the_tone_ring_parameter_file_changes_only_the_correction() -> None:
-    shipped, on = load_config(None), load_config(ROOT / 'config' / 'tone_ring_params.yaml')
-    assert not shipped.observer.tone_ring_correction and on.observer.tone_ring_correction
-    assert on.to_flat() == {**shipped.to_flat(), 'observer.tone_ring_correction': True}
-
-
-def test_the_matched_slip_parameter_file_adds_the_matched_slip_to_the_correction() -> None:
-    ring = load_config(ROOT / 'config' / 'tone_ring_params.yaml')
-    both = load_config(ROOT / 'config' / 'matched_slip_params.yaml')
-    assert not ring.observer.matched_slip and both.observer.matched_slip
-    assert not ring.classifier.trust_curvature and both.classifier.trust_curvature
-    assert both.to_flat() == {**ring.to_flat(), 'observer.matched_slip': True,
-                              'classifier.trust_curvature': True}
+def test_the_uncorrected_parameter_file_turns_off_the_refinements_and_their_calibration() -> None:
+    shipped = load_config(None)
+    off = load_config(ROOT / 'config' / 'uncorrected_params.yaml')
+    assert shipped.observer.tone_ring_correction and shipped.observer.matched_slip
+    assert shipped.classifier.trust_curvature
+    changed = {name for name, value in off.to_flat().items()
+               if shipped.to_flat()[name] != value}
+    # the measurement, and the class statistics calibrated on what it measures
+    assert changed == {
+        'observer.tone_ring_correction', 'observer.matched_slip', 'classifier.trust_curvature',
+        'classifier.k_mean', 'classifier.k_std', 'classifier.k_threshold',
+        'classifier.shape_mean', 'classifier.shape_cov', 'classifier.shape_noise_cov',
+        'traction.k_mean', 'traction.k_std', 'traction.k_threshold', 'traction.k_noise_std'}
+    assert not (off.observer.tone_ring_correction or off.observer.matched_slip
+                or off.classifier.trust_curvature)

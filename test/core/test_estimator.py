@@ -15,9 +15,10 @@ CONFIG = EstimatorConfig(regression=RegressionParams(initial_covariance=1e9))
 
 
 def braking(rng: np.random.Generator, k: float, peak: float = 0.8,
-            n: int = 300) -> list[SlipSample]:
+            n: int = 300, bend: float = 0.0) -> list[SlipSample]:
+    """A braking whose slip is |s| = |mu| / k + ``bend`` mu^2 (a soapy road bends more)."""
     mu = np.concatenate([np.zeros(50), -np.linspace(0.0, peak, n)]) + rng.normal(0, 0.005, n + 50)
-    s = mu / k + 0.002 + rng.normal(0.0, 0.0005, mu.size)
+    s = mu / k - bend * mu**2 + 0.002 + rng.normal(0.0, 0.0005, mu.size)
     s[-20:] = -0.5  # the wheel locks
     return [SlipSample(i * 10_000_000, float(m), float(x))
             for i, (m, x) in enumerate(zip(mu, s, strict=True))]
@@ -45,7 +46,8 @@ def test_event_slope_at_mu_cut_equals_the_batch_fit_of_its_samples() -> None:
 
 def test_whole_k_cut_curve_equals_batch_fits() -> None:
     estimator = EventEstimator(CONFIG, 'wheel_fl')
-    (event,) = run(estimator, braking(np.random.default_rng(2), k=22.0))
+    # the slope and the bend of the soapy class (the secant effect)
+    (event,) = run(estimator, braking(np.random.default_rng(2), k=22.0, bend=0.04))
     mu = np.array([x.mu for x in event.samples])
     s = np.array([x.s for x in event.samples])
     for cut in (0.15, 0.25, 0.4, 0.6):

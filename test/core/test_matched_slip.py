@@ -44,7 +44,10 @@ def test_matched_slip_reads_the_tyres_bend_on_ideal_sensors() -> None:
     campaign = load_campaign(ROOT / 'config' / 'campaign_paper.yaml')
     campaign = dataclasses.replace(campaign, sensors=dataclasses.replace(
         campaign.sensors, spacing_error=0.0, load_ripple=0.0, timer_resolution_s=0.0))
-    plain = EstimatorConfig()
+    shipped = EstimatorConfig()
+    # the rings are exact: nothing to correct
+    plain = dataclasses.replace(shipped, observer=dataclasses.replace(
+        shipped.observer, tone_ring_correction=False, matched_slip=False))
     matched = dataclasses.replace(
         plain, observer=dataclasses.replace(plain.observer, matched_slip=True))
     for spec in campaign.events()[:3]:

@@ -3,7 +3,10 @@
 `SlipCurveObserver._point` computes each point wheel by wheel on Python
 floats. `VectorisedObserver` below computes it with `core.forces` and
 `core.slip` on arrays; on simulated brakings, every field of every point is
-the same to the bit, for each way the observer can get its forces.
+the same to the bit, for each way the observer can get its forces. The
+measurement refinements, which change the speeds and the slip before the
+point (`config/uncorrected_params.yaml` turns them off), have their own tests
+(test_tonering.py, test_matched_slip.py, test_batch.py).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from tirefriction_ros.core.observer import (
     imu_to_acceleration,
     plausible_imu,
 )
+from tirefriction_ros.core.paramfile import load_config
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.pipeline import wheel_samples
 from tirefriction_ros.core.slip import reference_speed, slip
@@ -77,7 +81,7 @@ class VectorisedObserver(SlipCurveObserver):
 
 
 def configs() -> dict[str, EstimatorConfig]:
-    base = EstimatorConfig()
+    base = load_config(ROOT / 'config' / 'uncorrected_params.yaml')
     wheels, obs = base.wheels, base.observer
     return {
         'one braked wheel': base,

@@ -115,7 +115,8 @@ def test_slip_noise_and_k_std_shrink_on_the_tone_ring_campaign() -> None:
     # the 21-sample differentiator passes the ring's noise; the shipped 41-sample one
     # smooths it away by itself (mean k_std 1.26 off, 1.30 on)
     off = EstimatorConfig()
-    off = off.replace(observer=dataclasses.replace(off.observer, derivative_window=21))
+    off = off.replace(observer=dataclasses.replace(off.observer, derivative_window=21,
+                                                   tone_ring_correction=False))
     on = off.replace(observer=dataclasses.replace(off.observer, tone_ring_correction=True))
     k_std = {'off': [], 'on': []}
     noise = {'off': [], 'on': []}

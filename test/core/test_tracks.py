@@ -160,7 +160,7 @@ def test_one_events_pooled_decision_is_its_own(method: str) -> None:
 def test_two_events_that_agree_are_surer_than_either() -> None:
     classifier = make_classifier(ClassifierParams(method='shape'))
     assert isinstance(classifier, LikelihoodClassifier)
-    shape = CurvatureFit(0.04, 0.02, (1e-6, 0.0, 1e-5), 80)
+    shape = CurvatureFit(0.04, 0.035, (1e-6, 0.0, 1e-5), 80)  # a soapy road's bend
     one = classifier.log_likelihood(24.0, 1.0, shape)
     alone = classifier.classify(24.0, 0.5, 1.0, shape)
     both = classifier.decide_pooled([one, one])

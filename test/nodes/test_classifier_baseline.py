@@ -10,6 +10,7 @@ import pytest
 from rclpy.parameter import Parameter
 
 from tirefriction_ros.core.observer import SlipCurvePoint
+from tirefriction_ros.core.params import ClassifierParams
 from tirefriction_ros.nodes.mu_max_classifier_node import MuMaxClassifierNode
 
 if TYPE_CHECKING:
@@ -18,7 +19,7 @@ if TYPE_CHECKING:
     from rclpy.context import Context
 
 NAMES = ('wheel_fl', 'wheel_fr', 'wheel_rl', 'wheel_rr')
-#: A stiff-tyred car: every slope lies above the default threshold 22.8
+#: A stiff-tyred car: every slope lies above the default threshold (23.0)
 SLIPPERY_K, DRY_K = 45.0, 70.0
 
 
@@ -82,7 +83,7 @@ def test_learns_the_classes_saves_them_and_reloads_them_after_a_restart(
         learnt = node.effective_config().classifier
         assert learnt.k_mean[0] == pytest.approx(SLIPPERY_K, abs=3.0)
         assert learnt.k_mean[1] == pytest.approx(DRY_K, abs=4.0)
-        assert node.config.classifier.k_mean == (20.7, 30.4), 'the parameters stay as set'
+        assert node.config.classifier.k_mean == ClassifierParams().k_mean, 'kept as set'
         # the brakings' curvature fits teach the default shape method its classes too
         assert learnt.method == 'shape' and learnt.shape_mean != node.config.classifier.shape_mean
         saved = json.loads(state.read_text())

@@ -9,6 +9,7 @@ from garbage (`reliability_data.judge`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import TYPE_CHECKING
 
@@ -127,11 +128,19 @@ def test_stamps_jump_forward_by_hours(catalogue: Catalogue, hours: float) -> Non
     stamps[CRUISE // 2:] += int(hours * 3600e9)
     imu = rec.imu_stamps_ns.copy()
     imu[CRUISE // 2:] += int(hours * 3600e9)
-    events = evaluate(replace(rec, wheel_stamps_ns=stamps, imu_stamps_ns=imu))
-    clean = evaluate(rec)
+    jumped = replace(rec, wheel_stamps_ns=stamps, imu_stamps_ns=imu)
+    events, clean = evaluate(jumped), evaluate(rec)
     assert [e.decision.surface for e in events] == [e.decision.surface for e in clean]
-    # epoch-sized stamps round differently in float seconds: equal to 1e-9
-    np.testing.assert_allclose([e.k for e in events], [e.k for e in clean], rtol=1e-9)
+    # the restart places the tone ring again, from what was learnt before the gap
+    # (measured: k 0.07% off)
+    np.testing.assert_allclose([e.k for e in events], [e.k for e in clean], rtol=0.005)
+    # without the correction nothing else changes: epoch-sized stamps round differently
+    # in float seconds, equal to 1e-9
+    plain = EstimatorConfig()
+    plain = plain.replace(observer=dataclasses.replace(plain.observer,
+                                                       tone_ring_correction=False))
+    np.testing.assert_allclose([e.k for e in evaluate(jumped, plain)],
+                               [e.k for e in evaluate(rec, plain)], rtol=1e-9)
     catalogue.answer('correct')
 
 

@@ -35,7 +35,7 @@ def document(tmp_path_factory: pytest.TempPathFactory) -> dict:
                  '--scenario', 'all_wheel_reference', '--scenario', 'traction_fwd',
                  '--json', str(out),
                  '--report', str(tmp / 'report'), '--quiet', '--jobs', '1',
-                 '--vehicle', 'none', '--unlabelled-campaigns', '3']) == 0
+                 '--vehicle', 'none', '--unlabelled-campaigns', '4']) == 0
     assert (tmp / 'report' / 'error_vs_demand.png').stat().st_size > 0
     text = (tmp / 'report' / 'accuracy.txt').read_text()
     assert 'all_wheel_reference' in text and 'traction_fwd' in text
@@ -45,8 +45,8 @@ def document(tmp_path_factory: pytest.TempPathFactory) -> dict:
 def test_every_method_at_every_table_demand(document: dict) -> None:
     assert document['seeds'] == [40]
     assert document['calibration_seed'] == 1
-    # the label-free method learns from the brakings of three campaigns, the labelled from one
-    assert document['unlabelled_seeds'] == [1, 2, 3]
+    # the label-free method learns from the brakings of four campaigns, the labelled from one
+    assert document['unlabelled_seeds'] == [1, 2, 3, 4]
     assert list(document['scenarios']) == ['paper', 'all_wheel_reference', 'traction_fwd']
     for name in ('paper', 'all_wheel_reference'):
         results = document['scenarios'][name]['results']
@@ -120,9 +120,9 @@ def test_held_out_every_wheel_braking_with_a_reference_beats_the_adapted_papers_
     Every wheel brakes with the brake distribution and a 20 Hz reference speed (0.03 m/s
     noise) comes in; the single-braked-wheel case is the paper's protocol on the same
     vehicle and seeds. Per test seed the all-wheel likelihood error at mu_cut 0.4 spreads
-    from 5.7% to 22.2% (seeds 2003-2007); every figure below holds on seeds 2003 and 2006,
-    and over the five together it is 11.5% against 8.7% (the default shape: 8.6% against
-    9.2%, README).
+    from 5.7% to 22.2% (seeds 2003-2007, measured with the refinements off); every figure
+    below holds on seeds 2003 and 2006. Over the five together, with the shipped defaults,
+    it is 9.2% against 6.1% (the default shape: 3.9% against 2.2%, README).
     """
     from tirefriction_ros.core.paramfile import load_config
     from tirefriction_ros.sim.scenario import load_campaign
@@ -135,25 +135,26 @@ def test_held_out_every_wheel_braking_with_a_reference_beats_the_adapted_papers_
     )
     error = {(name, method): r['0.4']['error']
              for name, s in document['scenarios'].items() for method, r in s['results'].items()}
-    # measured: paper rule 14.3% with the front-left wheel alone, 4.5% with every wheel;
-    # likelihood 7.7% and 7.3%
+    # measured: paper rule 3.6% with the front-left wheel alone, 1.8% with every wheel;
+    # likelihood none wrong in either (14.3%, 4.5%, 7.7% and 7.3% with the refinements off)
     for method in ('paper', 'likelihood'):
         assert error['all_wheel_reference', method] <= 1.5 * error['paper', method], error
     # below the 14% of the paper's method adapted to every wheel braking
     assert error['all_wheel_reference', 'likelihood'] < 0.14, error
-    # the observer alone is reported, and decides (its IMU keeps the speed known): 8.9%
+    # the observer alone is reported, and decides (its IMU keeps the speed known): 2.7%
     observer = document['scenarios']['observer_only']['results']['paper']['0.4']
     assert observer['undecided'] == 0.0 and observer['error'] < 0.3, observer
 
 
-@pytest.mark.parametrize('correction', [False, True])
+@pytest.mark.parametrize('params', ['uncorrected_params.yaml', None])
 def test_the_wheels_of_a_track_decided_together_abstain_less_and_score_better(
-        correction: bool) -> None:
+        params: str | None) -> None:
     """Every wheel braking with a reference, seeds 2003 and 2006 (224 wheel events), shape.
 
-    Measured, each wheel alone -> with its track partner: shipped 14 of 207 decided wrong,
-    7.6% undecided, Brier 0.071 -> 16 of 222, 0.9%, 0.054; with the tone-ring correction
-    10 of 215, 4.0%, 0.052 -> 8 of 220, 1.8%, 0.040.
+    Measured, each wheel alone -> with its track partner: with the refinements off
+    (config/uncorrected_params.yaml) 14 of 207 decided wrong, 7.6% undecided, Brier 0.071
+    -> 16 of 222, 0.9%, 0.054; shipped 10 of 222, 0.9%, 0.045 -> 8 of 224, none
+    undecided, 0.034.
     """
     from tirefriction_ros.core.classifier import make_classifier
     from tirefriction_ros.core.paramfile import load_config
@@ -164,9 +165,7 @@ def test_the_wheels_of_a_track_decided_together_abstain_less_and_score_better(
         score,
     )
 
-    shipped = load_config(None)
-    config = dataclasses.replace(shipped, observer=dataclasses.replace(
-        shipped.observer, tone_ring_correction=correction))
+    config = load_config(None if params is None else ROOT / 'config' / params)
     campaign, config = scenario_setup('all_wheel_reference', load_campaign(PAPER), config)
     campaign = dataclasses.replace(campaign, sensors=dataclasses.replace(
         campaign.sensors, reference_rate_hz=REFERENCE_RATE_HZ))
@@ -180,7 +179,7 @@ def test_the_wheels_of_a_track_decided_together_abstain_less_and_score_better(
     assert pooled['events'] == alone['events'] == 224
     assert pooled['undecided'] < 0.5 * alone['undecided'], (alone, pooled)
     assert pooled['brier'] < alone['brier'] - 0.01, (alone, pooled)
-    if correction:
+    if params is None:
         assert pooled['wrong'] < alone['wrong'], (alone, pooled)
 
 

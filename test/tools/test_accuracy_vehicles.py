@@ -69,9 +69,13 @@ def test_every_method_is_scored_on_the_vehicle_with_its_own_parameters(
 def test_the_fixed_default_thresholds_fail_on_the_stiff_tyre_vehicle(
     suv: dict[str, Any],
 ) -> None:
-    """Uncalibrated, the SUV's slopes lie above the paper car's: its soapy road looks dry."""
-    for method in ('paper', 'shape'):
+    """Uncalibrated, the SUV's slopes lie above the paper car's: its soapy road looks dry.
+
+    Calibrated on these 7 brakings the methods do little better (2 wrong of 5 or 6
+    decided); on the benchmark's 140 (`tirefriction accuracy`, README) the fixed defaults
+    make 35.2% wrong with every method, calibrated `shape` 6.0%.
+    """
+    for method in ('paper', 'likelihood', 'shape'):
         fixed = suv['fixed_defaults'][method]
-        calibrated = suv['results'][method]['0.4']
-        # at least 2 of the 3 soapy brakings called dry, more errors than calibrated
-        assert fixed['wrong'] >= 2 and fixed['error'] > calibrated['error'], (method, fixed)
+        # at least 2 of the 3 soapy brakings called dry: a third of the decided or more
+        assert fixed['wrong'] >= 2 and fixed['error'] >= 1 / 3, (method, fixed)

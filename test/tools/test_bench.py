@@ -22,7 +22,7 @@ from tirefriction_ros.sim.scenario import load_campaign
 from tirefriction_ros.tools.bench import (
     KNOWN_RINGS_LAYOUT,
     LAYOUTS,
-    TONE_RING_LAYOUT,
+    UNCORRECTED_LAYOUT,
     _paper_campaign,
     completion_latency,
     decision_latency,
@@ -61,10 +61,11 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
         positive(doc['offline'][key], key)
     for key in ('bags', 'events_per_bag', 'messages', 'evaluate_workers', 'evaluate_s',
                 'decode_mcap_ros2_s', 'decode_rosbags_s', 'evaluate_vs_mcap_ros2',
-                'evaluate_vs_rosbags', 'evaluate_tone_ring_s', 'evaluate_tone_ring_vs_mcap_ros2',
-                'evaluate_tone_ring_known_s', 'evaluate_tone_ring_known_vs_mcap_ros2'):
+                'evaluate_vs_rosbags', 'evaluate_uncorrected_s',
+                'evaluate_uncorrected_vs_mcap_ros2', 'evaluate_known_rings_s',
+                'evaluate_known_rings_vs_mcap_ros2'):
         positive(doc['offline_processes'][key], key)
-    for section in ('scaling', 'scaling_tone_ring', 'scaling_tone_ring_known'):
+    for section in ('scaling', 'scaling_uncorrected', 'scaling_known_rings'):
         scaling = doc[section]
         assert scaling['events'] == [1, 10]
         # one braking replayed: each copy is found as one event
@@ -74,7 +75,7 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
             positive(t, f'{section} seconds')
         assert math.isfinite(scaling['exponent'])
     live = doc['live']
-    assert set(live['layouts']) == {'relay', 'composed', 'separate', TONE_RING_LAYOUT}
+    assert set(live['layouts']) == {'relay', 'composed', 'separate', UNCORRECTED_LAYOUT}
     for name, layout in live['layouts'].items():
         assert set(layout['trials']) == {'100', '1000'}, name
         positive(layout['cpu_us_per_message_100hz'], f'{name} CPU')
@@ -102,7 +103,7 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
                     positive(lat[key], f'{case} {output} {key}')
                 assert lat['p50_ms'] <= lat['p99_ms'] <= lat['max_ms'], case
     # each composed pipeline and the relay at the same time, on the same messages
-    assert set(live['side_by_side']) == {'composed', TONE_RING_LAYOUT}
+    assert set(live['side_by_side']) == {'composed', UNCORRECTED_LAYOUT}
     for pipeline, pair in live['side_by_side'].items():
         assert set(pair['rates']) == {'100', '1000'}
         for rate, both in pair['rates'].items():
@@ -116,13 +117,17 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
                 assert lat['p50_ms'] <= lat['p99_ms'] <= lat['max_ms'], case
 
 
-def test_the_tone_ring_layout_runs_the_composed_pipeline_with_the_correction_on() -> None:
-    (command,) = LAYOUTS[TONE_RING_LAYOUT]
+def test_the_uncorrected_layout_runs_the_composed_pipeline_with_the_refinements_off() -> None:
+    (command,) = LAYOUTS[UNCORRECTED_LAYOUT]
     assert command[:3] == LAYOUTS['composed'][0]
-    assert command[3:] == ['--ros-args', '-p', 'observer.tone_ring_correction:=true']
+    assert command[3:] == ['--ros-args', '-p', 'observer.tone_ring_correction:=false',
+                           '-p', 'observer.matched_slip:=false',
+                           '-p', 'classifier.trust_curvature:=false']
     # its expected points are counted with the same configuration
-    assert layout_config(TONE_RING_LAYOUT).observer.tone_ring_correction
-    assert not layout_config('composed').observer.tone_ring_correction
+    uncorrected = layout_config(UNCORRECTED_LAYOUT).observer
+    assert not (uncorrected.tone_ring_correction or uncorrected.matched_slip)
+    shipped = layout_config('composed').observer
+    assert shipped.tone_ring_correction and shipped.matched_slip
 
 
 def test_latency_counts_from_the_input_that_completed_each_output() -> None:
@@ -194,23 +199,24 @@ def test_format_bench_names_the_scaling_exponent() -> None:
     assert '8 bags of 12 brakings (68096 messages): evaluate (2 workers) 2.00 s' in text
     assert '(2.00x)' in text
     assert '1: 0.05 s, 10: 0.5 s, 100: 5 s, 1000: 50 s; exponent 1.00' in text
-    assert 'tone-ring' not in text
+    assert 'uncorrected' not in text and 'rings known' not in text
 
 
-def test_format_bench_puts_the_tone_ring_figures_beside_the_shipped_ones() -> None:
-    processes = {**format_document()['offline_processes'], 'evaluate_tone_ring_s': 5.0,
-                 'evaluate_tone_ring_vs_mcap_ros2': 0.8, 'evaluate_tone_ring_known_s': 4.0,
-                 'evaluate_tone_ring_known_vs_mcap_ros2': 1.0}
+def test_format_bench_puts_the_uncorrected_figures_beside_the_shipped_ones() -> None:
+    processes = {**format_document()['offline_processes'], 'evaluate_uncorrected_s': 1.0,
+                 'evaluate_uncorrected_vs_mcap_ros2': 2.2, 'evaluate_known_rings_s': 4.0,
+                 'evaluate_known_rings_vs_mcap_ros2': 1.1}
     text = format_bench(format_document(
         offline_processes=processes,
-        scaling_tone_ring={'events': [1, 10], 'seconds': [0.2, 0.8], 'exponent': 0.6},
-        scaling_tone_ring_known={'events': [1, 10], 'seconds': [0.1, 1.0], 'exponent': 1.0}))
-    assert 'with the tone-ring correction on: evaluate 5.00 s (0.80x mcap_ros2)' in text
-    assert 'the rings known (a node\'s state file): evaluate 4.00 s (1.00x mcap_ros2)' in text
-    assert 'scaling, tone-ring correction on, estimate_recording' in text
+        scaling_uncorrected={'events': [1, 10], 'seconds': [0.2, 0.8], 'exponent': 0.6},
+        scaling_known_rings={'events': [1, 10], 'seconds': [0.1, 1.0], 'exponent': 1.0}))
+    assert 'the refinements off (uncorrected): evaluate 1.00 s (2.20x mcap_ros2)' in text
+    assert 'shipped, the rings known (a node\'s state file): evaluate 4.00 s (1.10x ' \
+        'mcap_ros2)' in text
+    assert 'scaling, the refinements off, estimate_recording' in text
     assert '1: 0.2 s, 10: 0.8 s; exponent 0.60' in text
-    assert 'the same, the rings known, estimate_recording against events per recording: ' \
-        '1: 0.1 s, 10: 1 s; exponent 1.00' in text
+    assert 'scaling, shipped, the rings known, estimate_recording against events per ' \
+        'recording: 1: 0.1 s, 10: 1 s; exponent 1.00' in text
 
 
 def test_the_known_rings_reach_evaluate_through_the_parameter_file(tmp_path: Path) -> None:
@@ -239,8 +245,8 @@ def test_the_known_rings_layout_starts_from_the_ring_state_file(tmp_path: Path) 
     save_state(state, memory.to_state())
     setup = layout_setup(KNOWN_RINGS_LAYOUT, state)
     (command,) = setup.commands
-    assert command[:len(LAYOUTS[TONE_RING_LAYOUT][0])] == LAYOUTS[TONE_RING_LAYOUT][0]
-    assert command[-2:] == ['-p', f'observer.tone_ring_state_file:={state}']
+    assert command[:len(LAYOUTS['composed'][0])] == LAYOUTS['composed'][0]
+    assert command[-3:] == ['--ros-args', '-p', f'observer.tone_ring_state_file:={state}']
     assert setup.config.observer.tone_ring_correction
     # its expected points are counted from the same rings
     assert setup.rings is not None and setup.rings.known.all()

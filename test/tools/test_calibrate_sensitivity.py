@@ -127,11 +127,12 @@ def test_fit_radius_calibrates_with_the_radius_the_imu_shows(
         options = ['--fit-radius'] if fit else []
         assert main(['calibrate', str(bags), '--out', str(out), '--quiet', *options]) == 0
         config = load_config(out)
-        written[fit] = (config.vehicle.wheel_radius_m, config.classifier.k_threshold[0])
+        written[fit] = (config.vehicle.wheel_radius_m, sum(config.classifier.k_mean))
     printed = capsys.readouterr().out
     assert written[False][0] == 0.31 and 'check vehicle.wheel_radius_m' in printed
     assert written[True][0] == pytest.approx(0.29, rel=0.02) and 'calibrated with it' in printed
-    # the slopes, and so the threshold, scale with the radius
+    # the slopes, and so the classes' means, scale with the radius (the threshold of six
+    # brakings falls between two of them, and moves further)
     assert written[True][1] / written[False][1] == pytest.approx(
         written[True][0] / written[False][0], rel=0.03)
     # without a free-rolling wheel there is no radius to fit

@@ -68,7 +68,7 @@ def test_below_the_class_cut_the_classes_are_found_at_it(
     out = tmp_path / 'p.yaml'
     assert main(['calibrate', str(bags[False]), '--unlabelled', '--params', str(params),
                  '--out', str(out), '--quiet']) == 0
-    assert 'classes found at mu_cut 0.4, by the slope alone' in capsys.readouterr().out
+    assert 'classes found at mu_cut 0.4, by the slope and the curvature' in capsys.readouterr().out
     learnt = load_config(out).classifier
     assert learnt.mu_cut == 0.35
     # the shares are those of the classes at 0.4, not of a mixture of the slopes at 0.3

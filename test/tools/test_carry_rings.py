@@ -48,6 +48,8 @@ def test_carried_rings_are_the_memory_of_the_bags_before(bags: list[Path]) -> No
 
 def test_without_the_correction_carrying_changes_nothing(bags: list[Path]) -> None:
     config = EstimatorConfig()
+    config = config.replace(observer=dataclasses.replace(config.observer,
+                                                         tone_ring_correction=False))
     carried = evaluate_fleet(bags, config, quiet=True, carry_rings=True)
     fresh = evaluate_fleet(bags, config, quiet=True)
     assert [[e.k for e in r.estimates] for r in carried.results] == [

@@ -36,8 +36,11 @@ def paper_rule_and_shape(name: str, params: Path | None) -> dict[str, dict[str, 
 
 
 @pytest.mark.parametrize('name', ['paper', 'compact'])
-def test_shape_makes_no_more_errors_than_the_papers_rule_and_rarely_abstains(name: str) -> None:
-    result = paper_rule_and_shape(name, None)
+def test_with_the_refinements_off_shape_still_beats_the_papers_rule_and_rarely_abstains(
+        name: str) -> None:
+    """With config/uncorrected_params.yaml (the paper's measurement): 2 and 5 errors
+    against the paper rule's 6 and 9."""
+    result = paper_rule_and_shape(name, ROOT / 'config' / 'uncorrected_params.yaml')
     paper, shape = result['paper'], result['shape']
     assert shape['wrong'] <= paper['wrong'], result
     assert shape['undecided'] <= 0.1, result
@@ -46,15 +49,15 @@ def test_shape_makes_no_more_errors_than_the_papers_rule_and_rarely_abstains(nam
 
 
 @pytest.mark.parametrize('name', ['paper', 'suv', 'compact'])
-def test_with_the_refinements_shape_makes_at_most_half_the_papers_rule_errors(name: str) -> None:
-    """Issue 7's first target at mu_cut 0.4, with config/matched_slip_params.yaml.
+def test_shape_makes_at_most_half_the_papers_rule_errors(name: str) -> None:
+    """The benchmark's first target at mu_cut 0.4, with the shipped defaults.
 
     With the tone rings corrected and remembered, the slip matched and the curvature
     trusted, `shape` makes 1, 3 and 2 errors against the paper rule's 11, 12 and 8 (paper
-    car, SUV, compact), at most 8.9% undecided. The shipped defaults, on the same
-    brakings: 2, 9 and 5 against 6, 14 and 9.
+    car, SUV, compact), at most 8.9% undecided. With the refinements off
+    (config/uncorrected_params.yaml), on the same brakings: 2, 9 and 5 against 6, 14 and 9.
     """
-    result = paper_rule_and_shape(name, ROOT / 'config' / 'matched_slip_params.yaml')
+    result = paper_rule_and_shape(name, None)
     paper, shape = result['paper'], result['shape']
     assert paper['wrong'] >= 4, result  # enough for half of it to mean something
     assert shape['wrong'] <= 0.5 * paper['wrong'], result
@@ -69,10 +72,10 @@ def test_the_matched_slip_parts_the_curvature_of_the_stiff_tyres_classes_better(
     the slip matched to mu's filter.
     """
     campaign = load_campaign(ROOT / 'config' / 'campaign_suv.yaml')
-    ring = dataclasses.replace(load_config(ROOT / 'config' / 'tone_ring_params.yaml'),
-                               vehicle=campaign.vehicle, wheels=campaign.wheels)
-    both = dataclasses.replace(load_config(ROOT / 'config' / 'matched_slip_params.yaml'),
-                               vehicle=campaign.vehicle, wheels=campaign.wheels)
+    both = dataclasses.replace(load_config(None), vehicle=campaign.vehicle,
+                               wheels=campaign.wheels)
+    ring = dataclasses.replace(both, observer=dataclasses.replace(both.observer,
+                                                                  matched_slip=False))
     events = run_events(campaign, {'ring': ring, 'matched': both}, [1], jobs=1, quiet=True)
     lag = ring.observer.derivative_window
     for mu_cut in (0.3, 0.4):
@@ -93,13 +96,13 @@ def test_keeping_the_curvature_the_refinements_inform_beats_the_papers_rule_a_st
 
     On its 28 labelled calibration brakings the leave-one-out test drops the curvature,
     which then decides 27% wrong and leaves 14% undecided on two further seeds. Kept
-    (classifier.trust_curvature in config/matched_slip_params.yaml), it decides 20% wrong:
+    (classifier.trust_curvature, as shipped), it decides 20% wrong:
     fewer than the paper's rule does at mu_cut 0.4 (22%), although it decides at less
     demand.
     """
     campaign = load_campaign(ROOT / 'config' / 'campaign_suv.yaml')
-    kept = dataclasses.replace(load_config(ROOT / 'config' / 'matched_slip_params.yaml'),
-                               vehicle=campaign.vehicle, wheels=campaign.wheels)
+    kept = dataclasses.replace(load_config(None), vehicle=campaign.vehicle,
+                               wheels=campaign.wheels)
     assert kept.classifier.trust_curvature
     tested = dataclasses.replace(kept, classifier=dataclasses.replace(
         kept.classifier, trust_curvature=False))
@@ -134,8 +137,8 @@ def test_without_labels_four_campaigns_match_one_labelled_campaign() -> None:
     curvature, get 7 wrong (9 from seeds 1-9).
     """
     campaign = load_campaign(ROOT / 'config' / 'campaign_compact.yaml')
-    config = dataclasses.replace(load_config(ROOT / 'config' / 'matched_slip_params.yaml'),
-                                 vehicle=campaign.vehicle, wheels=campaign.wheels)
+    config = dataclasses.replace(load_config(None), vehicle=campaign.vehicle,
+                                 wheels=campaign.wheels)
     slope = dataclasses.replace(config, classifier=dataclasses.replace(
         config.classifier, trust_curvature=False))
     events = run_events(campaign, {'paper': config}, [*range(1, 5), 3003, 3004], jobs=2,

@@ -28,6 +28,8 @@ ROOT = Path(__file__).resolve().parents[2]
 SURFACE_CHANGE = ROOT / 'config' / 'campaign_surface_change.yaml'
 SEED = 2011
 CONFIG = EstimatorConfig()
+#: The measurement refinements off: the paper's measurement, whose belief misses one braking.
+UNCORRECTED = load_config(ROOT / 'config' / 'uncorrected_params.yaml')
 
 
 @pytest.fixture(scope='module')
@@ -62,28 +64,28 @@ def test_fused_belief_beats_each_braking_and_follows_each_change_within_two(
     assert 'at most 2' in summary
 
 
-def test_with_the_refinements_the_fused_belief_is_right_on_every_settled_braking(
+def test_the_fused_belief_is_right_on_every_settled_braking(
     drive: list[SimulatedEvent],
 ) -> None:
-    """Issue 7's target of 95%, on this drive: the tone rings, learnt within the drive, corrected.
+    """The benchmark's target of 95%, on this drive: the tone rings, learnt within the drive,
+    corrected.
 
-    With config/matched_slip_params.yaml the brakings alone are right on 7 of the 9, the
-    fused belief on all 9 (the shipped defaults: 5 and 8).
+    With the shipped defaults the brakings alone are right on 7 of the 9, the fused belief
+    on all 9 (with the refinements off, config/uncorrected_params.yaml: 5 and 8).
     """
-    refined = load_config(ROOT / 'config' / 'matched_slip_params.yaml')
-    assert refined.observer.tone_ring_correction
-    result = score_drives([drive], [SEED], refined)
-    shipped = score_drives([drive], [SEED], CONFIG)
+    assert CONFIG.observer.tone_ring_correction
+    result = score_drives([drive], [SEED], CONFIG)
+    uncorrected = score_drives([drive], [SEED], UNCORRECTED)
     assert result['settled'] == 9
     assert result['fused_accuracy'] >= 0.95, result['by_seed']
-    assert result['fused_accuracy'] > shipped['fused_accuracy'], (result, shipped)
+    assert result['fused_accuracy'] > uncorrected['fused_accuracy'], (result, uncorrected)
     assert all(d is not None and d <= 2 for d in result['delays']), result['delays']
 
 
 def test_each_braking_is_reported_beside_a_belief_told_where_the_road_changes(
     drive: list[SimulatedEvent],
 ) -> None:
-    result = score_drives([drive], [SEED], CONFIG)
+    result = score_drives([drive], [SEED], UNCORRECTED)
     rows = result['by_seed'][str(SEED)]['brakings']
     assert [r['since_change'] for r in rows] == [0, 1, 2, 3, 4] * 3
     assert [r['settled'] for r in rows] == [False, False, True, True, True] * 3
@@ -127,7 +129,7 @@ def test_a_bag_that_kept_only_the_brakings_seconds_apart_works(
 
 
 def test_the_report_shows_each_drive_braking_by_braking(drive: list[SimulatedEvent]) -> None:
-    result = score_drives([drive], [SEED], CONFIG)
+    result = score_drives([drive], [SEED], UNCORRECTED)
     lines = drive_brakings({DRIVES: result})
     assert lines[0] == f'{SEED} truth DDDDD LLLLL DDDDD'
     assert [line.split()[0] for line in lines[1:]] == ['alone', 'fused', 'told']

@@ -217,7 +217,7 @@ class LikelihoodClassifier(SurfaceClassifier):
         >>> one = c.log_likelihood(24.0)
         >>> alone, both = c.classify(24.0, 0.5), c.decide_pooled([one, one])
         >>> round(alone.confidence, 3), round(both.confidence, 3)
-        (0.724, 0.873)
+        (0.753, 0.903)
         """
         return self.decide(self.pooled_posterior(log_likelihoods), note)
 
@@ -638,7 +638,7 @@ def calibrate_unlabelled(
     >>> k = [23.9, 24.3, 25.1, 26.3, 29.9, 30.3, 33.2, 34.7, 35.6, 35.8, 36.1, 36.8,
     ...      38.6, 39.9, 51.5, 52.8]
     >>> [round(m) for m in calibrate_unlabelled(k, ClassifierParams()).k_mean]
-    [26, 38]
+    [27, 38]
     """
     slopes = np.asarray(k, dtype=np.float64)
     ok = np.isfinite(slopes) & (slopes > 0.0)
@@ -1210,10 +1210,10 @@ def unlabelled_classes(
     >>> k = np.concatenate([rng.normal(22, 2, 20), rng.normal(32, 3, 30)])
     >>> b = np.concatenate([rng.normal(0.04, 0.01, 20), rng.normal(0.01, 0.002, 30)])
     >>> fits = [CurvatureFit(1 / v, c, (1e-6, 0.0, 1e-6), 80) for v, c in zip(k, b)]
-    >>> found = unlabelled_classes(fits, ClassifierParams(trust_curvature=True), k)
+    >>> found = unlabelled_classes(fits, ClassifierParams(), k)
     >>> found.by_curvature, found.responsibility.argmax(axis=1).tolist() == [0] * 20 + [1] * 30
     (True, True)
-    >>> unlabelled_classes(fits, ClassifierParams(), k).by_curvature
+    >>> unlabelled_classes(fits, ClassifierParams(trust_curvature=False), k).by_curvature
     False
     """
     vectors, _, ok = _shape_arrays(shape, len(shape), k, k_std)

@@ -208,7 +208,7 @@ class ObserverParams(ParamGroup):
         2, 'Savitzky-Golay polynomial order.', low=1, high=6, integer=True
     )
     matched_slip: bool = param(
-        False, 'Average each point\'s slip over the differentiator\'s window with the weights '
+        True, 'Average each point\'s slip over the differentiator\'s window with the weights '
         'its derivative gives the deceleration (core/acceleration.py matched_taps), so that '
         'slip and mu pass through one filter.',
     )
@@ -248,7 +248,7 @@ class ObserverParams(ParamGroup):
         low=10.0, high=1e6,
     )
     tone_ring_correction: bool = param(
-        False, 'Learn the tooth-spacing errors of each tone ring online and cancel them '
+        True, 'Learn the tooth-spacing errors of each tone ring online and cancel them '
         '(core/tonering.py): they are periodic in wheel angle.',
     )
     tone_ring_state_file: str = param(
@@ -339,16 +339,17 @@ class ClassifierParams(ParamGroup):
                           high=1.5)
     surfaces: tuple[str, ...] = param(('lubricated', 'dry'), 'Surface classes, by rising k.')
     mu_max: tuple[float, ...] = param((0.6, 1.0), 'mu_max of each class.', low=0.01, high=2.0)
-    # defaults: `tirefriction calibrate` on the simulated paper vehicle (campaign seed 1);
-    # slopes differ between vehicles and tyres, so calibrate for each real one
+    # defaults: `tirefriction calibrate --carry-rings` on the simulated paper vehicle
+    # (campaign seed 1); slopes differ between vehicles and tyres, so calibrate for each
+    # real one
     k_mean: tuple[float, ...] = param(
-        (20.7, 30.4), 'Mean k_cut of each class, from calibration.', low=0.1, high=1e4
+        (21.1, 30.1), 'Mean k_cut of each class, from calibration.', low=0.1, high=1e4
     )
     k_std: tuple[float, ...] = param(
-        (2.5, 3.8), 'Standard deviation of k_cut in each class.', low=1e-6, high=1e4
+        (2.2, 3.5), 'Standard deviation of k_cut in each class.', low=1e-6, high=1e4
     )
     k_threshold: tuple[float, ...] = param(
-        (22.8,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
+        (23.0,), 'Class boundaries on k_cut, rising; one fewer than classes.', low=0.1, high=1e4
     )
     method: str = param(
         'shape', "Decision rule: 'paper' (k_cut against the thresholds, the paper's method), "
@@ -377,18 +378,18 @@ class ClassifierParams(ParamGroup):
     # defaults: the paper vehicle's calibration campaign (seed 1) at mu_cut 0.4; priors and
     # sharpness are left neutral
     shape_mean: tuple[float, ...] = param(
-        (3.0200, 0.02868, 3.4358, 0.01085), "Mean (log k_cut, curvature b of |s| = a|mu| + "
+        (3.0480, 0.03682, 3.4100, 0.01468), "Mean (log k_cut, curvature b of |s| = a|mu| + "
         "b mu^2 + delta) in each class, two values per class (method 'shape'; without two per "
         "class, it decides from k as 'likelihood' does).",
         low=-1e3, high=1e3,
     )
     shape_cov: tuple[float, ...] = param(
-        (0.01195, 0.0, 0.0003646), "Covariance (var log k, cov, var b) of one class's "
+        (0.009614, -9.143e-07, 3.290e-05), "Covariance (var log k, cov, var b) of one class's "
         "(log k_cut, b) around its mean, shared by the classes and shrunk towards its diagonal "
         "(method 'shape').", low=-1e3, high=1e3,
     )
     shape_noise_cov: tuple[float, ...] = param(
-        (0.001695, 0.0, 0.0001968), "Typical variance (var log k, 0, var b) of the calibration "
+        (0.0006172, 0.0, 5.262e-06), "Typical variance (var log k, 0, var b) of the calibration "
         "events' own (log k_cut, b), inside classifier.shape_cov; a poorer fit widens the "
         'likelihoods.', low=-1e3, high=1e3,
     )
@@ -399,7 +400,7 @@ class ClassifierParams(ParamGroup):
         low=0.0, high=1.0,
     )
     trust_curvature: bool = param(
-        False, "Calibration of method 'shape': keep the curvature below mu_cut always, as "
+        True, "Calibration of method 'shape': keep the curvature below mu_cut always, as "
         'observer.tone_ring_correction and observer.matched_slip make it informative, and '
         'let the label-free calibration find the classes with it as well as with the slope '
         '(at a mu_cut of 0.4 or more). '
@@ -533,25 +534,25 @@ class TractionParams(ParamGroup):
     prefix: ClassVar[str] = 'traction'
 
     # defaults: `calibrate` on the simulated front-wheel-drive paper vehicle (accuracy
-    # scenario traction_fwd, seed 1, acceleration from the IMU). So little demand gives
-    # noisy slopes: wide classes, the dry one widest
+    # scenario traction_fwd, seed 1, acceleration from the IMU), the rings carried from
+    # event to event
     mu_cut: float = param(
         0.15, 'Friction demand at which a traction event is decided.', low=0.05, high=1.5
     )
     k_mean: tuple[float, ...] = param(
-        (27.8, 42.0), 'Mean k_cut of each class at traction.mu_cut, from calibration.',
+        (27.4, 34.7), 'Mean k_cut of each class at traction.mu_cut, from calibration.',
         low=0.1, high=1e4,
     )
     k_std: tuple[float, ...] = param(
-        (6.3, 27.0), 'Standard deviation of k_cut in each class at traction.mu_cut.',
+        (2.3, 4.7), 'Standard deviation of k_cut in each class at traction.mu_cut.',
         low=1e-6, high=1e4,
     )
     k_threshold: tuple[float, ...] = param(
-        (28.5,), 'Class boundaries on k_cut at traction.mu_cut, rising; one fewer than classes.',
+        (30.8,), 'Class boundaries on k_cut at traction.mu_cut, rising; one fewer than classes.',
         low=0.1, high=1e4,
     )
     k_noise_std: float = param(
-        15.9, 'Typical slope standard deviation k_std of the traction calibration events.',
+        1.1, 'Typical slope standard deviation k_std of the traction calibration events.',
         low=0.0, high=1e4,
     )
 

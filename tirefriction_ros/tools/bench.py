@@ -46,15 +46,18 @@ whole process. `run_scaling`: `estimate_recording` on recordings of 1, 10,
 100 and 1000 brakings (a few simulated ones replayed), and the log-log
 slope of time against events.
 
-With ``tone_ring`` (``--tone-ring``), the same run also measures the
-estimator with ``observer.tone_ring_correction`` on, beside the shipped one:
-`evaluate` with a parameter file that turns it on, the scaling, and the
-composed pipeline live (``composed_tone_ring``, alone and at the same time as
-the relay); `evaluate`, the scaling and the composed pipeline once more with
-the vehicle's rings known (``*_known``: learnt from another of its
-brakings, as the node's ``observer.tone_ring_state_file`` keeps them), where
-no recording and no node learns its rings from nothing. So what turning it
-on costs is a ratio of one run.
+The shipped estimator corrects the tone rings (``observer.tone_ring_correction``),
+and every bench bag and stream starts with the rings unknown, so it learns
+them from nothing. With ``tone_ring`` (``--tone-ring``), the same run also
+measures the estimator with the measurement refinements off
+(`uncorrected_params`, ``*_uncorrected``: the paper's measurement) beside the
+shipped one: `evaluate`, the scaling, and the composed pipeline live
+(``composed_uncorrected``, alone and at the same time as the relay); and the
+shipped one once more with the vehicle's rings known (``*_known_rings``:
+learnt from another of its brakings, as the node's
+``observer.tone_ring_state_file`` keeps them), where no recording and no
+node learns its rings from nothing. So what the correction costs is a ratio
+of one run.
 """
 
 from __future__ import annotations
@@ -98,27 +101,30 @@ SCALING_EVENTS = (1, 10, 100, 1000)
 SCALING_QUICK = (1, 10)
 #: Offered rates of the search, Hz.
 RATES_HZ = (100.0, 300.0, 1000.0, 2000.0, 3000.0)
-#: The composed pipeline with the tone-ring correction on.
-_TONE_RING_PIPELINE = [sys.executable, '-m', 'tirefriction_ros.nodes.pipeline',
-                       '--ros-args', '-p', 'observer.tone_ring_correction:=true']
+#: The composed pipeline (the shipped estimator).
+_PIPELINE = [sys.executable, '-m', 'tirefriction_ros.nodes.pipeline']
+#: The same with the measurement refinements off (`uncorrected_params`).
+_UNCORRECTED_PIPELINE = [*_PIPELINE, '--ros-args', '-p', 'observer.tone_ring_correction:=false',
+                         '-p', 'observer.matched_slip:=false',
+                         '-p', 'classifier.trust_curvature:=false']
 #: The layouts measured, and how each one starts: a list of commands.
 LAYOUTS: dict[str, list[list[str]]] = {
     'relay': [[sys.executable, '-m', 'tirefriction_ros.tools.bench_live', 'relay']],
-    'composed': [[sys.executable, '-m', 'tirefriction_ros.nodes.pipeline']],
+    'composed': [_PIPELINE],
     'separate': [[sys.executable, '-m', f'tirefriction_ros.nodes.{name}'] for name in (
         'wheel_speed_node', 'slip_estimator_node', 'mu_max_classifier_node')],
     'composed_dds': [[sys.executable, '-m', 'tirefriction_ros.tools.bench_live',
                       'dds-composed']],
-    'composed_tone_ring': [_TONE_RING_PIPELINE],
+    'composed_uncorrected': [_UNCORRECTED_PIPELINE],
     # and the state file of the rings (`layout_setup`)
-    'composed_tone_ring_known': [_TONE_RING_PIPELINE],
+    'composed_known_rings': [_PIPELINE],
 }
-#: The layouts of a full run; ``composed_tone_ring`` runs with ``tone_ring``.
+#: The layouts of a full run; the two below run with ``tone_ring``.
 DEFAULT_LAYOUTS = ('relay', 'composed', 'separate', 'composed_dds')
-#: The composed pipeline with the tone-ring correction on (`tone_ring_config`) ...
-TONE_RING_LAYOUT = 'composed_tone_ring'
-#: ... and the same with the vehicle's rings known, from a ring state file.
-KNOWN_RINGS_LAYOUT = 'composed_tone_ring_known'
+#: The composed pipeline with the measurement refinements off (`uncorrected_config`) ...
+UNCORRECTED_LAYOUT = 'composed_uncorrected'
+#: ... and the shipped one with the vehicle's rings known, from a ring state file.
+KNOWN_RINGS_LAYOUT = 'composed_known_rings'
 #: Every process under test: no rate limit in the validator (the publisher's stamps are
 #: its send times, which may come closer than half of 100 Hz), quiet logs.
 ROS_ARGS = ['--ros-args', '-p', 'ingestion.nominal_rate_hz:=10000.0', '--log-level', 'warn']
@@ -128,21 +134,22 @@ QUIET_S = 1.0
 PAUSE_S = 0.5
 
 
-def tone_ring_params() -> Path:
-    """``config/tone_ring_params.yaml``: the shipped parameters with the correction on."""
+def uncorrected_params() -> Path:
+    """``config/uncorrected_params.yaml``: the shipped parameters, the refinements off."""
     from tirefriction_ros.resources import shipped_file
 
-    return shipped_file('config/tone_ring_params.yaml', 'the parameter file tone_ring_params.yaml')
+    return shipped_file('config/uncorrected_params.yaml',
+                        'the parameter file uncorrected_params.yaml')
 
 
-def tone_ring_config() -> EstimatorConfig:
-    """The shipped configuration with ``observer.tone_ring_correction`` on."""
-    return load_config(tone_ring_params())
+def uncorrected_config() -> EstimatorConfig:
+    """The shipped configuration with the measurement refinements off (`uncorrected_params`)."""
+    return load_config(uncorrected_params())
 
 
 def learnt_rings(events: Sequence[SimulatedEvent]) -> RingMemory:
     """The tone rings the correction learns from ``events``, in order: the vehicle's, known."""
-    config = tone_ring_config()
+    config = EstimatorConfig()
     memory = RingMemory(config.observer.tone_ring_teeth, len(config.wheels.names))
     for event in events:
         estimate_recording(event.recording, config, ring_memory=memory)
@@ -150,27 +157,25 @@ def learnt_rings(events: Sequence[SimulatedEvent]) -> RingMemory:
 
 
 def known_rings_params(folder: Path, memory: RingMemory) -> Path:
-    """`tone_ring_params` and a ring state file of ``memory``, as a node writes it, in ``folder``.
+    """A parameter file and a ring state file of ``memory``, as a node writes it, in ``folder``.
 
-    Returns the parameter file, which names the state file
+    Returns the parameter file: the shipped parameters, and the state file
     (``observer.tone_ring_state_file``).
     """
     import yaml
 
     state = folder / 'tone_rings.json'
     save_state(state, memory.to_state())
-    tree = yaml.safe_load(tone_ring_params().read_text())
-    for node in tree.values():
-        node['ros__parameters']['observer.tone_ring_state_file'] = str(state)
-    params = folder / 'tone_ring_known_params.yaml'
+    tree = {node: {'ros__parameters': {'observer.tone_ring_state_file': str(state)}}
+            for node in ('slip_estimator_node', 'mu_max_classifier_node')}
+    params = folder / 'known_rings_params.yaml'
     params.write_text(yaml.safe_dump(tree))
     return params
 
 
 def layout_config(name: str) -> EstimatorConfig:
     """The estimator configuration that layout ``name`` runs with."""
-    return (tone_ring_config() if name in (TONE_RING_LAYOUT, KNOWN_RINGS_LAYOUT)
-            else EstimatorConfig())
+    return uncorrected_config() if name == UNCORRECTED_LAYOUT else EstimatorConfig()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -200,7 +205,8 @@ def layout_setup(name: str, rings_state: Path | None = None) -> LayoutSetup:
     config = layout_config(name)
     rings = RingMemory.read(str(rings_state), config.observer.tone_ring_teeth,
                             len(config.wheels.names))
-    return LayoutSetup([[*command, '-p', f'observer.tone_ring_state_file:={rings_state}']
+    return LayoutSetup([[*command, '--ros-args', '-p',
+                          f'observer.tone_ring_state_file:={rings_state}']
                         for command in commands], config, rings)
 
 
@@ -864,7 +870,7 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
     core); the commands take turns, ``repeats`` rounds, and the fastest run
     of each counts. A ratio above 1 means
     evaluate is the faster. With ``tone_ring``, evaluate also runs with
-    `tone_ring_params`, which turns ``observer.tone_ring_correction`` on, and
+    `uncorrected_params`, which turns the measurement refinements off, and
     with ``rings`` once more, each bag starting from those rings as a node's
     state file keeps them (`known_rings_params`).
     """
@@ -887,11 +893,11 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
             'decode_rosbags': [sys.executable, '-c', DECODE_ROSBAGS, str(folder)],
         }
         if tone_ring:
-            commands['evaluate_tone_ring'] = [
-                *commands['evaluate'][:-1], str(Path(tmp) / 'evaluate_tone_ring.json'),
-                '--params', str(tone_ring_params())]
+            commands['evaluate_uncorrected'] = [
+                *commands['evaluate'][:-1], str(Path(tmp) / 'evaluate_uncorrected.json'),
+                '--params', str(uncorrected_params())]
             if rings is not None:
-                commands['evaluate_tone_ring_known'] = [
+                commands['evaluate_known_rings'] = [
                     *commands['evaluate'][:-1], str(Path(tmp) / 'evaluate_known.json'),
                     '--params', str(known_rings_params(Path(tmp), rings))]
         # each round runs every command once, so that a busy spell of the machine slows
@@ -914,7 +920,7 @@ def run_offline_processes(events: Sequence[SimulatedEvent], bags: int, events_pe
         'evaluate_vs_mcap_ros2': seconds['decode_mcap_ros2'] / seconds['evaluate'],
         'evaluate_vs_rosbags': seconds['decode_rosbags'] / seconds['evaluate'],
         **({f'{name}_vs_mcap_ros2': seconds['decode_mcap_ros2'] / seconds[name]
-            for name in ('evaluate_tone_ring', 'evaluate_tone_ring_known') if name in seconds}),
+            for name in ('evaluate_uncorrected', 'evaluate_known_rings') if name in seconds}),
     }
 
 
@@ -1001,15 +1007,16 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
         Offered rates. Default `RATES_HZ` (100 and 1000 with ``quick``).
     layouts : sequence of str, optional
         Keys of `LAYOUTS`. Default `DEFAULT_LAYOUTS` (no ``composed_dds``
-        with ``quick``), and with ``tone_ring`` `TONE_RING_LAYOUT` and (not
+        with ``quick``), and with ``tone_ring`` `UNCORRECTED_LAYOUT` and (not
         with ``quick``) `KNOWN_RINGS_LAYOUT`. Each
         composed pipeline among them also runs at the same time as the
         relay, at 100 Hz and 1 kHz (`measure_paired`).
     tone_ring : bool, optional
-        Also measure with ``observer.tone_ring_correction`` on: `evaluate`
-        (``evaluate_tone_ring`` in ``offline_processes``), the scaling
-        (``scaling_tone_ring``) and `TONE_RING_LAYOUT` live; each once more
-        with the vehicle's rings known (``*_known``). Default False.
+        Also measure with the measurement refinements off: `evaluate`
+        (``evaluate_uncorrected`` in ``offline_processes``), the scaling
+        (``scaling_uncorrected``) and `UNCORRECTED_LAYOUT` live; and the
+        shipped estimator once more with the vehicle's rings known
+        (``*_known_rings``). Default False.
     """
     campaign = load_campaign(campaign_path or _paper_campaign())
     if quick:
@@ -1026,16 +1033,15 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
     counts = SCALING_QUICK if quick else SCALING_EVENTS
     document['scaling'] = run_scaling(events, counts, repeats)
     if tone_ring:
-        document['scaling_tone_ring'] = run_scaling(events, counts, repeats,
-                                                    tone_ring_config())
-        document['scaling_tone_ring_known'] = run_scaling(events, counts, repeats,
-                                                          tone_ring_config(), rings)
+        document['scaling_uncorrected'] = run_scaling(events, counts, repeats,
+                                                      uncorrected_config())
+        document['scaling_known_rings'] = run_scaling(events, counts, repeats, rings=rings)
     if live:
         chosen = tuple(layouts or (('relay', 'composed', 'separate') if quick
                                    else DEFAULT_LAYOUTS))
         if tone_ring:
             # the rings known only in a full run: a quick one holds too few samples to place them
-            extra = (TONE_RING_LAYOUT,) if quick else (TONE_RING_LAYOUT, KNOWN_RINGS_LAYOUT)
+            extra = (UNCORRECTED_LAYOUT,) if quick else (UNCORRECTED_LAYOUT, KNOWN_RINGS_LAYOUT)
             chosen = (*chosen, *(name for name in extra if name not in chosen))
         document['live'] = run_live(
             campaign,
@@ -1046,7 +1052,7 @@ def run_bench(repeats: int = 3, campaign_path: Path | None = None, *, quick: boo
             idle_s=1.0 if quick else 3.0,
             # each composed pipeline once more, at the same time as the relay
             paired=tuple(name for name in chosen if name in (
-                'composed', TONE_RING_LAYOUT, KNOWN_RINGS_LAYOUT)),
+                'composed', UNCORRECTED_LAYOUT, KNOWN_RINGS_LAYOUT)),
             rings=rings,
         )
     return document
@@ -1083,17 +1089,18 @@ def format_bench(document: dict[str, Any]) -> str:
             f"{proc['decode_mcap_ros2_s']:.2f} s ({proc['evaluate_vs_mcap_ros2']:.2f}x), "
             f"with rosbags {proc['decode_rosbags_s']:.2f} s "
             f"({proc['evaluate_vs_rosbags']:.2f}x)")
-        if 'evaluate_tone_ring_s' in proc:
+        if 'evaluate_uncorrected_s' in proc:
             lines.append(
-                f"  with the tone-ring correction on: evaluate {proc['evaluate_tone_ring_s']:.2f}"
-                f" s ({proc['evaluate_tone_ring_vs_mcap_ros2']:.2f}x mcap_ros2)")
-        if 'evaluate_tone_ring_known_s' in proc:
+                f"  the refinements off (uncorrected): evaluate "
+                f"{proc['evaluate_uncorrected_s']:.2f} s "
+                f"({proc['evaluate_uncorrected_vs_mcap_ros2']:.2f}x mcap_ros2)")
+        if 'evaluate_known_rings_s' in proc:
             lines.append(
-                f"  the same, the rings known (a node's state file): evaluate "
-                f"{proc['evaluate_tone_ring_known_s']:.2f} s "
-                f"({proc['evaluate_tone_ring_known_vs_mcap_ros2']:.2f}x mcap_ros2)")
-    for key, label in (('scaling', ''), ('scaling_tone_ring', ', tone-ring correction on'),
-                       ('scaling_tone_ring_known', ', the same, the rings known')):
+                f"  shipped, the rings known (a node's state file): evaluate "
+                f"{proc['evaluate_known_rings_s']:.2f} s "
+                f"({proc['evaluate_known_rings_vs_mcap_ros2']:.2f}x mcap_ros2)")
+    for key, label in (('scaling', ''), ('scaling_uncorrected', ', the refinements off'),
+                       ('scaling_known_rings', ', shipped, the rings known')):
         scaling = document.get(key)
         if scaling:
             pairs = ', '.join(f'{n}: {t:.3g} s' for n, t in zip(
