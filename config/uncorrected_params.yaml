@@ -3,8 +3,9 @@
 # filter (observer.matched_slip), and the curvature below mu_cut kept only where the
 # labelled calibration finds it helps (classifier.trust_curvature); with the class
 # statistics that `tirefriction calibrate` finds on the paper vehicle's seed-1 campaign so
-# measured. About half the CPU of the shipped estimator offline, and up to twice its
-# errors (README). Used alone, the other parameters keep their defaults:
+# measured. `evaluate` takes about 0.4 times as long as with the shipped parameters, and
+# `shape` makes three to four times their errors at mu_cut 0.4 (README). Used alone, the
+# other parameters keep their defaults:
 # `tirefriction accuracy --params config/uncorrected_params.yaml`.
 slip_estimator_node:
   ros__parameters:

@@ -103,7 +103,8 @@ SCALING_QUICK = (1, 10)
 RATES_HZ = (100.0, 300.0, 1000.0, 2000.0, 3000.0)
 #: The composed pipeline (the shipped estimator).
 _PIPELINE = [sys.executable, '-m', 'tirefriction_ros.nodes.pipeline']
-#: The same with the measurement refinements off (`uncorrected_params`).
+#: The same with the measurement refinements off, as `uncorrected_params` turns them off (its
+#: class statistics change no slip-curve point).
 _UNCORRECTED_PIPELINE = [*_PIPELINE, '--ros-args', '-p', 'observer.tone_ring_correction:=false',
                          '-p', 'observer.matched_slip:=false',
                          '-p', 'classifier.trust_curvature:=false']
