@@ -8,7 +8,7 @@ the same context, so it is published, as under the bench's sink. Timers and DDS
 delivery do not run: what remains is the Python work per message.
 
     python bench/profile_pipeline.py [--messages 4000] [--profile OUT.pstats] [--top 30]
-                                     [-p observer.tone_ring_correction:=true]
+                                     [-p observer.tone_ring_correction:=false]
 
 It also reports the garbage collector's pauses in the last run: with the
 start-up heap frozen (`tirefriction_ros.nodes.common.settle_heap`, as the
