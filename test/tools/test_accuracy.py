@@ -120,9 +120,9 @@ def test_held_out_every_wheel_braking_with_a_reference_beats_the_adapted_papers_
     Every wheel brakes with the brake distribution and a 20 Hz reference speed (0.03 m/s
     noise) comes in; the single-braked-wheel case is the paper's protocol on the same
     vehicle and seeds. Per test seed the all-wheel likelihood error at mu_cut 0.4 spreads
-    from 5.7% to 22.2% (seeds 2003-2007, measured with the refinements off); every figure
-    below holds on seeds 2003 and 2006. Over the five together, with the shipped defaults,
-    it is 9.2% against 6.1% (the default shape: 3.9% against 2.2%, README).
+    from 5.7% to 22.2% (seeds 2003-2007, measured with the refinements off, when every
+    figure below held on seeds 2003 and 2006). Over the five together, with the shipped
+    defaults, it is 9.2% against 6.1% (the default shape: 3.9% against 2.2%, README).
     """
     from tirefriction_ros.core.paramfile import load_config
     from tirefriction_ros.sim.scenario import load_campaign
