@@ -150,10 +150,13 @@ def test_sensor_streams_are_best_effort_unless_overridden(ros_context: Context,
 
 
 def test_sigint_while_simulating_ends_the_process_at_once(tmp_path: Path) -> None:
-    # one event of 60 s coasting: seconds of integration on any machine, so that SIGINT
-    # comes while it is being simulated; waiting for it would show in the log line below
+    # 20 events of 60 s coasting, each half a second of integration or more: the first is
+    # played while the others are simulated, so that SIGINT comes while one is; waiting for
+    # it would show in the log line below (with two events the second could be done first)
     path = tmp_path / 'long.yaml'
-    path.write_text(yaml.safe_dump({**CAMPAIGN, 'coast_s': 60.0, 'speed_mps': [30.0, 30.0]}))
+    surfaces = [{**surface, 'count': 10} for surface in CAMPAIGN['surfaces']]
+    path.write_text(yaml.safe_dump({**CAMPAIGN, 'coast_s': 60.0, 'speed_mps': [30.0, 30.0],
+                                    'surfaces': surfaces}))
     exe = Path(sys.executable).with_name('vehicle_sim_node')
     with RosProcess([str(exe), '--ros-args', '-p', f'campaign:={path}'], cwd=tmp_path) as proc:
         assert proc.wait_for(STARTED, TIMEOUT_S), f'not started:\n{proc.output}'
