@@ -15,6 +15,7 @@ import pytest
 
 from tirefriction_ros.cli import main
 from tirefriction_ros.core.baseline import save_state
+from tirefriction_ros.core.paramfile import load_config
 from tirefriction_ros.core.params import EstimatorConfig
 from tirefriction_ros.core.tonering import RingMemory
 from tirefriction_ros.interfaces import NS_PER_S
@@ -33,6 +34,7 @@ from tirefriction_ros.tools.bench import (
     layout_setup,
     loglog_slope,
     rows_at,
+    uncorrected_params,
 )
 
 if TYPE_CHECKING:
@@ -118,12 +120,12 @@ def test_quick_bench_writes_every_figure(tmp_path: Path) -> None:
 
 
 def test_the_uncorrected_layout_runs_the_composed_pipeline_with_the_refinements_off() -> None:
-    (command,) = LAYOUTS[UNCORRECTED_LAYOUT]
+    setup = layout_setup(UNCORRECTED_LAYOUT)
+    (command,) = setup.commands
     assert command[:3] == LAYOUTS['composed'][0]
-    assert command[3:] == ['--ros-args', '-p', 'observer.tone_ring_correction:=false',
-                           '-p', 'observer.matched_slip:=false',
-                           '-p', 'classifier.trust_curvature:=false']
+    assert command[3:] == ['--ros-args', '--params-file', str(uncorrected_params())]
     # its expected points are counted with the same configuration
+    assert setup.config == load_config(uncorrected_params())
     uncorrected = layout_config(UNCORRECTED_LAYOUT).observer
     assert not (uncorrected.tone_ring_correction or uncorrected.matched_slip)
     shipped = layout_config('composed').observer
@@ -220,7 +222,6 @@ def test_format_bench_puts_the_uncorrected_figures_beside_the_shipped_ones() -> 
 
 
 def test_the_known_rings_reach_evaluate_through_the_parameter_file(tmp_path: Path) -> None:
-    from tirefriction_ros.core.paramfile import load_config
     from tirefriction_ros.sim.scenario import load_campaign, simulate_event
     from tirefriction_ros.tools.bench import _paper_campaign, known_rings_params, learnt_rings
     from tirefriction_ros.tools.evaluate import known_rings

@@ -79,12 +79,13 @@ import numpy as np
 
 from tirefriction_ros.bagio import read_recording, write_recording
 from tirefriction_ros.core.baseline import save_state
-from tirefriction_ros.core.paramfile import load_config
-from tirefriction_ros.core.params import EstimatorConfig
+from tirefriction_ros.core.paramfile import load_config, write_parameter_file
+from tirefriction_ros.core.params import EstimatorConfig, ObserverParams
 from tirefriction_ros.core.pipeline import estimate_recording, estimate_streaming
 from tirefriction_ros.core.regression import RecursiveSlipSlope, fit_slip_slope
 from tirefriction_ros.core.tonering import RingMemory
 from tirefriction_ros.interfaces import NS_PER_S
+from tirefriction_ros.nodes.names import NODE_GROUPS
 from tirefriction_ros.sim.drive import join_events
 from tirefriction_ros.sim.scenario import load_campaign, simulate_event
 
@@ -103,11 +104,6 @@ SCALING_QUICK = (1, 10)
 RATES_HZ = (100.0, 300.0, 1000.0, 2000.0, 3000.0)
 #: The composed pipeline (the shipped estimator).
 _PIPELINE = [sys.executable, '-m', 'tirefriction_ros.nodes.pipeline']
-#: The same with the measurement refinements off, as `uncorrected_params` turns them off (its
-#: class statistics change no slip-curve point).
-_UNCORRECTED_PIPELINE = [*_PIPELINE, '--ros-args', '-p', 'observer.tone_ring_correction:=false',
-                         '-p', 'observer.matched_slip:=false',
-                         '-p', 'classifier.trust_curvature:=false']
 #: The layouts measured, and how each one starts: a list of commands.
 LAYOUTS: dict[str, list[list[str]]] = {
     'relay': [[sys.executable, '-m', 'tirefriction_ros.tools.bench_live', 'relay']],
@@ -116,8 +112,8 @@ LAYOUTS: dict[str, list[list[str]]] = {
         'wheel_speed_node', 'slip_estimator_node', 'mu_max_classifier_node')],
     'composed_dds': [[sys.executable, '-m', 'tirefriction_ros.tools.bench_live',
                       'dds-composed']],
-    'composed_uncorrected': [_UNCORRECTED_PIPELINE],
-    # and the state file of the rings (`layout_setup`)
+    # and `uncorrected_params`, the state file of the rings (`layout_setup`)
+    'composed_uncorrected': [_PIPELINE],
     'composed_known_rings': [_PIPELINE],
 }
 #: The layouts of a full run; the two below run with ``tone_ring``.
@@ -163,14 +159,12 @@ def known_rings_params(folder: Path, memory: RingMemory) -> Path:
     Returns the parameter file: the shipped parameters, and the state file
     (``observer.tone_ring_state_file``).
     """
-    import yaml
-
     state = folder / 'tone_rings.json'
     save_state(state, memory.to_state())
-    tree = {node: {'ros__parameters': {'observer.tone_ring_state_file': str(state)}}
-            for node in ('slip_estimator_node', 'mu_max_classifier_node')}
     params = folder / 'known_rings_params.yaml'
-    params.write_text(yaml.safe_dump(tree))
+    write_parameter_file(params, {node: {'observer.tone_ring_state_file': str(state)}
+                                  for node, groups in NODE_GROUPS.items()
+                                  if ObserverParams in groups})
     return params
 
 
@@ -194,10 +188,14 @@ class LayoutSetup:
 def layout_setup(name: str, rings_state: Path | None = None) -> LayoutSetup:
     """`LAYOUTS` ``name``, its `layout_config`, and for `KNOWN_RINGS_LAYOUT` its rings.
 
-    That layout reads the ring state file ``rings_state`` (the node's
-    ``observer.tone_ring_state_file``), and so do its expected points.
+    `UNCORRECTED_LAYOUT` runs with the parameter file `uncorrected_params`;
+    `KNOWN_RINGS_LAYOUT` reads the ring state file ``rings_state`` (the
+    node's ``observer.tone_ring_state_file``), and so do its expected points.
     """
     commands = LAYOUTS[name]
+    if name == UNCORRECTED_LAYOUT:
+        return LayoutSetup([[*command, '--ros-args', '--params-file', str(uncorrected_params())]
+                            for command in commands], layout_config(name))
     if name != KNOWN_RINGS_LAYOUT:
         return LayoutSetup(commands, layout_config(name))
     if rings_state is None:
